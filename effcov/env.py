@@ -1,0 +1,385 @@
+"""The paper's effective-coverage task as a batched TorchRL environment.
+
+One :class:`EffectiveCoverageEnv` runs ``n_envs`` independent episodes in tensor ops. The
+state lives in the tensordict (the env is stateless between calls, like TorchRL's
+``PendulumEnv``): ``("agents", "position")`` [B, N, 2], ``("pois", "position")`` [B, M, 2],
+``("pois", "coverage")`` [B, M] (E_j) and ``step_count`` [B, 1].
+
+A step reads like the paper, in this order: move (single integrator, Sec. III-B.2), sense and
+accumulate coverage after the move (eq. 1, 3), count covered PoIs (eq. 4), build the range
+graph and its algebraic connectivity (eq. 5), reward (eq. 6), then the episode's end
+(truncated at T, terminated when an agent leaves the virtual boundary).
+
+Internally the hot path computes in a coordinate-major, batch-last layout ([2, N, B]):
+broadcasting over a long contiguous last dimension is about ten times faster on CPU than over
+[B, N, M] with tiny inner dimensions. Tensors handed out are views of that layout with the
+documented shapes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from effcov import geometry
+from effcov.observations import observation_size, observe, state_size
+from effcov.params import TaskParams, make_params
+
+
+class EffectiveCoverageEnv(EnvBase):
+    """N agents cover M PoIs to a desired level while keeping their range graph connected.
+
+    Args:
+        n_envs (int): number of environments in the batch. Defaults to 1.
+
+    Keyword Args:
+        seed (int, optional): seed of the env's ``torch.Generator`` (same seed, same episodes).
+        device (torch.device or str, optional): where every tensor lives. Defaults to ``"cpu"``.
+        compile_dynamics (bool, optional): run the step's arithmetic through
+            ``torch.compile`` (about 1.7x faster at thousands of envs; the first step then
+            takes up to ~30 s to compile). Not TorchRL's ``compile=``, which compiles the
+            whole ``step_and_maybe_reset``.
+            Defaults to ``False``.
+        **parameters: any field of :class:`effcov.params.TaskParams` (the paper's values are
+            the defaults), validated at construction (``ValueError`` names the parameter).
+
+    Actions outside [-1, 1] are clipped; a NaN or infinite action raises ``ValueError``
+    naming the env and agent. Keys under ``next`` also hold ``lambda2`` [B, 1] (float32 of
+    the exact float64 value), ``connected`` [B, 1], ``boundary_hit`` [B, 1] and
+    ``coverage_rate`` [B, 1] (M*/M after the move).
+
+    ``reset`` with a tensordict holding ``("agents", "position")`` and/or
+    ``("pois", "position")`` starts from that layout (for the envs in ``_reset`` if given);
+    automatic resets inside rollouts and collectors never see these keys.
+
+    Examples:
+        >>> from torchrl.envs.utils import check_env_specs
+        >>> env = EffectiveCoverageEnv(n_envs=8, seed=0)
+        >>> check_env_specs(env)
+        >>> td = env.rollout(5)
+        >>> td["next", "agents", "reward"].shape
+        torch.Size([8, 5, 4, 1])
+    """
+
+    _supports_set_state = True
+
+    def __init__(
+        self,
+        n_envs: int = 1,
+        *,
+        seed: int | None = None,
+        device: torch.device | str = "cpu",
+        compile_dynamics: bool = False,
+        **parameters,
+    ) -> None:
+        if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
+            raise ValueError(f"n_envs={n_envs!r} must be an integer >= 1.")
+        self.params: TaskParams = make_params(**parameters)
+        super().__init__(device=device, batch_size=torch.Size([n_envs]))
+        p = self.params
+        self.n_envs = n_envs
+        self.n_agents = p.n_agents
+        self.n_pois = p.n_pois
+        self._desired_col = torch.tensor(p.desired_coverage_list, device=self.device).unsqueeze(
+            -1
+        )  # E*, [M, 1] (batch-last)
+        half = p.boundary_size / 2
+        centre = p.workspace_size / 2
+        self._bounds = (centre - half, centre + half)
+        self._pairs = geometry.pair_indices(p.n_agents, self.device)
+        self._use_table = 2 <= p.n_agents <= geometry.LOOKUP_MAX_AGENTS
+        if self._use_table:
+            self._lambda2_table = geometry.lambda2_table(p.n_agents, self.device).float()
+            self._edge_weights = (
+                2.0 ** torch.arange(self._pairs.shape[1], device=self.device)
+            ).unsqueeze(0)  # [1, P]
+        k = p.coverage_substeps
+        self._substep_fractions = (
+            torch.arange(1, k + 1, device=self.device, dtype=torch.float32) / k
+        ).view(1, k, 1, 1)
+        self._fixed_pois = None
+        if p.poi_layout == "fixed":
+            gen = torch.Generator().manual_seed(p.poi_seed)
+            self._fixed_pois = (torch.rand(p.n_pois, 2, generator=gen) * p.workspace_size).to(
+                self.device
+            )
+        self._scratch: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._advance = self._advance_eager
+        if compile_dynamics:
+            self._advance = torch.compile(self._advance_eager)
+        self._make_specs()
+        self._generator = torch.Generator(device=self.device)
+        self.set_seed(
+            seed if seed is not None else int(torch.empty((), dtype=torch.int64).random_())
+        )
+
+    # ------------------------------------------------------------------ specs
+    def _make_specs(self) -> None:
+        b, n, m = self.n_envs, self.n_agents, self.n_pois
+        bs = (b,)
+        flag = lambda: Categorical(2, (b, 1), dtype=torch.bool, device=self.device)  # noqa: E731
+        self.observation_spec = Composite(
+            agents=Composite(
+                observation=Unbounded((b, n, observation_size(self.params)), device=self.device),
+                position=Unbounded((b, n, 2), device=self.device),
+                shape=(b, n),
+            ),
+            pois=Composite(
+                position=Unbounded((b, m, 2), device=self.device),
+                coverage=Unbounded((b, m), device=self.device),
+                shape=(b, m),
+            ),
+            state=Unbounded((b, state_size(self.params)), device=self.device),
+            step_count=Bounded(
+                0, self.params.max_steps, (b, 1), dtype=torch.int64, device=self.device
+            ),
+            lambda2=Unbounded((b, 1), device=self.device),
+            connected=flag(),
+            boundary_hit=flag(),
+            coverage_rate=Bounded(0.0, 1.0, (b, 1), device=self.device),
+            shape=bs,
+        )
+        self.action_spec = Composite(
+            agents=Composite(
+                action=Bounded(-1.0, 1.0, (b, n, 2), device=self.device), shape=(b, n)
+            ),
+            shape=bs,
+        )
+        self.reward_spec = Composite(
+            agents=Composite(reward=Unbounded((b, n, 1), device=self.device), shape=(b, n)),
+            shape=bs,
+        )
+        self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=bs)
+
+    # ------------------------------------------------------------------ seeding
+    def _set_seed(self, seed: int | None) -> None:
+        self._generator.manual_seed(int(seed) % (2**63))
+
+    @property
+    def generator(self) -> torch.Generator:
+        """The env's random generator (its ``get_state``/``set_state`` go in checkpoints)."""
+        return self._generator
+
+    def _rand(self, *shape: int) -> torch.Tensor:
+        return torch.rand(*shape, generator=self._generator, device=self.device)
+
+    # ------------------------------------------------------------------ reset
+    def _sample_agents(self) -> torch.Tensor:
+        b, n, w = self.n_envs, self.n_agents, self.params.workspace_size
+        if self.params.agent_init == "uniform":
+            return self._rand(b, n, 2) * w
+        # A random tree: agent i lands uniformly in the R-disk of a random earlier agent,
+        # projected onto W (a projection onto a convex set cannot stretch an edge), so the
+        # group starts connected. The loop runs over agents, once per reset.
+        pos = torch.empty(b, n, 2, device=self.device)
+        pos[:, 0] = self._rand(b, 2) * w
+        u = self._rand(b, n, 3)
+        for i in range(1, n):
+            parent = (u[:, i, 0] * i).long().clamp_max(i - 1)
+            radius = self.params.comm_range * u[:, i, 1].sqrt()
+            angle = 2 * math.pi * u[:, i, 2]
+            offset = torch.stack([radius * angle.cos(), radius * angle.sin()], -1)
+            anchor = pos[torch.arange(b, device=self.device), parent]
+            pos[:, i] = (anchor + offset).clamp(0.0, w)
+        return pos
+
+    def _sample_pois(self) -> torch.Tensor:
+        if self._fixed_pois is not None:
+            return _batch_last(self._fixed_pois.expand(self.n_envs, -1, -1)).permute(2, 1, 0)
+        return self._rand(2, self.n_pois, self.n_envs).permute(2, 1, 0) * self.params.workspace_size
+
+    def _reset(self, tensordict: TensorDictBase | None = None, set_state: bool = False, **kwargs):
+        agents = tensordict.get(("agents", "position"), None) if tensordict is not None else None
+        pois = tensordict.get(("pois", "position"), None) if tensordict is not None else None
+        if set_state and agents is None and pois is None:
+            raise ValueError(
+                "reset(set_state=True) needs ('agents', 'position') and/or ('pois', 'position')."
+            )
+        agents = self._sample_agents() if agents is None else self._check_layout(agents, "agents")
+        pois = self._sample_pois() if pois is None else self._check_layout(pois, "pois")
+        out = self._observe(
+            _batch_last(agents),
+            _batch_last(pois),
+            torch.zeros(self.n_pois, self.n_envs, device=self.device),
+        )
+        zeros = torch.zeros(self.n_envs, 1, dtype=torch.bool, device=self.device)
+        out.update(
+            step_count=torch.zeros(self.n_envs, 1, dtype=torch.int64, device=self.device),
+            boundary_hit=zeros,
+            done=zeros.clone(),
+            terminated=zeros.clone(),
+            truncated=zeros.clone(),
+        )
+        return self._pack(out)
+
+    def _check_layout(self, value: torch.Tensor, group: str) -> torch.Tensor:
+        count = self.n_agents if group == "agents" else self.n_pois
+        expected = (self.n_envs, count, 2)
+        if tuple(value.shape) != expected:
+            raise ValueError(
+                f"reset layout ({group!r}, 'position') has shape {tuple(value.shape)}, "
+                f"expected {expected}."
+            )
+        if not torch.isfinite(value).all():
+            raise ValueError(f"reset layout ({group!r}, 'position') holds NaN or inf.")
+        return value.to(self.device, torch.float32).clone()
+
+    # ------------------------------------------------------------------ step
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get(("agents", "action"))
+        self._check_action(action)
+        out = self._advance(
+            _batch_last(tensordict.get(("agents", "position"))),
+            _batch_last(action),
+            _batch_last(tensordict.get(("pois", "position"))),
+            tensordict.get(("pois", "coverage")).t(),
+            tensordict.get("step_count"),
+        )
+        return self._pack(out)
+
+    def _advance_eager(
+        self,
+        xy: torch.Tensor,
+        action: torch.Tensor,
+        pois: torch.Tensor,
+        coverage: torch.Tensor,
+        step_count: torch.Tensor,
+    ) -> dict[str, torch.Tensor]:
+        """One step on batch-last tensors: agents [2, N, B], action [2, N, B], PoIs [2, M, B],
+        coverage [M, B], step_count [B, 1]. Returns the output tensors by key."""
+        p = self.params
+        new_xy = xy + self._displacement(action.clamp(-1.0, 1.0))
+        coverage = coverage + self._coverage_increment(xy, new_xy, pois)
+        out = self._observe(new_xy, pois, coverage)
+        step_count = step_count + 1
+        lo, hi = self._bounds
+        boundary_hit = ((new_xy.amin((0, 1)) < lo) | (new_xy.amax((0, 1)) > hi)).unsqueeze(-1)
+        reward = out["coverage_rate"] * (p.coverage_reward * self.n_pois)
+        if p.connectivity_penalty != 0:
+            reward = reward + (~out["connected"]) * p.connectivity_penalty
+        terminated = boundary_hit
+        if p.terminate_on_full_coverage:
+            terminated = terminated | (out["coverage_rate"] >= 1.0)
+        truncated = step_count >= p.max_steps
+        out.update(
+            step_count=step_count,
+            boundary_hit=boundary_hit,
+            reward=reward.unsqueeze(-1).expand(self.n_envs, self.n_agents, 1),
+            terminated=terminated,
+            truncated=truncated,
+            done=terminated | truncated,
+        )
+        return out
+
+    def _check_action(self, action: torch.Tensor) -> None:
+        if torch.isfinite(action.sum()):  # one reduction; NaN and inf propagate to the sum
+            return
+        bad = (~torch.isfinite(action)).any(-1).nonzero()
+        if len(bad):
+            env, agent = bad[0].tolist()
+            raise ValueError(
+                f"non-finite action {action[env, agent].tolist()} for env {env}, agent {agent}."
+            )
+
+    def _displacement(self, a: torch.Tensor) -> torch.Tensor:
+        """Displacement [2, N, B] of an action in [-1, 1], laid out [2, N, B]."""
+        p = self.params
+        if p.action_mode == "polar":
+            heading = a[0] * math.pi
+            dist = (a[1] + 1.0) * (p.max_distance / 2)
+            return torch.stack([dist * heading.cos(), dist * heading.sin()])
+        norm = (a[0].square() + a[1].square()).sqrt()
+        if p.action_mode == "cartesian":
+            # d_max a, scaled down to norm d_max if longer
+            return a * (p.max_distance / norm.clamp_min(1.0))
+        # waypoint: target x + waypoint_range a, approached by at most d_max
+        length = norm * p.waypoint_range
+        return a * (p.waypoint_range * (p.max_distance / length.clamp_min(p.max_distance)))
+
+    def _coverage_increment(
+        self, xy: torch.Tensor, new_xy: torch.Tensor, pois: torch.Tensor
+    ) -> torch.Tensor:
+        """dt * sum_i P(x_i, p_j) after the move (or at K substeps): [M, B].
+
+        The [K N, M, B] temporaries live in two scratch buffers reused every step: fresh
+        megabyte-sized allocations cost more than the arithmetic (page faults on CPU).
+        """
+        p = self.params
+        k = p.coverage_substeps
+        if k == 1:
+            pts = new_xy  # [2, N, B]
+        else:
+            pts = (xy.unsqueeze(1) + self._substep_fractions * (new_xy - xy).unsqueeze(1)).flatten(
+                1, 2
+            )  # [2, K N, B]
+        shape = (pts.shape[1], self.n_pois, pts.shape[2])
+        if self._scratch is None or self._scratch[0].shape != shape:
+            self._scratch = (pts.new_empty(shape), pts.new_empty(shape))
+        l2, dy = self._scratch
+        torch.sub(pts[0].unsqueeze(1), pois[0].unsqueeze(0), out=l2)
+        torch.sub(pts[1].unsqueeze(1), pois[1].unsqueeze(0), out=dy)
+        l2.mul_(l2).addcmul_(dy, dy)  # squared distance l
+        quality = geometry.sensing_quality_(l2, p.sensing_radius, p.peak_sensing)
+        return quality.sum(0).mul_(p.dt / k)
+
+    def _connectivity(self, xy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """lambda2 [B, 1] (float32) and connected [B, 1] of agents laid out [2, N, B]."""
+        n = self.n_agents
+        if n == 1:
+            lam = torch.zeros(self.n_envs, 1, device=self.device)
+            return lam, torch.ones(self.n_envs, 1, dtype=torch.bool, device=self.device)
+        if self._use_table:
+            d = xy.index_select(1, self._pairs[0]).sub_(xy.index_select(1, self._pairs[1]))
+            sq = d[0].square_().add_(d[1].square_())  # [P, B]
+            edges = (sq <= self.params.comm_range**2).float()
+            code = torch.mm(self._edge_weights, edges).squeeze(0).long()  # [B]
+            lam = self._lambda2_table[code].unsqueeze(-1)
+        else:
+            adj = geometry.adjacency(xy.permute(2, 1, 0), self.params.comm_range)
+            lam = geometry.lambda2_eig(adj).float().unsqueeze(-1)
+        return lam, geometry.is_connected(lam, n)
+
+    def _observe(
+        self, xy: torch.Tensor, pois: torch.Tensor, coverage: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
+        """What the agents and the critic see of agents [2, N, B], PoIs [2, M, B] and
+        coverage [M, B]: the tensors of reset's and step's output, by key."""
+        n_covered = (coverage >= self._desired_col).sum(0, dtype=torch.float32)  # [B]
+        lam, connected = self._connectivity(xy)
+        progress = coverage / self._desired_col  # E_j / E*_j, [M, B]
+        agent_pos = xy.permute(2, 1, 0)  # [B, N, 2] views of the batch-last tensors
+        poi_pos = pois.permute(2, 1, 0)
+        deficit = (1.0 - progress).clamp_min(0.0).t()
+        state = [xy.transpose(0, 1).reshape(-1, self.n_envs), progress]
+        if self.params.state == "positions_coverage_pois":
+            state.append(pois.transpose(0, 1).reshape(-1, self.n_envs))
+        return {
+            "position": agent_pos,
+            "observation": observe(self.params, agent_pos, poi_pos, deficit),
+            "poi_position": poi_pos,
+            "coverage": coverage.t(),
+            "state": torch.cat(state, 0).t(),  # (x_0, y_0, x_1, ...), E/E*, (PoIs)
+            "lambda2": lam,
+            "connected": connected,
+            "coverage_rate": (n_covered / self.n_pois).unsqueeze(-1),
+        }
+
+    def _pack(self, out: dict[str, torch.Tensor]) -> TensorDict:
+        """The output tensordict of reset and step from :meth:`_observe`'s tensors and more."""
+        b, n, m = self.n_envs, self.n_agents, self.n_pois
+        agents = {"position": out.pop("position"), "observation": out.pop("observation")}
+        if "reward" in out:
+            agents["reward"] = out.pop("reward")
+        pois = {"position": out.pop("poi_position"), "coverage": out.pop("coverage")}
+        out["agents"] = TensorDict._new_unsafe(agents, batch_size=(b, n), device=self.device)
+        out["pois"] = TensorDict._new_unsafe(pois, batch_size=(b, m), device=self.device)
+        return TensorDict._new_unsafe(out, batch_size=(b,), device=self.device)
+
+
+def _batch_last(x: torch.Tensor) -> torch.Tensor:
+    """[B, K, 2] -> contiguous [2, K, B] (free when ``x`` is already such a view)."""
+    return x.permute(2, 1, 0).contiguous()

@@ -1,0 +1,150 @@
+"""Geometry and graph maths of the task: the sensing model (eq. 1) and algebraic connectivity.
+
+Everything here is a pure tensor function that broadcasts over any leading batch dimensions,
+so the env, the baseline controllers and the tests share one implementation.
+
+Connectivity is the paper's test lambda2(L) > 0 on the binary range graph
+A_ik = 1 iff i != k and ||x_i - x_k|| <= R, with L = D - A. For up to
+:data:`LOOKUP_MAX_AGENTS` agents, lambda2 is read from a table holding the exact (float64)
+value for every one of the 2^(N(N-1)/2) possible graphs, so a step costs one gather instead of
+a batched eigen-decomposition; above that it falls back to ``torch.linalg.eigvalsh`` in float64.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import torch
+
+CONNECTED_TOL = 1e-6
+"""A graph is connected iff lambda2 > CONNECTED_TOL (DESIGN.md)."""
+
+LOOKUP_MAX_AGENTS = 6
+"""Largest team whose lambda2 comes from the exact lookup table (2^15 graphs for 6 agents)."""
+
+
+def sensing_quality(
+    sq_dist: torch.Tensor, sensing_radius: float, peak_sensing: float
+) -> torch.Tensor:
+    """Sensing quality of eq. (1) from the squared agent-PoI distance ``l``.
+
+    ``P = M_p / r^4 (l - r^2)^2`` if ``l <= r^2``, else 0.
+
+    Examples:
+        >>> import torch
+        >>> sensing_quality(torch.tensor([0.0, 0.64, 1.0]), 0.8, 1.0)
+        tensor([1., 0., 0.])
+    """
+    r2 = sensing_radius * sensing_radius
+    return (r2 - sq_dist).clamp_min(0.0).square() * (peak_sensing / (r2 * r2))
+
+
+def sensing_quality_(
+    sq_dist: torch.Tensor, sensing_radius: float, peak_sensing: float
+) -> torch.Tensor:
+    """In-place :func:`sensing_quality`: overwrites and returns ``sq_dist``."""
+    r2 = sensing_radius * sensing_radius
+    return (
+        torch.sub(r2, sq_dist, out=sq_dist).clamp_min_(0.0).square_().mul_(peak_sensing / (r2 * r2))
+    )
+
+
+def pairwise_sq_distances(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Squared distances between points ``a`` [..., N, 2] and ``b`` [..., M, 2]: [..., N, M].
+
+    Computed coordinate by coordinate (exact: a point at zero distance gives exactly 0).
+    """
+    dx = a[..., :, None, 0] - b[..., None, :, 0]
+    dy = a[..., :, None, 1] - b[..., None, :, 1]
+    return dx * dx + dy * dy
+
+
+def adjacency(positions: torch.Tensor, comm_range: float) -> torch.Tensor:
+    """Binary range graph of ``positions`` [..., N, 2]: bool [..., N, N], no self-loops."""
+    n = positions.shape[-2]
+    within = pairwise_sq_distances(positions, positions) <= comm_range * comm_range
+    return within & ~torch.eye(n, dtype=torch.bool, device=positions.device)
+
+
+def laplacian(adj: torch.Tensor, dtype: torch.dtype = torch.float64) -> torch.Tensor:
+    """Graph Laplacian ``L = D - A`` of an adjacency [..., N, N]."""
+    a = adj.to(dtype)
+    return torch.diag_embed(a.sum(-1)) - a
+
+
+def lambda2_eig(adj: torch.Tensor) -> torch.Tensor:
+    """Second-smallest Laplacian eigenvalue of ``adj`` [..., N, N] by ``eigvalsh`` in float64.
+
+    Returns float64 [...]; 0 for a single agent.
+    """
+    if adj.shape[-1] < 2:
+        return torch.zeros(adj.shape[:-2], dtype=torch.float64, device=adj.device)
+    return torch.linalg.eigvalsh(laplacian(adj))[..., 1]
+
+
+def pair_indices(n_agents: int, device: torch.device | str = "cpu") -> torch.Tensor:
+    """The pairs (i, k), i < k, in row-major order: long [2, N(N-1)/2]."""
+    return torch.triu_indices(n_agents, n_agents, offset=1, device=device)
+
+
+@functools.lru_cache(maxsize=8)
+def _lambda2_table_cpu(n_agents: int) -> torch.Tensor:
+    pairs = pair_indices(n_agents)
+    n_pairs = pairs.shape[1]
+    codes = torch.arange(2**n_pairs)
+    bits = (codes[:, None] >> torch.arange(n_pairs)) & 1
+    adj = torch.zeros(2**n_pairs, n_agents, n_agents, dtype=torch.bool)
+    adj[:, pairs[0], pairs[1]] = bits.bool()
+    adj = adj | adj.transpose(-1, -2)
+    return lambda2_eig(adj)
+
+
+def lambda2_table(n_agents: int, device: torch.device | str = "cpu") -> torch.Tensor:
+    """lambda2 of every graph on ``n_agents`` nodes, indexed by the bit code of its edges.
+
+    Bit ``p`` of the code is the edge ``pair_indices(n_agents)[:, p]``. float64 [2^(N(N-1)/2)].
+
+    Examples:
+        >>> lambda2_table(2)  # no edge, one edge
+        tensor([0., 2.], dtype=torch.float64)
+    """
+    if not 2 <= n_agents <= LOOKUP_MAX_AGENTS:
+        raise ValueError(
+            f"n_agents={n_agents}: the lambda2 table exists for 2 to {LOOKUP_MAX_AGENTS} agents."
+        )
+    return _lambda2_table_cpu(n_agents).to(device)
+
+
+def lambda2(adj: torch.Tensor) -> torch.Tensor:
+    """Algebraic connectivity of the graphs ``adj`` (bool [..., N, N], symmetric): float64 [...].
+
+    Exact lookup for N <= :data:`LOOKUP_MAX_AGENTS`, float64 ``eigvalsh`` above.
+
+    Examples:
+        >>> import torch
+        >>> path = torch.tensor([[0, 1, 0], [1, 0, 1], [0, 1, 0]], dtype=torch.bool)
+        >>> round(lambda2(path).item(), 6)  # path graph on 3 nodes: 1
+        1.0
+    """
+    n = adj.shape[-1]
+    if n < 2 or n > LOOKUP_MAX_AGENTS:
+        return lambda2_eig(adj)
+    pairs = pair_indices(n, adj.device)
+    edges = adj[..., pairs[0], pairs[1]]
+    return lambda2_table(n, adj.device)[edge_code(edges)]
+
+
+def edge_code(edges: torch.Tensor, dim: int = -1) -> torch.Tensor:
+    """Bit code of edge indicators ``edges`` (bool, the pairs along ``dim``): long."""
+    n_pairs = edges.shape[dim]
+    shape = [1] * edges.ndim
+    shape[dim] = n_pairs
+    weights = (2 ** torch.arange(n_pairs, device=edges.device)).view(shape)
+    return (edges.long() * weights).sum(dim)
+
+
+def is_connected(lambda2_value: torch.Tensor, n_agents: int) -> torch.Tensor:
+    """Connectivity from lambda2 (DESIGN.md: lambda2 > 1e-6; a single agent is connected)."""
+    if n_agents == 1:
+        return torch.ones_like(lambda2_value, dtype=torch.bool)
+    return lambda2_value > CONNECTED_TOL

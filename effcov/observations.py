@@ -1,0 +1,107 @@
+"""Named observation features of an agent, and the critic's state.
+
+An observation is the concatenation of the features listed in ``TaskParams.observation``
+(see :data:`effcov.params.OBSERVATION_FEATURES`), each a pure function of the physical
+state. Relative positions are ``other - own``; a PoI's deficit is ``max(E* - E, 0) / E*``
+(1 for an untouched PoI, 0 for a covered one). A connected team can share its coverage map,
+which is what makes deficits a fair decentralised input.
+
+| feature | per agent | size |
+|---|---|---|
+| ``own_position`` | x_i (the paper's observation) | 2 |
+| ``agents_all`` | x_k - x_i for every other agent k, in index order | 2 (N-1) |
+| ``agents_in_range`` | the same, zeroed beyond R, plus a 0/1 in-range flag | 3 (N-1) |
+| ``pois_all`` | p_j - x_i and deficit_j for every PoI | 3 M |
+| ``pois_nearest`` | the K nearest PoIs, under-covered ones first, nearest first | 3 K |
+| ``pois_in_radius`` | every PoI, zeroed beyond ``perception_radius``, plus a flag | 4 M |
+"""
+
+from __future__ import annotations
+
+import torch
+
+from effcov.params import TaskParams
+
+
+def feature_size(name: str, params: TaskParams) -> int:
+    """Width of feature ``name`` for the task ``params``."""
+    n, m = params.n_agents, params.n_pois
+    return {
+        "own_position": 2,
+        "agents_all": 2 * (n - 1),
+        "agents_in_range": 3 * (n - 1),
+        "pois_all": 3 * m,
+        "pois_nearest": 3 * params.n_nearest_pois,
+        "pois_in_radius": 4 * m,
+    }[name]
+
+
+def observation_size(params: TaskParams) -> int:
+    """Width of an agent's observation."""
+    return sum(feature_size(f, params) for f in params.observation_features)
+
+
+def state_size(params: TaskParams) -> int:
+    """Width of the critic's state: 2N positions, M coverage levels, optionally 2M PoI positions."""
+    size = 2 * params.n_agents + params.n_pois
+    if params.state == "positions_coverage_pois":
+        size += 2 * params.n_pois
+    return size
+
+
+def _others(n: int, device: torch.device) -> torch.Tensor:
+    """Index [N, N-1] of the other agents of each agent, in index order."""
+    idx = torch.arange(n, device=device)
+    return idx.expand(n, n)[~torch.eye(n, dtype=torch.bool, device=device)].view(n, n - 1)
+
+
+def observe(
+    params: TaskParams,
+    agent_pos: torch.Tensor,
+    poi_pos: torch.Tensor,
+    deficit: torch.Tensor,
+) -> torch.Tensor:
+    """Observations [B, N, obs] from agent positions [B, N, 2], PoIs [B, M, 2], deficits [B, M]."""
+    features = params.observation_features
+    if features == ("own_position",):
+        return agent_pos
+    b, n, _ = agent_pos.shape
+    parts = []
+    agent_rel = None
+    poi_rel = None
+    for name in features:
+        if name == "own_position":
+            parts.append(agent_pos)
+        elif name in ("agents_all", "agents_in_range"):
+            if agent_rel is None:
+                others = agent_pos[:, _others(n, agent_pos.device)]  # [B, N, N-1, 2]
+                agent_rel = others - agent_pos.unsqueeze(2)
+            if name == "agents_all":
+                parts.append(agent_rel.reshape(b, n, -1))
+            else:
+                near = (agent_rel.square().sum(-1, keepdim=True) <= params.comm_range**2).to(
+                    agent_pos.dtype
+                )
+                parts.append(torch.cat([agent_rel * near, near], -1).reshape(b, n, -1))
+        else:
+            if poi_rel is None:
+                poi_rel = poi_pos.unsqueeze(1) - agent_pos.unsqueeze(2)  # [B, N, M, 2]
+                poi_def = deficit.unsqueeze(1).expand(b, n, -1).unsqueeze(-1)  # [B, N, M, 1]
+            if name == "pois_all":
+                parts.append(torch.cat([poi_rel, poi_def], -1).reshape(b, n, -1))
+            elif name == "pois_in_radius":
+                seen = (poi_rel.square().sum(-1, keepdim=True) <= params.perception_radius**2).to(
+                    agent_pos.dtype
+                )
+                parts.append(
+                    torch.cat([poi_rel * seen, poi_def * seen, seen], -1).reshape(b, n, -1)
+                )
+            else:  # pois_nearest
+                dist = poi_rel.square().sum(-1)
+                covered = poi_def.squeeze(-1) <= 0
+                # covered PoIs sort after every under-covered one
+                order = (dist + covered * 1e9).argsort(-1)[..., : params.n_nearest_pois]
+                rel = poi_rel.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))
+                dfc = poi_def.gather(2, order.unsqueeze(-1))
+                parts.append(torch.cat([rel, dfc], -1).reshape(b, n, -1))
+    return torch.cat(parts, -1)

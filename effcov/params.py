@@ -1,0 +1,200 @@
+"""The task's parameters (DESIGN.md, preset ``paper``) and their validation.
+
+:class:`TaskParams` is a plain dataclass: the env builds one from its keyword arguments, and
+the Hydra schema of ``conf/env`` is this very class, so a name means the same thing everywhere.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+ACTION_MODES = ("polar", "cartesian", "waypoint")
+AGENT_INITS = ("uniform", "connected")
+POI_LAYOUTS = ("random", "fixed")
+STATE_MODES = ("positions_coverage", "positions_coverage_pois")
+OBSERVATION_FEATURES = (
+    "own_position",
+    "agents_all",
+    "agents_in_range",
+    "pois_all",
+    "pois_nearest",
+    "pois_in_radius",
+)
+OBSERVATION_PRESETS = {
+    "position": ("own_position",),
+    "local": ("own_position", "agents_in_range", "pois_nearest"),
+    "full": ("own_position", "agents_all", "pois_all"),
+}
+
+
+@dataclass
+class TaskParams:
+    """Every parameter of :class:`effcov.EffectiveCoverageEnv`, with the paper's defaults.
+
+    Task (paper Sec. II-IV): ``n_agents`` N, ``n_pois`` M, ``workspace_size`` W (the square
+    [0, W]^2), ``boundary_size`` (virtual boundary, a square of that side centred on W),
+    ``sensing_radius`` r, ``comm_range`` R, ``peak_sensing`` M_p, ``desired_coverage`` E*
+    (scalar or one per PoI), ``coverage_reward`` c*, ``connectivity_penalty`` p* (<= 0; 0 is
+    NCA), ``max_steps`` T, ``dt``, ``max_distance`` d_max.
+
+    Options: ``action_mode`` (``polar``: the paper's heading/distance; ``cartesian``: a
+    displacement; ``waypoint``: a target point ``x + waypoint_range * a`` approached at most
+    d_max per step, so a zero action hovers), ``observation`` (a preset name of
+    :data:`OBSERVATION_PRESETS` or a list of :data:`OBSERVATION_FEATURES`), ``n_nearest_pois``
+    (K of ``pois_nearest``), ``perception_radius`` (of ``pois_in_radius``), ``state``,
+    ``agent_init``, ``poi_layout`` (``fixed``: one layout drawn from ``poi_seed``),
+    ``coverage_substeps`` K, ``terminate_on_full_coverage``.
+    """
+
+    n_agents: int = 4
+    n_pois: int = 20
+    workspace_size: float = 10.0
+    boundary_size: float = 30.0
+    sensing_radius: float = 0.8
+    comm_range: float = 2.0
+    peak_sensing: float = 1.0
+    desired_coverage: Any = 4.0
+    coverage_reward: float = 0.1
+    connectivity_penalty: float = -1.0
+    max_steps: int = 120
+    dt: float = 1.0
+    max_distance: float = 1.0
+    action_mode: str = "polar"
+    waypoint_range: float = 3.0
+    observation: Any = "position"
+    n_nearest_pois: int = 5
+    perception_radius: float = 3.0
+    state: str = "positions_coverage"
+    agent_init: str = "uniform"
+    poi_layout: str = "random"
+    poi_seed: int = 0
+    coverage_substeps: int = 1
+    terminate_on_full_coverage: bool = False
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    @property
+    def observation_features(self) -> tuple[str, ...]:
+        """The observation as a tuple of feature names (a preset resolved)."""
+        if isinstance(self.observation, str):
+            return OBSERVATION_PRESETS[self.observation]
+        return tuple(self.observation)
+
+    @property
+    def desired_coverage_list(self) -> list[float]:
+        """E* as one float per PoI."""
+        if isinstance(self.desired_coverage, (int, float)):
+            return [float(self.desired_coverage)] * self.n_pois
+        return [float(v) for v in self.desired_coverage]
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first parameter that is out of its allowed range."""
+        for name in ("n_agents", "n_pois", "max_steps", "coverage_substeps", "n_nearest_pois"):
+            _check_int(name, getattr(self, name), minimum=1)
+        for name in (
+            "workspace_size",
+            "boundary_size",
+            "sensing_radius",
+            "comm_range",
+            "peak_sensing",
+            "dt",
+            "max_distance",
+            "waypoint_range",
+            "perception_radius",
+        ):
+            _check_positive(name, getattr(self, name))
+        if self.boundary_size < self.workspace_size:
+            raise ValueError(
+                f"boundary_size={self.boundary_size} is smaller than workspace_size="
+                f"{self.workspace_size}: the virtual boundary must contain the workspace."
+            )
+        _check_real("coverage_reward", self.coverage_reward)
+        _check_real("connectivity_penalty", self.connectivity_penalty)
+        if self.connectivity_penalty > 0:
+            raise ValueError(
+                f"connectivity_penalty={self.connectivity_penalty} must be <= 0 "
+                "(a penalty; 0 gives the NCA task)."
+            )
+        if isinstance(self.desired_coverage, (int, float)) and not isinstance(
+            self.desired_coverage, bool
+        ):
+            _check_positive("desired_coverage", self.desired_coverage)
+        else:
+            values = list(self.desired_coverage) if _is_sequence(self.desired_coverage) else None
+            if values is None or len(values) != self.n_pois:
+                raise ValueError(
+                    f"desired_coverage={self.desired_coverage!r} must be a positive number or a "
+                    f"list of n_pois={self.n_pois} positive numbers."
+                )
+            for v in values:
+                _check_positive("desired_coverage", v)
+        _check_choice("action_mode", self.action_mode, ACTION_MODES)
+        _check_choice("state", self.state, STATE_MODES)
+        _check_choice("agent_init", self.agent_init, AGENT_INITS)
+        _check_choice("poi_layout", self.poi_layout, POI_LAYOUTS)
+        if isinstance(self.observation, str):
+            _check_choice("observation", self.observation, tuple(OBSERVATION_PRESETS))
+        elif _is_sequence(self.observation) and len(self.observation) > 0:
+            for feature in self.observation:
+                _check_choice("observation", feature, OBSERVATION_FEATURES)
+            if len(set(self.observation)) != len(self.observation):
+                raise ValueError(f"observation={list(self.observation)} repeats a feature.")
+        else:
+            raise ValueError(
+                f"observation={self.observation!r} must be a preset name "
+                f"{tuple(OBSERVATION_PRESETS)} or a non-empty list of features "
+                f"{OBSERVATION_FEATURES}."
+            )
+        if "pois_nearest" in self.observation_features and self.n_nearest_pois > self.n_pois:
+            raise ValueError(
+                f"n_nearest_pois={self.n_nearest_pois} must be <= n_pois={self.n_pois} "
+                "for the pois_nearest feature."
+            )
+        if not isinstance(self.terminate_on_full_coverage, bool):
+            raise ValueError(
+                f"terminate_on_full_coverage={self.terminate_on_full_coverage!r} must be a bool."
+            )
+        _check_int("poi_seed", self.poi_seed, minimum=0)
+
+
+def param_names() -> set[str]:
+    """Names accepted by :class:`TaskParams`."""
+    return {f.name for f in fields(TaskParams)}
+
+
+def make_params(**kwargs: Any) -> TaskParams:
+    """:class:`TaskParams` from keyword arguments; unknown names raise ``ValueError``."""
+    unknown = set(kwargs) - param_names()
+    if unknown:
+        raise ValueError(
+            f"unknown env parameter(s) {sorted(unknown)}; allowed: {sorted(param_names())}"
+        )
+    return TaskParams(**kwargs)
+
+
+def _is_sequence(value: Any) -> bool:
+    return hasattr(value, "__len__") and hasattr(value, "__iter__") and not isinstance(value, str)
+
+
+def _check_real(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{name}={value!r} must be a finite number.")
+
+
+def _check_positive(name: str, value: Any) -> None:
+    _check_real(name, value)
+    if value <= 0:
+        raise ValueError(f"{name}={value!r} must be > 0.")
+
+
+def _check_int(name: str, value: Any, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{name}={value!r} must be an integer >= {minimum}.")
+
+
+def _check_choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name}={value!r} is not one of {allowed}.")
