@@ -1,0 +1,142 @@
+"""Env throughput: env-steps per second through ``env.step`` + ``step_mdp`` (the collectors' path).
+
+Each row builds one :class:`effcov.EffectiveCoverageEnv`, resets it, runs warm-up steps (with
+``--compile`` the first of them compiles and is not timed), then times enough steps for about
+``--seconds`` seconds. A step sets a fixed random action at ``("agents", "action")``, calls
+``env.step(td)`` and ``torchrl.envs.utils.step_mdp(td)``. Two fixed actions alternate, one the
+reverse of the other (heading + pi, same distance), so the agents shuttle back and forth
+around their uniform start: the range graph and the coverage stay typical of an episode, where
+one fixed action would drive every agent off to infinity. Episodes are not reset (the env
+keeps stepping past T), so the rows time the step alone.
+
+Rows: the paper preset at 1 to 16384 envs, then 1024 envs with more PoIs M and with more
+agents N (N > 6 leaves the exact lambda2 lookup table for ``eigvalsh``). Columns: env-steps/s
+(n_envs x steps / s), microseconds per ``step`` call, and nanoseconds per env-step per N*M
+agent-PoI pair (the sensing work's unit).
+
+Usage::
+
+    python bench/env_throughput.py                 # the full table (minutes: use a quiet machine)
+    python bench/env_throughput.py --quick         # two rows, a smoke test
+    python bench/env_throughput.py --compile --threads 8
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import time
+
+import torch
+import torchrl
+from torchrl.envs.utils import step_mdp
+
+from effcov import EffectiveCoverageEnv
+
+# (config name, n_envs, env parameters)
+ROWS = [
+    *[("paper", b, {}) for b in (1, 64, 1024, 4096, 16384)],
+    *[(f"pois M={m}", 1024, {"n_pois": m}) for m in (20, 200, 2000)],
+    *[(f"agents N={n}", 1024, {"n_agents": n}) for n in (4, 16, 64)],
+]
+QUICK_ROWS = [ROWS[1], ROWS[2]]  # paper at 64 and 1024 envs
+
+WARMUP_STEPS = 5
+PROBE_SECONDS = 0.1  # how long the step-time estimate that sizes the timed run takes
+
+
+def reversed_polar(action: torch.Tensor) -> torch.Tensor:
+    """The polar action going the opposite way: heading + pi (a0 +- 1), same distance."""
+    heading = action[..., 0]
+    back = torch.where(heading > 0, heading - 1.0, heading + 1.0)
+    return torch.stack([back, action[..., 1]], -1)
+
+
+def run_steps(env, td, actions, n_steps: int):
+    """``n_steps`` of action, ``env.step``, ``step_mdp``; returns the last tensordict."""
+    for t in range(n_steps):
+        td.set(("agents", "action"), actions[t % 2])
+        td = step_mdp(env.step(td))
+    return td
+
+
+def measure(n_envs: int, params: dict, seconds: float, compile_dynamics: bool) -> dict:
+    """Time one row: returns n_envs, N, M, steps run and the seconds they took."""
+    env = EffectiveCoverageEnv(n_envs, seed=0, compile_dynamics=compile_dynamics, **params)
+    gen = torch.Generator().manual_seed(0)
+    action = torch.rand(n_envs, env.n_agents, 2, generator=gen) * 2 - 1
+    actions = (action, reversed_polar(action))
+    td = env.reset()
+    td = run_steps(env, td, actions, WARMUP_STEPS)  # with --compile, the first one compiles
+
+    probe_steps, start = 0, time.perf_counter()
+    while time.perf_counter() - start < PROBE_SECONDS or probe_steps < 2:
+        td = run_steps(env, td, actions, 2)  # keep the action parity
+        probe_steps += 2
+    per_step = (time.perf_counter() - start) / probe_steps
+    n_steps = max(2 * math.ceil(seconds / per_step / 2), 4)
+
+    start = time.perf_counter()
+    run_steps(env, td, actions, n_steps)
+    elapsed = time.perf_counter() - start
+    return {
+        "n_envs": n_envs,
+        "N": env.n_agents,
+        "M": env.n_pois,
+        "steps": n_steps,
+        "seconds": elapsed,
+    }
+
+
+def machine() -> str:
+    """CPU model, cores, threads and library versions, for the table's header."""
+    cpu = platform.processor() or "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return (
+        f"CPU: {cpu}, {os.cpu_count()} cores, torch threads {torch.get_num_threads()}, "
+        f"load average {load:.1f} (a busy machine skews the rows); "
+        f"torch {torch.__version__}, torchrl {torchrl.__version__}, Python "
+        f"{platform.python_version()}"
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="only a couple of rows")
+    parser.add_argument(
+        "--compile", action="store_true", help="compile_dynamics=True (torch.compile)"
+    )
+    parser.add_argument("--threads", type=int, default=None, help="torch.set_num_threads")
+    parser.add_argument("--seconds", type=float, default=1.5, help="timed seconds per row")
+    args = parser.parse_args(argv)
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
+
+    print(
+        f"# Env throughput (env.step + step_mdp){' with compile_dynamics' if args.compile else ''}"
+    )
+    print()
+    print(machine())
+    print()
+    print("| config | n_envs | N | M | env-steps/s | us per step call | ns per env-step per N*M |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for config, n_envs, params in QUICK_ROWS if args.quick else ROWS:
+        r = measure(n_envs, params, args.seconds, args.compile)
+        per_call = r["seconds"] / r["steps"]
+        per_pair = per_call / (r["n_envs"] * r["N"] * r["M"])
+        print(
+            f"| {config} | {r['n_envs']} | {r['N']} | {r['M']} "
+            f"| {r['n_envs'] / per_call:,.0f} | {per_call * 1e6:,.1f} | {per_pair * 1e9:.3f} |",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,22 @@
+# MADDPG: decentralised actors mu_i(o_i), centralised critics Q_i(S, a_1..a_N) (eq. 7-8).
+defaults:
+  - maddpg_schema
+n_envs: 64                     # envs collected in parallel; a batch is one episode of each
+total_frames: 1536000          # env-steps of training (64 envs x 120 steps x 200 batches)
+gamma: 0.95                    # discount (paper: best at 0.95-0.96)
+hidden_units: 64               # per hidden layer (paper: best at 64)
+depth: 2                       # hidden layers of actors and critics
+share_actor: false             # one actor for all agents (paper: one per agent)
+share_critic: false            # one critic for all agents (paper: one per agent)
+tau: 0.01                      # soft target update (paper)
+lr_actor: 0.001                # Adam learning rate of the actors
+lr_critic: 0.001               # Adam learning rate of the critics
+batch_size: 1024               # transitions per gradient step
+updates_per_batch: 64          # gradient steps per collected batch (7680 frames)
+buffer_size: 200000            # replay capacity (transitions, about 1700 episodes)
+max_grad_norm: 1.0             # gradient clipping
+preactivation_penalty: 0.001   # 1e-3 * mean(pre-tanh actor output^2), as MADDPG's code
+noise_sigma_init: 0.9          # Gaussian exploration noise, annealed linearly ...
+noise_sigma_end: 0.1           # ... to this ...
+noise_annealing_frames: 1000000  # ... over that many frames
+drop_boundary_episodes: true   # paper: episodes ending at the virtual boundary are not stored

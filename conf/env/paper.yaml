@@ -1,0 +1,27 @@
+# The paper's task (Sec. IV), DESIGN.md preset `paper`. Names are effcov.TaskParams'.
+defaults:
+  - schema
+n_agents: 4                    # N agents
+n_pois: 20                     # M points of interest
+workspace_size: 10.0           # W = [0, 10]^2
+boundary_size: 30.0            # virtual boundary [-10, 20]^2, centred on W
+sensing_radius: 0.8            # r, eq. (1)
+comm_range: 2.0                # R: link iff ||x_i - x_k|| <= R
+peak_sensing: 1.0              # M_p, eq. (1)
+desired_coverage: 4.0          # E*, per PoI (a number or a list of n_pois numbers)
+coverage_reward: 0.1           # c*, eq. (4)
+connectivity_penalty: -1.0     # p*, eq. (5); 0 is NCA
+max_steps: 120                 # T
+dt: 1.0                        # step duration in eq. (3)
+max_distance: 1.0              # d_max per step
+action_mode: polar             # polar (paper) | cartesian | waypoint
+waypoint_range: 3.0            # waypoint mode: target = x + waypoint_range * a
+observation: local             # position (paper) | local | full | a list of feature names
+n_nearest_pois: 5              # K of the pois_nearest feature
+perception_radius: 3.0         # radius of the pois_in_radius feature
+state: positions_coverage      # critic state: positions_coverage (paper) | positions_coverage_pois
+agent_init: uniform            # uniform (paper) | connected
+poi_layout: random             # random (paper, resampled each episode) | fixed
+poi_seed: 0                    # seed of the fixed PoI layout
+coverage_substeps: 1           # K points per move at which coverage accumulates
+terminate_on_full_coverage: false

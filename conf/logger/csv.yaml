@@ -1,0 +1,6 @@
+# CSV files under <run>/<run_name>/scalars (TorchRL's CSVLogger)
+defaults:
+  - schema
+backend: csv
+run_name: ${experiment_name}   # the logger's experiment name
+video: true                    # also write an evaluation GIF at each evaluation

@@ -1,0 +1,106 @@
+"""Evaluate a policy on seeded episodes and summarise metrics with bootstrap intervals.
+
+The same ``seed`` gives the same layouts (agents and PoIs) to every policy, so results of two
+policies pair episode by episode (:func:`torchrl.collectors.paired_comparison`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.collectors import bootstrap_estimate, paired_comparison
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from effcov.env import EffectiveCoverageEnv
+from effcov.metrics import episode_metrics
+
+SUMMARY_METRICS = ("coverage_rate", "connection_rate", "min_steps", "return")
+
+
+@torch.no_grad()
+def evaluate_policy(
+    policy: Callable[[TensorDictBase], TensorDictBase] | None,
+    env_params: dict,
+    *,
+    episodes: int = 100,
+    seed: int = 0,
+    device: torch.device | str = "cpu",
+) -> tuple[TensorDict, TensorDictBase]:
+    """Run ``episodes`` episodes in one batched env and measure each.
+
+    Args:
+        policy: a module writing ``("agents", "action")`` (run in deterministic mode), or
+            ``None`` for uniformly random actions.
+        env_params (dict): the task's parameters (:class:`effcov.TaskParams` fields).
+
+    Keyword Args:
+        episodes (int): number of episodes (one env each). Defaults to 100.
+        seed (int): the env seed; the same seed gives the same layouts. Defaults to 0.
+        device: where to run. Defaults to ``"cpu"``.
+
+    Returns:
+        the per-episode metrics [episodes] (see :func:`effcov.metrics.episode_metrics`) and
+        the rollout [episodes, T].
+
+    Examples:
+        >>> metrics, rollout = evaluate_policy(None, {"max_steps": 5}, episodes=4, seed=1)
+        >>> sorted(metrics.keys())[:2]
+        ['boundary_hit', 'completed']
+    """
+    env = EffectiveCoverageEnv(n_envs=episodes, seed=seed, device=device, **env_params)
+    if policy is None:
+        gen = torch.Generator(device=env.device).manual_seed(seed)
+
+        def policy(td):
+            shape = env.full_action_spec["agents", "action"].shape
+            action = torch.rand(shape, generator=gen, device=env.device) * 2 - 1
+            return td.set(("agents", "action"), action)
+
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        rollout = env.rollout(
+            env.params.max_steps, policy, break_when_any_done=False, auto_cast_to_device=True
+        )
+    return episode_metrics(rollout, env.params.max_steps), rollout
+
+
+def summarize(metrics: TensorDictBase, *, seed: int = 0) -> dict:
+    """Mean and bootstrap 95% interval of each metric, plus the boundary-hit rate.
+
+    Returns a JSON-ready dict ``{"coverage_rate": {"mean", "ci_low", "ci_high"}, ...,
+    "completed_rate": float, "boundary_hit_rate": float, "episodes": int}``.
+    """
+    gen = torch.Generator().manual_seed(seed)
+    out = {}
+    for key in SUMMARY_METRICS:
+        est = bootstrap_estimate(metrics[key].float().cpu(), statistic="mean", generator=gen)
+        out[key] = {
+            "mean": float(est["estimate"]),
+            "ci_low": float(est["ci_low"]),
+            "ci_high": float(est["ci_high"]),
+        }
+    out["completed_rate"] = float(metrics["completed"].float().mean())
+    out["boundary_hit_rate"] = float(metrics["boundary_hit"].float().mean())
+    out["episodes"] = int(metrics.batch_size[0])
+    return out
+
+
+def compare(first: TensorDictBase, second: TensorDictBase, *, seed: int = 0) -> dict:
+    """Paired comparison ``first - second`` per metric (same seeded episodes).
+
+    Returns ``{metric: {"difference", "ci_low", "ci_high", "probability_of_improvement"}}``.
+    """
+    gen = torch.Generator().manual_seed(seed)
+    out = {}
+    for key in SUMMARY_METRICS:
+        res = paired_comparison(
+            first[key].float().cpu(), second[key].float().cpu(), statistic="mean", generator=gen
+        )
+        out[key] = {
+            "difference": float(res["estimate"]),
+            "ci_low": float(res["ci_low"]),
+            "ci_high": float(res["ci_high"]),
+            "probability_of_improvement": float(res["probability_of_improvement"]),
+        }
+    return out

@@ -1,0 +1,174 @@
+"""The MADDPG trainer on tiny budgets: end to end, networks' dependencies, resume, configs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf, open_dict
+
+from effcov import EffectiveCoverageEnv
+from trainers.maddpg import REPLAY_KEYS, train  # noqa: F401  (registers the schemas)
+from trainers.models import ACTION_KEY, OBS_KEY, VALUE_KEY, load_policy, make_actor, make_critic
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+TINY = [
+    "algo.n_envs=4",
+    "env.max_steps=10",
+    "algo.total_frames=80",
+    "algo.updates_per_batch=2",
+    "algo.batch_size=16",
+    "algo.buffer_size=1000",
+    "algo.hidden_units=16",
+    "algo.noise_annealing_frames=200",
+    "eval.episodes=4",
+    "eval.final_episodes=4",
+    "eval.every_frames=40",
+    "checkpoint.every_frames=40",
+    "logger=csv",
+    "logger.video=false",
+    "progress=false",
+]
+
+
+def compose_cfg(*overrides: str):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose("maddpg", overrides=list(overrides))
+
+
+@pytest.mark.parametrize("experiment,penalty", [("cca", -1.0), ("nca", 0.0)])
+def test_experiment_trains_end_to_end_and_writes_summary(tmp_path, experiment, penalty):
+    cfg = compose_cfg(f"+experiment={experiment}", *TINY)
+    assert cfg.env.connectivity_penalty == penalty
+    summary = train(cfg, tmp_path)
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk["coverage_rate"] == pytest.approx(summary["coverage_rate"])
+    for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
+        assert set(on_disk[key]) == {"mean", "ci_low", "ci_high"}
+        assert on_disk[key]["ci_low"] <= on_disk[key]["mean"] <= on_disk[key]["ci_high"]
+    assert on_disk["frames"] == 80 and on_disk["updates"] == 4
+    assert 0.0 <= on_disk["boundary_hit_rate"] <= 1.0
+    assert list((tmp_path / "checkpoints").iterdir())
+    csv_files = list(tmp_path.rglob("*.csv"))
+    assert any(f.parent.name == "eval" and f.name == "coverage_rate.csv" for f in csv_files)
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, **OmegaConf.to_container(cfg.env))
+    policy = load_policy(tmp_path / "policy.pt", env)
+    assert policy(env.reset())[ACTION_KEY].abs().max() <= 1.0
+
+
+def _tiny_env(**kw):
+    return EffectiveCoverageEnv(n_envs=3, seed=0, observation="local", **kw)
+
+
+@pytest.mark.parametrize("share", [False, True])
+def test_each_actor_reads_only_its_own_observation(share):
+    env = _tiny_env()
+    actor = make_actor(env, 16, 2, share_params=share)
+    td = env.reset()
+    obs = td[OBS_KEY].clone().requires_grad_(True)
+    td[OBS_KEY] = obs
+    action = actor(td)[ACTION_KEY]  # [B, N, 2]
+    n = env.n_agents
+    for i in range(n):
+        (grad,) = torch.autograd.grad(action[:, i].sum(), obs, retain_graph=True)
+        per_agent = grad.abs().sum((0, 2))
+        assert per_agent[i] > 0
+        assert torch.all(per_agent[torch.arange(n) != i] == 0)
+
+
+@pytest.mark.parametrize("share", [False, True])
+def test_each_critic_reads_every_agents_action(share):
+    env = _tiny_env()
+    critic = make_critic(env, 16, 2, share_params=share)
+    td = env.reset()
+    action = torch.rand(3, env.n_agents, 2, requires_grad=True)
+    td[ACTION_KEY] = action
+    value = critic(td)[VALUE_KEY]  # [B, N, 1]
+    for i in range(env.n_agents):
+        (grad,) = torch.autograd.grad(value[:, i].sum(), action, retain_graph=True)
+        assert torch.all(grad.abs().sum((0, 2)) > 0), f"Q_{i} ignores some agent's action"
+
+
+def test_critic_loss_decreases_on_a_fixed_batch():
+    from torchrl.objectives import DDPGLoss, ValueEstimators
+
+    env = _tiny_env()
+    actor, critic = make_actor(env, 32, 2, False), make_critic(env, 32, 2, False)
+    td = env.rollout(10, break_when_any_done=False).reshape(-1)
+    td["next", "agents", "done"] = td["next", "done"].unsqueeze(-2).expand(-1, 4, 1)
+    td["next", "agents", "terminated"] = td["next", "terminated"].unsqueeze(-2).expand(-1, 4, 1)
+    loss = DDPGLoss(actor, critic, delay_actor=True, delay_value=True)
+    loss.set_keys(
+        state_action_value=VALUE_KEY,
+        reward=("agents", "reward"),
+        done=("agents", "done"),
+        terminated=("agents", "terminated"),
+    )
+    loss.make_value_estimator(ValueEstimators.TD0, gamma=0.95)
+    opt = torch.optim.Adam(critic.parameters(), lr=1e-2)
+    first = float(loss(td)["loss_value"])
+    for _ in range(100):
+        opt.zero_grad()
+        loss(td)["loss_value"].backward()
+        opt.step()
+    assert float(loss(td)["loss_value"]) < 0.2 * first
+
+
+def test_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
+    cfg = compose_cfg("+experiment=cca", *TINY)
+    full = train(cfg, tmp_path / "full")
+    first_ckpt = sorted((tmp_path / "full" / "checkpoints").glob("checkpoint-*"))[0]
+    assert first_ckpt.name.endswith("40")
+    with open_dict(cfg):
+        cfg.resume = str(first_ckpt)
+    resumed = train(cfg, tmp_path / "resumed")
+    for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
+        assert resumed[key] == full[key]
+    assert resumed["frames"] == full["frames"] and resumed["updates"] == full["updates"]
+    a = torch.load(tmp_path / "full" / "policy.pt", weights_only=False)["state_dict"]
+    b = torch.load(tmp_path / "resumed" / "policy.pt", weights_only=False)["state_dict"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+@pytest.mark.parametrize("drop", [True, False])
+def test_boundary_episodes_reach_the_buffer_only_when_kept(tmp_path, drop, monkeypatch):
+    # a boundary barely larger than the workspace: exploring agents leave it often
+    cfg = compose_cfg(
+        "+experiment=cca", *TINY, "env.boundary_size=10.5", f"algo.drop_boundary_episodes={drop}"
+    )
+    stored = []
+    from torchrl.data import TensorDictReplayBuffer
+
+    original = TensorDictReplayBuffer.extend
+
+    def spy(self, data, *args, **kwargs):
+        stored.append(data["next", "agents", "terminated"].any().item())
+        return original(self, data, *args, **kwargs)
+
+    monkeypatch.setattr(TensorDictReplayBuffer, "extend", spy)
+    train(cfg, tmp_path)
+    assert any(stored) is (not drop)
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in (CONF / "experiment").glob("*.yaml")))
+def test_every_experiment_composes(name):
+    cfg = compose_cfg(f"+experiment={name}")
+    assert cfg.experiment_name == name
+    OmegaConf.to_container(cfg, resolve=True)
+
+
+def test_misspelt_override_fails_at_start():
+    with pytest.raises(ConfigCompositionException):
+        compose_cfg("algo.batch_sizee=3")
+    with pytest.raises(ConfigCompositionException):
+        compose_cfg("algo.batch_size=many")
+
+
+def test_bad_env_value_fails_with_the_parameter_name(tmp_path):
+    cfg = compose_cfg("+experiment=cca", *TINY, "env.comm_range=-1")
+    with pytest.raises(ValueError, match="comm_range"):
+        train(cfg, tmp_path)

@@ -1,0 +1,95 @@
+"""Typed Hydra schemas of the trainers (registered in Hydra's ConfigStore).
+
+Every YAML under ``conf/`` is merged onto these dataclasses, so a misspelt key or a value of
+the wrong type fails when the app starts, with Hydra's message naming the key. The env group
+is :class:`effcov.params.TaskParams` itself: ``conf/env/*.yaml`` use the env's own names.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from hydra.core.config_store import ConfigStore
+
+from effcov.params import TaskParams
+
+
+@dataclass
+class MADDPGConfig:
+    """MADDPG (paper Sec. III-B, Algorithm 1) hyper-parameters; see conf/algo/maddpg.yaml."""
+
+    n_envs: int = 64
+    total_frames: int = 1_536_000
+    gamma: float = 0.95
+    hidden_units: int = 64
+    depth: int = 2
+    share_actor: bool = False
+    share_critic: bool = False
+    tau: float = 0.01
+    lr_actor: float = 1e-3
+    lr_critic: float = 1e-3
+    batch_size: int = 1024
+    updates_per_batch: int = 64
+    buffer_size: int = 200_000
+    max_grad_norm: float = 1.0
+    preactivation_penalty: float = 1e-3
+    noise_sigma_init: float = 0.9
+    noise_sigma_end: float = 0.1
+    noise_annealing_frames: int = 1_000_000
+    drop_boundary_episodes: bool = True
+
+
+@dataclass
+class LoggerConfig:
+    """Where metrics go: ``backend`` is ``csv``, ``wandb`` or ``none``."""
+
+    backend: str = "csv"
+    project: str = "effcov"
+    run_name: str = "${experiment_name}"
+    wandb_mode: str = "offline"
+    video: bool = True
+
+
+@dataclass
+class EvalConfig:
+    """Deterministic evaluation on a fixed set of seeded episodes."""
+
+    episodes: int = 100
+    seed: int = 12345
+    every_frames: int = 384_000
+    final_episodes: int = 100
+    gif_episodes: int = 1
+
+
+@dataclass
+class CheckpointConfig:
+    """Atomic checkpoints of everything a resumed run needs."""
+
+    every_frames: int = 384_000
+    keep_last: int = 2
+
+
+@dataclass
+class TrainConfig:
+    """The whole run of ``python -m trainers.maddpg``."""
+
+    env: TaskParams = field(default_factory=TaskParams)
+    algo: MADDPGConfig = field(default_factory=MADDPGConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
+    experiment_name: str = "maddpg"
+    seed: int = 0
+    device: str = "cpu"
+    threads: int = 0
+    resume: str | None = None
+    progress: bool = True
+
+
+def register_configs() -> None:
+    """Register the schemas: ``maddpg_schema`` (the root) and one per group."""
+    cs = ConfigStore.instance()
+    cs.store(name="maddpg_schema", node=TrainConfig)
+    cs.store(group="env", name="schema", node=TaskParams)
+    cs.store(group="algo", name="maddpg_schema", node=MADDPGConfig)
+    cs.store(group="logger", name="schema", node=LoggerConfig)

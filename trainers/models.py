@@ -1,0 +1,116 @@
+"""MADDPG's networks from TorchRL parts: decentralised actors and centralised critics.
+
+* Actor ``mu_i(o_i)``: a :class:`~torchrl.modules.MultiAgentMLP` (``centralized=False``) on
+  each agent's own ``("agents", "observation")``, giving pre-activations
+  ``("agents", "param")`` that a :class:`~torchrl.modules.TanhModule` squashes into the action
+  box. Agent i's action depends on o_i only.
+* Critic ``Q_i(S, a_1, ..., a_N)``: each agent's critic reads the global ``state`` and every
+  agent's action (eq. 7-8), ``("agents", "state_action_value")`` [B, N, 1].
+
+``share_params`` of either network makes one network for all agents.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.modules import MultiAgentMLP, TanhModule
+
+ACTION_KEY = ("agents", "action")
+OBS_KEY = ("agents", "observation")
+PARAM_KEY = ("agents", "param")
+VALUE_KEY = ("agents", "state_action_value")
+
+
+def make_actor(env, hidden_units: int, depth: int, share_params: bool) -> TensorDictSequential:
+    """Decentralised deterministic actor writing ``("agents", "action")`` in [-1, 1]^2.
+
+    Examples:
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env = EffectiveCoverageEnv(n_envs=2, seed=0)
+        >>> actor = make_actor(env, 64, 2, share_params=False)
+        >>> actor(env.reset())["agents", "action"].shape
+        torch.Size([2, 4, 2])
+    """
+    n_agents = env.params.n_agents
+    obs_dim = env.observation_spec[OBS_KEY].shape[-1]
+    mlp = MultiAgentMLP(
+        n_agent_inputs=obs_dim,
+        n_agent_outputs=2,
+        n_agents=n_agents,
+        centralized=False,
+        share_params=share_params,
+        depth=depth,
+        num_cells=hidden_units,
+        activation_class=nn.Tanh,
+        device=env.device,
+    )
+    return TensorDictSequential(
+        TensorDictModule(mlp, in_keys=[OBS_KEY], out_keys=[PARAM_KEY]),
+        TanhModule(
+            in_keys=[PARAM_KEY],
+            out_keys=[ACTION_KEY],
+            spec=env.full_action_spec_unbatched[ACTION_KEY],
+        ),
+    )
+
+
+class CentralCriticInput(nn.Module):
+    """Builds each agent's critic input ``[S, a_1, ..., a_N]``: [B, N, S + 2N]."""
+
+    def __init__(self, n_agents: int) -> None:
+        super().__init__()
+        self.n_agents = n_agents
+
+    def forward(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        joint = torch.cat([state, action.flatten(-2)], -1)
+        return joint.unsqueeze(-2).expand(*joint.shape[:-1], self.n_agents, joint.shape[-1])
+
+
+def make_critic(env, hidden_units: int, depth: int, share_params: bool) -> TensorDictSequential:
+    """Centralised critics ``Q_i(S, a_1..a_N)`` writing ``("agents", "state_action_value")``."""
+    n_agents = env.params.n_agents
+    in_dim = env.observation_spec["state"].shape[-1] + 2 * n_agents
+    mlp = MultiAgentMLP(
+        n_agent_inputs=in_dim,
+        n_agent_outputs=1,
+        n_agents=n_agents,
+        centralized=False,  # the input is already global
+        share_params=share_params,
+        depth=depth,
+        num_cells=hidden_units,
+        activation_class=nn.ReLU,
+        device=env.device,
+    )
+    return TensorDictSequential(
+        TensorDictModule(
+            CentralCriticInput(n_agents),
+            in_keys=["state", ACTION_KEY],
+            out_keys=[("agents", "critic_input")],
+        ),
+        TensorDictModule(mlp, in_keys=[("agents", "critic_input")], out_keys=[VALUE_KEY]),
+    )
+
+
+def save_policy(path: str | Path, actor: nn.Module, env_params: dict, model: dict) -> None:
+    """Write a trained actor that :func:`load_policy` rebuilds (atomically)."""
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save({"env": env_params, "model": model, "state_dict": actor.state_dict()}, tmp)
+    tmp.replace(path)
+
+
+def load_policy(path: str | Path, env) -> TensorDictSequential:
+    """Rebuild the actor saved by :func:`save_policy` for ``env`` (same N and observation)."""
+    payload = torch.load(path, map_location=env.device, weights_only=False)
+    actor = make_actor(env, **payload["model"])
+    actor.load_state_dict(payload["state_dict"])
+    return actor
+
+
+def policy_env_params(path: str | Path) -> dict:
+    """The env parameters a saved policy was trained on."""
+    return torch.load(path, map_location="cpu", weights_only=False)["env"]

@@ -1,0 +1,112 @@
+"""What a training run writes and keeps: loggers, progress bar, checkpointable counters, files."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig
+from tqdm.auto import tqdm
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class RunState:
+    """Counters of a run, checkpointed with it (``state_dict``/``load_state_dict``)."""
+
+    frames: int = 0
+    episodes: int = 0
+    updates: int = 0
+    wall_time_s: float = 0.0
+    collect_time_s: float = 0.0
+    update_time_s: float = 0.0
+
+    def state_dict(self) -> dict:
+        return asdict(self)
+
+    def load_state_dict(self, state: dict) -> None:
+        for key, value in state.items():
+            setattr(self, key, type(getattr(self, key))(value))
+
+
+class GeneratorState:
+    """Makes a ``torch.Generator`` (the env's) checkpointable."""
+
+    def __init__(self, generator: torch.Generator) -> None:
+        self.generator = generator
+
+    def state_dict(self) -> dict:
+        return {"state": self.generator.get_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.generator.set_state(state["state"].to(torch.uint8).cpu())
+
+
+def make_logger(cfg: DictConfig, run_dir: Path):
+    """TorchRL's CSV or wandb logger from ``cfg.logger``, or ``None``."""
+    backend = cfg.logger.backend
+    if backend == "none":
+        return None
+    if backend == "csv":
+        from torchrl.record.loggers import CSVLogger
+
+        return CSVLogger(exp_name=cfg.logger.run_name, log_dir=str(run_dir))
+    if backend == "wandb":
+        from torchrl.record.loggers import WandbLogger
+
+        mode = os.environ.get("WANDB_MODE", cfg.logger.wandb_mode)
+        return WandbLogger(
+            exp_name=cfg.logger.run_name,
+            save_dir=str(run_dir),
+            project=cfg.logger.project,
+            offline=mode == "offline",
+            mode=mode,
+            config=_plain(cfg),
+        )
+    raise ValueError(f"logger.backend={backend!r} is not one of ('csv', 'wandb', 'none').")
+
+
+def _plain(cfg: DictConfig) -> dict:
+    from omegaconf import OmegaConf
+
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+def progress_bar(cfg: DictConfig, total: int, initial: int) -> tqdm:
+    """A frames progress bar with ETA (disabled with ``progress=false``)."""
+    return tqdm(
+        total=total,
+        initial=initial,
+        unit="frame",
+        unit_scale=True,
+        dynamic_ncols=True,
+        disable=not cfg.progress,
+        desc=cfg.experiment_name,
+    )
+
+
+def write_json(path: Path, payload: dict) -> None:
+    """Write JSON atomically (temp file, then rename)."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(payload, indent=2, sort_keys=True) + "\n")
+    tmp.replace(path)
+
+
+def write_eval_gif(rollout, env_params: dict, path: Path, logger) -> None:
+    """Draw evaluation episode 0 to ``path`` (GIF) and hand it to a wandb logger if any."""
+    from effcov.params import make_params
+    from effcov.render import render_rollout, save_gif
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    frames = render_rollout(rollout, make_params(**env_params), env_index=0, every=2)
+    save_gif(frames, path)
+    experiment = getattr(logger, "experiment", None)
+    if experiment is not None and type(logger).__name__ == "WandbLogger":
+        import wandb
+
+        experiment.log({"eval/episode": wandb.Video(str(path), format="gif")})
