@@ -86,10 +86,33 @@ class TrainConfig:
     progress: bool = True
 
 
+@dataclass
+class SafetyConfig:
+    """The connectivity layer added to every evaluated policy (``+safety=connectivity``)."""
+
+    name: str = "connectivity"
+
+
+@dataclass
+class EvaluateConfig:
+    """``python -m trainers.evaluate``: which policies, on which seeded episodes."""
+
+    env: TaskParams = field(default_factory=TaskParams)
+    policy: str = "greedy"
+    compare: list[str] = field(default_factory=list)
+    episodes: int = 100
+    seed: int = 12345
+    device: str = "cpu"
+    gif_episodes: int = 2
+    safety: SafetyConfig | None = None
+
+
 def register_configs() -> None:
-    """Register the schemas: ``maddpg_schema`` (the root) and one per group."""
+    """Register the schemas: the roots of both apps and one per config group."""
     cs = ConfigStore.instance()
     cs.store(name="maddpg_schema", node=TrainConfig)
+    cs.store(name="evaluate_schema", node=EvaluateConfig)
     cs.store(group="env", name="schema", node=TaskParams)
     cs.store(group="algo", name="maddpg_schema", node=MADDPGConfig)
     cs.store(group="logger", name="schema", node=LoggerConfig)
+    cs.store(group="safety", name="schema", node=SafetyConfig)

@@ -1,0 +1,21 @@
+# python -m trainers.evaluate: learned policies and controllers on the same seeded episodes.
+defaults:
+  - evaluate_schema      # typed schema (trainers/evaluate.py)
+  - env: paper           # the task the policies are tested on (its eq. (6) return is reported)
+  - _self_
+
+policy: greedy           # random | greedy | effective_coverage | team | path/to/policy.pt, optional +connectivity
+compare: []              # several policies in one table, e.g. [team, greedy+connectivity]; overrides policy
+episodes: 100            # paired episodes (one env each)
+seed: 12345              # layouts: the same seed gives every policy the same episodes
+device: cpu
+gif_episodes: 2          # episodes drawn to GIF/PNG per policy (0: none)
+
+hydra:
+  run:
+    dir: outputs/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: outputs/multirun/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

@@ -1,0 +1,8 @@
+# @package _global_
+# Paper Sec. III-B: virtual boundary, dropping boundary episodes vs keeping them as terminal.
+# Run: python -m trainers.maddpg -m +experiment=cca +sweep=boundary_ablation
+hydra:
+  sweeper:
+    params:
+      algo.drop_boundary_episodes: true,false
+      seed: 0,1,2

@@ -1,0 +1,8 @@
+# @package _global_
+# Paper Fig. 3 and 4: CCA vs NCA training curves and final tests, 3 seeds each.
+# Run: python -m trainers.maddpg -m +sweep=fig3_cca_vs_nca
+hydra:
+  sweeper:
+    params:
+      +experiment: cca,nca
+      seed: 0,1,2

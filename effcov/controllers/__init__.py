@@ -1,0 +1,115 @@
+"""Model-based baseline controllers, with the interface of a learned actor.
+
+Every controller is a :class:`~tensordict.nn.TensorDictModuleBase` that reads the env's
+physical state, ``("agents", "position")`` [B, N, 2], ``("pois", "position")`` [B, M, 2] and
+``("pois", "coverage")`` [B, M], and writes ``("agents", "action")`` [B, N, 2] in the env's
+``action_mode``: it drops into ``env.rollout``, collectors and evaluators wherever a trained
+actor does. All are batched (no Python loop over environments or PoIs).
+
+| name | module | what it does |
+|---|---|---|
+| ``random`` | :mod:`.random_policy` | i.i.d. uniform actions, seeded |
+| ``greedy`` | :mod:`.greedy` | fly to the nearest (or a matched) under-covered PoI, hover there |
+| ``effective_coverage`` | :mod:`.effective_coverage` | Hussein & Stipanovic's gradient law |
+| ``team`` | :mod:`.team` | a connected formation touring the under-covered PoIs |
+
+:func:`with_connectivity` puts the connectivity layer (:mod:`.connectivity`) after any
+policy, learned or not; :func:`make_controller` builds one by name.
+
+Examples:
+    >>> from effcov import EffectiveCoverageEnv
+    >>> from effcov.controllers import make_controller
+    >>> env = EffectiveCoverageEnv(n_envs=8, seed=0, agent_init="connected")
+    >>> policy = make_controller("greedy", env.params, connectivity=True)
+    >>> td = env.rollout(120, policy)
+    >>> bool(td["next", "connected"].all())
+    True
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from tensordict.nn import TensorDictModuleBase
+
+from effcov.controllers.actions import (
+    action_to_displacement,
+    clamp_norm,
+    displacement_to_action,
+    max_step,
+)
+from effcov.controllers.base import Controller
+from effcov.controllers.connectivity import (
+    ConnectivityFilter,
+    leash_displacement,
+    with_connectivity,
+)
+from effcov.controllers.effective_coverage import EffectiveCoverageController
+from effcov.controllers.greedy import GreedyController, greedy_matching
+from effcov.controllers.random_policy import RandomController
+from effcov.controllers.team import TeamController
+from effcov.params import TaskParams
+
+CONTROLLERS = {
+    "random": RandomController,
+    "greedy": GreedyController,
+    "effective_coverage": EffectiveCoverageController,
+    "team": TeamController,
+}
+"""The controllers :func:`make_controller` knows, by name."""
+
+
+def make_controller(
+    name: str,
+    params: TaskParams | Mapping | None,
+    *,
+    connectivity: bool | Mapping = False,
+    **kwargs,
+) -> TensorDictModuleBase:
+    """Build the controller ``name`` for the task ``params``, optionally with the layer.
+
+    Args:
+        name (str): a key of :data:`CONTROLLERS`.
+        params (TaskParams or mapping): the task (``env.params``).
+
+    Keyword Args:
+        connectivity (bool or mapping, optional): wrap the controller with
+            :func:`with_connectivity`; a mapping is passed to
+            :class:`ConnectivityFilter` as keyword arguments. Defaults to ``False``.
+        **kwargs: the controller's own keyword arguments (e.g. ``seed`` for ``random``,
+            ``assignment`` for ``greedy``, ``gain`` for ``effective_coverage``).
+
+    Returns:
+        a TensorDict module writing ``("agents", "action")``.
+
+    Examples:
+        >>> from effcov.params import TaskParams
+        >>> make_controller("random", TaskParams(), seed=3).seed
+        3
+    """
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}; known: {sorted(CONTROLLERS)}")
+    controller = CONTROLLERS[name](params, **kwargs)
+    if connectivity is False:
+        return controller
+    options = {} if connectivity is True else dict(connectivity)
+    return with_connectivity(controller, params, **options)
+
+
+__all__ = [
+    "CONTROLLERS",
+    "ConnectivityFilter",
+    "Controller",
+    "EffectiveCoverageController",
+    "GreedyController",
+    "RandomController",
+    "TeamController",
+    "action_to_displacement",
+    "clamp_norm",
+    "displacement_to_action",
+    "greedy_matching",
+    "leash_displacement",
+    "make_controller",
+    "max_step",
+    "with_connectivity",
+]

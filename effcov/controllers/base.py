@@ -1,0 +1,132 @@
+"""The common shell of the model-based controllers: read the env's state, write an action.
+
+A controller has the interface of a learned actor: a
+:class:`~tensordict.nn.TensorDictModuleBase` reading :data:`STATE_KEYS` and writing
+:data:`ACTION_KEY`, so it plugs into ``env.rollout``, collectors and evaluators unchanged.
+Subclasses only compute a world-frame displacement per agent
+(:meth:`Controller.displacement`); the shell converts it to the env's action for
+``params.action_mode`` (:mod:`effcov.controllers.actions`). Everything broadcasts over any
+leading batch dimensions: there is no Python loop over environments.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from effcov.controllers.actions import displacement_to_action, max_step
+from effcov.geometry import pairwise_sq_distances
+from effcov.params import TaskParams, make_params
+
+AGENT_POSITION_KEY = ("agents", "position")
+POI_POSITION_KEY = ("pois", "position")
+COVERAGE_KEY = ("pois", "coverage")
+ACTION_KEY = ("agents", "action")
+STATE_KEYS = [AGENT_POSITION_KEY, POI_POSITION_KEY, COVERAGE_KEY]
+"""What every controller reads: agent positions, PoI positions and coverage E_j."""
+
+
+def as_params(params: TaskParams | Mapping | None) -> TaskParams:
+    """A :class:`TaskParams` from a ``TaskParams``, a mapping of its fields, or ``None``.
+
+    Examples:
+        >>> as_params({"n_agents": 3}).n_agents
+        3
+    """
+    if params is None:
+        return TaskParams()
+    if isinstance(params, TaskParams):
+        return params
+    return make_params(**dict(params))
+
+
+class Controller(TensorDictModuleBase):
+    """Base class: a batched state-feedback controller writing ``("agents", "action")``.
+
+    Subclasses implement :meth:`displacement`. The forward pass runs without gradients.
+
+    Args:
+        params (TaskParams or mapping): the task (``env.params``).
+
+    Examples:
+        >>> import torch
+        >>> from effcov import EffectiveCoverageEnv
+        >>> class Hover(Controller):
+        ...     def displacement(self, agents, pois, coverage):
+        ...         return torch.zeros_like(agents)
+        >>> env = EffectiveCoverageEnv(n_envs=3, seed=0)
+        >>> td = env.rollout(4, Hover(env.params))
+        >>> bool((td["next", "agents", "position"] == td["agents", "position"][:, :1]).all())
+        True
+    """
+
+    def __init__(self, params: TaskParams | Mapping | None) -> None:
+        super().__init__()
+        self.params = as_params(params)
+        self.in_keys = list(STATE_KEYS)
+        self.out_keys = [ACTION_KEY]
+        self.register_buffer(
+            "desired_coverage",
+            torch.tensor(self.params.desired_coverage_list, dtype=torch.float32),
+            persistent=False,
+        )
+
+    @property
+    def max_step(self) -> float:
+        """The longest move the controller commands (:func:`~.actions.max_step`)."""
+        return max_step(self.params)
+
+    def deficit(self, coverage: torch.Tensor) -> torch.Tensor:
+        """Remaining coverage ``max(E*_j - E_j, 0)`` of each PoI, ``[..., M]``."""
+        return (self.desired_coverage.to(coverage) - coverage).clamp_min(0.0)
+
+    def displacement(
+        self, agents: torch.Tensor, pois: torch.Tensor, coverage: torch.Tensor
+    ) -> torch.Tensor:
+        """Desired moves ``[..., N, 2]`` from agents ``[..., N, 2]``, PoIs ``[..., M, 2]`` and
+        coverage ``[..., M]``."""
+        raise NotImplementedError
+
+    @torch.no_grad()
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        disp = self.displacement(
+            tensordict.get(AGENT_POSITION_KEY),
+            tensordict.get(POI_POSITION_KEY),
+            tensordict.get(COVERAGE_KEY),
+        )
+        tensordict.set(ACTION_KEY, displacement_to_action(disp, self.params))
+        return tensordict
+
+    def extra_repr(self) -> str:
+        return f"action_mode={self.params.action_mode!r}"
+
+
+def nearest_target(
+    agents: torch.Tensor, pois: torch.Tensor, open_mask: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each agent's nearest open PoI: its position ``[..., N, 2]`` and whether one exists.
+
+    Args:
+        agents (torch.Tensor): ``[..., N, 2]``.
+        pois (torch.Tensor): ``[..., M, 2]``.
+        open_mask (torch.Tensor): bool ``[..., M]``, the PoIs that count (e.g. under-covered).
+
+    Returns:
+        ``(target, found)``: ``target`` ``[..., N, 2]`` (the agent's own position where no PoI
+        is open, so that ``target - agents`` is a hover) and ``found`` bool ``[..., N]``.
+
+    Examples:
+        >>> import torch
+        >>> pois = torch.tensor([[3.0, 0.0], [1.0, 0.0]])
+        >>> target, found = nearest_target(torch.zeros(1, 2), pois, torch.tensor([True, True]))
+        >>> target, found
+        (tensor([[1., 0.]]), tensor([True]))
+    """
+    d2 = pairwise_sq_distances(agents, pois).masked_fill(~open_mask.unsqueeze(-2), float("inf"))
+    index = d2.argmin(-1)  # [..., N]
+    target = torch.gather(pois, -2, index.unsqueeze(-1).expand(*index.shape, 2))
+    found = open_mask.any(-1, keepdim=True).expand(index.shape)
+    return torch.where(found.unsqueeze(-1), target, agents), found

@@ -1,0 +1,123 @@
+"""The evaluation and report commands, and every sweep/launcher config, on tiny budgets."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from effcov.evaluation import evaluate_policy
+from trainers.evaluate import evaluate
+from trainers.report import report
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+TINY_EVAL = ["episodes=6", "env.max_steps=15", "gif_episodes=1"]
+
+
+def compose_cfg(name: str, *overrides: str, hydra_cfg: bool = False):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(name, overrides=list(overrides), return_hydra_config=hydra_cfg)
+
+
+def test_same_seed_gives_every_policy_the_same_layouts():
+    from effcov.controllers import make_controller
+    from effcov.params import make_params
+
+    params = {"max_steps": 5}
+    _, a = evaluate_policy(None, params, episodes=4, seed=7)
+    _, b = evaluate_policy(
+        make_controller("greedy", make_params(**params)), params, episodes=4, seed=7
+    )
+    for key in (("agents", "position"), ("pois", "position")):
+        assert torch.equal(a[:, 0][key], b[:, 0][key])
+    assert not torch.equal(a["agents", "action"], b["agents", "action"])
+    _, c = evaluate_policy(None, params, episodes=4, seed=8)
+    assert not torch.equal(a[:, 0]["pois", "position"], c[:, 0]["pois", "position"])
+
+
+def test_evaluate_compares_policies_and_writes_every_file(tmp_path):
+    cfg = compose_cfg("evaluate", *TINY_EVAL, "compare=[greedy,random,greedy+connectivity]")
+    payload = evaluate(cfg, tmp_path)
+    assert list(payload["results"]) == ["greedy", "random", "greedy+connectivity"]
+    assert set(payload["paired_vs_first"]) == {"random", "greedy+connectivity"}
+    with (tmp_path / "episodes.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 3 * 6
+    greedy_cov = [float(r["coverage_rate"]) for r in rows if r["policy"] == "greedy"]
+    assert payload["results"]["greedy"]["coverage_rate"]["mean"] == pytest.approx(
+        sum(greedy_cov) / 6, abs=1e-6
+    )
+    table = (tmp_path / "results.md").read_text()
+    assert "| greedy+connectivity |" in table and "Paired differences" in table
+    for name in ("bars.png", "results.json"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert list((tmp_path / "episodes").glob("*.gif"))
+
+
+def test_safety_group_wraps_every_policy(tmp_path):
+    cfg = compose_cfg(
+        "evaluate", *TINY_EVAL, "policy=greedy", "+safety=connectivity", "env.agent_init=connected"
+    )
+    payload = evaluate(cfg, tmp_path)
+    (label,) = payload["results"]
+    assert label == "greedy+connectivity"
+    assert payload["results"][label]["connection_rate"]["mean"] == 1.0
+
+
+def test_unknown_policy_fails_with_its_name(tmp_path):
+    cfg = compose_cfg("evaluate", *TINY_EVAL, "policy=teleport")
+    with pytest.raises((ValueError, KeyError), match="teleport"):
+        evaluate(cfg, tmp_path)
+
+
+def _fake_run(folder: Path, experiment: str, seed: int, coverage: float, extra=()) -> None:
+    (folder / ".hydra").mkdir(parents=True)
+    overrides = [f"+experiment={experiment}", f"seed={seed}", *extra]
+    (folder / ".hydra" / "overrides.yaml").write_text("\n".join(f"- {o}" for o in overrides))
+    (folder / ".hydra" / "config.yaml").write_text("env:\n  max_steps: 10\n")
+    stat = {"mean": coverage, "ci_low": coverage - 0.1, "ci_high": coverage + 0.1}
+    summary = {k: stat for k in ("coverage_rate", "connection_rate", "min_steps", "return")}
+    summary.update(experiment=experiment, frames=100, wall_time_s=3.0)
+    (folder / "summary.json").write_text(json.dumps(summary))
+    scalars = folder / experiment / "scalars" / "train"
+    scalars.mkdir(parents=True)
+    for metric in ("return", "coverage_rate", "min_steps", "connection_rate"):
+        rows = "\n".join(f"{10 * (i + 1)},{coverage * i}" for i in range(5))
+        (scalars / f"{metric}.csv").write_text(rows + "\n")
+
+
+def test_report_draws_figures_and_tables_matching_its_inputs(tmp_path):
+    for seed, cov in ((0, 0.4), (1, 0.6)):
+        _fake_run(tmp_path / "sweep" / f"cca{seed}", "cca", seed, cov, ["algo.gamma=0.9"])
+    _fake_run(tmp_path / "sweep" / "nca0", "nca", 0, 0.9, ["algo.gamma=0.99"])
+    result = report([tmp_path / "sweep"], tmp_path / "out")
+    assert result["runs"] == 3
+    assert result["groups"]["cca"]["coverage_rate"]["mean"] == pytest.approx(0.5)
+    assert result["groups"]["cca"]["coverage_rate"]["ci_low"] == pytest.approx(0.3)
+    for name in ("fig3_training.png", "fig4_test.png", "fig2_algo_gamma.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 1000
+    table = (tmp_path / "out" / "report.md").read_text()
+    assert "| cca | 2 | 0.500 [0.300, 0.700]" in table
+
+
+def test_report_without_runs_says_so(tmp_path):
+    with pytest.raises(ValueError, match="no run"):
+        report([tmp_path], tmp_path / "out")
+
+
+@pytest.mark.parametrize("sweep", sorted(p.stem for p in (CONF / "sweep").glob("*.yaml")))
+def test_every_sweep_composes(sweep):
+    cfg = compose_cfg("maddpg", "+experiment=cca", f"+sweep={sweep}", hydra_cfg=True)
+    assert cfg.hydra.sweeper.params
+
+
+@pytest.mark.parametrize("launcher", sorted(p.stem for p in (CONF / "hydra/launcher").glob("*")))
+def test_every_launcher_composes(launcher):
+    pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    cfg = compose_cfg("maddpg", f"hydra/launcher={launcher}", hydra_cfg=True)
+    assert "_target_" in cfg.hydra.launcher

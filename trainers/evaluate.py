@@ -1,0 +1,162 @@
+"""Paired evaluation of learned policies and controllers: ``python -m trainers.evaluate``.
+
+Examples::
+
+    python -m trainers.evaluate policy=greedy
+    python -m trainers.evaluate policy=greedy +safety=connectivity env.agent_init=connected
+    python -m trainers.evaluate 'compare=[outputs/runs/.../policy.pt,team,greedy+connectivity]'
+
+A policy is a controller name of :mod:`effcov.controllers` (``random``, ``greedy``,
+``effective_coverage``, ``team``) or the path of a ``policy.pt`` written by a trainer; a
+``+connectivity`` suffix (or ``+safety=connectivity`` for all) wraps it in the connectivity
+layer. Every policy meets the same seeded layouts (``seed``), so episodes pair: the table
+reports each metric's mean with a bootstrap 95% interval, and
+:func:`torchrl.collectors.paired_comparison` of every policy against the first.
+
+A trained policy keeps the observation, action mode and critic state it was trained with; the
+task constants (and so the eq. (6) return reported) are this run's ``env``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from effcov import EffectiveCoverageEnv
+from effcov.evaluation import SUMMARY_METRICS, compare, evaluate_policy, summarize
+from effcov.metrics import METRICS
+from effcov.params import make_params
+from trainers.config import register_configs
+from trainers.models import load_policy, policy_env_params
+from trainers.plots import bar_chart
+
+log = logging.getLogger(__name__)
+POLICY_KEYS = ("observation", "n_nearest_pois", "perception_radius", "action_mode", "state")
+POLICY_KEYS += ("waypoint_range",)
+
+
+register_configs()
+
+
+def build_policy(spec: str, env_params: dict, safety: bool, device: str = "cpu"):
+    """The policy named by ``spec`` and the env parameters it runs on.
+
+    Returns ``(policy, env_params)``: a controller or a loaded actor (wrapped in the
+    connectivity layer if ``spec`` ends with ``+connectivity`` or ``safety``).
+    """
+    from effcov.controllers import make_controller, with_connectivity
+
+    name, _, suffix = spec.partition("+")
+    if suffix not in ("", "connectivity"):
+        raise ValueError(f"policy {spec!r}: the only suffix is '+connectivity'.")
+    params = dict(env_params)
+    if name.endswith(".pt") or Path(name).is_file():
+        if not Path(name).is_file():
+            raise ValueError(f"policy file {name!r} does not exist.")
+        trained = policy_env_params(name)
+        params.update({k: trained[k] for k in POLICY_KEYS if k in trained})
+        env = EffectiveCoverageEnv(n_envs=1, seed=0, device=device, **params)
+        policy = load_policy(name, env)
+    else:
+        policy = make_controller(name, make_params(**params))
+    if suffix or safety:
+        policy = with_connectivity(policy, make_params(**params))
+    return policy, params
+
+
+def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
+    """Evaluate ``cfg.compare`` (or ``[cfg.policy]``) and write the CSV, table, chart, GIFs."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    specs = list(cfg.compare) or [cfg.policy]
+    safety = cfg.safety is not None
+    env_params = OmegaConf.to_container(cfg.env, resolve=True)
+    results, per_episode = {}, {}
+    for spec in specs:
+        label = spec + ("+connectivity" if safety and "+" not in spec else "")
+        policy, params = build_policy(spec, env_params, safety, cfg.device)
+        metrics, rollout = evaluate_policy(
+            policy, params, episodes=cfg.episodes, seed=cfg.seed, device=cfg.device
+        )
+        per_episode[label] = metrics
+        results[label] = summarize(metrics, seed=cfg.seed)
+        if cfg.gif_episodes > 0:
+            _draw(rollout, params, out_dir / "episodes", label, cfg.gif_episodes)
+        log.info("%s: %s", label, _line(results[label]))
+    labels = list(results)
+    comparisons = {
+        label: compare(per_episode[label], per_episode[labels[0]], seed=cfg.seed)
+        for label in labels[1:]
+    }
+    _write_csv(out_dir / "episodes.csv", per_episode)
+    (out_dir / "results.md").write_text(markdown_table(results, comparisons, labels[0]))
+    payload = {"results": results, "paired_vs_first": comparisons, "seed": cfg.seed}
+    (out_dir / "results.json").write_text(json.dumps(payload, indent=2) + "\n")
+    bar_chart(results, out_dir / "bars.png")
+    return payload
+
+
+def markdown_table(results: dict, comparisons: dict, reference: str) -> str:
+    """Mean [95% CI] per metric and policy, then the paired differences to ``reference``."""
+    lines = [
+        "| policy | coverage rate | connection rate | min-steps | return | completed | "
+        "boundary hits |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for label, r in results.items():
+        cells = [_ci(r[k]) for k in SUMMARY_METRICS]
+        cells += [f"{r['completed_rate']:.2f}", f"{r['boundary_hit_rate']:.2f}"]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    if comparisons:
+        lines += ["", f"Paired differences against `{reference}` (same episodes):", ""]
+        lines += ["| policy | metric | difference [95% CI] | P(improvement) |", "|---|---|---|---|"]
+        for label, comp in comparisons.items():
+            for key, c in comp.items():
+                diff = f"{c['difference']:+.3f} [{c['ci_low']:+.3f}, {c['ci_high']:+.3f}]"
+                pi = c["probability_of_improvement"]
+                lines.append(f"| {label} | {key} | {diff} | {pi:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _ci(stat: dict) -> str:
+    return f"{stat['mean']:.3f} [{stat['ci_low']:.3f}, {stat['ci_high']:.3f}]"
+
+
+def _line(r: dict) -> str:
+    return ", ".join(f"{k}={r[k]['mean']:.3f}" for k in SUMMARY_METRICS)
+
+
+def _write_csv(path: Path, per_episode: dict) -> None:
+    with path.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["policy", "episode", *METRICS])
+        for label, metrics in per_episode.items():
+            columns = [metrics[k].float().tolist() for k in METRICS]
+            for i, row in enumerate(zip(*columns, strict=True)):
+                writer.writerow([label, i, *row])
+
+
+def _draw(rollout, params: dict, folder: Path, label: str, episodes: int) -> None:
+    from effcov.render import render_rollout, save_gif, save_png
+
+    folder.mkdir(parents=True, exist_ok=True)
+    safe = "".join(c if c.isalnum() or c in "-_+" else "_" for c in Path(label).name)
+    for i in range(min(episodes, rollout.shape[0])):
+        frames = render_rollout(rollout, make_params(**params), env_index=i, every=2)
+        save_gif(frames, folder / f"{safe}_ep{i}.gif")
+        save_png(frames[-1], folder / f"{safe}_ep{i}.png")
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")
+def main(cfg: DictConfig) -> dict:
+    return evaluate(cfg, Path(HydraConfig.get().runtime.output_dir))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,192 @@
+"""Figures and a table from finished runs: ``python -m trainers.report <folders> [--out docs]``.
+
+Reads what the trainers wrote on disk (never wandb's servers): each run folder's
+``summary.json``, ``.hydra/config.yaml``, ``.hydra/overrides.yaml`` and the CSV scalars of
+TorchRL's CSVLogger (``<run>/<run_name>/scalars/train/*.csv``). Folders may be runs or sweep
+folders holding runs. It writes, in the paper's layout:
+
+* ``fig3_training.png``: reward, coverage rate, min-steps, connection rate against episodes,
+  one line per experiment with the band between its seeds (paper Fig. 3 a-d);
+* ``fig4_test.png``: final-test coverage and connection rate per experiment (Fig. 4);
+* ``fig2_<key>.png``: final rates against any swept hyper-parameter (Fig. 2 a/b);
+* ``report.md``: one row per run and one per experiment (mean over seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import logging
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from trainers.plots import bar_chart, curves, sweep_chart
+
+log = logging.getLogger(__name__)
+CURVES = (
+    ("return", "episode reward"),
+    ("coverage_rate", "coverage rate"),
+    ("min_steps", "min-steps"),
+    ("connection_rate", "connection rate"),
+)
+RATES = ("coverage_rate", "connection_rate", "min_steps", "return")
+IGNORED_OVERRIDES = ("seed", "+experiment", "experiment_name", "logger", "progress")
+
+
+def find_runs(folders: Sequence[str | Path]) -> list[Path]:
+    """Every run folder (holding ``summary.json``) at or below ``folders``, sorted."""
+    runs = set()
+    for folder in folders:
+        folder = Path(folder)
+        if (folder / "summary.json").is_file():
+            runs.add(folder)
+        runs.update(p.parent for p in folder.rglob("summary.json"))
+    return sorted(runs)
+
+
+def load_run(run: Path) -> dict:
+    """A run's summary, config, overrides and training curves."""
+    summary = json.loads((run / "summary.json").read_text())
+    config_file = run / ".hydra" / "config.yaml"
+    config = yaml.safe_load(config_file.read_text()) if config_file.is_file() else {}
+    overrides_file = run / ".hydra" / "overrides.yaml"
+    overrides = yaml.safe_load(overrides_file.read_text()) if overrides_file.is_file() else []
+    max_steps = (config.get("env") or {}).get("max_steps", 120)
+    curves_ = {}
+    for metric, _ in CURVES:
+        for path in run.glob(f"*/scalars/train/{metric}.csv"):
+            frames, values = _read_csv(path)
+            curves_[metric] = (frames / max_steps, values)  # one episode per env per T frames
+    return {
+        "path": run,
+        "summary": summary,
+        "config": config,
+        "overrides": overrides or [],
+        "curves": curves_,
+        "experiment": summary.get("experiment", config.get("experiment_name", run.name)),
+    }
+
+
+def _read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    with path.open() as f:
+        rows = [(float(a), float(b)) for a, b in csv.reader(f) if a and b]
+    data = np.array(rows, dtype=float).reshape(-1, 2)
+    return data[:, 0], data[:, 1]
+
+
+def swept_keys(runs: list[dict]) -> dict[str, list]:
+    """Overridden keys (besides seed/experiment) that take several values across runs."""
+    values = defaultdict(set)
+    for run in runs:
+        for item in run["overrides"]:
+            key, _, value = item.partition("=")
+            if key not in IGNORED_OVERRIDES:
+                values[key].add(value)
+    return {k: sorted(v) for k, v in values.items() if len(v) > 1}
+
+
+def _override(run: dict, key: str) -> str | None:
+    for item in run["overrides"]:
+        k, _, v = item.partition("=")
+        if k == key:
+            return v
+    return None
+
+
+def group_stats(runs: list[dict]) -> dict:
+    """Per metric: mean over runs, and the lowest/highest of their 95% interval bounds."""
+    out = {}
+    for key in RATES:
+        stats = [r["summary"][key] for r in runs]
+        out[key] = {
+            "mean": float(np.mean([s["mean"] for s in stats])),
+            "ci_low": float(min(s["ci_low"] for s in stats)),
+            "ci_high": float(max(s["ci_high"] for s in stats)),
+        }
+    out["wall_time_s"] = float(np.mean([r["summary"]["wall_time_s"] for r in runs]))
+    out["frames"] = int(np.mean([r["summary"]["frames"] for r in runs]))
+    out["seeds"] = len(runs)
+    return out
+
+
+def report(folders: Sequence[str | Path], out: str | Path) -> dict:
+    """Write the figures and ``report.md`` for the runs under ``folders`` into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = [load_run(p) for p in find_runs(folders)]
+    if not runs:
+        raise ValueError(f"no run (a folder with summary.json) under {list(map(str, folders))}.")
+    by_experiment = defaultdict(list)
+    for run in runs:
+        by_experiment[run["experiment"]].append(run)
+    groups = {name: group_stats(rs) for name, rs in by_experiment.items()}
+    written = []
+    series = {name: [r["curves"] for r in rs] for name, rs in by_experiment.items()}
+    if any(r["curves"] for r in runs):
+        curves(series, out / "fig3_training.png", CURVES)
+        written.append("fig3_training.png")
+    bar_chart(groups, out / "fig4_test.png", title="final 100-episode test")
+    written.append("fig4_test.png")
+    for key, _ in swept_keys(runs).items():
+        points = defaultdict(list)
+        for run in runs:
+            value = _override(run, key)
+            if value is None:
+                continue
+            for metric in ("coverage_rate", "connection_rate"):
+                points[metric].append((float(value), run["summary"][metric]))
+        for metric in points:
+            points[metric].sort(key=lambda p: p[0])
+        name = f"fig2_{key.replace('.', '_')}.png"
+        sweep_chart(points, out / name, xlabel=key)
+        written.append(name)
+    (out / "report.md").write_text(_markdown(runs, groups, written))
+    return {"groups": groups, "figures": written, "runs": len(runs)}
+
+
+def _markdown(runs: list[dict], groups: dict, figures: list[str]) -> str:
+    def cell(s: dict) -> str:
+        return f"{s['mean']:.3f} [{s['ci_low']:.3f}, {s['ci_high']:.3f}]"
+
+    lines = [
+        "| experiment | seeds | coverage rate | connection rate | min-steps | return | frames | "
+        "wall time (s) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, g in groups.items():
+        cells = [cell(g[k]) for k in RATES]
+        lines.append(
+            f"| {name} | {g['seeds']} | " + " | ".join(cells) + f" | {g['frames']} | "
+            f"{g['wall_time_s']:.0f} |"
+        )
+    lines += ["", "| run | overrides | coverage | connection | min-steps | wall time (s) |"]
+    lines.append("|---|---|---|---|---|---|")
+    for run in runs:
+        s = run["summary"]
+        lines.append(
+            f"| {run['path'].name} | {' '.join(run['overrides'])} | "
+            f"{s['coverage_rate']['mean']:.3f} | {s['connection_rate']['mean']:.3f} | "
+            f"{s['min_steps']['mean']:.1f} | {s['wall_time_s']:.0f} |"
+        )
+    lines += ["", *[f"![{f}]({f})" for f in figures]]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folders", nargs="+", help="run or sweep folders")
+    parser.add_argument("--out", default="docs/results", help="where figures and report go")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    result = report(args.folders, args.out)
+    log.info("wrote %s to %s from %d runs", ", ".join(result["figures"]), args.out, result["runs"])
+    return result
+
+
+if __name__ == "__main__":
+    main()
