@@ -54,7 +54,10 @@ class EffectiveCoverageEnv(EnvBase):
 
     ``reset`` with a tensordict holding ``("agents", "position")`` and/or
     ``("pois", "position")`` starts from that layout (for the envs in ``_reset`` if given);
-    automatic resets inside rollouts and collectors never see these keys.
+    automatic resets inside rollouts and collectors never see these keys. A tensordict that
+    carries a running episode (``step_count``, as after ``step_mdp``) is the state being
+    reset, not a layout: as TorchRL's contract says, its positions are ignored (new episodes
+    are drawn) unless ``reset(td, set_state=True)``.
 
     Examples:
         >>> from torchrl.envs.utils import check_env_specs
@@ -193,8 +196,12 @@ class EffectiveCoverageEnv(EnvBase):
         return self._rand(2, self.n_pois, self.n_envs).permute(2, 1, 0) * self.params.workspace_size
 
     def _reset(self, tensordict: TensorDictBase | None = None, set_state: bool = False, **kwargs):
-        agents = tensordict.get(("agents", "position"), None) if tensordict is not None else None
-        pois = tensordict.get(("pois", "position"), None) if tensordict is not None else None
+        # a running episode's state (it has step_count) is honoured only with set_state=True
+        given = None
+        if tensordict is not None and (set_state or "step_count" not in tensordict.keys()):
+            given = tensordict
+        agents = given.get(("agents", "position"), None) if given is not None else None
+        pois = given.get(("pois", "position"), None) if given is not None else None
         if set_state and agents is None and pois is None:
             raise ValueError(
                 "reset(set_state=True) needs ('agents', 'position') and/or ('pois', 'position')."
@@ -354,7 +361,7 @@ class EffectiveCoverageEnv(EnvBase):
         agent_pos = xy.permute(2, 1, 0)  # [B, N, 2] views of the batch-last tensors
         poi_pos = pois.permute(2, 1, 0)
         deficit = (1.0 - progress).clamp_min(0.0).t()
-        state = [xy.transpose(0, 1).reshape(-1, self.n_envs), progress]
+        state = [xy.transpose(0, 1).reshape(-1, self.n_envs), coverage]
         if self.params.state == "positions_coverage_pois":
             state.append(pois.transpose(0, 1).reshape(-1, self.n_envs))
         return {
@@ -362,7 +369,7 @@ class EffectiveCoverageEnv(EnvBase):
             "observation": observe(self.params, agent_pos, poi_pos, deficit),
             "poi_position": poi_pos,
             "coverage": coverage.t(),
-            "state": torch.cat(state, 0).t(),  # (x_0, y_0, x_1, ...), E/E*, (PoIs)
+            "state": torch.cat(state, 0).t(),  # (x_0, y_0, x_1, ...), E_j, (PoIs)
             "lambda2": lam,
             "connected": connected,
             "coverage_rate": (n_covered / self.n_pois).unsqueeze(-1),
@@ -375,9 +382,13 @@ class EffectiveCoverageEnv(EnvBase):
         if "reward" in out:
             agents["reward"] = out.pop("reward")
         pois = {"position": out.pop("poi_position"), "coverage": out.pop("coverage")}
-        out["agents"] = TensorDict._new_unsafe(agents, batch_size=(b, n), device=self.device)
-        out["pois"] = TensorDict._new_unsafe(pois, batch_size=(b, m), device=self.device)
-        return TensorDict._new_unsafe(out, batch_size=(b,), device=self.device)
+        out["agents"] = TensorDict._new_unsafe(
+            agents, batch_size=torch.Size((b, n)), device=self.device
+        )
+        out["pois"] = TensorDict._new_unsafe(
+            pois, batch_size=torch.Size((b, m)), device=self.device
+        )
+        return TensorDict._new_unsafe(out, batch_size=torch.Size((b,)), device=self.device)
 
 
 def _batch_last(x: torch.Tensor) -> torch.Tensor:

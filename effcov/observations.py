@@ -99,8 +99,10 @@ def observe(
             else:  # pois_nearest
                 dist = poi_rel.square().sum(-1)
                 covered = poi_def.squeeze(-1) <= 0
-                # covered PoIs sort after every under-covered one
-                order = (dist + covered * 1e9).argsort(-1)[..., : params.n_nearest_pois]
+                # nearest first, then (stable) covered PoIs after every under-covered one
+                order = dist.argsort(dim=-1, stable=True)
+                rank = covered.gather(-1, order).to(torch.uint8).argsort(dim=-1, stable=True)
+                order = order.gather(-1, rank)[..., : params.n_nearest_pois]
                 rel = poi_rel.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))
                 dfc = poi_def.gather(2, order.unsqueeze(-1))
                 parts.append(torch.cat([rel, dfc], -1).reshape(b, n, -1))

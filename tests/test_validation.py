@@ -1,0 +1,136 @@
+"""Every bad parameter raises ``ValueError`` at construction, and the message names it."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from effcov import EffectiveCoverageEnv, TaskParams
+
+BAD_PARAMETERS = [
+    # (parameter overrides, name the message must hold)
+    ({"n_agents": 0}, "n_agents"),
+    ({"n_agents": -2}, "n_agents"),
+    ({"n_agents": 2.5}, "n_agents"),
+    ({"n_agents": True}, "n_agents"),
+    ({"n_pois": 0}, "n_pois"),
+    ({"max_steps": 0}, "max_steps"),
+    ({"coverage_substeps": 0}, "coverage_substeps"),
+    ({"sensing_radius": 0.0}, "sensing_radius"),
+    ({"sensing_radius": -0.8}, "sensing_radius"),
+    ({"sensing_radius": math.nan}, "sensing_radius"),
+    ({"comm_range": 0.0}, "comm_range"),
+    ({"comm_range": -2.0}, "comm_range"),
+    ({"comm_range": math.inf}, "comm_range"),
+    ({"workspace_size": 0.0}, "workspace_size"),
+    ({"boundary_size": 9.0}, "boundary_size"),  # smaller than the workspace (10)
+    ({"workspace_size": 40.0}, "boundary_size"),  # workspace larger than the boundary (30)
+    ({"peak_sensing": 0.0}, "peak_sensing"),
+    ({"dt": 0.0}, "dt"),
+    ({"dt": -1.0}, "dt"),
+    ({"max_distance": 0.0}, "max_distance"),
+    ({"waypoint_range": -1.0}, "waypoint_range"),
+    ({"perception_radius": 0.0}, "perception_radius"),
+    ({"action_mode": "force"}, "action_mode"),
+    ({"action_mode": "Polar"}, "action_mode"),
+    ({"observation": "paper"}, "observation"),
+    ({"observation": ["own_position", "pois_everywhere"]}, "observation"),
+    ({"observation": []}, "observation"),
+    ({"observation": ["own_position", "own_position"]}, "observation"),
+    ({"state": "everything"}, "state"),
+    ({"agent_init": "grid"}, "agent_init"),
+    ({"poi_layout": "clustered"}, "poi_layout"),
+    ({"desired_coverage": 0.0}, "desired_coverage"),
+    ({"desired_coverage": -4.0}, "desired_coverage"),
+    ({"desired_coverage": [4.0] * 19}, "desired_coverage"),  # n_pois = 20
+    ({"desired_coverage": [4.0] * 21}, "desired_coverage"),
+    ({"desired_coverage": [4.0, 0.0, 4.0], "n_pois": 3}, "desired_coverage"),
+    ({"desired_coverage": [4.0, -1.0, 4.0], "n_pois": 3}, "desired_coverage"),
+    ({"desired_coverage": "high"}, "desired_coverage"),
+    ({"connectivity_penalty": 0.5}, "connectivity_penalty"),
+    ({"connectivity_penalty": math.nan}, "connectivity_penalty"),
+    ({"coverage_reward": math.inf}, "coverage_reward"),
+    ({"observation": "local", "n_nearest_pois": 21}, "n_nearest_pois"),  # > n_pois = 20
+    ({"observation": ["pois_nearest"], "n_nearest_pois": 4, "n_pois": 3}, "n_nearest_pois"),
+    ({"n_nearest_pois": 0}, "n_nearest_pois"),
+    ({"terminate_on_full_coverage": "yes"}, "terminate_on_full_coverage"),
+    ({"poi_seed": -1}, "poi_seed"),
+    ({"comm_radius": 2.0}, "comm_radius"),  # unknown name (the parameter is comm_range)
+    ({"R": 2.0}, "R"),
+]
+
+
+@pytest.mark.parametrize("overrides, name", BAD_PARAMETERS, ids=[f"{k}" for k, _ in BAD_PARAMETERS])
+def test_bad_parameter_raises_value_error_naming_it(overrides, name):
+    with pytest.raises(ValueError, match=rf"\b{name}\b"):
+        EffectiveCoverageEnv(n_envs=1, seed=0, **overrides)
+
+
+@pytest.mark.parametrize(
+    "overrides, name",
+    [(k, n) for k, n in BAD_PARAMETERS if n not in ("comm_radius", "R")],
+    ids=[f"{k}" for k, n in BAD_PARAMETERS if n not in ("comm_radius", "R")],
+)
+def test_task_params_validate_the_same_parameters(overrides, name):
+    with pytest.raises(ValueError, match=rf"\b{name}\b"):
+        TaskParams(**overrides)
+
+
+@pytest.mark.parametrize("n_envs", [0, -1, 1.5, True])
+def test_bad_batch_size_raises_value_error_naming_n_envs(n_envs):
+    with pytest.raises(ValueError, match="n_envs"):
+        EffectiveCoverageEnv(n_envs=n_envs, seed=0)
+
+
+GOOD_PARAMETERS = [
+    {"boundary_size": 10.0},  # boundary == workspace is allowed
+    {"connectivity_penalty": 0.0},  # NCA
+    {"n_agents": 1},
+    {"n_pois": 1, "desired_coverage": [2.0]},
+    {"n_nearest_pois": 50},  # pois_nearest not observed: K is unused
+    {"observation": ["pois_nearest"], "n_nearest_pois": 20},  # K = M
+    {"desired_coverage": 3},  # an int is a number
+    {"desired_coverage": (1.0, 2.0), "n_pois": 2},
+]
+
+
+@pytest.mark.parametrize("overrides", GOOD_PARAMETERS, ids=[str(g) for g in GOOD_PARAMETERS])
+def test_edge_values_that_are_allowed_build_an_env(overrides):
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, **overrides)
+    assert env.reset()["agents", "position"].shape == (2, env.n_agents, 2)
+
+
+def _layout(agents: torch.Tensor | None, pois: torch.Tensor | None) -> TensorDict:
+    td = TensorDict({}, batch_size=[2])
+    if agents is not None:
+        td["agents"] = TensorDict({"position": agents}, batch_size=agents.shape[:2])
+    if pois is not None:
+        td["pois"] = TensorDict({"position": pois}, batch_size=pois.shape[:2])
+    return td
+
+
+@pytest.mark.parametrize(
+    "agents, pois, match",
+    [
+        (torch.zeros(2, 3, 2), None, r"\('agents', 'position'\)"),  # N = 4
+        (torch.zeros(2, 4, 3), None, r"\('agents', 'position'\)"),
+        (None, torch.zeros(2, 19, 2), r"\('pois', 'position'\)"),  # M = 20
+        (None, torch.zeros(2, 20, 1), r"\('pois', 'position'\)"),
+        (torch.full((2, 4, 2), math.nan), None, r"\('agents', 'position'\)"),
+        (None, torch.full((2, 20, 2), math.inf), r"\('pois', 'position'\)"),
+    ],
+    ids=["agents-count", "agents-coords", "pois-count", "pois-coords", "agents-nan", "pois-inf"],
+)
+def test_bad_reset_layout_raises_value_error_naming_the_key(agents, pois, match):
+    env = EffectiveCoverageEnv(n_envs=2, seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.reset(_layout(agents, pois))
+
+
+def test_set_state_reset_without_a_layout_raises_value_error():
+    env = EffectiveCoverageEnv(n_envs=2, seed=0)
+    with pytest.raises(ValueError, match="set_state"):
+        env.reset(TensorDict({}, batch_size=[2]), set_state=True)
