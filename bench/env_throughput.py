@@ -64,6 +64,8 @@ def run_steps(env, td, actions, n_steps: int):
 
 def measure(n_envs: int, params: dict, seconds: float, compile_dynamics: bool) -> dict:
     """Time one row: returns n_envs, N, M, steps run and the seconds they took."""
+    if compile_dynamics:
+        torch._dynamo.reset()  # each row compiles afresh instead of exhausting the recompile limit
     env = EffectiveCoverageEnv(n_envs, seed=0, compile_dynamics=compile_dynamics, **params)
     gen = torch.Generator().manual_seed(0)
     action = torch.rand(n_envs, env.n_agents, 2, generator=gen) * 2 - 1

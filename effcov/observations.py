@@ -107,3 +107,28 @@ def observe(
                 dfc = poi_def.gather(2, order.unsqueeze(-1))
                 parts.append(torch.cat([rel, dfc], -1).reshape(b, n, -1))
     return torch.cat(parts, -1)
+
+
+def observation_scale(params: TaskParams) -> torch.Tensor:
+    """Typical magnitude of each observation entry [obs]: positions and offsets by the
+    workspace size, deficits and flags by 1. Dividing by it puts every input near [-1, 1]."""
+    w = params.workspace_size
+    per_feature = {
+        "own_position": [w, w],
+        "agents_all": [w, w] * (params.n_agents - 1),
+        "agents_in_range": [w, w, 1.0] * (params.n_agents - 1),
+        "pois_all": [w, w, 1.0] * params.n_pois,
+        "pois_nearest": [w, w, 1.0] * params.n_nearest_pois,
+        "pois_in_radius": [w, w, 1.0, 1.0] * params.n_pois,
+    }
+    return torch.tensor([v for f in params.observation_features for v in per_feature[f]])
+
+
+def state_scale(params: TaskParams) -> torch.Tensor:
+    """Typical magnitude of each critic-state entry [S]: positions by the workspace size,
+    E_j by E*_j."""
+    w = params.workspace_size
+    parts = [w] * (2 * params.n_agents) + params.desired_coverage_list
+    if params.state == "positions_coverage_pois":
+        parts += [w] * (2 * params.n_pois)
+    return torch.tensor(parts)

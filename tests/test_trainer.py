@@ -172,3 +172,23 @@ def test_bad_env_value_fails_with_the_parameter_name(tmp_path):
     cfg = compose_cfg("+experiment=cca", *TINY, "env.comm_range=-1")
     with pytest.raises(ValueError, match="comm_range"):
         train(cfg, tmp_path)
+
+
+@pytest.mark.parametrize("backend", ["wandb", "none"])
+def test_other_logger_backends_train(tmp_path, backend, monkeypatch):
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    cfg = compose_cfg("+experiment=nca", *TINY, f"logger={backend}", "logger.video=true")
+    train(cfg, tmp_path)
+    assert (tmp_path / "summary.json").is_file()
+    assert list((tmp_path / "videos").glob("eval_*.gif"))
+    if backend == "wandb":
+        assert list(tmp_path.rglob("offline-run-*"))
+
+
+def test_training_survives_batches_whose_every_episode_hits_the_boundary(tmp_path):
+    # boundary = workspace: nearly every exploring episode leaves it within a few steps
+    cfg = compose_cfg("+experiment=cca", *TINY, "env.boundary_size=10.0")
+    summary = train(cfg, tmp_path)
+    assert summary["frames"] == 80
+    assert summary["boundary_hit_rate"] > 0.5

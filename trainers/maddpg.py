@@ -175,7 +175,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
                 if algo.drop_boundary_episodes
                 else torch.ones(batch.shape, dtype=torch.bool, device=batch.device)
             )
-            buffer.extend(batch.select(*REPLAY_KEYS)[keep])
+            if keep.any():  # a batch whose every episode hit the boundary stores nothing
+                buffer.extend(batch.select(*REPLAY_KEYS)[keep])
             state.frames += batch.numel()
             state.episodes += batch.shape[0]
             train_log = {

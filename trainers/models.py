@@ -1,13 +1,18 @@
 """MADDPG's networks from TorchRL parts: decentralised actors and centralised critics.
 
 * Actor ``mu_i(o_i)``: a :class:`~torchrl.modules.MultiAgentMLP` (``centralized=False``) on
-  each agent's own ``("agents", "observation")``, giving pre-activations
+  each agent's own ``("agents", "observation")`` (divided by
+  :func:`effcov.observations.observation_scale`), giving pre-activations
   ``("agents", "param")`` that a :class:`~torchrl.modules.TanhModule` squashes into the action
   box. Agent i's action depends on o_i only.
 * Critic ``Q_i(S, a_1, ..., a_N)``: each agent's critic reads the global ``state`` and every
   agent's action (eq. 7-8), ``("agents", "state_action_value")`` [B, N, 1].
 
-``share_params`` of either network makes one network for all agents.
+Inputs are divided by their typical magnitude (the workspace size for positions, E* for
+coverage) and the output layers start 100x smaller than PyTorch's default, so a fresh actor
+outputs actions near 0 (a hover in ``cartesian``/``waypoint`` mode) instead of a saturated,
+constant drift towards the boundary. ``share_params`` of either network makes one network for
+all agents.
 """
 
 from __future__ import annotations
@@ -18,6 +23,8 @@ import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.modules import MultiAgentMLP, TanhModule
+
+from effcov.observations import observation_scale, state_scale
 
 ACTION_KEY = ("agents", "action")
 OBS_KEY = ("agents", "observation")
@@ -48,8 +55,10 @@ def make_actor(env, hidden_units: int, depth: int, share_params: bool) -> Tensor
         activation_class=nn.Tanh,
         device=env.device,
     )
+    _shrink_output_layer(mlp)
+    net = nn.Sequential(InputScale(observation_scale(env.params)), mlp).to(env.device)
     return TensorDictSequential(
-        TensorDictModule(mlp, in_keys=[OBS_KEY], out_keys=[PARAM_KEY]),
+        TensorDictModule(net, in_keys=[OBS_KEY], out_keys=[PARAM_KEY]),
         TanhModule(
             in_keys=[PARAM_KEY],
             out_keys=[ACTION_KEY],
@@ -58,15 +67,37 @@ def make_actor(env, hidden_units: int, depth: int, share_params: bool) -> Tensor
     )
 
 
-class CentralCriticInput(nn.Module):
-    """Builds each agent's critic input ``[S, a_1, ..., a_N]``: [B, N, S + 2N]."""
+class InputScale(nn.Module):
+    """Divides its input by a fixed per-entry scale (a buffer, saved with the network)."""
 
-    def __init__(self, n_agents: int) -> None:
+    def __init__(self, scale: torch.Tensor) -> None:
+        super().__init__()
+        self.register_buffer("inv_scale", 1.0 / scale.float())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x * self.inv_scale
+
+
+def _shrink_output_layer(mlp: MultiAgentMLP, factor: float = 0.01) -> None:
+    """Scale the last layer's initial weights and biases by ``factor``."""
+    params = dict(mlp.named_parameters())
+    last = max({name.rsplit(".", 2)[-2] for name in params}, key=int)
+    with torch.no_grad():
+        for name, value in params.items():
+            if name.rsplit(".", 2)[-2] == last:
+                value.mul_(factor)
+
+
+class CentralCriticInput(nn.Module):
+    """Builds each agent's critic input ``[S / scale, a_1, ..., a_N]``: [B, N, S + 2N]."""
+
+    def __init__(self, n_agents: int, scale: torch.Tensor) -> None:
         super().__init__()
         self.n_agents = n_agents
+        self.register_buffer("inv_scale", 1.0 / scale.float())
 
     def forward(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        joint = torch.cat([state, action.flatten(-2)], -1)
+        joint = torch.cat([state * self.inv_scale, action.flatten(-2)], -1)
         return joint.unsqueeze(-2).expand(*joint.shape[:-1], self.n_agents, joint.shape[-1])
 
 
@@ -85,9 +116,10 @@ def make_critic(env, hidden_units: int, depth: int, share_params: bool) -> Tenso
         activation_class=nn.ReLU,
         device=env.device,
     )
+    _shrink_output_layer(mlp)
     return TensorDictSequential(
         TensorDictModule(
-            CentralCriticInput(n_agents),
+            CentralCriticInput(n_agents, state_scale(env.params)).to(env.device),
             in_keys=["state", ACTION_KEY],
             out_keys=[("agents", "critic_input")],
         ),
