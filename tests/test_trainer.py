@@ -192,3 +192,26 @@ def test_training_survives_batches_whose_every_episode_hits_the_boundary(tmp_pat
     summary = train(cfg, tmp_path)
     assert summary["frames"] == 80
     assert summary["boundary_hit_rate"] > 0.5
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"observation": "position"},
+        {"observation": "local"},
+        {"observation": "full", "state": "positions_coverage_pois"},
+        {"observation": ["pois_in_radius", "agents_all"], "n_agents": 3},
+    ],
+)
+def test_input_scales_match_the_observation_and_state_and_bring_them_near_unit(kw):
+    from effcov.observations import observation_scale, state_scale
+
+    env = EffectiveCoverageEnv(n_envs=64, seed=0, **kw)
+    td = env.rollout(30, break_when_any_done=False)
+    obs, state = td["next", "agents", "observation"], td["next", "state"]
+    assert observation_scale(env.params).shape == obs.shape[-1:]
+    assert state_scale(env.params).shape == state.shape[-1:]
+    assert (obs / observation_scale(env.params)).abs().max() < 3
+    assert (state / state_scale(env.params)).abs().max() < 5
+    fresh = make_actor(env, 16, 2, share_params=False)(env.reset())[ACTION_KEY]
+    assert fresh.abs().max() < 0.05  # a fresh actor starts near the zero action

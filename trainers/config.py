@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from hydra.core.config_store import ConfigStore
 
 from effcov.params import TaskParams
+from effcov.shaping import ShapingWeights
 
 
 @dataclass
@@ -37,6 +38,7 @@ class MADDPGConfig:
     noise_sigma_end: float = 0.1
     noise_annealing_frames: int = 1_000_000
     drop_boundary_episodes: bool = True
+    shaping: ShapingWeights = field(default_factory=ShapingWeights)
 
 
 @dataclass

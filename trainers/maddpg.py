@@ -28,7 +28,13 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictSequential
-from torchrl.checkpoint import Checkpoint, GlobalRNGState, RunCheckpointer, resume_config
+from torchrl.checkpoint import (
+    Checkpoint,
+    GlobalRNGState,
+    RunCheckpointer,
+    resolve_checkpoint_path,
+    resume_config,
+)
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 from torchrl.envs import DoneTransform, TransformedEnv
@@ -38,6 +44,7 @@ from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 from effcov import EffectiveCoverageEnv
 from effcov.evaluation import evaluate_policy, summarize
 from effcov.metrics import completed_inside_mask, episode_metrics
+from effcov.shaping import ShapingWeights, shaping_term
 from trainers.config import register_configs
 from trainers.models import (
     ACTION_KEY,
@@ -176,7 +183,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
                 else torch.ones(batch.shape, dtype=torch.bool, device=batch.device)
             )
             if keep.any():  # a batch whose every episode hit the boundary stores nothing
-                buffer.extend(batch.select(*REPLAY_KEYS)[keep])
+                buffer.extend(_replay_data(batch, base_env.params, algo)[keep])
             state.frames += batch.numel()
             state.episodes += batch.shape[0]
             train_log = {
@@ -263,6 +270,17 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     return summary
 
 
+def _replay_data(batch, params, algo):
+    """The keys the loss needs; the reward shaped by ``algo.shaping`` if any (the logged and
+    reported rewards stay eq. 6)."""
+    data = batch.select(*REPLAY_KEYS)
+    weights = ShapingWeights(**algo.shaping)
+    if weights.any():
+        bonus = shaping_term(batch, params, weights, algo.gamma).unsqueeze(-2)  # [B, T, 1, 1]
+        data.set(("next", "agents", "reward"), data.get(("next", "agents", "reward")) + bonus)
+    return data
+
+
 def _update(
     loss, buffer, actor, opt_actor, opt_critic, actor_params, critic_params, target_update, algo
 ) -> dict:
@@ -310,14 +328,8 @@ def _evaluate(actor, env_params, cfg, run_dir, logger, frames) -> dict:
 def main(cfg: DictConfig) -> dict:
     """Hydra entry point; ``resume=<checkpoint>`` continues a run with its saved config."""
     if cfg.resume:
-        cfg = resume_config(cfg, _checkpoint_of(cfg.resume))
+        cfg = resume_config(cfg, resolve_checkpoint_path(cfg.resume))
     return train(cfg, Path(HydraConfig.get().runtime.output_dir))
-
-
-def _checkpoint_of(path: str) -> Path:
-    from torchrl.checkpoint import resolve_checkpoint_path
-
-    return resolve_checkpoint_path(path)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,107 @@
+"""Potential-based reward shaping for learners (the reported reward stays eq. 6).
+
+``F(s, s') = gamma * Phi(s') * (1 - terminated) - Phi(s)`` added to a transition's reward
+keeps the optimal policies of the task (Ng, Harada & Russell, ICML 1999). The potential is a
+weighted sum of three negative costs of a state:
+
+* ``connectivity``: how far the team is from connected, the length by which the edges of the
+  agents' Euclidean minimum spanning tree exceed R, in units of R (0 iff connected);
+* ``coverage``: the total remaining deficit sum_j max(E*_j - E_j, 0) / E*_j, in PoIs;
+* ``distance``: the agents' mean distance to their nearest under-covered PoI, in units of
+  the workspace size (0 when every PoI is covered).
+
+Examples:
+    >>> import torch
+    >>> pos = torch.tensor([[[0.0, 0.0], [3.0, 0.0]]])  # two agents 3 apart, R = 2
+    >>> mst_excess(pos, comm_range=2.0)
+    tensor([1.])
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+
+from effcov.geometry import pairwise_sq_distances
+from effcov.params import TaskParams
+
+
+@dataclass
+class ShapingWeights:
+    """Weights of the potential's terms; all zero (the default) means no shaping."""
+
+    connectivity: float = 0.0
+    coverage: float = 0.0
+    distance: float = 0.0
+
+    def any(self) -> bool:
+        return any(w != 0.0 for w in (self.connectivity, self.coverage, self.distance))
+
+
+def mst_excess(positions: torch.Tensor, comm_range: float) -> torch.Tensor:
+    """sum over the minimum spanning tree's edges of max(0, length - R): [...] for [..., N, 2].
+
+    Prim's algorithm batched over the leading dimensions: N - 1 rounds of tensor ops.
+    """
+    n = positions.shape[-2]
+    batch = positions.shape[:-2]
+    if n < 2:
+        return positions.new_zeros(batch)
+    dist = pairwise_sq_distances(positions, positions).clamp_min(0).sqrt()
+    in_tree = torch.zeros(*batch, n, dtype=torch.bool, device=positions.device)
+    in_tree[..., 0] = True
+    best = dist[..., 0, :].clone()  # distance of each agent to the tree
+    total = positions.new_zeros(batch)
+    for _ in range(n - 1):
+        length, nxt = best.masked_fill(in_tree, torch.inf).min(-1)
+        total = total + (length - comm_range).clamp_min(0)
+        in_tree = in_tree.scatter(-1, nxt.unsqueeze(-1), True)
+        row = dist.gather(-2, nxt[..., None, None].expand(*batch, 1, n)).squeeze(-2)
+        best = torch.minimum(best, row)
+    return total
+
+
+def potential(
+    agents: torch.Tensor,
+    pois: torch.Tensor,
+    coverage: torch.Tensor,
+    params: TaskParams,
+    weights: ShapingWeights,
+) -> torch.Tensor:
+    """Phi of states: agents [..., N, 2], PoIs [..., M, 2], coverage [..., M] -> [...]."""
+    phi = agents.new_zeros(agents.shape[:-2])
+    if weights.connectivity:
+        excess = mst_excess(agents, params.comm_range) / params.comm_range
+        phi = phi - weights.connectivity * excess
+    desired = torch.tensor(params.desired_coverage_list, device=agents.device)
+    deficit = (1.0 - coverage / desired).clamp_min(0.0)
+    if weights.coverage:
+        phi = phi - weights.coverage * deficit.sum(-1)
+    if weights.distance:
+        dist = pairwise_sq_distances(agents, pois).clamp_min(0).sqrt()  # [..., N, M]
+        open_ = (deficit > 0).unsqueeze(-2)
+        nearest = dist.masked_fill(~open_, torch.inf).amin(-1)  # [..., N]
+        nearest = torch.where(open_.any(-1), nearest, torch.zeros_like(nearest))
+        phi = phi - weights.distance * nearest.mean(-1) / params.workspace_size
+    return phi
+
+
+def shaping_term(
+    batch: TensorDictBase, params: TaskParams, weights: ShapingWeights, gamma: float
+) -> torch.Tensor:
+    """F = gamma Phi(s') (1 - terminated) - Phi(s) of every transition of ``batch``: [*B, 1]."""
+    nxt = batch.get("next")
+
+    def phi(td: TensorDictBase) -> torch.Tensor:
+        return potential(
+            td.get(("agents", "position")),
+            td.get(("pois", "position")),
+            td.get(("pois", "coverage")),
+            params,
+            weights,
+        )
+
+    alive = (~nxt.get("terminated").squeeze(-1)).float()
+    return (gamma * phi(nxt) * alive - phi(batch)).unsqueeze(-1)
