@@ -45,7 +45,7 @@ from effcov import EffectiveCoverageEnv
 from effcov.evaluation import evaluate_policy, summarize
 from effcov.metrics import completed_inside_mask, episode_metrics
 from effcov.shaping import ShapingWeights, shaping_term
-from trainers.config import register_configs
+from trainers.config import TrainConfig, register_configs
 from trainers.models import (
     ACTION_KEY,
     OBS_KEY,
@@ -328,7 +328,9 @@ def _evaluate(actor, env_params, cfg, run_dir, logger, frames) -> dict:
 def main(cfg: DictConfig) -> dict:
     """Hydra entry point; ``resume=<checkpoint>`` continues a run with its saved config."""
     if cfg.resume:
-        cfg = resume_config(cfg, resolve_checkpoint_path(cfg.resume))
+        saved = resume_config(cfg, resolve_checkpoint_path(cfg.resume))
+        # onto the schema: keys added since the checkpoint get their defaults, types are checked
+        cfg = OmegaConf.merge(OmegaConf.structured(TrainConfig), saved)
     return train(cfg, Path(HydraConfig.get().runtime.output_dir))
 
 
