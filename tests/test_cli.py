@@ -121,3 +121,18 @@ def test_every_launcher_composes(launcher):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     cfg = compose_cfg("maddpg", f"hydra/launcher={launcher}", hydra_cfg=True)
     assert "_target_" in cfg.hydra.launcher
+
+
+def test_evaluate_loads_a_trained_policy_file_with_its_own_observation(tmp_path):
+    from effcov import EffectiveCoverageEnv
+    from trainers.models import make_actor, save_policy
+
+    trained = {"observation": "full", "max_steps": 15}
+    env = EffectiveCoverageEnv(n_envs=1, seed=0, **trained)
+    model = {"hidden_units": 8, "depth": 1, "share_params": True}
+    save_policy(tmp_path / "run7" / "policy.pt", make_actor(env, **model), trained, model)
+    policy_file = tmp_path / "run7" / "policy.pt"
+    cfg = compose_cfg("evaluate", *TINY_EVAL, f"compare=[{policy_file},{policy_file}+connectivity]")
+    payload = evaluate(cfg, tmp_path / "eval")
+    assert list(payload["results"]) == ["run7", "run7+connectivity"]
+    assert list((tmp_path / "eval" / "episodes").glob("run7+connectivity_ep0.gif"))

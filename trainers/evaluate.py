@@ -79,7 +79,7 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
     env_params = OmegaConf.to_container(cfg.env, resolve=True)
     results, per_episode = {}, {}
     for spec in specs:
-        label = spec + ("+connectivity" if safety and "+" not in spec else "")
+        label = _label(spec) + ("+connectivity" if safety and "+" not in spec else "")
         policy, params = build_policy(spec, env_params, safety, cfg.device)
         metrics, rollout = evaluate_policy(
             policy, params, episodes=cfg.episodes, seed=cfg.seed, device=cfg.device
@@ -100,6 +100,15 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
     (out_dir / "results.json").write_text(json.dumps(payload, indent=2) + "\n")
     bar_chart(results, out_dir / "bars.png")
     return payload
+
+
+def _label(spec: str) -> str:
+    """A short name: a policy file is named by its run folder (``.../0_cca/policy.pt`` is
+    ``0_cca``)."""
+    name, plus, suffix = spec.partition("+")
+    if name.endswith(".pt"):
+        name = Path(name).parent.name or name
+    return name + plus + suffix
 
 
 def markdown_table(results: dict, comparisons: dict, reference: str) -> str:
@@ -146,7 +155,7 @@ def _draw(rollout, params: dict, folder: Path, label: str, episodes: int) -> Non
     from effcov.render import render_rollout, save_gif, save_png
 
     folder.mkdir(parents=True, exist_ok=True)
-    safe = "".join(c if c.isalnum() or c in "-_+" else "_" for c in Path(label).name)
+    safe = "".join(c if c.isalnum() or c in "-_+" else "_" for c in label)
     for i in range(min(episodes, rollout.shape[0])):
         frames = render_rollout(rollout, make_params(**params), env_index=i, every=2)
         save_gif(frames, folder / f"{safe}_ep{i}.gif")

@@ -130,6 +130,7 @@ def make_critic(env, hidden_units: int, depth: int, share_params: bool) -> Tenso
 def save_policy(path: str | Path, actor: nn.Module, env_params: dict, model: dict) -> None:
     """Write a trained actor that :func:`load_policy` rebuilds (atomically)."""
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
     torch.save({"env": env_params, "model": model, "state_dict": actor.state_dict()}, tmp)
     tmp.replace(path)
