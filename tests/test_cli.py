@@ -96,12 +96,13 @@ def test_report_draws_figures_and_tables_matching_its_inputs(tmp_path):
     _fake_run(tmp_path / "sweep" / "nca0", "nca", 0, 0.9, ["algo.gamma=0.99"])
     result = report([tmp_path / "sweep"], tmp_path / "out")
     assert result["runs"] == 3
-    assert result["groups"]["cca"]["coverage_rate"]["mean"] == pytest.approx(0.5)
-    assert result["groups"]["cca"]["coverage_rate"]["ci_low"] == pytest.approx(0.3)
+    cca = result["groups"]["cca algo.gamma=0.9"]  # seeds pooled, swept value kept
+    assert cca["coverage_rate"]["mean"] == pytest.approx(0.5)
+    assert cca["coverage_rate"]["ci_low"] == pytest.approx(0.3)
     for name in ("fig3_training.png", "fig4_test.png", "fig2_algo_gamma.png"):
         assert (tmp_path / "out" / name).stat().st_size > 1000
     table = (tmp_path / "out" / "report.md").read_text()
-    assert "| cca | 2 | 0.500 [0.300, 0.700]" in table
+    assert "| cca algo.gamma=0.9 | 2 | 0.500 [0.300, 0.700]" in table
 
 
 def test_report_without_runs_says_so(tmp_path):

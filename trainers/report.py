@@ -9,7 +9,10 @@ folders holding runs. It writes, in the paper's layout:
   one line per experiment with the band between its seeds (paper Fig. 3 a-d);
 * ``fig4_test.png``: final-test coverage and connection rate per experiment (Fig. 4);
 * ``fig2_<key>.png``: final rates against any swept hyper-parameter (Fig. 2 a/b);
-* ``report.md``: one row per run and one per experiment (mean over seeds).
+* ``report.md``: one row per run and one per group (mean over seeds).
+
+A group is an experiment (``cca``, ``nca``) and the values of any swept hyper-parameter;
+seeds are pooled.
 """
 
 from __future__ import annotations
@@ -121,9 +124,11 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
     runs = [load_run(p) for p in find_runs(folders)]
     if not runs:
         raise ValueError(f"no run (a folder with summary.json) under {list(map(str, folders))}.")
-    by_experiment = defaultdict(list)
+    swept = swept_keys(runs)
+    by_experiment = defaultdict(list)  # one group per experiment and swept value (not seed)
     for run in runs:
-        by_experiment[run["experiment"]].append(run)
+        values = [f"{k}={_override(run, k)}" for k in swept if _override(run, k) is not None]
+        by_experiment[" ".join([run["experiment"], *values])].append(run)
     groups = {name: group_stats(rs) for name, rs in by_experiment.items()}
     written = []
     series = {name: [r["curves"] for r in rs] for name, rs in by_experiment.items()}
@@ -132,7 +137,7 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
         written.append("fig3_training.png")
     bar_chart(groups, out / "fig4_test.png", title="final 100-episode test")
     written.append("fig4_test.png")
-    for key, _ in swept_keys(runs).items():
+    for key in swept:
         points = defaultdict(list)
         for run in runs:
             value = _override(run, key)
