@@ -137,3 +137,11 @@ def test_evaluate_loads_a_trained_policy_file_with_its_own_observation(tmp_path)
     payload = evaluate(cfg, tmp_path / "eval")
     assert list(payload["results"]) == ["run7", "run7+connectivity"]
     assert list((tmp_path / "eval" / "episodes").glob("run7+connectivity_ep0.gif"))
+
+
+def test_report_separates_runs_that_keep_a_default_from_runs_that_override_it(tmp_path):
+    _fake_run(tmp_path / "a", "cca", 0, 0.4)
+    _fake_run(tmp_path / "b", "cca", 0, 0.8, ["algo.drop_boundary_episodes=false"])
+    groups = report([tmp_path / "a", tmp_path / "b"], tmp_path / "out")["groups"]
+    assert set(groups) == {"cca", "cca algo.drop_boundary_episodes=false"}
+    assert groups["cca"]["coverage_rate"]["mean"] == pytest.approx(0.4)

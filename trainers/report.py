@@ -38,7 +38,16 @@ CURVES = (
     ("connection_rate", "connection rate"),
 )
 RATES = ("coverage_rate", "connection_rate", "min_steps", "return")
-IGNORED_OVERRIDES = ("seed", "+experiment", "experiment_name", "logger", "progress")
+IGNORED_OVERRIDES = (
+    "seed",
+    "+experiment",
+    "experiment_name",
+    "logger",
+    "progress",
+    "threads",
+    "resume",
+    "+sweep",
+)
 
 
 def find_runs(folders: Sequence[str | Path]) -> list[Path]:
@@ -83,13 +92,17 @@ def _read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def swept_keys(runs: list[dict]) -> dict[str, list]:
-    """Overridden keys (besides seed/experiment) that take several values across runs."""
+    """Overridden keys (besides seed, experiment, ...) that take several values across runs;
+    a run that does not override a key has its default, which counts as a value."""
     values = defaultdict(set)
     for run in runs:
         for item in run["overrides"]:
             key, _, value = item.partition("=")
             if key not in IGNORED_OVERRIDES:
                 values[key].add(value)
+    for key in values:
+        if any(_override(run, key) is None for run in runs):
+            values[key].add("default")
     return {k: sorted(v) for k, v in values.items() if len(v) > 1}
 
 
@@ -99,6 +112,14 @@ def _override(run: dict, key: str) -> str | None:
         if k == key:
             return v
     return None
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def group_stats(runs: list[dict]) -> dict:
@@ -141,10 +162,12 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
         points = defaultdict(list)
         for run in runs:
             value = _override(run, key)
-            if value is None:
+            if value is None or not _is_number(value):
                 continue
             for metric in ("coverage_rate", "connection_rate"):
                 points[metric].append((float(value), run["summary"][metric]))
+        if not points:  # not a numeric hyper-parameter: the groups' table and Fig. 4 show it
+            continue
         for metric in points:
             points[metric].sort(key=lambda p: p[0])
         name = f"fig2_{key.replace('.', '_')}.png"
