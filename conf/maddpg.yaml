@@ -8,7 +8,7 @@ defaults:
   - _self_
 
 experiment_name: maddpg  # names the run folder and the logger's run
-seed: 0                  # seeds torch, the env and the evaluation's policy noise-free rollouts
+seed: 0                  # seeds torch (networks, noise, sampling) and the training env
 device: cpu              # where the env, networks and buffer live
 threads: 0               # torch intra-op threads; 0 keeps torch's default
 resume: null             # path of a checkpoint (or its folder) to continue from

@@ -1,0 +1,1 @@
+"""Hydra entry points composing effcov with TorchRL: training, evaluation, reports."""
