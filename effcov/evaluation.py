@@ -65,6 +65,11 @@ def evaluate_policy(
     return episode_metrics(rollout, env.params.max_steps), rollout
 
 
+def format_interval(stat: dict) -> str:
+    """``mean [ci_low, ci_high]`` of a :func:`summarize` entry, three decimals."""
+    return f"{stat['mean']:.3f} [{stat['ci_low']:.3f}, {stat['ci_high']:.3f}]"
+
+
 def summarize(metrics: TensorDictBase, *, seed: int = 0) -> dict:
     """Mean and bootstrap 95% interval of each metric, plus the boundary-hit rate.
 

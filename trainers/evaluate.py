@@ -29,7 +29,13 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from effcov import EffectiveCoverageEnv
-from effcov.evaluation import SUMMARY_METRICS, compare, evaluate_policy, summarize
+from effcov.evaluation import (
+    SUMMARY_METRICS,
+    compare,
+    evaluate_policy,
+    format_interval,
+    summarize,
+)
 from effcov.metrics import METRICS
 from effcov.params import make_params
 from trainers.config import register_configs
@@ -119,7 +125,7 @@ def markdown_table(results: dict, comparisons: dict, reference: str) -> str:
         "|---|---|---|---|---|---|---|",
     ]
     for label, r in results.items():
-        cells = [_ci(r[k]) for k in SUMMARY_METRICS]
+        cells = [format_interval(r[k]) for k in SUMMARY_METRICS]
         cells += [f"{r['completed_rate']:.2f}", f"{r['boundary_hit_rate']:.2f}"]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     if comparisons:
@@ -131,10 +137,6 @@ def markdown_table(results: dict, comparisons: dict, reference: str) -> str:
                 pi = c["probability_of_improvement"]
                 lines.append(f"| {label} | {key} | {diff} | {pi:.2f} |")
     return "\n".join(lines) + "\n"
-
-
-def _ci(stat: dict) -> str:
-    return f"{stat['mean']:.3f} [{stat['ci_low']:.3f}, {stat['ci_high']:.3f}]"
 
 
 def _line(r: dict) -> str:

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from effcov.evaluation import SUMMARY_METRICS, format_interval
 from trainers.plots import bar_chart, curves, sweep_chart
 
 log = logging.getLogger(__name__)
@@ -37,7 +38,6 @@ CURVES = (
     ("min_steps", "min-steps"),
     ("connection_rate", "connection rate"),
 )
-RATES = ("coverage_rate", "connection_rate", "min_steps", "return")
 IGNORED_OVERRIDES = (
     "seed",
     "+experiment",
@@ -125,7 +125,7 @@ def _is_number(text: str) -> bool:
 def group_stats(runs: list[dict]) -> dict:
     """Per metric: mean over runs, and the lowest/highest of their 95% interval bounds."""
     out = {}
-    for key in RATES:
+    for key in SUMMARY_METRICS:
         stats = [r["summary"][key] for r in runs]
         out[key] = {
             "mean": float(np.mean([s["mean"] for s in stats])),
@@ -178,16 +178,13 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
 
 
 def _markdown(runs: list[dict], groups: dict, figures: list[str]) -> str:
-    def cell(s: dict) -> str:
-        return f"{s['mean']:.3f} [{s['ci_low']:.3f}, {s['ci_high']:.3f}]"
-
     lines = [
         "| experiment | seeds | coverage rate | connection rate | min-steps | return | frames | "
         "wall time (s) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, g in groups.items():
-        cells = [cell(g[k]) for k in RATES]
+        cells = [format_interval(g[k]) for k in SUMMARY_METRICS]
         lines.append(
             f"| {name} | {g['seeds']} | " + " | ".join(cells) + f" | {g['frames']} | "
             f"{g['wall_time_s']:.0f} |"
