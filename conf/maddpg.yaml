@@ -5,31 +5,7 @@ defaults:
   - env: paper           # the task: conf/env/*.yaml, names of effcov.TaskParams
   - algo: maddpg         # learning hyper-parameters
   - logger: csv          # csv | wandb | none
+  - common               # eval, checkpoint and run-folder settings (conf/common.yaml)
   - _self_
 
 experiment_name: maddpg  # names the run folder and the logger's run
-seed: 0                  # seeds torch (networks, noise, sampling) and the training env
-device: cpu              # where the env, networks and buffer live
-threads: 0               # torch intra-op threads; 0 keeps torch's default
-resume: null             # path of a checkpoint (or its folder) to continue from
-progress: true           # progress bar with ETA and the latest metrics
-
-eval:
-  episodes: 100          # episodes of each evaluation during training
-  seed: 12345            # the same seeded layouts at every evaluation (and for every policy)
-  every_frames: 384000   # evaluate every that many collected frames
-  final_episodes: 100    # episodes of the final test written to summary.json
-  gif_episodes: 1        # evaluation episodes drawn to GIF at each evaluation (0: none)
-
-checkpoint:
-  every_frames: 384000   # checkpoint every that many frames (and always at the end)
-  keep_last: 2           # checkpoints kept in <run>/checkpoints
-
-hydra:
-  run:
-    dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${experiment_name}
-  sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}_${experiment_name}
-  job:
-    chdir: false

@@ -14,6 +14,13 @@ which is what makes deficits a fair decentralised input.
 | ``pois_all`` | p_j - x_i and deficit_j for every PoI | 3 M |
 | ``pois_nearest`` | the K nearest PoIs, under-covered ones first, nearest first | 3 K |
 | ``pois_in_radius`` | every PoI, zeroed beyond ``perception_radius``, plus a flag | 4 M |
+| ``team_centroid`` | c - x_i, c = (1/N) sum_k x_k the team's centroid | 2 |
+| ``team_pois_nearest`` | the K PoIs nearest c, under-covered first: p_j - x_i, deficit | 3 K |
+
+The ``team_*`` features are team-relative: every agent sees the same K PoIs (those nearest the
+team's centroid), so a shared target is one input away; that is the structure of the scripted
+``team`` controller. A connected team can share positions as it shares its coverage map; the
+features assume that sharing whether or not the team is connected (a design beyond the paper).
 """
 
 from __future__ import annotations
@@ -33,6 +40,8 @@ def feature_size(name: str, params: TaskParams) -> int:
         "pois_all": 3 * m,
         "pois_nearest": 3 * params.n_nearest_pois,
         "pois_in_radius": 4 * m,
+        "team_centroid": 2,
+        "team_pois_nearest": 3 * params.n_nearest_pois,
     }[name]
 
 
@@ -55,6 +64,14 @@ def _others(n: int, device: torch.device) -> torch.Tensor:
     return idx.expand(n, n)[~torch.eye(n, dtype=torch.bool, device=device)].view(n, n - 1)
 
 
+def _under_covered_nearest(dist: torch.Tensor, covered: torch.Tensor, k: int) -> torch.Tensor:
+    """Indices [..., k] of the PoIs by distance ``dist`` [..., M], nearest first, with every
+    covered PoI (``covered`` [..., M]) after every under-covered one (stable sorts)."""
+    order = dist.argsort(dim=-1, stable=True)
+    rank = covered.gather(-1, order).to(torch.uint8).argsort(dim=-1, stable=True)
+    return order.gather(-1, rank)[..., :k]
+
+
 def observe(
     params: TaskParams,
     agent_pos: torch.Tensor,
@@ -72,6 +89,17 @@ def observe(
     for name in features:
         if name == "own_position":
             parts.append(agent_pos)
+        elif name == "team_centroid":
+            parts.append(agent_pos.mean(1, keepdim=True) - agent_pos)
+        elif name == "team_pois_nearest":
+            centroid = agent_pos.mean(1, keepdim=True)  # [B, 1, 2]
+            order = _under_covered_nearest(
+                (poi_pos - centroid).square().sum(-1), deficit <= 0, params.n_nearest_pois
+            )  # [B, K]
+            chosen = poi_pos.gather(1, order.unsqueeze(-1).expand(-1, -1, 2))  # [B, K, 2]
+            rel = chosen.unsqueeze(1) - agent_pos.unsqueeze(2)  # [B, N, K, 2]
+            dfc = deficit.gather(1, order)[:, None, :, None].expand(b, n, -1, 1)
+            parts.append(torch.cat([rel, dfc], -1).reshape(b, n, -1))
         elif name in ("agents_all", "agents_in_range"):
             if agent_rel is None:
                 others = agent_pos[:, _others(n, agent_pos.device)]  # [B, N, N-1, 2]
@@ -97,12 +125,9 @@ def observe(
                     torch.cat([poi_rel * seen, poi_def * seen, seen], -1).reshape(b, n, -1)
                 )
             else:  # pois_nearest
-                dist = poi_rel.square().sum(-1)
-                covered = poi_def.squeeze(-1) <= 0
-                # nearest first, then (stable) covered PoIs after every under-covered one
-                order = dist.argsort(dim=-1, stable=True)
-                rank = covered.gather(-1, order).to(torch.uint8).argsort(dim=-1, stable=True)
-                order = order.gather(-1, rank)[..., : params.n_nearest_pois]
+                order = _under_covered_nearest(
+                    poi_rel.square().sum(-1), poi_def.squeeze(-1) <= 0, params.n_nearest_pois
+                )
                 rel = poi_rel.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))
                 dfc = poi_def.gather(2, order.unsqueeze(-1))
                 parts.append(torch.cat([rel, dfc], -1).reshape(b, n, -1))
@@ -120,6 +145,8 @@ def observation_scale(params: TaskParams) -> torch.Tensor:
         "pois_all": [w, w, 1.0] * params.n_pois,
         "pois_nearest": [w, w, 1.0] * params.n_nearest_pois,
         "pois_in_radius": [w, w, 1.0, 1.0] * params.n_pois,
+        "team_centroid": [w, w],
+        "team_pois_nearest": [w, w, 1.0] * params.n_nearest_pois,
     }
     return torch.tensor([v for f in params.observation_features for v in per_feature[f]])
 

@@ -21,11 +21,14 @@ OBSERVATION_FEATURES = (
     "pois_all",
     "pois_nearest",
     "pois_in_radius",
+    "team_centroid",
+    "team_pois_nearest",
 )
 OBSERVATION_PRESETS = {
     "position": ("own_position",),
     "local": ("own_position", "agents_in_range", "pois_nearest"),
     "full": ("own_position", "agents_all", "pois_all"),
+    "team": ("own_position", "agents_in_range", "team_centroid", "team_pois_nearest"),
 }
 
 
@@ -148,10 +151,11 @@ class TaskParams:
                 f"{tuple(OBSERVATION_PRESETS)} or a non-empty list of features "
                 f"{OBSERVATION_FEATURES}."
             )
-        if "pois_nearest" in self.observation_features and self.n_nearest_pois > self.n_pois:
+        nearest = {"pois_nearest", "team_pois_nearest"} & set(self.observation_features)
+        if nearest and self.n_nearest_pois > self.n_pois:
             raise ValueError(
                 f"n_nearest_pois={self.n_nearest_pois} must be <= n_pois={self.n_pois} "
-                "for the pois_nearest feature."
+                f"for the {sorted(nearest)[0]} feature."
             )
         if not isinstance(self.terminate_on_full_coverage, bool):
             raise ValueError(

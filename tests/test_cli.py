@@ -145,3 +145,25 @@ def test_report_separates_runs_that_keep_a_default_from_runs_that_override_it(tm
     groups = report([tmp_path / "a", tmp_path / "b"], tmp_path / "out")["groups"]
     assert set(groups) == {"cca", "cca algo.drop_boundary_episodes=false"}
     assert groups["cca"]["coverage_rate"]["mean"] == pytest.approx(0.4)
+
+
+def test_the_paper_figure_sweep_composes_for_mappo():
+    cfg = compose_cfg("mappo", "+sweep=fig3_cca_vs_nca", hydra_cfg=True)
+    assert cfg.hydra.sweeper.params["+experiment"] == "cca,nca"
+
+
+def test_evaluate_loads_a_mappo_policy_file_and_runs_it_deterministically(tmp_path):
+    from effcov import EffectiveCoverageEnv
+    from trainers.models import make_stochastic_actor, save_policy
+
+    trained = {"observation": "team", "action_mode": "waypoint", "max_steps": 15}
+    env = EffectiveCoverageEnv(n_envs=1, seed=0, **trained)
+    model = {"family": "mappo", "hidden_units": 8, "depth": 1, "share_params": True}
+    save_policy(
+        tmp_path / "ppo" / "policy.pt", make_stochastic_actor(env, 8, 1, True), trained, model
+    )
+    policy_file = tmp_path / "ppo" / "policy.pt"
+    cfg = compose_cfg("evaluate", *TINY_EVAL, f"compare=[{policy_file}]", "seed=3")
+    first = evaluate(cfg, tmp_path / "a")["results"]["ppo"]
+    second = evaluate(cfg, tmp_path / "b")["results"]["ppo"]
+    assert first == second  # deterministic: tanh(loc), no sampling

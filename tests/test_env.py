@@ -717,6 +717,7 @@ SPEC_CONFIGS = [
     {"observation": "position"},
     {"observation": "local"},
     {"observation": "full"},
+    {"observation": "team", "action_mode": "waypoint"},
     {"observation": ["pois_in_radius"]},
     {"observation": ["agents_all", "pois_nearest"], "n_nearest_pois": 3},
     {"observation": ["own_position", "agents_in_range", "pois_in_radius", "pois_all"]},
@@ -747,6 +748,9 @@ def test_check_env_specs_passes(config):
         ("position", 2),
         ("local", 2 + 3 * 2 + 3 * 2),
         ("full", 2 + 2 * 2 + 3 * 6),
+        ("team", 2 + 3 * 2 + 2 + 3 * 2),
+        (["team_centroid"], 2),
+        (["team_pois_nearest"], 3 * 2),
         (["own_position"], 2),
         (["agents_all"], 2 * 2),
         (["agents_in_range"], 3 * 2),
@@ -851,6 +855,13 @@ def _np_feature(name: str, i: int, k_nearest: int) -> np.ndarray:
             seen = np.linalg.norm(rel_pois[j]) <= PERCEPTION_RADIUS
             parts.append(np.r_[rel_pois[j], OBS_DEFICIT[j], 1.0] if seen else np.zeros(4))
         return np.concatenate(parts)
+    centroid = OBS_AGENTS.mean(0)
+    if name == "team_centroid":
+        return centroid - x
+    if name == "team_pois_nearest":
+        dist = np.sum((OBS_POIS - centroid) ** 2, -1)
+        order = sorted(range(4), key=lambda j: (OBS_DEFICIT[j] <= 0, dist[j]))
+        return np.concatenate([np.r_[rel_pois[j], OBS_DEFICIT[j]] for j in order[:k_nearest]])
     assert name == "pois_nearest"
     order = sorted(range(4), key=lambda j: (OBS_DEFICIT[j] <= 0, np.sum(rel_pois[j] ** 2)))
     return np.concatenate([np.r_[rel_pois[j], OBS_DEFICIT[j]] for j in order[:k_nearest]])
@@ -879,7 +890,16 @@ def test_hand_layout_coverage_after_one_step_matches_eq_1():
 
 @pytest.mark.parametrize(
     "feature",
-    ["own_position", "agents_all", "agents_in_range", "pois_all", "pois_in_radius", "pois_nearest"],
+    [
+        "own_position",
+        "agents_all",
+        "agents_in_range",
+        "pois_all",
+        "pois_in_radius",
+        "pois_nearest",
+        "team_centroid",
+        "team_pois_nearest",
+    ],
 )
 def test_single_observation_feature_matches_numpy(feature):
     obs = _hand_layout_env([feature])["agents", "observation"][0].numpy()
@@ -887,8 +907,22 @@ def test_single_observation_feature_matches_numpy(feature):
     np.testing.assert_allclose(obs, expected, rtol=1e-5, atol=1e-6)
 
 
+def test_team_pois_nearest_shows_every_agent_the_same_pois():
+    obs = _hand_layout_env(["team_pois_nearest"], k_nearest=3)["agents", "observation"][0]
+    seen = obs.view(3, 3, 3)[..., :2] + torch.as_tensor(OBS_AGENTS, dtype=obs.dtype)[:, None]
+    torch.testing.assert_close(seen, seen[:1].expand(3, 3, 2))
+    # nearest the centroid (3.17, 2.67) first: PoI 2 at (3, 3), then PoI 1; covered PoI 0 last
+    torch.testing.assert_close(seen[0], torch.tensor([[3.0, 3.0], [1.4, 1.0], [8.0, 6.0]]))
+
+
 def test_features_are_concatenated_in_the_listed_order():
-    features = ["pois_nearest", "own_position", "agents_in_range", "pois_in_radius"]
+    features = [
+        "pois_nearest",
+        "own_position",
+        "agents_in_range",
+        "pois_in_radius",
+        "team_centroid",
+    ]
     obs = _hand_layout_env(features, k_nearest=2)["agents", "observation"][0].numpy()
     expected = np.stack(
         [np.concatenate([_np_feature(f, i, 2) for f in features]) for i in range(3)]

@@ -55,6 +55,7 @@ BAD_PARAMETERS = [
     ({"coverage_reward": math.inf}, "coverage_reward"),
     ({"observation": "local", "n_nearest_pois": 21}, "n_nearest_pois"),  # > n_pois = 20
     ({"observation": ["pois_nearest"], "n_nearest_pois": 4, "n_pois": 3}, "n_nearest_pois"),
+    ({"observation": ["team_pois_nearest"], "n_nearest_pois": 4, "n_pois": 3}, "n_nearest_pois"),
     ({"n_nearest_pois": 0}, "n_nearest_pois"),
     ({"terminate_on_full_coverage": "yes"}, "terminate_on_full_coverage"),
     ({"poi_seed": -1}, "poi_seed"),

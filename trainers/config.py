@@ -38,6 +38,34 @@ class MADDPGConfig:
     noise_sigma_end: float = 0.1
     noise_annealing_frames: int = 1_000_000
     drop_boundary_episodes: bool = True
+    boundary_penalty: float = 0.0
+    shaping: ShapingWeights = field(default_factory=ShapingWeights)
+
+
+@dataclass
+class MAPPOConfig:
+    """MAPPO (clipped PPO, decentralised actors, a centralised team value) hyper-parameters;
+    see conf/algo/mappo.yaml."""
+
+    n_envs: int = 512
+    total_frames: int = 6_144_000
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    hidden_units: int = 128
+    depth: int = 2
+    critic_hidden_units: int = 256
+    share_actor: bool = True
+    lr: float = 3e-4
+    epochs: int = 4
+    minibatch_size: int = 4096
+    clip_epsilon: float = 0.2
+    entropy_coeff: float = 0.01
+    critic_coeff: float = 1.0
+    normalize_advantage: bool = True
+    max_grad_norm: float = 1.0
+    init_scale: float = 0.5
+    min_scale: float = 0.05
+    boundary_penalty: float = 0.0
     shaping: ShapingWeights = field(default_factory=ShapingWeights)
 
 
@@ -89,6 +117,14 @@ class TrainConfig:
 
 
 @dataclass
+class MAPPOTrainConfig(TrainConfig):
+    """The whole run of ``python -m trainers.mappo``."""
+
+    algo: MAPPOConfig = field(default_factory=MAPPOConfig)
+    experiment_name: str = "mappo"
+
+
+@dataclass
 class SafetyConfig:
     """The connectivity layer added to every evaluated policy (``+safety=connectivity``)."""
 
@@ -113,8 +149,10 @@ def register_configs() -> None:
     """Register the schemas: the roots of both apps and one per config group."""
     cs = ConfigStore.instance()
     cs.store(name="maddpg_schema", node=TrainConfig)
+    cs.store(name="mappo_schema", node=MAPPOTrainConfig)
     cs.store(name="evaluate_schema", node=EvaluateConfig)
     cs.store(group="env", name="schema", node=TaskParams)
     cs.store(group="algo", name="maddpg_schema", node=MADDPGConfig)
+    cs.store(group="algo", name="mappo_schema", node=MAPPOConfig)
     cs.store(group="logger", name="schema", node=LoggerConfig)
     cs.store(group="safety", name="schema", node=SafetyConfig)

@@ -1,4 +1,4 @@
-"""MADDPG's networks from TorchRL parts: decentralised actors and centralised critics.
+"""The trainers' networks from TorchRL parts: decentralised actors, centralised critics.
 
 * Actor ``mu_i(o_i)``: a :class:`~torchrl.modules.MultiAgentMLP` (``centralized=False``) on
   each agent's own ``("agents", "observation")`` (divided by
@@ -13,16 +13,23 @@ coverage) and the output layers start 100x smaller than PyTorch's default, so a 
 outputs actions near 0 (a hover in ``cartesian``/``waypoint`` mode) instead of a saturated,
 constant drift towards the boundary. ``share_params`` of either network makes one network for
 all agents.
+
+MAPPO (``trainers.mappo``) uses :func:`make_stochastic_actor` (the same network giving the
+location of a :class:`~torchrl.modules.TanhNormal`, with a learned state-independent spread
+that has a floor) and :func:`make_team_value` (one value ``V(S)`` of the team's shared
+reward, read by every agent).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn.distributions import AddStateIndependentNormalScale
 from torch import nn
-from torchrl.modules import MultiAgentMLP, TanhModule
+from torchrl.modules import MLP, MultiAgentMLP, ProbabilisticActor, TanhModule, TanhNormal
 
 from effcov.observations import observation_scale, state_scale
 
@@ -30,6 +37,8 @@ ACTION_KEY = ("agents", "action")
 OBS_KEY = ("agents", "observation")
 PARAM_KEY = ("agents", "param")
 VALUE_KEY = ("agents", "state_action_value")
+LOG_PROB_KEY = ("agents", "action_log_prob")
+STATE_VALUE_KEY = ("agents", "state_value")
 
 
 def make_actor(env, hidden_units: int, depth: int, share_params: bool) -> TensorDictSequential:
@@ -42,12 +51,26 @@ def make_actor(env, hidden_units: int, depth: int, share_params: bool) -> Tensor
         >>> actor(env.reset())["agents", "action"].shape
         torch.Size([2, 4, 2])
     """
-    n_agents = env.params.n_agents
-    obs_dim = env.observation_spec[OBS_KEY].shape[-1]
+    return TensorDictSequential(
+        TensorDictModule(
+            _actor_net(env, hidden_units, depth, share_params),
+            in_keys=[OBS_KEY],
+            out_keys=[PARAM_KEY],
+        ),
+        TanhModule(
+            in_keys=[PARAM_KEY],
+            out_keys=[ACTION_KEY],
+            spec=env.full_action_spec_unbatched[ACTION_KEY],
+        ),
+    )
+
+
+def _actor_net(env, hidden_units: int, depth: int, share_params: bool) -> nn.Sequential:
+    """Scaled own observation -> per-agent 2-D pre-activation, small at initialisation."""
     mlp = MultiAgentMLP(
-        n_agent_inputs=obs_dim,
+        n_agent_inputs=env.observation_spec[OBS_KEY].shape[-1],
         n_agent_outputs=2,
-        n_agents=n_agents,
+        n_agents=env.params.n_agents,
         centralized=False,
         share_params=share_params,
         depth=depth,
@@ -56,15 +79,81 @@ def make_actor(env, hidden_units: int, depth: int, share_params: bool) -> Tensor
         device=env.device,
     )
     _shrink_output_layer(mlp)
-    net = nn.Sequential(InputScale(observation_scale(env.params)), mlp).to(env.device)
-    return TensorDictSequential(
-        TensorDictModule(net, in_keys=[OBS_KEY], out_keys=[PARAM_KEY]),
-        TanhModule(
-            in_keys=[PARAM_KEY],
-            out_keys=[ACTION_KEY],
-            spec=env.full_action_spec_unbatched[ACTION_KEY],
+    return nn.Sequential(InputScale(observation_scale(env.params)), mlp).to(env.device)
+
+
+def make_stochastic_actor(
+    env,
+    hidden_units: int,
+    depth: int,
+    share_params: bool,
+    init_scale: float = 0.5,
+    min_scale: float = 0.05,
+) -> ProbabilisticActor:
+    """Decentralised stochastic actor: ``TanhNormal(loc_i(o_i), sigma)`` in [-1, 1]^2.
+
+    ``sigma`` (one per action dimension, shared by the agents) is learned, starts at
+    ``init_scale`` and never goes below ``min_scale`` (a floor that keeps exploring). It writes
+    ``("agents", "action")`` and ``("agents", "action_log_prob")``; in deterministic mode the
+    action is ``tanh(loc)``.
+
+    Examples:
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env = EffectiveCoverageEnv(n_envs=2, seed=0)
+        >>> actor = make_stochastic_actor(env, 64, 2, share_params=True)
+        >>> td = actor(env.reset())
+        >>> td["agents", "action"].shape, td["agents", "action_log_prob"].shape
+        (torch.Size([2, 4, 2]), torch.Size([2, 4]))
+    """
+    if not 0 < min_scale <= init_scale:
+        raise ValueError(
+            f"min_scale={min_scale} and init_scale={init_scale} must satisfy "
+            "0 < min_scale <= init_scale."
+        )
+    net = nn.Sequential(
+        _actor_net(env, hidden_units, depth, share_params),
+        AddStateIndependentNormalScale(
+            2, scale_lb=min_scale, init_value=math.log(init_scale), device=env.device
         ),
     )
+    spec = env.full_action_spec_unbatched[ACTION_KEY]
+    return ProbabilisticActor(
+        TensorDictModule(net, in_keys=[OBS_KEY], out_keys=[("agents", "loc"), ("agents", "scale")]),
+        in_keys={"loc": ("agents", "loc"), "scale": ("agents", "scale")},
+        out_keys=[ACTION_KEY],
+        spec=spec,
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": spec.space.low, "high": spec.space.high},
+        return_log_prob=True,
+        log_prob_key=LOG_PROB_KEY,
+    )
+
+
+class TeamValue(nn.Module):
+    """``V(S)`` of the team, one value copied to every agent: [..., S] -> [..., N, 1]."""
+
+    def __init__(self, n_agents: int, scale: torch.Tensor, hidden_units: int, depth: int) -> None:
+        super().__init__()
+        self.n_agents = n_agents
+        self.register_buffer("inv_scale", 1.0 / scale.float())
+        self.mlp = MLP(
+            in_features=scale.numel(),
+            out_features=1,
+            depth=depth,
+            num_cells=hidden_units,
+            activation_class=nn.Tanh,
+        )
+
+    def forward(self, state: torch.Tensor) -> torch.Tensor:
+        value = self.mlp(state * self.inv_scale)
+        return value.unsqueeze(-2).expand(*value.shape[:-1], self.n_agents, 1)
+
+
+def make_team_value(env, hidden_units: int, depth: int) -> TensorDictModule:
+    """Centralised value ``V(S)`` writing ``("agents", "state_value")`` [B, N, 1]: the agents
+    share one reward, so they share one value."""
+    net = TeamValue(env.params.n_agents, state_scale(env.params), hidden_units, depth)
+    return TensorDictModule(net.to(env.device), in_keys=["state"], out_keys=[STATE_VALUE_KEY])
 
 
 class InputScale(nn.Module):
@@ -139,7 +228,9 @@ def save_policy(path: str | Path, actor: nn.Module, env_params: dict, model: dic
 def load_policy(path: str | Path, env) -> TensorDictSequential:
     """Rebuild the actor saved by :func:`save_policy` for ``env`` (same N and observation)."""
     payload = torch.load(path, map_location=env.device, weights_only=False)
-    actor = make_actor(env, **payload["model"])
+    model = dict(payload["model"])
+    build = {"maddpg": make_actor, "mappo": make_stochastic_actor}[model.pop("family", "maddpg")]
+    actor = build(env, **model)
     actor.load_state_dict(payload["state_dict"])
     return actor
 

@@ -1,0 +1,26 @@
+# Run settings shared by the trainers (included by maddpg.yaml and mappo.yaml).
+seed: 0                  # seeds torch (networks, noise, sampling) and the training env
+device: cpu              # where the env, networks and buffers live
+threads: 0               # torch intra-op threads; 0 keeps torch's default
+resume: null             # path of a checkpoint (or its folder) to continue from
+progress: true           # progress bar with ETA and the latest metrics
+
+eval:
+  episodes: 100          # episodes of each evaluation during training
+  seed: 12345            # the same seeded layouts at every evaluation (and for every policy)
+  every_frames: 384000   # evaluate every that many collected frames
+  final_episodes: 100    # episodes of the final test written to summary.json
+  gif_episodes: 1        # evaluation episodes drawn to GIF at each evaluation (0: none)
+
+checkpoint:
+  every_frames: 384000   # checkpoint every that many frames (and always at the end)
+  keep_last: 2           # checkpoints kept in <run>/checkpoints
+
+hydra:
+  run:
+    dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${experiment_name}
+  sweep:
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}_${experiment_name}
+  job:
+    chdir: false

@@ -1,0 +1,11 @@
+# python -m trainers.mappo: MAPPO (clipped PPO with a centralised team value) on the same task,
+# env groups, evaluation and files as trainers.maddpg. Pick +experiment=cca or +experiment=nca.
+defaults:
+  - mappo_schema         # typed schema (trainers/config.py): typos fail at start
+  - env: paper           # the task: conf/env/*.yaml, names of effcov.TaskParams
+  - algo: mappo          # learning hyper-parameters
+  - logger: csv          # csv | wandb | none
+  - common               # seed, eval, checkpoint and run-folder settings (conf/common.yaml)
+  - _self_
+
+experiment_name: mappo   # names the run folder and the logger's run

@@ -1,0 +1,158 @@
+"""The MAPPO trainer and the parts both trainers share (trainers.loop), on tiny budgets."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf, open_dict
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from effcov import EffectiveCoverageEnv
+from trainers.loop import shaped_reward
+from trainers.mappo import train
+from trainers.models import (
+    ACTION_KEY,
+    LOG_PROB_KEY,
+    OBS_KEY,
+    STATE_VALUE_KEY,
+    load_policy,
+    make_stochastic_actor,
+    make_team_value,
+)
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+TINY = [
+    "algo.n_envs=4",
+    "env.max_steps=10",
+    "algo.total_frames=80",
+    "algo.epochs=2",
+    "algo.minibatch_size=20",
+    "algo.hidden_units=16",
+    "algo.critic_hidden_units=16",
+    "eval.episodes=4",
+    "eval.final_episodes=4",
+    "eval.every_frames=40",
+    "checkpoint.every_frames=40",
+    "logger=csv",
+    "logger.video=false",
+    "progress=false",
+]
+
+
+def compose_cfg(*overrides: str):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose("mappo", overrides=list(overrides))
+
+
+@pytest.mark.parametrize("experiment,penalty", [("cca", -1.0), ("nca", 0.0)])
+def test_mappo_trains_end_to_end_and_writes_what_maddpg_writes(tmp_path, experiment, penalty):
+    cfg = compose_cfg(f"+experiment={experiment}", *TINY, "env.observation=team")
+    assert cfg.env.connectivity_penalty == penalty
+    summary = train(cfg, tmp_path)
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk["return"] == pytest.approx(summary["return"])
+    # 2 batches of 40 frames, 2 epochs of 40 // 20 = 2 minibatches each
+    assert on_disk["frames"] == 80 and on_disk["updates"] == 2 * 2 * 2
+    assert list((tmp_path / "checkpoints").iterdir())
+    assert (tmp_path / experiment / "scalars" / "loss" / "entropy.csv").is_file()
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, **OmegaConf.to_container(cfg.env))
+    policy = load_policy(tmp_path / "policy.pt", env)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        assert policy(env.reset())[ACTION_KEY].abs().max() <= 1.0
+
+
+def test_mappo_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
+    cfg = compose_cfg("+experiment=cca", *TINY)
+    full = train(cfg, tmp_path / "full")
+    first_ckpt = sorted((tmp_path / "full" / "checkpoints").glob("checkpoint-*"))[0]
+    with open_dict(cfg):
+        cfg.resume = str(first_ckpt)
+    resumed = train(cfg, tmp_path / "resumed")
+    for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
+        assert resumed[key] == full[key]
+    a = torch.load(tmp_path / "full" / "policy.pt", weights_only=False)["state_dict"]
+    b = torch.load(tmp_path / "resumed" / "policy.pt", weights_only=False)["state_dict"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in (CONF / "experiment").glob("*.yaml")))
+def test_every_experiment_composes_for_mappo(name):
+    cfg = compose_cfg(f"+experiment={name}")
+    assert cfg.experiment_name == name and cfg.algo.epochs >= 1
+    OmegaConf.to_container(cfg, resolve=True)
+
+
+def _env(**kw):
+    return EffectiveCoverageEnv(n_envs=3, seed=0, observation="team", **kw)
+
+
+@pytest.mark.parametrize("share", [False, True])
+def test_stochastic_actor_reads_only_its_own_observation(share):
+    env = _env()
+    actor = make_stochastic_actor(env, 16, 2, share_params=share)
+    td = env.reset()
+    loc = actor(td.clone())["agents", "loc"]
+    td[OBS_KEY][:, 1] += 5.0  # change agent 1's observation only
+    moved = actor(td)["agents", "loc"]
+    torch.testing.assert_close(moved[:, [0, 2, 3]], loc[:, [0, 2, 3]])
+    assert not torch.allclose(moved[:, 1], loc[:, 1])
+
+
+def test_stochastic_actor_samples_in_the_box_and_is_tanh_loc_when_deterministic():
+    env = _env()
+    actor = make_stochastic_actor(env, 16, 2, share_params=True, init_scale=2.0)
+    td = env.reset()
+    with set_exploration_type(ExplorationType.RANDOM):
+        sampled = actor(td.clone())
+    assert sampled[ACTION_KEY].abs().max() <= 1.0
+    assert sampled[LOG_PROB_KEY].shape == (3, 4) and torch.isfinite(sampled[LOG_PROB_KEY]).all()
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        det = actor(td.clone())
+    torch.testing.assert_close(det[ACTION_KEY], torch.tanh(det["agents", "loc"]))
+
+
+def test_action_spread_never_goes_below_its_floor():
+    env = _env()
+    actor = make_stochastic_actor(env, 16, 2, share_params=True, init_scale=0.5, min_scale=0.1)
+    spread = actor(env.reset())["agents", "scale"]
+    torch.testing.assert_close(spread, torch.full_like(spread, 0.5))
+    for module in actor.modules():
+        if hasattr(module, "state_independent_scale"):
+            module.state_independent_scale.data.fill_(-20.0)  # exp(-20) << 0.1
+    spread = actor(env.reset())["agents", "scale"]
+    torch.testing.assert_close(spread, torch.full_like(spread, 0.1))
+    with pytest.raises(ValueError, match="min_scale"):
+        make_stochastic_actor(env, 16, 2, share_params=True, init_scale=0.1, min_scale=0.5)
+
+
+def test_team_value_is_one_value_of_the_state_for_every_agent():
+    env = _env(state="positions_coverage_pois")
+    value = make_team_value(env, 16, 2)
+    td = env.reset()
+    out = value(td.clone())[STATE_VALUE_KEY]
+    assert out.shape == (3, 4, 1)
+    torch.testing.assert_close(out, out[:, :1].expand(3, 4, 1))
+    td[OBS_KEY] += 3.0  # observations are not the value's input
+    torch.testing.assert_close(value(td.clone())[STATE_VALUE_KEY], out)
+    td["state"] += 1.0
+    assert not torch.allclose(value(td)[STATE_VALUE_KEY], out)
+
+
+def test_boundary_penalty_is_added_only_at_the_step_that_leaves_the_boundary():
+    env = _env()
+    reward = torch.full((2, 3, 4, 1), 0.5)
+    hit = torch.zeros(2, 3, 1, dtype=torch.bool)
+    hit[1, 2] = True
+    batch = TensorDict(
+        {"next": {"agents": {"reward": reward}, "boundary_hit": hit}}, batch_size=[2, 3]
+    )
+    shaped = shaped_reward(batch, env.params, {}, 0.95, boundary_penalty=-20.0)
+    expected = reward.clone()
+    expected[1, 2] -= 20.0
+    torch.testing.assert_close(shaped, expected)
+    torch.testing.assert_close(shaped_reward(batch, env.params, {}, 0.95), reward)

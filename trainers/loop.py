@@ -1,0 +1,246 @@
+"""The training loop both trainers share: collect, update, log, evaluate, checkpoint, finish.
+
+A trainer supplies a :class:`Learner` (its networks, losses and update rule); this module owns
+everything else, so MADDPG and MAPPO runs write the same files (``summary.json``,
+``policy.pt``, CSV/wandb scalars, eval GIFs, ``checkpoints/``) and log the same metrics.
+
+Each batch is one episode of every env (a TorchRL :class:`~torchrl.collectors.Collector` with
+``reset_at_each_iter``): batches are whole episodes, so a run checkpointed between batches
+resumes bit for bit, and the episode metrics of every batch are exact.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Protocol
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDictBase
+from torch import nn
+from torchrl.checkpoint import Checkpoint, GlobalRNGState, RunCheckpointer
+from torchrl.collectors import Collector
+from torchrl.envs import DoneTransform, TransformedEnv
+
+from effcov import EffectiveCoverageEnv
+from effcov.evaluation import evaluate_policy, summarize
+from effcov.metrics import episode_metrics
+from effcov.params import TaskParams
+from effcov.shaping import ShapingWeights, shaping_term
+from trainers.models import save_policy
+from trainers.run_io import (
+    GeneratorState,
+    RunState,
+    make_logger,
+    progress_bar,
+    write_eval_gif,
+    write_json,
+)
+
+log = logging.getLogger(__name__)
+
+
+class Learner(Protocol):
+    """What a trainer plugs into :func:`run`.
+
+    Attributes:
+        explore: the collector's (exploring) policy.
+        actor: the deterministic actor that is evaluated and saved to ``policy.pt``.
+        model: keyword arguments that rebuild ``actor`` (:func:`trainers.models.load_policy`).
+    """
+
+    explore: nn.Module
+    actor: nn.Module
+    model: dict
+
+    def checkpoint_parts(self) -> dict[str, Any]:
+        """Stateful parts (``state_dict``/``load_state_dict``) to checkpoint, by name."""
+
+    def update(self, batch: TensorDictBase, episodes: TensorDictBase) -> dict[str, float]:
+        """Learn from one collected batch [n_envs, T] (its episode metrics beside it);
+        returns scalars to log."""
+
+    def after_batch(self, frames: int) -> dict[str, float]:
+        """Called once per batch after the update (exploration schedules); scalars to log."""
+
+
+def shaped_reward(
+    batch: TensorDictBase,
+    params: TaskParams,
+    weights: dict,
+    gamma: float,
+    boundary_penalty: float = 0.0,
+) -> torch.Tensor:
+    """The learner's per-agent reward [*B, N, 1]: eq. (6), plus the potential-based shaping
+    term of ``weights`` (:mod:`effcov.shaping`), plus ``boundary_penalty`` at a step that
+    leaves the virtual boundary. The logged and reported reward stays eq. (6).
+
+    ``boundary_penalty`` is not potential-based: it changes the learner's task so that leaving
+    costs what it says (``p* / (1 - gamma)``, the value of staying disconnected for ever, makes
+    an exit no escape from the connectivity penalty)."""
+    reward = batch.get(("next", "agents", "reward"))
+    weights = ShapingWeights(**weights)
+    if weights.any():
+        reward = reward + shaping_term(batch, params, weights, gamma).unsqueeze(-2)
+    if boundary_penalty:
+        hit = batch.get(("next", "boundary_hit")).to(reward.dtype).unsqueeze(-2)  # [*B, 1, 1]
+        reward = reward + boundary_penalty * hit
+    return reward
+
+
+def run(
+    cfg: DictConfig,
+    run_dir: Path,
+    build_learner: Callable[[DictConfig, EffectiveCoverageEnv], Learner],
+) -> dict:
+    """Train the learner of ``build_learner(cfg, env)`` as ``cfg`` says, writing everything under
+    ``run_dir``; returns the summary (also written to ``run_dir/summary.json``)."""
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    algo = cfg.algo
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    env_params = OmegaConf.to_container(cfg.env, resolve=True)
+    T = env_params["max_steps"]
+    base_env = EffectiveCoverageEnv(
+        n_envs=algo.n_envs, seed=cfg.seed, device=cfg.device, **env_params
+    )
+    env = TransformedEnv(
+        base_env, DoneTransform(reward_key=("agents", "reward"), done_keys=base_env.done_keys)
+    )
+    learner = build_learner(cfg, base_env)
+    # Built before the restore: its construction draws from the RNGs, and the restore then
+    # puts them back where the checkpointed run was.
+    collector = Collector(
+        env,
+        learner.explore,
+        frames_per_batch=algo.n_envs * T,
+        total_frames=-1,
+        reset_at_each_iter=True,
+        device=base_env.device,
+        auto_register_policy_transforms=False,
+    )
+    state = RunState()
+    checkpoint = Checkpoint(
+        config=OmegaConf.to_container(cfg, resolve=False),
+        **learner.checkpoint_parts(),
+        env_rng=GeneratorState(base_env.generator),
+        run_state=state,
+        rng=GlobalRNGState(),
+    )
+    checkpointer = RunCheckpointer(
+        checkpoint,
+        directory=run_dir / "checkpoints",
+        interval=cfg.checkpoint.every_frames,
+        keep_last=cfg.checkpoint.keep_last,
+        optional=(),
+        resume_path=cfg.resume,
+    )
+    checkpointer.restore()
+
+    logger = make_logger(cfg, run_dir)
+    if state.frames < algo.total_frames:
+        bar = progress_bar(cfg, algo.total_frames, state.frames)
+        start = time.perf_counter() - state.wall_time_s
+        tick = time.perf_counter()
+        next_eval = (state.frames // cfg.eval.every_frames + 1) * cfg.eval.every_frames
+        for batch in collector:
+            state.collect_time_s += time.perf_counter() - tick
+            episodes = episode_metrics(batch, T)
+            state.frames += batch.numel()
+            state.episodes += batch.shape[0]
+            train_log = {
+                f"train/{k}": float(episodes[k].float().mean())
+                for k in ("return", "coverage_rate", "connection_rate", "min_steps")
+            }
+            train_log["train/boundary_hit_rate"] = float(episodes["boundary_hit"].float().mean())
+            t_update = time.perf_counter()
+            losses = learner.update(batch, episodes)
+            state.update_time_s += time.perf_counter() - t_update
+            state.updates += int(losses.pop("updates", 0))
+            train_log.update(losses)
+            train_log.update(learner.after_batch(batch.numel()))
+            collector.update_policy_weights_()
+            state.wall_time_s = time.perf_counter() - start
+            train_log.update(
+                {
+                    "train/episodes": state.episodes,
+                    "train/updates": state.updates,
+                    "time/wall_s": state.wall_time_s,
+                }
+            )
+            postfix = {
+                "cov": f"{train_log['train/coverage_rate']:.2f}",
+                "conn": f"{train_log['train/connection_rate']:.2f}",
+                "ret": f"{train_log['train/return']:.1f}",
+            }
+            if state.frames >= next_eval or state.frames >= algo.total_frames:
+                next_eval += cfg.eval.every_frames
+                eval_log = _evaluate(learner.actor, env_params, cfg, run_dir, logger, state.frames)
+                train_log.update(eval_log)
+                postfix["eval_cov"] = f"{eval_log['eval/coverage_rate']:.2f}"
+                postfix["eval_conn"] = f"{eval_log['eval/connection_rate']:.2f}"
+            bar.set_postfix(postfix)
+            if logger is not None:
+                for key, value in train_log.items():
+                    logger.log_scalar(key, value, step=state.frames)
+            bar.update(batch.numel())
+            checkpointer.save(state.frames)
+            tick = time.perf_counter()
+            if state.frames >= algo.total_frames:
+                break
+        bar.close()
+        checkpointer.save(state.frames, force=True)
+    collector.shutdown()
+    return _finish(learner, env_params, cfg, run_dir, state, logger)
+
+
+def _evaluate(actor, env_params, cfg, run_dir, logger, frames) -> dict:
+    metrics, rollout = evaluate_policy(
+        actor, env_params, episodes=cfg.eval.episodes, seed=cfg.eval.seed, device=cfg.device
+    )
+    summary = summarize(metrics, seed=cfg.seed)
+    out = {f"eval/{k}": summary[k]["mean"] for k in ("coverage_rate", "connection_rate")}
+    out["eval/min_steps"] = summary["min_steps"]["mean"]
+    out["eval/return"] = summary["return"]["mean"]
+    out["eval/boundary_hit_rate"] = summary["boundary_hit_rate"]
+    if cfg.logger.video and cfg.eval.gif_episodes > 0:
+        write_eval_gif(rollout, env_params, run_dir / "videos" / f"eval_{frames:09d}.gif", logger)
+    return out
+
+
+def _finish(learner, env_params, cfg, run_dir, state, logger) -> dict:
+    """Save the policy, run the final test and write ``summary.json``."""
+    save_policy(run_dir / "policy.pt", learner.actor, env_params, learner.model)
+    metrics, _ = evaluate_policy(
+        learner.actor,
+        env_params,
+        episodes=cfg.eval.final_episodes,
+        seed=cfg.eval.seed,
+        device=cfg.device,
+    )
+    summary = summarize(metrics, seed=cfg.seed)
+    summary.update(
+        frames=state.frames,
+        updates=state.updates,
+        wall_time_s=state.wall_time_s,
+        collect_time_s=state.collect_time_s,
+        update_time_s=state.update_time_s,
+        frames_per_s=state.frames / max(state.collect_time_s, 1e-9),
+        updates_per_s=state.updates / max(state.update_time_s, 1e-9),
+        experiment=cfg.experiment_name,
+        seed=cfg.seed,
+    )
+    write_json(run_dir / "summary.json", summary)
+    if logger is not None:
+        for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
+            logger.log_scalar(f"final/{key}", summary[key]["mean"], step=state.frames)
+        if hasattr(logger, "experiment") and hasattr(logger.experiment, "finish"):
+            logger.experiment.finish()
+    log.info("summary: %s", json.dumps(summary))
+    return summary

@@ -1,0 +1,173 @@
+"""MAPPO on the effective-coverage task: ``python -m trainers.mappo +experiment=cca|nca``.
+
+Beyond the paper (which uses MADDPG, ``trainers.maddpg``): on-policy clipped PPO
+(:class:`~torchrl.objectives.ClipPPOLoss`) with decentralised stochastic actors
+``pi(a_i | o_i)`` (a :class:`~torchrl.modules.TanhNormal` whose spread has a floor) and one
+centralised team value ``V(S)`` (the agents share the reward), advantages by
+:class:`~torchrl.objectives.value.GAE`. Same env, ``conf/`` groups, collector (one episode of
+every env per batch), evaluation, checkpoints and ``summary.json`` as MADDPG
+(:mod:`trainers.loop`).
+
+Each batch: GAE on the whole batch, then ``epochs`` passes of minibatches drawn without
+replacement (a :class:`~torchrl.data.ReplayBuffer` with
+:class:`~torchrl.data.SamplerWithoutReplacement`). Episodes ending at the virtual boundary are
+kept as terminal transitions (on-policy data cannot be dropped without biasing the gradient).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import hydra
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDictBase
+from tensordict.nn.distributions import AddStateIndependentNormalScale
+from torchrl.checkpoint import resolve_checkpoint_path, resume_config
+from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+from torchrl.objectives import ClipPPOLoss, ValueEstimators
+
+from effcov import EffectiveCoverageEnv
+from trainers.config import MAPPOTrainConfig, register_configs
+from trainers.loop import run, shaped_reward
+from trainers.models import (
+    ACTION_KEY,
+    LOG_PROB_KEY,
+    OBS_KEY,
+    STATE_VALUE_KEY,
+    make_stochastic_actor,
+    make_team_value,
+)
+
+BATCH_KEYS = (
+    OBS_KEY,
+    ACTION_KEY,
+    LOG_PROB_KEY,
+    "state",
+    ("next", "state"),
+    ("next", "agents", "reward"),
+    ("next", "agents", "done"),
+    ("next", "agents", "terminated"),
+)
+
+register_configs()
+
+
+class MAPPOLearner:
+    """Actor, team value, ClipPPOLoss with GAE and the optimiser of one MAPPO run
+    (a :class:`trainers.loop.Learner`)."""
+
+    def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
+        algo = self.algo = cfg.algo
+        self.params = env.params
+        self.model = {
+            "family": "mappo",
+            "hidden_units": algo.hidden_units,
+            "depth": algo.depth,
+            "share_params": algo.share_actor,
+            "init_scale": algo.init_scale,
+            "min_scale": algo.min_scale,
+        }
+        self.actor = make_stochastic_actor(
+            env,
+            algo.hidden_units,
+            algo.depth,
+            algo.share_actor,
+            init_scale=algo.init_scale,
+            min_scale=algo.min_scale,
+        )
+        self.explore = self.actor  # samples in the collector, tanh(loc) in evaluation
+        self.spread = next(
+            m for m in self.actor.modules() if isinstance(m, AddStateIndependentNormalScale)
+        )
+        value = make_team_value(env, algo.critic_hidden_units, algo.depth)
+        self.loss = ClipPPOLoss(
+            self.actor,
+            value,
+            clip_epsilon=algo.clip_epsilon,
+            entropy_coeff=algo.entropy_coeff,
+            critic_coeff=algo.critic_coeff,
+            normalize_advantage=algo.normalize_advantage,
+            normalize_advantage_exclude_dims=(-2,),  # per agent (all equal: shared value)
+            loss_critic_type="smooth_l1",
+        )
+        self.loss.set_keys(
+            action=ACTION_KEY,
+            sample_log_prob=LOG_PROB_KEY,
+            value=STATE_VALUE_KEY,
+            reward=("agents", "reward"),
+            done=("agents", "done"),
+            terminated=("agents", "terminated"),
+        )
+        self.loss.make_value_estimator(ValueEstimators.GAE, gamma=algo.gamma, lmbda=algo.gae_lambda)
+        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=algo.lr)
+        frames = algo.n_envs * env.params.max_steps
+        self.data = ReplayBuffer(
+            storage=LazyTensorStorage(frames, device=env.device),
+            sampler=SamplerWithoutReplacement(),
+            batch_size=min(algo.minibatch_size, frames),
+        )
+        self.steps_per_epoch = max(frames // self.data.batch_size, 1)
+
+    def checkpoint_parts(self) -> dict:
+        return {"loss": self.loss, "optimizer": self.optimizer}
+
+    def update(self, batch: TensorDictBase, episodes: TensorDictBase) -> dict:
+        """GAE on the batch, then ``epochs`` passes of clipped-PPO minibatch steps."""
+        algo = self.algo
+        data = batch.select(*BATCH_KEYS)
+        data.set(
+            ("next", "agents", "reward"),
+            shaped_reward(batch, self.params, algo.shaping, algo.gamma, algo.boundary_penalty),
+        )
+        with torch.no_grad():
+            self.loss.value_estimator(
+                data,
+                params=self.loss.critic_network_params,
+                target_params=self.loss.target_critic_network_params,
+            )
+        self.data.empty()
+        self.data.extend(data.reshape(-1))
+        params = list(self.loss.parameters())
+        keys = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx")
+        totals = torch.zeros(len(keys))
+        steps = 0
+        for _ in range(algo.epochs):
+            for _ in range(self.steps_per_epoch):
+                out = self.loss(self.data.sample())
+                total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                self.optimizer.zero_grad(set_to_none=True)
+                total.backward()
+                torch.nn.utils.clip_grad_norm_(params, algo.max_grad_norm)
+                self.optimizer.step()
+                totals += torch.stack([out[k].detach() for k in keys])
+                steps += 1
+        totals /= steps
+        logs = {
+            f"loss/{k.removeprefix('loss_')}": float(v) for k, v in zip(keys, totals, strict=True)
+        }
+        logs["train/sigma"] = float(self.spread.state_independent_scale.detach().exp().mean())
+        logs["updates"] = steps
+        return logs
+
+    def after_batch(self, frames: int) -> dict:
+        return {}
+
+
+def train(cfg: DictConfig, run_dir: Path) -> dict:
+    """Train MAPPO as ``cfg`` says, writing everything under ``run_dir``; returns the summary."""
+    return run(cfg, run_dir, MAPPOLearner)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="mappo")
+def main(cfg: DictConfig) -> dict:
+    """Hydra entry point; ``resume=<checkpoint>`` continues a run with its saved config."""
+    if cfg.resume:
+        saved = resume_config(cfg, resolve_checkpoint_path(cfg.resume))
+        cfg = OmegaConf.merge(OmegaConf.structured(MAPPOTrainConfig), saved)
+    return train(cfg, Path(HydraConfig.get().runtime.output_dir))
+
+
+if __name__ == "__main__":
+    main()
