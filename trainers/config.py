@@ -16,6 +16,18 @@ from effcov.shaping import ShapingWeights
 
 
 @dataclass
+class PretrainConfig:
+    """Behaviour-cloning warm start (trainers.pretrain): ``teacher: null`` (default) skips it."""
+
+    teacher: str | None = None
+    episodes: int = 256
+    epochs: int = 30
+    batch_size: int = 2048
+    lr: float = 3e-3
+    noise: float = 0.3
+
+
+@dataclass
 class MADDPGConfig:
     """MADDPG (paper Sec. III-B, Algorithm 1) hyper-parameters; see conf/algo/maddpg.yaml."""
 
@@ -26,6 +38,7 @@ class MADDPGConfig:
     depth: int = 2
     share_actor: bool = False
     share_critic: bool = False
+    critic_input: str = "state"
     tau: float = 0.01
     lr_actor: float = 1e-3
     lr_critic: float = 1e-3
@@ -40,6 +53,7 @@ class MADDPGConfig:
     drop_boundary_episodes: bool = True
     boundary_penalty: float = 0.0
     shaping: ShapingWeights = field(default_factory=ShapingWeights)
+    pretrain: PretrainConfig = field(default_factory=PretrainConfig)
 
 
 @dataclass
@@ -54,6 +68,7 @@ class MAPPOConfig:
     hidden_units: int = 128
     depth: int = 2
     critic_hidden_units: int = 256
+    critic_input: str = "state"
     share_actor: bool = True
     lr: float = 3e-4
     epochs: int = 4
@@ -61,12 +76,15 @@ class MAPPOConfig:
     clip_epsilon: float = 0.2
     entropy_coeff: float = 0.01
     critic_coeff: float = 1.0
+    critic_loss: str = "l2"
+    reward_scale: float = 0.1
     normalize_advantage: bool = True
     max_grad_norm: float = 1.0
     init_scale: float = 0.5
     min_scale: float = 0.05
     boundary_penalty: float = 0.0
     shaping: ShapingWeights = field(default_factory=ShapingWeights)
+    pretrain: PretrainConfig = field(default_factory=PretrainConfig)
 
 
 @dataclass

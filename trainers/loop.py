@@ -32,6 +32,7 @@ from effcov.metrics import episode_metrics
 from effcov.params import TaskParams
 from effcov.shaping import ShapingWeights, shaping_term
 from trainers.models import save_policy
+from trainers.pretrain import behaviour_clone
 from trainers.run_io import (
     GeneratorState,
     RunState,
@@ -66,6 +67,9 @@ class Learner(Protocol):
 
     def after_batch(self, frames: int) -> dict[str, float]:
         """Called once per batch after the update (exploration schedules); scalars to log."""
+
+    def after_pretrain(self) -> None:
+        """Called after a behaviour-cloning warm start changed ``actor`` (sync targets)."""
 
 
 def shaped_reward(
@@ -114,6 +118,21 @@ def run(
         base_env, DoneTransform(reward_key=("agents", "reward"), done_keys=base_env.done_keys)
     )
     learner = build_learner(cfg, base_env)
+    pretrain_log = {}
+    if algo.pretrain.teacher is not None and cfg.resume is None:  # a resumed actor is trained
+        pretrain_log = behaviour_clone(
+            learner.actor,
+            base_env,
+            algo.pretrain.teacher,
+            episodes=algo.pretrain.episodes,
+            epochs=algo.pretrain.epochs,
+            batch_size=algo.pretrain.batch_size,
+            lr=algo.pretrain.lr,
+            noise=algo.pretrain.noise,
+            seed=cfg.seed,
+        )
+        learner.after_pretrain()
+        log.info("behaviour cloning from %s: %s", algo.pretrain.teacher, pretrain_log)
     # Built before the restore: its construction draws from the RNGs, and the restore then
     # puts them back where the checkpointed run was.
     collector = Collector(
@@ -144,6 +163,9 @@ def run(
     checkpointer.restore()
 
     logger = make_logger(cfg, run_dir)
+    if logger is not None:
+        for key, value in pretrain_log.items():
+            logger.log_scalar(key, value, step=0)
     if state.frames < algo.total_frames:
         bar = progress_bar(cfg, algo.total_frames, state.frames)
         start = time.perf_counter() - state.wall_time_s

@@ -65,7 +65,9 @@ class MADDPGLearner:
             "share_params": algo.share_actor,
         }
         self.actor = make_actor(env, algo.hidden_units, algo.depth, algo.share_actor)
-        critic = make_critic(env, algo.hidden_units, algo.depth, algo.share_critic)
+        critic = make_critic(
+            env, algo.hidden_units, algo.depth, algo.share_critic, algo.critic_input
+        )
         self.noise = AdditiveGaussianModule(
             spec=env.full_action_spec_unbatched[ACTION_KEY],
             sigma_init=algo.noise_sigma_init,
@@ -153,6 +155,10 @@ class MADDPGLearner:
             }
         )
         return out
+
+    def after_pretrain(self) -> None:
+        # the target actor was copied at construction: copy the warm-started actor again
+        self.loss.target_actor_network_params.update_(self.loss.actor_network_params)
 
     def after_batch(self, frames: int) -> dict:
         self.noise.step(frames)

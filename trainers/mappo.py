@@ -45,6 +45,7 @@ BATCH_KEYS = (
     ACTION_KEY,
     LOG_PROB_KEY,
     "state",
+    ("next", OBS_KEY),
     ("next", "state"),
     ("next", "agents", "reward"),
     ("next", "agents", "done"),
@@ -81,7 +82,7 @@ class MAPPOLearner:
         self.spread = next(
             m for m in self.actor.modules() if isinstance(m, AddStateIndependentNormalScale)
         )
-        value = make_team_value(env, algo.critic_hidden_units, algo.depth)
+        value = make_team_value(env, algo.critic_hidden_units, algo.depth, algo.critic_input)
         self.loss = ClipPPOLoss(
             self.actor,
             value,
@@ -90,7 +91,7 @@ class MAPPOLearner:
             critic_coeff=algo.critic_coeff,
             normalize_advantage=algo.normalize_advantage,
             normalize_advantage_exclude_dims=(-2,),  # per agent (all equal: shared value)
-            loss_critic_type="smooth_l1",
+            loss_critic_type=algo.critic_loss,
         )
         self.loss.set_keys(
             action=ACTION_KEY,
@@ -101,7 +102,9 @@ class MAPPOLearner:
             terminated=("agents", "terminated"),
         )
         self.loss.make_value_estimator(ValueEstimators.GAE, gamma=algo.gamma, lmbda=algo.gae_lambda)
-        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=algo.lr)
+        self.actor_params = list(self.actor.parameters())
+        self.value_params = list(value.parameters())
+        self.optimizer = torch.optim.Adam(self.actor_params + self.value_params, lr=algo.lr)
         frames = algo.n_envs * env.params.max_steps
         self.data = ReplayBuffer(
             storage=LazyTensorStorage(frames, device=env.device),
@@ -119,7 +122,8 @@ class MAPPOLearner:
         data = batch.select(*BATCH_KEYS)
         data.set(
             ("next", "agents", "reward"),
-            shaped_reward(batch, self.params, algo.shaping, algo.gamma, algo.boundary_penalty),
+            algo.reward_scale
+            * shaped_reward(batch, self.params, algo.shaping, algo.gamma, algo.boundary_penalty),
         )
         with torch.no_grad():
             self.loss.value_estimator(
@@ -129,7 +133,6 @@ class MAPPOLearner:
             )
         self.data.empty()
         self.data.extend(data.reshape(-1))
-        params = list(self.loss.parameters())
         keys = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx")
         totals = torch.zeros(len(keys))
         steps = 0
@@ -139,7 +142,9 @@ class MAPPOLearner:
                 total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                 self.optimizer.zero_grad(set_to_none=True)
                 total.backward()
-                torch.nn.utils.clip_grad_norm_(params, algo.max_grad_norm)
+                # separately: the value's large gradients must not shrink the actor's
+                torch.nn.utils.clip_grad_norm_(self.actor_params, algo.max_grad_norm)
+                torch.nn.utils.clip_grad_norm_(self.value_params, algo.max_grad_norm)
                 self.optimizer.step()
                 totals += torch.stack([out[k].detach() for k in keys])
                 steps += 1
@@ -153,6 +158,9 @@ class MAPPOLearner:
 
     def after_batch(self, frames: int) -> dict:
         return {}
+
+    def after_pretrain(self) -> None:
+        pass  # no target networks
 
 
 def train(cfg: DictConfig, run_dir: Path) -> dict:

@@ -130,30 +130,39 @@ def make_stochastic_actor(
 
 
 class TeamValue(nn.Module):
-    """``V(S)`` of the team, one value copied to every agent: [..., S] -> [..., N, 1]."""
+    """One value of the team copied to every agent: [..., X] (or [..., N, obs], flattened)
+    -> [..., N, 1]."""
 
-    def __init__(self, n_agents: int, scale: torch.Tensor, hidden_units: int, depth: int) -> None:
+    def __init__(
+        self, n_agents: int, scale: torch.Tensor, width: int, hidden_units: int, depth: int
+    ) -> None:
         super().__init__()
         self.n_agents = n_agents
         self.register_buffer("inv_scale", 1.0 / scale.float())
+        self.flatten = width != scale.numel()
         self.mlp = MLP(
-            in_features=scale.numel(),
+            in_features=width,
             out_features=1,
             depth=depth,
             num_cells=hidden_units,
             activation_class=nn.Tanh,
         )
 
-    def forward(self, state: torch.Tensor) -> torch.Tensor:
-        value = self.mlp(state * self.inv_scale)
+    def forward(self, inputs: torch.Tensor) -> torch.Tensor:
+        inputs = inputs * self.inv_scale
+        value = self.mlp(inputs.flatten(-2) if self.flatten else inputs)
         return value.unsqueeze(-2).expand(*value.shape[:-1], self.n_agents, 1)
 
 
-def make_team_value(env, hidden_units: int, depth: int) -> TensorDictModule:
-    """Centralised value ``V(S)`` writing ``("agents", "state_value")`` [B, N, 1]: the agents
-    share one reward, so they share one value."""
-    net = TeamValue(env.params.n_agents, state_scale(env.params), hidden_units, depth)
-    return TensorDictModule(net.to(env.device), in_keys=["state"], out_keys=[STATE_VALUE_KEY])
+def make_team_value(
+    env, hidden_units: int, depth: int, critic_input: str = "state"
+) -> TensorDictModule:
+    """Centralised value ``V(x)`` writing ``("agents", "state_value")`` [B, N, 1], ``x`` the
+    ``state`` or every agent's observation (``critic_input``): the agents share one reward,
+    so they share one value."""
+    key, scale, width = _critic_source(env, critic_input)
+    net = TeamValue(env.params.n_agents, scale, width, hidden_units, depth)
+    return TensorDictModule(net.to(env.device), in_keys=[key], out_keys=[STATE_VALUE_KEY])
 
 
 class InputScale(nn.Module):
@@ -177,23 +186,48 @@ def _shrink_output_layer(mlp: MultiAgentMLP, factor: float = 0.01) -> None:
                 value.mul_(factor)
 
 
-class CentralCriticInput(nn.Module):
-    """Builds each agent's critic input ``[S / scale, a_1, ..., a_N]``: [B, N, S + 2N]."""
+CRITIC_INPUTS = ("state", "observations")
 
-    def __init__(self, n_agents: int, scale: torch.Tensor) -> None:
+
+class CentralCriticInput(nn.Module):
+    """Builds each agent's critic input ``[x / scale, a_1, ..., a_N]``: [B, N, X + 2N].
+
+    ``x`` is the global state [B, S] or, with ``observations=True``, every agent's
+    observation [B, N, obs] flattened to [B, N obs] (MADDPG's original critic input).
+    """
+
+    def __init__(self, n_agents: int, scale: torch.Tensor, observations: bool = False) -> None:
         super().__init__()
         self.n_agents = n_agents
+        self.observations = observations
         self.register_buffer("inv_scale", 1.0 / scale.float())
 
-    def forward(self, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        joint = torch.cat([state * self.inv_scale, action.flatten(-2)], -1)
+    def forward(self, inputs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        inputs = inputs * self.inv_scale
+        if self.observations:
+            inputs = inputs.flatten(-2)
+        joint = torch.cat([inputs, action.flatten(-2)], -1)
         return joint.unsqueeze(-2).expand(*joint.shape[:-1], self.n_agents, joint.shape[-1])
 
 
-def make_critic(env, hidden_units: int, depth: int, share_params: bool) -> TensorDictSequential:
-    """Centralised critics ``Q_i(S, a_1..a_N)`` writing ``("agents", "state_action_value")``."""
+def _critic_source(env, critic_input: str) -> tuple:
+    """(input key, scale, width) of the centralised input ``critic_input``."""
+    if critic_input == "state":
+        return "state", state_scale(env.params), env.observation_spec["state"].shape[-1]
+    if critic_input == "observations":
+        scale = observation_scale(env.params)
+        return OBS_KEY, scale, scale.numel() * env.params.n_agents
+    raise ValueError(f"critic_input={critic_input!r} is not one of {CRITIC_INPUTS}.")
+
+
+def make_critic(
+    env, hidden_units: int, depth: int, share_params: bool, critic_input: str = "state"
+) -> TensorDictSequential:
+    """Centralised critics ``Q_i(x, a_1..a_N)`` writing ``("agents", "state_action_value")``;
+    ``x`` is the ``state`` (paper) or every agent's observation (``critic_input``)."""
     n_agents = env.params.n_agents
-    in_dim = env.observation_spec["state"].shape[-1] + 2 * n_agents
+    key, scale, width = _critic_source(env, critic_input)
+    in_dim = width + 2 * n_agents
     mlp = MultiAgentMLP(
         n_agent_inputs=in_dim,
         n_agent_outputs=1,
@@ -208,8 +242,8 @@ def make_critic(env, hidden_units: int, depth: int, share_params: bool) -> Tenso
     _shrink_output_layer(mlp)
     return TensorDictSequential(
         TensorDictModule(
-            CentralCriticInput(n_agents, state_scale(env.params)).to(env.device),
-            in_keys=["state", ACTION_KEY],
+            CentralCriticInput(n_agents, scale, critic_input == "observations").to(env.device),
+            in_keys=[key, ACTION_KEY],
             out_keys=[("agents", "critic_input")],
         ),
         TensorDictModule(mlp, in_keys=[("agents", "critic_input")], out_keys=[VALUE_KEY]),

@@ -8,6 +8,7 @@ hidden_units: 64               # per hidden layer (paper: best at 64)
 depth: 2                       # hidden layers of actors and critics
 share_actor: false             # one actor for all agents (paper: one per agent)
 share_critic: false            # one critic for all agents (paper: one per agent)
+critic_input: state            # critic reads: state (S: positions, E_j[, PoIs]) | observations (all o_i)
 tau: 0.01                      # soft target update (paper)
 lr_actor: 0.001                # Adam learning rate of the actors
 lr_critic: 0.001               # Adam learning rate of the critics
@@ -25,3 +26,10 @@ shaping:                       # potential-based shaping of the learner's reward
   connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
   coverage: 0.0                #   weight of -remaining deficit (PoIs)
   distance: 0.0                #   weight of -mean distance to the nearest under-covered PoI / W
+pretrain:                      # behaviour-cloning warm start from a controller (trainers.pretrain)
+  teacher: null                #   null (learn from scratch) | team | greedy | effective_coverage
+  episodes: 256                #   teacher episodes collected
+  epochs: 30                   #   passes over them
+  batch_size: 2048
+  lr: 0.003
+  noise: 0.3                   #   sigma of the noise on executed teacher actions

@@ -8,6 +8,7 @@ gae_lambda: 0.95               # GAE lambda
 hidden_units: 128              # actor: units per hidden layer
 depth: 2                       # hidden layers of actor and value
 critic_hidden_units: 256       # value: units per hidden layer
+critic_input: state            # critic reads: state (S: positions, E_j[, PoIs]) | observations (all o_i)
 share_actor: true              # one actor for all agents (they are interchangeable)
 lr: 0.0003                     # Adam learning rate (actor and value)
 epochs: 4                      # passes over each batch
@@ -15,6 +16,8 @@ minibatch_size: 4096           # transitions per gradient step
 clip_epsilon: 0.2              # PPO ratio clip
 entropy_coeff: 0.01            # entropy bonus weight
 critic_coeff: 1.0              # value-loss weight
+critic_loss: l2                # value loss: l2 | smooth_l1 | l1
+reward_scale: 0.1              # the learner's reward is multiplied by this (returns near 1-20)
 normalize_advantage: true      # advantages normalised per minibatch
 max_grad_norm: 1.0             # gradient clipping
 init_scale: 0.5                # initial action spread sigma (pre-tanh)
@@ -24,3 +27,10 @@ shaping:                       # potential-based shaping of the learner's reward
   connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
   coverage: 0.0                #   weight of -remaining deficit (PoIs)
   distance: 0.0                #   weight of -mean distance to the nearest under-covered PoI / W
+pretrain:                      # behaviour-cloning warm start from a controller (trainers.pretrain)
+  teacher: null                #   null (learn from scratch) | team | greedy | effective_coverage
+  episodes: 256                #   teacher episodes collected
+  epochs: 30                   #   passes over them
+  batch_size: 2048
+  lr: 0.003
+  noise: 0.3                   #   sigma of the noise on executed teacher actions

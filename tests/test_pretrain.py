@@ -1,0 +1,114 @@
+"""Behaviour-cloning warm start (trainers.pretrain) and its use by both trainers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from effcov import EffectiveCoverageEnv
+from effcov.controllers import make_controller
+from trainers.maddpg import MADDPGLearner
+from trainers.maddpg import train as train_maddpg
+from trainers.mappo import train as train_mappo
+from trainers.models import ACTION_KEY, make_actor, make_stochastic_actor
+from trainers.pretrain import behaviour_clone
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+TASK = {
+    "n_agents": 2,
+    "n_pois": 3,
+    "observation": "team",
+    "n_nearest_pois": 2,
+    "action_mode": "waypoint",
+    "max_steps": 20,
+}
+
+
+@pytest.mark.parametrize("build", [make_actor, make_stochastic_actor])
+def test_cloned_actor_imitates_the_teacher_on_fresh_states(build):
+    torch.manual_seed(0)
+    env = EffectiveCoverageEnv(n_envs=4, seed=0, **TASK)
+    actor = build(env, 32, 2, True)
+    stats = behaviour_clone(actor, env, "team", episodes=64, epochs=40, batch_size=256, lr=3e-3)
+    assert stats["pretrain/loss"] < 0.5 * stats["pretrain/initial_loss"]
+    assert stats["pretrain/transitions"] == 64 * 20 * 1  # episodes x steps
+    # on episodes the clone never saw, its actions are close to the teacher's
+    test_env = EffectiveCoverageEnv(n_envs=64, seed=99, **TASK)
+    teacher = make_controller("team", test_env.params, spread=0.0)
+    td = test_env.reset()
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        student = actor(td.clone())[ACTION_KEY]
+        label = teacher(td.clone())[ACTION_KEY]
+    untrained = build(test_env, 32, 2, True)
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        fresh = untrained(td.clone())[ACTION_KEY]
+    assert (student - label).square().mean() < 0.5 * (fresh - label).square().mean()
+
+
+def test_bad_pretrain_settings_fail_with_their_names():
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, **TASK)
+    actor = make_actor(env, 8, 1, True)
+    with pytest.raises(ValueError, match="episodes"):
+        behaviour_clone(actor, env, "team", episodes=0)
+    with pytest.raises(ValueError, match="unknown controller 'tem'"):
+        behaviour_clone(actor, env, "tem", episodes=2)
+
+
+def _compose(app: str, *overrides: str):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(app, overrides=list(overrides))
+
+
+TINY = [
+    "algo.n_envs=4",
+    "env.max_steps=10",
+    "env.observation=team",
+    "env.action_mode=waypoint",
+    "algo.total_frames=40",
+    "algo.hidden_units=16",
+    "algo.pretrain.teacher=team",
+    "algo.pretrain.episodes=8",
+    "algo.pretrain.epochs=2",
+    "algo.pretrain.batch_size=64",
+    "eval.episodes=4",
+    "eval.final_episodes=4",
+    "logger=csv",
+    "logger.video=false",
+    "progress=false",
+]
+
+
+@pytest.mark.parametrize(
+    "app,train,extra",
+    [
+        ("maddpg", train_maddpg, ["algo.batch_size=16", "algo.updates_per_batch=1"]),
+        ("mappo", train_mappo, ["algo.minibatch_size=20", "algo.epochs=1"]),
+    ],
+)
+def test_both_trainers_warm_start_and_log_the_cloning_loss(tmp_path, app, train, extra):
+    cfg = _compose(app, "+experiment=cca", *TINY, *extra)
+    train(cfg, tmp_path)
+    loss_csv = next(tmp_path.rglob("pretrain/loss.csv"))
+    assert float(loss_csv.read_text().split(",")[-1]) > 0.0
+
+
+def test_maddpg_target_actor_starts_from_the_warm_started_actor():
+    cfg = _compose("maddpg", *TINY)
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, observation="team", action_mode="waypoint")
+    learner = MADDPGLearner(cfg, env)
+    behaviour_clone(learner.actor, env, "team", episodes=4, epochs=1)
+    online = learner.loss.actor_network_params
+    target = learner.loss.target_actor_network_params
+    assert any(
+        not torch.equal(a, b)
+        for a, b in zip(online.values(True, True), target.values(True, True), strict=True)
+    )
+    learner.after_pretrain()
+    assert all(
+        torch.equal(a, b)
+        for a, b in zip(online.values(True, True), target.values(True, True), strict=True)
+    )

@@ -1,0 +1,138 @@
+"""Behaviour-cloning warm start of a decentralised actor from a model-based teacher.
+
+Beyond the paper, and a different design from learning from scratch: before RL, the actor
+regresses the actions of a controller of :mod:`effcov.controllers` (``algo.pretrain``).
+The teacher runs on the physical state; the student sees only its own observation, so it
+can copy the teacher only as far as the observation allows (the ``team`` observation carries
+what the ``team`` controller with ``spread: 0`` uses: the under-covered PoIs nearest the team's
+centroid).
+
+States come from the teacher's own episodes with Gaussian noise added to the executed
+actions (so the student also sees states slightly off the teacher's path); the labels are the
+teacher's clean actions at those states. The loss is the mean squared error between the
+student's deterministic action and the label, minimised by Adam on shuffled minibatches.
+
+Examples:
+    >>> from effcov import EffectiveCoverageEnv
+    >>> from trainers.models import make_actor
+    >>> env = EffectiveCoverageEnv(n_envs=8, seed=0, observation="team", action_mode="waypoint",
+    ...                            max_steps=20)
+    >>> actor = make_actor(env, 32, 2, share_params=True)
+    >>> stats = behaviour_clone(actor, env, "team", episodes=8, epochs=2, batch_size=64)
+    >>> stats["pretrain/loss"] < stats["pretrain/initial_loss"]
+    True
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from effcov import EffectiveCoverageEnv
+from effcov.controllers import make_controller
+
+ACTION_KEY = ("agents", "action")
+OBS_KEY = ("agents", "observation")
+LABEL_KEY = ("agents", "teacher_action")
+
+
+class NoisyTeacher(TensorDictModuleBase):
+    """Writes the teacher's action as the label and executes it plus N(0, sigma^2) noise."""
+
+    in_keys = []
+    out_keys = [ACTION_KEY, LABEL_KEY]
+
+    def __init__(self, teacher: TensorDictModuleBase, sigma: float, generator: torch.Generator):
+        super().__init__()
+        self.teacher = teacher
+        self.sigma = sigma
+        self.generator = generator
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        label = self.teacher(tensordict).get(ACTION_KEY)
+        noise = torch.randn(
+            label.shape, generator=self.generator, device=label.device, dtype=label.dtype
+        )
+        tensordict.set(LABEL_KEY, label.clone())
+        return tensordict.set(ACTION_KEY, (label + self.sigma * noise).clamp(-1.0, 1.0))
+
+
+def behaviour_clone(
+    actor: torch.nn.Module,
+    env: EffectiveCoverageEnv,
+    teacher: str,
+    *,
+    episodes: int = 512,
+    epochs: int = 10,
+    batch_size: int = 4096,
+    lr: float = 1e-3,
+    noise: float = 0.3,
+    teacher_kwargs: dict | None = None,
+    seed: int = 0,
+) -> dict[str, float]:
+    """Fit ``actor`` (in deterministic mode) to the teacher controller ``teacher``.
+
+    Args:
+        actor: a module writing ``("agents", "action")`` from ``("agents", "observation")``.
+        env: the training env; its parameters (and device) are used for fresh episodes.
+        teacher (str): a controller name of :data:`effcov.controllers.CONTROLLERS`.
+
+    Keyword Args:
+        episodes (int): teacher episodes collected (one batched rollout).
+        epochs (int): passes over the collected transitions.
+        batch_size (int): transitions per Adam step.
+        lr (float): Adam's learning rate.
+        noise (float): sigma of the noise added to executed actions.
+        teacher_kwargs (dict): the controller's own keyword arguments
+            (default ``{"spread": 0.0}`` for ``team``).
+        seed (int): seeds the episodes, the noise and the shuffling.
+
+    Returns:
+        ``{"pretrain/initial_loss", "pretrain/loss", "pretrain/transitions"}``.
+    """
+    for name, value in (("episodes", episodes), ("epochs", epochs), ("batch_size", batch_size)):
+        if not (isinstance(value, int) and value >= 1):
+            raise ValueError(f"pretrain {name}={value!r} must be an integer >= 1.")
+    if teacher_kwargs is None:
+        teacher_kwargs = {"spread": 0.0} if teacher == "team" else {}
+    params = env.params
+    data_env = EffectiveCoverageEnv(
+        n_envs=episodes, seed=seed, device=env.device, **_fields(params)
+    )
+    gen = torch.Generator(device=env.device).manual_seed(seed)
+    policy = NoisyTeacher(make_controller(teacher, params, **teacher_kwargs), noise, gen)
+    with torch.no_grad():
+        rollout = data_env.rollout(params.max_steps, policy, break_when_any_done=False)
+    data = rollout.select(OBS_KEY, LABEL_KEY).reshape(-1)
+    optimizer = torch.optim.Adam(actor.parameters(), lr=lr)
+    shuffle = torch.Generator().manual_seed(seed)
+
+    def mse(batch: TensorDictBase) -> torch.Tensor:
+        out = actor(batch.select(OBS_KEY).clone()).get(ACTION_KEY)
+        return (out - batch.get(LABEL_KEY)).square().sum(-1).mean()
+
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        with torch.no_grad():
+            initial = float(mse(data[: min(len(data), 65536)]))
+        for _ in range(epochs):
+            order = torch.randperm(len(data), generator=shuffle).to(env.device)
+            for idx in order.split(batch_size):
+                loss = mse(data[idx])
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+        with torch.no_grad():
+            final = float(mse(data[: min(len(data), 65536)]))
+    return {
+        "pretrain/initial_loss": initial,
+        "pretrain/loss": final,
+        "pretrain/transitions": float(len(data)),
+    }
+
+
+def _fields(params) -> dict:
+    from dataclasses import asdict
+
+    return asdict(params)
