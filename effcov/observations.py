@@ -15,7 +15,7 @@ which is what makes deficits a fair decentralised input.
 | ``pois_nearest`` | the K nearest PoIs, under-covered ones first, nearest first | 3 K |
 | ``pois_in_radius`` | every PoI, zeroed beyond ``perception_radius``, plus a flag | 4 M |
 | ``team_centroid`` | c - x_i, c = (1/N) sum_k x_k the team's centroid | 2 |
-| ``team_pois_nearest`` | the K PoIs nearest c, under-covered first: p_j - x_i, deficit | 3 K |
+| ``team_pois_nearest`` | the K PoIs nearest c, under-covered first; covered ones zeros | 3 K |
 
 The ``team_*`` features are team-relative: every agent sees the same K PoIs (those nearest the
 team's centroid), so a shared target is one input away; that is the structure of the scripted
@@ -97,9 +97,10 @@ def observe(
                 (poi_pos - centroid).square().sum(-1), deficit <= 0, params.n_nearest_pois
             )  # [B, K]
             chosen = poi_pos.gather(1, order.unsqueeze(-1).expand(-1, -1, 2))  # [B, K, 2]
-            rel = chosen.unsqueeze(1) - agent_pos.unsqueeze(2)  # [B, N, K, 2]
-            dfc = deficit.gather(1, order)[:, None, :, None].expand(b, n, -1, 1)
-            parts.append(torch.cat([rel, dfc], -1).reshape(b, n, -1))
+            dfc = deficit.gather(1, order)[:, None, :, None]  # [B, 1, K, 1]
+            # a covered PoI's slot is all zeros: nothing left to do there
+            rel = (chosen.unsqueeze(1) - agent_pos.unsqueeze(2)) * (dfc > 0)  # [B, N, K, 2]
+            parts.append(torch.cat([rel, dfc.expand(b, n, -1, 1)], -1).reshape(b, n, -1))
         elif name in ("agents_all", "agents_in_range"):
             if agent_rel is None:
                 others = agent_pos[:, _others(n, agent_pos.device)]  # [B, N, N-1, 2]

@@ -861,7 +861,9 @@ def _np_feature(name: str, i: int, k_nearest: int) -> np.ndarray:
     if name == "team_pois_nearest":
         dist = np.sum((OBS_POIS - centroid) ** 2, -1)
         order = sorted(range(4), key=lambda j: (OBS_DEFICIT[j] <= 0, dist[j]))
-        return np.concatenate([np.r_[rel_pois[j], OBS_DEFICIT[j]] for j in order[:k_nearest]])
+        return np.concatenate(
+            [np.r_[rel_pois[j] * (OBS_DEFICIT[j] > 0), OBS_DEFICIT[j]] for j in order[:k_nearest]]
+        )
     assert name == "pois_nearest"
     order = sorted(range(4), key=lambda j: (OBS_DEFICIT[j] <= 0, np.sum(rel_pois[j] ** 2)))
     return np.concatenate([np.r_[rel_pois[j], OBS_DEFICIT[j]] for j in order[:k_nearest]])
@@ -911,8 +913,11 @@ def test_team_pois_nearest_shows_every_agent_the_same_pois():
     obs = _hand_layout_env(["team_pois_nearest"], k_nearest=3)["agents", "observation"][0]
     seen = obs.view(3, 3, 3)[..., :2] + torch.as_tensor(OBS_AGENTS, dtype=obs.dtype)[:, None]
     torch.testing.assert_close(seen, seen[:1].expand(3, 3, 2))
-    # nearest the centroid (3.17, 2.67) first: PoI 2 at (3, 3), then PoI 1; covered PoI 0 last
+    # nearest the centroid (3.17, 2.67) first: PoI 2 at (3, 3), then PoI 1 and PoI 3
     torch.testing.assert_close(seen[0], torch.tensor([[3.0, 3.0], [1.4, 1.0], [8.0, 6.0]]))
+    obs = _hand_layout_env(["team_pois_nearest"], k_nearest=4)["agents", "observation"][0]
+    # the covered PoI 0 comes last, as zeros
+    torch.testing.assert_close(obs.view(3, 4, 3)[:, 3], torch.zeros(3, 3))
 
 
 def test_features_are_concatenated_in_the_listed_order():

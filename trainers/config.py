@@ -52,6 +52,7 @@ class MADDPGConfig:
     noise_annealing_frames: int = 1_000_000
     drop_boundary_episodes: bool = True
     boundary_penalty: float = 0.0
+    reward_scale: float = 1.0
     shaping: ShapingWeights = field(default_factory=ShapingWeights)
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)
 

@@ -72,6 +72,19 @@ class Learner(Protocol):
         """Called after a behaviour-cloning warm start changed ``actor`` (sync targets)."""
 
 
+def learner_reward(batch: TensorDictBase, params: TaskParams, algo: DictConfig) -> torch.Tensor:
+    """The reward the learner sees [*B, N, 1], by ``algo``'s ``shaping``, ``boundary_penalty``
+    and ``reward_scale`` (:func:`shaped_reward`). The logged and reported reward stays eq. (6)."""
+    reward = shaped_reward(
+        batch,
+        params,
+        OmegaConf.to_container(algo.shaping),
+        algo.gamma,
+        boundary_penalty=algo.boundary_penalty,
+    )
+    return algo.reward_scale * reward
+
+
 def shaped_reward(
     batch: TensorDictBase,
     params: TaskParams,
@@ -79,9 +92,9 @@ def shaped_reward(
     gamma: float,
     boundary_penalty: float = 0.0,
 ) -> torch.Tensor:
-    """The learner's per-agent reward [*B, N, 1]: eq. (6), plus the potential-based shaping
-    term of ``weights`` (:mod:`effcov.shaping`), plus ``boundary_penalty`` at a step that
-    leaves the virtual boundary. The logged and reported reward stays eq. (6).
+    """Eq. (6) [*B, N, 1], plus the potential-based shaping term of ``weights``
+    (:mod:`effcov.shaping`), plus ``boundary_penalty`` at a step that leaves the virtual
+    boundary.
 
     ``boundary_penalty`` is not potential-based: it changes the learner's task so that leaving
     costs what it says (``p* / (1 - gamma)``, the value of staying disconnected for ever, makes

@@ -34,7 +34,7 @@ from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 from effcov import EffectiveCoverageEnv
 from effcov.metrics import completed_inside_mask
 from trainers.config import TrainConfig, register_configs
-from trainers.loop import run, shaped_reward
+from trainers.loop import learner_reward, run
 from trainers.models import ACTION_KEY, OBS_KEY, PARAM_KEY, VALUE_KEY, make_actor, make_critic
 
 REPLAY_KEYS = (
@@ -121,7 +121,7 @@ class MADDPGLearner:
             data = batch.select(*REPLAY_KEYS)
             data.set(
                 ("next", "agents", "reward"),
-                shaped_reward(batch, self.params, algo.shaping, algo.gamma, algo.boundary_penalty),
+                learner_reward(batch, self.params, algo),
             )
             self.buffer.extend(data[keep])
         if len(self.buffer) < algo.batch_size:

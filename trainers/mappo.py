@@ -30,7 +30,7 @@ from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from effcov import EffectiveCoverageEnv
 from trainers.config import MAPPOTrainConfig, register_configs
-from trainers.loop import run, shaped_reward
+from trainers.loop import learner_reward, run
 from trainers.models import (
     ACTION_KEY,
     LOG_PROB_KEY,
@@ -122,8 +122,7 @@ class MAPPOLearner:
         data = batch.select(*BATCH_KEYS)
         data.set(
             ("next", "agents", "reward"),
-            algo.reward_scale
-            * shaped_reward(batch, self.params, algo.shaping, algo.gamma, algo.boundary_penalty),
+            learner_reward(batch, self.params, algo),
         )
         with torch.no_grad():
             self.loss.value_estimator(

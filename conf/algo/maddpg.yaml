@@ -21,6 +21,7 @@ noise_sigma_init: 0.9          # Gaussian exploration noise, annealed linearly .
 noise_sigma_end: 0.1           # ... to this ...
 noise_annealing_frames: 1000000  # ... over that many frames
 drop_boundary_episodes: true   # paper: episodes ending at the virtual boundary are not stored
+reward_scale: 1.0              # the learner's reward is multiplied by this
 boundary_penalty: 0.0          # learner's reward added at a step leaving the boundary (not eq. 6)
 shaping:                       # potential-based shaping of the learner's reward (effcov.shaping);
   connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
