@@ -2,7 +2,7 @@
 # Pick the experiment with +experiment=cca (connectivity penalty) or +experiment=nca.
 defaults:
   - maddpg_schema        # typed schema (trainers/config.py): typos fail at start
-  - env: paper           # the task: conf/env/*.yaml, names of effcov.TaskParams
+  - env: team            # the task: conf/env/*.yaml (paper: the paper's interface)
   - algo: maddpg         # learning hyper-parameters
   - logger: csv          # csv | wandb | none
   - common               # eval, checkpoint and run-folder settings (conf/common.yaml)

@@ -2,7 +2,7 @@
 # env groups, evaluation and files as trainers.maddpg. Pick +experiment=cca or +experiment=nca.
 defaults:
   - mappo_schema         # typed schema (trainers/config.py): typos fail at start
-  - env: paper           # the task: conf/env/*.yaml, names of effcov.TaskParams
+  - env: team            # the task: conf/env/*.yaml (paper: the paper's interface)
   - algo: mappo          # learning hyper-parameters
   - logger: csv          # csv | wandb | none
   - common               # seed, eval, checkpoint and run-folder settings (conf/common.yaml)

@@ -45,6 +45,7 @@ class MADDPGConfig:
     batch_size: int = 1024
     updates_per_batch: int = 64
     buffer_size: int = 200_000
+    actor_warmup_frames: int = 0
     max_grad_norm: float = 1.0
     preactivation_penalty: float = 1e-3
     noise_sigma_init: float = 0.9
@@ -81,9 +82,9 @@ class MAPPOConfig:
     reward_scale: float = 0.1
     normalize_advantage: bool = True
     max_grad_norm: float = 1.0
-    init_scale: float = 0.5
-    min_scale: float = 0.05
-    boundary_penalty: float = 0.0
+    init_scale: float = 0.15
+    min_scale: float = 0.03
+    boundary_penalty: float = -100.0
     shaping: ShapingWeights = field(default_factory=ShapingWeights)
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)
 

@@ -61,9 +61,11 @@ class Learner(Protocol):
     def checkpoint_parts(self) -> dict[str, Any]:
         """Stateful parts (``state_dict``/``load_state_dict``) to checkpoint, by name."""
 
-    def update(self, batch: TensorDictBase, episodes: TensorDictBase) -> dict[str, float]:
-        """Learn from one collected batch [n_envs, T] (its episode metrics beside it);
-        returns scalars to log."""
+    def update(
+        self, batch: TensorDictBase, episodes: TensorDictBase, frames: int
+    ) -> dict[str, float]:
+        """Learn from one collected batch [n_envs, T] (its episode metrics beside it, ``frames``
+        collected so far with it); returns scalars to log (``updates``: gradient steps)."""
 
     def after_batch(self, frames: int) -> dict[str, float]:
         """Called once per batch after the update (exploration schedules); scalars to log."""
@@ -195,7 +197,7 @@ def run(
             }
             train_log["train/boundary_hit_rate"] = float(episodes["boundary_hit"].float().mean())
             t_update = time.perf_counter()
-            losses = learner.update(batch, episodes)
+            losses = learner.update(batch, episodes, state.frames)
             state.update_time_s += time.perf_counter() - t_update
             state.updates += int(losses.pop("updates", 0))
             train_log.update(losses)

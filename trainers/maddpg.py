@@ -107,9 +107,10 @@ class MADDPGLearner:
             "replay_buffer": self.buffer,
         }
 
-    def update(self, batch: TensorDictBase, episodes: TensorDictBase) -> dict:
+    def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
         """Store the batch (without its boundary episodes if ``drop_boundary_episodes``), then
-        ``updates_per_batch`` gradient steps on replayed minibatches (eq. 7-8)."""
+        ``updates_per_batch`` gradient steps on replayed minibatches (eq. 7-8); the actor
+        stays fixed until ``actor_warmup_frames`` frames were collected (critics first)."""
         algo = self.algo
         keep = (
             completed_inside_mask(batch)
@@ -139,7 +140,8 @@ class MADDPGLearner:
             total.backward()
             torch.nn.utils.clip_grad_norm_(self.actor_params, algo.max_grad_norm)
             torch.nn.utils.clip_grad_norm_(self.critic_params, algo.max_grad_norm)
-            self.opt_actor.step()
+            if frames > algo.actor_warmup_frames:
+                self.opt_actor.step()
             self.opt_critic.step()
             self.target_update.step()
             totals += torch.stack(

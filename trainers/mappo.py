@@ -116,7 +116,7 @@ class MAPPOLearner:
     def checkpoint_parts(self) -> dict:
         return {"loss": self.loss, "optimizer": self.optimizer}
 
-    def update(self, batch: TensorDictBase, episodes: TensorDictBase) -> dict:
+    def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
         """GAE on the batch, then ``epochs`` passes of clipped-PPO minibatch steps."""
         algo = self.algo
         data = batch.select(*BATCH_KEYS)

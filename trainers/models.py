@@ -87,8 +87,8 @@ def make_stochastic_actor(
     hidden_units: int,
     depth: int,
     share_params: bool,
-    init_scale: float = 0.5,
-    min_scale: float = 0.05,
+    init_scale: float = 0.15,
+    min_scale: float = 0.03,
 ) -> ProbabilisticActor:
     """Decentralised stochastic actor: ``TanhNormal(loc_i(o_i), sigma)`` in [-1, 1]^2.
 

@@ -15,6 +15,7 @@ lr_critic: 0.001               # Adam learning rate of the critics
 batch_size: 1024               # transitions per gradient step
 updates_per_batch: 64          # gradient steps per collected batch (7680 frames)
 buffer_size: 200000            # replay capacity (transitions, about 1700 episodes)
+actor_warmup_frames: 0         # only the critics learn until that many frames (e.g. after pretrain)
 max_grad_norm: 1.0             # gradient clipping
 preactivation_penalty: 0.001   # 1e-3 * mean(pre-tanh actor output^2), as MADDPG's code
 noise_sigma_init: 0.9          # Gaussian exploration noise, annealed linearly ...
@@ -22,7 +23,8 @@ noise_sigma_end: 0.1           # ... to this ...
 noise_annealing_frames: 1000000  # ... over that many frames
 drop_boundary_episodes: true   # paper: episodes ending at the virtual boundary are not stored
 reward_scale: 1.0              # the learner's reward is multiplied by this
-boundary_penalty: 0.0          # learner's reward added at a step leaving the boundary (not eq. 6)
+boundary_penalty: 0.0          # added to the learner's reward at an exit (not eq. 6);
+                               # p*/(1-gamma) = -20 is as if disconnected for ever
 shaping:                       # potential-based shaping of the learner's reward (effcov.shaping);
   connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
   coverage: 0.0                #   weight of -remaining deficit (PoIs)

@@ -20,9 +20,10 @@ critic_loss: l2                # value loss: l2 | smooth_l1 | l1
 reward_scale: 0.1              # the learner's reward is multiplied by this (returns near 1-20)
 normalize_advantage: true      # advantages normalised per minibatch
 max_grad_norm: 1.0             # gradient clipping
-init_scale: 0.5                # initial action spread sigma (pre-tanh)
-min_scale: 0.05                # floor on sigma: exploration never dies out
-boundary_penalty: 0.0          # learner's reward added at a step leaving the boundary (not eq. 6)
+init_scale: 0.15               # initial action spread sigma (pre-tanh; x waypoint_range 3 = 0.45)
+min_scale: 0.03                # floor on sigma: exploration never dies out
+boundary_penalty: -100.0       # added to the learner's reward at an exit: p*/(1-gamma), as if
+                               # disconnected for ever (not eq. 6; 0 lets a CCA learner escape)
 shaping:                       # potential-based shaping of the learner's reward (effcov.shaping)
   connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
   coverage: 0.0                #   weight of -remaining deficit (PoIs)

@@ -1,4 +1,6 @@
-# The paper's task (Sec. IV), DESIGN.md preset `paper`. Names are effcov.TaskParams'.
+# The paper's task and interface (Sec. III-IV), DESIGN.md preset `paper`: heading/distance
+# actions, o_i = x_i, critic state (positions, E_j). Names are effcov.TaskParams'.
+# The trainers default to env=team: the same task with an interface that learns.
 defaults:
   - schema
 n_agents: 4                    # N agents
@@ -16,7 +18,7 @@ dt: 1.0                        # step duration in eq. (3)
 max_distance: 1.0              # d_max per step
 action_mode: polar             # polar (paper) | cartesian | waypoint
 waypoint_range: 3.0            # waypoint mode: target = x + waypoint_range * a
-observation: local             # position (paper) | local | full | a list of feature names
+observation: position          # position (paper) | local | full | team | a list of feature names
 n_nearest_pois: 5              # K of the pois_nearest feature
 perception_radius: 3.0         # radius of the pois_in_radius feature
 state: positions_coverage      # critic state: positions_coverage (paper) | positions_coverage_pois
