@@ -74,14 +74,16 @@ def test_unknown_policy_fails_with_its_name(tmp_path):
         evaluate(cfg, tmp_path)
 
 
-def _fake_run(folder: Path, experiment: str, seed: int, coverage: float, extra=()) -> None:
+def _fake_run(
+    folder: Path, experiment: str, seed: int, coverage: float, extra=(), algorithm="maddpg"
+) -> None:
     (folder / ".hydra").mkdir(parents=True)
     overrides = [f"+experiment={experiment}", f"seed={seed}", *extra]
     (folder / ".hydra" / "overrides.yaml").write_text("\n".join(f"- {o}" for o in overrides))
     (folder / ".hydra" / "config.yaml").write_text("env:\n  max_steps: 10\n")
     stat = {"mean": coverage, "ci_low": coverage - 0.1, "ci_high": coverage + 0.1}
     summary = {k: stat for k in ("coverage_rate", "connection_rate", "min_steps", "return")}
-    summary.update(experiment=experiment, frames=100, wall_time_s=3.0)
+    summary.update(experiment=experiment, frames=100, wall_time_s=3.0, algorithm=algorithm)
     (folder / "summary.json").write_text(json.dumps(summary))
     scalars = folder / experiment / "scalars" / "train"
     scalars.mkdir(parents=True)
@@ -103,6 +105,14 @@ def test_report_draws_figures_and_tables_matching_its_inputs(tmp_path):
         assert (tmp_path / "out" / name).stat().st_size > 1000
     table = (tmp_path / "out" / "report.md").read_text()
     assert "| cca algo.gamma=0.9 | 2 | 0.500 [0.300, 0.700]" in table
+
+
+def test_report_keeps_algorithms_apart(tmp_path):
+    _fake_run(tmp_path / "a", "cca", 0, 0.2, algorithm="maddpg")
+    _fake_run(tmp_path / "b", "cca", 0, 0.8, algorithm="mappo")
+    groups = report([tmp_path], tmp_path / "out")["groups"]
+    assert groups["maddpg cca"]["coverage_rate"]["mean"] == pytest.approx(0.2)
+    assert groups["mappo cca"]["coverage_rate"]["mean"] == pytest.approx(0.8)
 
 
 def test_report_without_runs_says_so(tmp_path):

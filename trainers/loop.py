@@ -271,6 +271,7 @@ def _finish(learner, env_params, cfg, run_dir, state, logger) -> dict:
         frames_per_s=state.frames / max(state.collect_time_s, 1e-9),
         updates_per_s=state.updates / max(state.update_time_s, 1e-9),
         experiment=cfg.experiment_name,
+        algorithm=learner.model["family"],
         seed=cfg.seed,
     )
     write_json(run_dir / "summary.json", summary)

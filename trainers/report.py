@@ -11,8 +11,8 @@ folders holding runs. It writes, in the paper's layout:
 * ``fig2_<key>.png``: final rates against any swept hyper-parameter (Fig. 2 a/b);
 * ``report.md``: one row per run and one per group (mean over seeds).
 
-A group is an experiment (``cca``, ``nca``) and the values of any swept hyper-parameter;
-seeds are pooled.
+A group is an experiment (``cca``, ``nca``) and the values of any swept hyper-parameter,
+prefixed by the algorithm (``maddpg``, ``mappo``) when the runs hold several; seeds are pooled.
 """
 
 from __future__ import annotations
@@ -81,6 +81,7 @@ def load_run(run: Path) -> dict:
         "overrides": overrides or [],
         "curves": curves_,
         "experiment": summary.get("experiment", config.get("experiment_name", run.name)),
+        "algorithm": summary.get("algorithm", "maddpg"),
     }
 
 
@@ -146,10 +147,12 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
     if not runs:
         raise ValueError(f"no run (a folder with summary.json) under {list(map(str, folders))}.")
     swept = swept_keys(runs)
+    several_algorithms = len({run["algorithm"] for run in runs}) > 1
     by_experiment = defaultdict(list)  # one group per experiment and swept value (not seed)
     for run in runs:
         values = [f"{k}={_override(run, k)}" for k in swept if _override(run, k) is not None]
-        by_experiment[" ".join([run["experiment"], *values])].append(run)
+        name = [run["algorithm"]] if several_algorithms else []
+        by_experiment[" ".join([*name, run["experiment"], *values])].append(run)
     groups = {name: group_stats(rs) for name, rs in by_experiment.items()}
     written = []
     series = {name: [r["curves"] for r in rs] for name, rs in by_experiment.items()}

@@ -1,0 +1,114 @@
+"""Gradient-step cost of the trainers: milliseconds per update and transitions per second.
+
+Each row builds a trainer's learner (``trainers.maddpg.MADDPGLearner`` or
+``trainers.mappo.MAPPOLearner``) from the Hydra defaults plus the row's overrides, fills it
+with one collected batch of the default env (``env=team``), then times ``--steps`` gradient
+steps exactly as the trainer takes them (MADDPG: one sampled minibatch through DDPGLoss,
+backward, two clipped Adam steps, soft target update; MAPPO: one ClipPPOLoss minibatch step
+on a batch whose GAE is computed). Columns: ms per step, transitions per second through the
+loss, and the wall time of one training batch of updates at the defaults (MADDPG:
+``updates_per_batch`` steps; MAPPO: ``epochs`` x minibatches).
+
+Usage::
+
+    python bench/trainer_updates.py               # the full table (use a quiet machine)
+    python bench/trainer_updates.py --threads 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from pathlib import Path
+
+import torch
+from hydra import compose, initialize_config_dir
+from torchrl.envs import DoneTransform, TransformedEnv
+
+from effcov import EffectiveCoverageEnv
+from trainers.maddpg import REPLAY_KEYS, MADDPGLearner
+from trainers.mappo import MAPPOLearner
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+ROWS = [
+    ("maddpg", []),
+    ("maddpg", ["algo.share_actor=true", "algo.share_critic=true"]),
+    ("maddpg", ["algo.batch_size=256"]),
+    ("mappo", []),
+    ("mappo", ["algo.critic_hidden_units=128"]),
+    ("mappo", ["algo.minibatch_size=1024"]),
+]
+
+
+def _learner(app: str, overrides: list[str]):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose(app, overrides=["+experiment=cca", *overrides])
+    base = EffectiveCoverageEnv(n_envs=cfg.algo.n_envs, seed=0, **dict(cfg.env))
+    env = TransformedEnv(
+        base, DoneTransform(reward_key=("agents", "reward"), done_keys=base.done_keys)
+    )
+    learner = (MADDPGLearner if app == "maddpg" else MAPPOLearner)(cfg, base)
+    with torch.no_grad():
+        batch = env.rollout(base.params.max_steps, learner.explore, break_when_any_done=False)
+    return cfg, learner, batch
+
+
+def _time_maddpg(learner, batch, steps: int) -> tuple[float, int]:
+    algo = learner.algo
+    learner.buffer.extend(batch.select(*REPLAY_KEYS).reshape(-1))
+    algo_steps = algo.updates_per_batch
+    # time whole update() calls without storing more data: an empty batch stores nothing
+    empty = batch[:0]
+    learner.update(empty, None, frames=10**12)  # warm-up
+    t = time.perf_counter()
+    calls = max(steps // algo_steps, 1)
+    for _ in range(calls):
+        learner.update(empty, None, frames=10**12)
+    per_step = (time.perf_counter() - t) / (calls * algo_steps)
+    return per_step, algo.batch_size
+
+
+def _time_mappo(learner, batch, steps: int) -> tuple[float, int]:
+    learner.update(batch, None, frames=0)  # fills the minibatch buffer, warm-up
+    t = time.perf_counter()
+    done = 0
+    while done < steps:
+        out = learner.update(batch, None, frames=0)
+        done += out["updates"]
+    per_step = (time.perf_counter() - t) / done  # includes GAE once per batch
+    return per_step, learner.data.batch_size
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=128, help="gradient steps timed per row")
+    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
+    args = parser.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    print(
+        f"torch {torch.__version__}, {torch.get_num_threads()} threads, "
+        f"{os.cpu_count()} CPUs, {platform.processor() or platform.machine()}"
+    )
+    print("| trainer | overrides | ms / step | transitions / s | s / training batch |")
+    print("|---|---|---|---|---|")
+    for app, overrides in ROWS:
+        cfg, learner, batch = _learner(app, overrides)
+        timer = _time_maddpg if app == "maddpg" else _time_mappo
+        per_step, size = timer(learner, batch, args.steps)
+        algo = cfg.algo
+        if app == "maddpg":
+            per_batch = per_step * algo.updates_per_batch
+        else:
+            per_batch = per_step * algo.epochs * learner.steps_per_epoch
+        print(
+            f"| {app} | {' '.join(overrides) or 'defaults'} | {1e3 * per_step:.1f} | "
+            f"{size / per_step:,.0f} | {per_batch:.2f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()

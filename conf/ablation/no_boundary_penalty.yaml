@@ -1,0 +1,4 @@
+# @package _global_
+# No cost for leaving the virtual boundary (a CCA learner may escape the penalty).
+algo:
+  boundary_penalty: 0.0

@@ -1,0 +1,4 @@
+# @package _global_
+# The paper's critic state (positions, E_j) without the PoI positions.
+env:
+  state: positions_coverage

@@ -1,0 +1,4 @@
+# @package _global_
+# The learner sees eq. (6) unscaled.
+algo:
+  reward_scale: 1.0

@@ -1,0 +1,5 @@
+# @package _global_
+# Switch off the team-relative observation: own position, neighbours within R, the K PoIs
+# nearest the agent itself (under-covered first).
+env:
+  observation: local

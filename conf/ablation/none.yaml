@@ -1,0 +1,2 @@
+# @package _global_
+# The full default: nothing switched off (the reference row).

@@ -1,0 +1,7 @@
+# @package _global_
+# Ablation of the learning choices (README "Learning"): one run per choice switched off.
+# Run: python -m trainers.mappo -m +experiment=cca +sweep=ablation hydra/launcher=local_parallel
+hydra:
+  sweeper:
+    params:
+      +ablation: none,no_team_observation,paper_observation,polar_action,no_pois_in_state,no_boundary_penalty,no_reward_scale
