@@ -149,7 +149,13 @@ def test_boundary_episodes_reach_the_buffer_only_when_kept(tmp_path, drop, monke
         stored.append(data["next", "agents", "terminated"].any().item())
         return original(self, data, *args, **kwargs)
 
+    def unstore(self, *args, **kwargs):  # emptied: what it held was never stored
+        stored.pop()
+        return original_empty(self, *args, **kwargs)
+
+    original_empty = TensorDictReplayBuffer.empty
     monkeypatch.setattr(TensorDictReplayBuffer, "extend", spy)
+    monkeypatch.setattr(TensorDictReplayBuffer, "empty", unstore)
     train(cfg, tmp_path)
     assert any(stored) is (not drop)
 
@@ -188,7 +194,8 @@ def test_other_logger_backends_train(tmp_path, backend, monkeypatch):
 
 def test_training_survives_batches_whose_every_episode_hits_the_boundary(tmp_path):
     # boundary = workspace: nearly every exploring episode leaves it within a few steps
-    cfg = compose_cfg("+experiment=cca", *TINY, "env.boundary_size=10.0")
+    # polar actions: a fresh actor (a ~ 0) moves every agent d_max / 2 east each step
+    cfg = compose_cfg("+experiment=cca", *TINY, "env=paper", "env.boundary_size=10.0")
     summary = train(cfg, tmp_path)
     assert summary["frames"] == 80
     assert summary["boundary_hit_rate"] > 0.5

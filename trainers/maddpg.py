@@ -118,13 +118,14 @@ class MADDPGLearner:
             else torch.ones(batch.shape, dtype=torch.bool, device=batch.device)
         )
         out = {"train/stored_fraction": float(keep.float().mean())}
+        data = batch.select(*REPLAY_KEYS)
+        data.set(("next", "agents", "reward"), learner_reward(batch, self.params, algo))
         if keep.any():  # a batch whose every episode hit the boundary stores nothing
-            data = batch.select(*REPLAY_KEYS)
-            data.set(
-                ("next", "agents", "reward"),
-                learner_reward(batch, self.params, algo),
-            )
             self.buffer.extend(data[keep])
+        elif not self.buffer.storage.initialized:
+            # a checkpoint needs an initialised storage: shape it on this batch, keep nothing
+            self.buffer.extend(data[0])
+            self.buffer.empty()
         if len(self.buffer) < algo.batch_size:
             return out
         totals = torch.zeros(3)
