@@ -93,6 +93,64 @@ def test_each_critic_reads_every_agents_action(share):
         assert torch.all(grad.abs().sum((0, 2)) > 0), f"Q_{i} ignores some agent's action"
 
 
+@pytest.mark.parametrize("critic_input", ["state", "observations"])
+def test_critic_reads_its_input_and_not_the_other(critic_input):
+    env = _tiny_env(state="positions_coverage_pois")
+    critic = make_critic(env, 16, 2, share_params=False, critic_input=critic_input)
+    td = env.reset()
+    td[ACTION_KEY] = torch.zeros(3, env.n_agents, 2)
+    value = critic(td.clone())[VALUE_KEY]
+    other = td.clone()
+    other[OBS_KEY if critic_input == "state" else "state"] += 2.0
+    torch.testing.assert_close(critic(other)[VALUE_KEY], value)
+    read = td.clone()
+    read["state" if critic_input == "state" else OBS_KEY] += 2.0
+    assert not torch.allclose(critic(read)[VALUE_KEY], value)
+    with pytest.raises(ValueError, match="critic_input"):
+        make_critic(env, 16, 2, share_params=False, critic_input="obs")
+
+
+def test_actor_stays_fixed_during_the_warm_up_while_the_critic_learns():
+    from trainers.maddpg import MADDPGLearner
+
+    cfg = compose_cfg(
+        *TINY, "algo.actor_warmup_frames=100", "algo.batch_size=8", "algo.updates_per_batch=3"
+    )
+    env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
+    learner = MADDPGLearner(cfg, env)
+    from torchrl.envs import DoneTransform, TransformedEnv
+
+    tenv = TransformedEnv(
+        env, DoneTransform(reward_key=("agents", "reward"), done_keys=env.done_keys)
+    )
+    with torch.no_grad():
+        batch = tenv.rollout(10, learner.explore, break_when_any_done=False)
+    actor_before = [p.clone() for p in learner.actor.parameters()]
+    critic_before = [p.clone() for p in learner.critic_params]
+    learner.update(batch, None, frames=40)  # inside the warm-up
+    assert all(map(torch.equal, actor_before, learner.actor.parameters()))
+    assert not all(map(torch.equal, critic_before, learner.critic_params))
+    learner.update(batch, None, frames=120)  # after it
+    assert not all(map(torch.equal, actor_before, learner.actor.parameters()))
+
+
+def test_learner_reward_scales_eq_6_after_the_boundary_penalty():
+    from tensordict import TensorDict
+
+    from trainers.loop import learner_reward
+
+    cfg = compose_cfg("algo.reward_scale=0.1", "algo.boundary_penalty=-20")
+    reward = torch.full((2, 3, 4, 1), 0.5)
+    hit = torch.zeros(2, 3, 1, dtype=torch.bool)
+    hit[0, 1] = True
+    batch = TensorDict(
+        {"next": {"agents": {"reward": reward}, "boundary_hit": hit}}, batch_size=[2, 3]
+    )
+    expected = torch.full((2, 3, 4, 1), 0.05)
+    expected[0, 1] = 0.1 * (0.5 - 20.0)
+    torch.testing.assert_close(learner_reward(batch, _tiny_env().params, cfg.algo), expected)
+
+
 def test_critic_loss_decreases_on_a_fixed_batch():
     from torchrl.objectives import DDPGLoss, ValueEstimators
 
