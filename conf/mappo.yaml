@@ -9,3 +9,8 @@ defaults:
   - _self_
 
 experiment_name: mappo   # names the run folder and the logger's run
+
+eval:
+  every_frames: 1228800  # evaluate every 20 batches (and at the end)
+checkpoint:
+  every_frames: 1228800

@@ -36,7 +36,7 @@ class MADDPGConfig:
     gamma: float = 0.95
     hidden_units: int = 64
     depth: int = 2
-    share_actor: bool = False
+    share_actor: bool = True
     share_critic: bool = False
     critic_input: str = "state"
     tau: float = 0.01
@@ -48,11 +48,11 @@ class MADDPGConfig:
     actor_warmup_frames: int = 0
     max_grad_norm: float = 1.0
     preactivation_penalty: float = 1e-3
-    noise_sigma_init: float = 0.9
-    noise_sigma_end: float = 0.1
+    noise_sigma_init: float = 0.1
+    noise_sigma_end: float = 0.02
     noise_annealing_frames: int = 1_000_000
-    drop_boundary_episodes: bool = True
-    boundary_penalty: float = 0.0
+    drop_boundary_episodes: bool = False
+    boundary_penalty: float = -20.0
     reward_scale: float = 1.0
     shaping: ShapingWeights = field(default_factory=ShapingWeights)
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)
@@ -64,12 +64,12 @@ class MAPPOConfig:
     see conf/algo/mappo.yaml."""
 
     n_envs: int = 512
-    total_frames: int = 6_144_000
+    total_frames: int = 7_372_800
     gamma: float = 0.99
     gae_lambda: float = 0.95
     hidden_units: int = 128
     depth: int = 2
-    critic_hidden_units: int = 256
+    critic_hidden_units: int = 128
     critic_input: str = "state"
     share_actor: bool = True
     lr: float = 3e-4

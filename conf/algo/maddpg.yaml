@@ -1,4 +1,5 @@
-# MADDPG: decentralised actors mu_i(o_i), centralised critics Q_i(S, a_1..a_N) (eq. 7-8).
+# MADDPG: decentralised actors mu_i(o_i), centralised critics Q_i(S, a_1..a_N) (eq. 7-8),
+# pushed as far as it went (README "Learning"); algo=maddpg_paper is the paper's settings.
 defaults:
   - maddpg_schema
 n_envs: 64                     # envs collected in parallel; a batch is one episode of each
@@ -6,7 +7,7 @@ total_frames: 1536000          # env-steps of training (64 envs x 120 steps x 20
 gamma: 0.95                    # discount (paper: best at 0.95-0.96)
 hidden_units: 64               # per hidden layer (paper: best at 64)
 depth: 2                       # hidden layers of actors and critics
-share_actor: false             # one actor for all agents (paper: one per agent)
+share_actor: true              # one actor for all agents (interchangeable; paper: one per agent)
 share_critic: false            # one critic for all agents (paper: one per agent)
 critic_input: state            # critic reads: state (S: positions, E_j[, PoIs]) | observations (all o_i)
 tau: 0.01                      # soft target update (paper)
@@ -18,13 +19,14 @@ buffer_size: 200000            # replay capacity (transitions, about 1700 episod
 actor_warmup_frames: 0         # only the critics learn until that many frames (e.g. after pretrain)
 max_grad_norm: 1.0             # gradient clipping
 preactivation_penalty: 0.001   # 1e-3 * mean(pre-tanh actor output^2), as MADDPG's code
-noise_sigma_init: 0.9          # Gaussian exploration noise, annealed linearly ...
-noise_sigma_end: 0.1           # ... to this ...
+noise_sigma_init: 0.1          # Gaussian exploration noise, annealed linearly ... (paper: 0.9;
+                               #   x waypoint_range 3 = 0.3 per step)
+noise_sigma_end: 0.02          # ... to this (paper: 0.1) ...
 noise_annealing_frames: 1000000  # ... over that many frames
-drop_boundary_episodes: true   # paper: episodes ending at the virtual boundary are not stored
+drop_boundary_episodes: false  # keep boundary episodes as terminal (paper: true, drop them)
 reward_scale: 1.0              # the learner's reward is multiplied by this
-boundary_penalty: 0.0          # added to the learner's reward at an exit (not eq. 6);
-                               # p*/(1-gamma) = -20 is as if disconnected for ever
+boundary_penalty: -20.0        # added to the learner's reward at an exit (not eq. 6):
+                               #   p*/(1-gamma), as if disconnected for ever (paper: none)
 shaping:                       # potential-based shaping of the learner's reward (effcov.shaping);
   connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
   coverage: 0.0                #   weight of -remaining deficit (PoIs)

@@ -2,12 +2,12 @@
 defaults:
   - mappo_schema
 n_envs: 512                    # envs collected in parallel; a batch is one episode of each
-total_frames: 6144000          # env-steps of training (512 envs x 120 steps x 100 batches)
+total_frames: 7372800          # env-steps of training (512 envs x 120 steps x 120 batches)
 gamma: 0.99                    # discount
 gae_lambda: 0.95               # GAE lambda
 hidden_units: 128              # actor: units per hidden layer
 depth: 2                       # hidden layers of actor and value
-critic_hidden_units: 256       # value: units per hidden layer
+critic_hidden_units: 128       # value: units per hidden layer
 critic_input: state            # critic reads: state (S: positions, E_j[, PoIs]) | observations (all o_i)
 share_actor: true              # one actor for all agents (they are interchangeable)
 lr: 0.0003                     # Adam learning rate (actor and value)
