@@ -33,11 +33,12 @@ from trainers.mappo import MAPPOLearner
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 ROWS = [
-    ("maddpg", []),
-    ("maddpg", ["algo.share_actor=true", "algo.share_critic=true"]),
+    ("maddpg", ["algo=maddpg_paper"]),  # one actor and one critic per agent (vmap)
+    ("maddpg", []),  # one shared actor, per-agent critics
+    ("maddpg", ["algo.share_critic=true"]),
     ("maddpg", ["algo.batch_size=256"]),
     ("mappo", []),
-    ("mappo", ["algo.critic_hidden_units=128"]),
+    ("mappo", ["algo.critic_hidden_units=256"]),
     ("mappo", ["algo.minibatch_size=1024"]),
 ]
 

@@ -177,3 +177,18 @@ def test_evaluate_loads_a_mappo_policy_file_and_runs_it_deterministically(tmp_pa
     first = evaluate(cfg, tmp_path / "a")["results"]["ppo"]
     second = evaluate(cfg, tmp_path / "b")["results"]["ppo"]
     assert first == second  # deterministic: tanh(loc), no sampling
+
+
+def test_policy_files_from_run_folders_of_the_same_name_keep_apart(tmp_path):
+    from effcov import EffectiveCoverageEnv
+    from trainers.models import make_actor, save_policy
+
+    trained = {"observation": "local", "max_steps": 15}
+    env = EffectiveCoverageEnv(n_envs=1, seed=0, **trained)
+    model = {"hidden_units": 8, "depth": 1, "share_params": True}
+    files = []
+    for sweep in ("sweep_a", "sweep_b"):
+        files.append(tmp_path / sweep / "0_cca" / "policy.pt")
+        save_policy(files[-1], make_actor(env, **model), trained, model)
+    cfg = compose_cfg("evaluate", *TINY_EVAL, f"compare=[{files[0]},{files[1]}]")
+    assert list(evaluate(cfg, tmp_path / "eval")["results"]) == ["0_cca", "sweep_b/0_cca"]

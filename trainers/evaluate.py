@@ -86,6 +86,8 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
     results, per_episode = {}, {}
     for spec in specs:
         label = _label(spec) + ("+connectivity" if safety and "+" not in spec else "")
+        if label in results:  # two runs of the same folder name: say which sweep each is from
+            label = _label(spec, parents=2) + label.removeprefix(_label(spec).partition("+")[0])
         policy, params = build_policy(spec, env_params, safety, cfg.device)
         metrics, rollout = evaluate_policy(
             policy, params, episodes=cfg.episodes, seed=cfg.seed, device=cfg.device
@@ -108,12 +110,13 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
     return payload
 
 
-def _label(spec: str) -> str:
+def _label(spec: str, parents: int = 1) -> str:
     """A short name: a policy file is named by its run folder (``.../0_cca/policy.pt`` is
-    ``0_cca``)."""
+    ``0_cca``; with ``parents=2``, ``<sweep>/0_cca``)."""
     name, plus, suffix = spec.partition("+")
     if name.endswith(".pt"):
-        name = Path(name).parent.name or name
+        folders = Path(name).parent.parts[-parents:]
+        name = "/".join(folders) or name
     return name + plus + suffix
 
 

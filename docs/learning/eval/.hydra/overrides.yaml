@@ -1,0 +1,2 @@
+- compare=[/work/runs/mappo_fig3/0_cca/policy.pt,team,greedy,/work/runs/maddpg_defaults/0_cca/policy.pt]
+- gif_episodes=1
