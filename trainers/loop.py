@@ -31,7 +31,7 @@ from effcov.evaluation import evaluate_policy, summarize
 from effcov.metrics import episode_metrics
 from effcov.params import TaskParams
 from effcov.shaping import ShapingWeights, shaping_term
-from trainers.models import save_policy
+from trainers.models import ACTION_KEY, OBS_KEY, save_policy
 from trainers.pretrain import behaviour_clone
 from trainers.run_io import (
     GeneratorState,
@@ -43,6 +43,18 @@ from trainers.run_io import (
 )
 
 log = logging.getLogger(__name__)
+
+TRANSITION_KEYS = (
+    OBS_KEY,
+    ACTION_KEY,
+    "state",
+    ("next", OBS_KEY),
+    ("next", "state"),
+    ("next", "agents", "reward"),
+    ("next", "agents", "done"),
+    ("next", "agents", "terminated"),
+)
+"""What a learner keeps of a collected transition (both critics read state or observations)."""
 
 
 class Learner(Protocol):

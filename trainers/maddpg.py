@@ -34,19 +34,10 @@ from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 from effcov import EffectiveCoverageEnv
 from effcov.metrics import completed_inside_mask
 from trainers.config import TrainConfig, register_configs
-from trainers.loop import learner_reward, run
+from trainers.loop import TRANSITION_KEYS, learner_reward, run
 from trainers.models import ACTION_KEY, OBS_KEY, PARAM_KEY, VALUE_KEY, make_actor, make_critic
 
-REPLAY_KEYS = (
-    OBS_KEY,
-    ACTION_KEY,
-    "state",
-    ("next", OBS_KEY),
-    ("next", "state"),
-    ("next", "agents", "reward"),
-    ("next", "agents", "done"),
-    ("next", "agents", "terminated"),
-)
+REPLAY_KEYS = TRANSITION_KEYS
 
 register_configs()
 

@@ -30,27 +30,16 @@ from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from effcov import EffectiveCoverageEnv
 from trainers.config import MAPPOTrainConfig, register_configs
-from trainers.loop import learner_reward, run
+from trainers.loop import TRANSITION_KEYS, learner_reward, run
 from trainers.models import (
     ACTION_KEY,
     LOG_PROB_KEY,
-    OBS_KEY,
     STATE_VALUE_KEY,
     make_stochastic_actor,
     make_team_value,
 )
 
-BATCH_KEYS = (
-    OBS_KEY,
-    ACTION_KEY,
-    LOG_PROB_KEY,
-    "state",
-    ("next", OBS_KEY),
-    ("next", "state"),
-    ("next", "agents", "reward"),
-    ("next", "agents", "done"),
-    ("next", "agents", "terminated"),
-)
+BATCH_KEYS = (*TRANSITION_KEYS, LOG_PROB_KEY)
 
 register_configs()
 
