@@ -85,9 +85,10 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
     env_params = OmegaConf.to_container(cfg.env, resolve=True)
     results, per_episode = {}, {}
     for spec in specs:
-        label = _label(spec) + ("+connectivity" if safety and "+" not in spec else "")
+        layer = "+connectivity" if safety and "+" not in spec else ""
+        label = _label(spec) + layer
         if label in results:  # two runs of the same folder name: say which sweep each is from
-            label = _label(spec, parents=2) + label.removeprefix(_label(spec).partition("+")[0])
+            label = _label(spec, parents=2) + layer
         policy, params = build_policy(spec, env_params, safety, cfg.device)
         metrics, rollout = evaluate_policy(
             policy, params, episodes=cfg.episodes, seed=cfg.seed, device=cfg.device

@@ -22,7 +22,13 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torch import nn
-from torchrl.checkpoint import Checkpoint, GlobalRNGState, RunCheckpointer
+from torchrl.checkpoint import (
+    Checkpoint,
+    GlobalRNGState,
+    RunCheckpointer,
+    resolve_checkpoint_path,
+    resume_config,
+)
 from torchrl.collectors import Collector
 from torchrl.envs import DoneTransform, TransformedEnv
 
@@ -121,6 +127,15 @@ def shaped_reward(
         hit = batch.get(("next", "boundary_hit")).to(reward.dtype).unsqueeze(-2)  # [*B, 1, 1]
         reward = reward + boundary_penalty * hit
     return reward
+
+
+def resumed_config(cfg: DictConfig, schema: type) -> DictConfig:
+    """``cfg`` itself, or with ``cfg.resume`` set, the config saved in that checkpoint merged
+    onto ``schema`` (keys added since the checkpoint get their defaults, types are checked)."""
+    if not cfg.resume:
+        return cfg
+    saved = resume_config(cfg, resolve_checkpoint_path(cfg.resume))
+    return OmegaConf.merge(OmegaConf.structured(schema), saved)
 
 
 def run(

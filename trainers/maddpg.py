@@ -23,10 +23,9 @@ from pathlib import Path
 import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictSequential
-from torchrl.checkpoint import resolve_checkpoint_path, resume_config
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
@@ -34,7 +33,7 @@ from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 from effcov import EffectiveCoverageEnv
 from effcov.metrics import completed_inside_mask
 from trainers.config import TrainConfig, register_configs
-from trainers.loop import TRANSITION_KEYS, learner_reward, run
+from trainers.loop import TRANSITION_KEYS, learner_reward, resumed_config, run
 from trainers.models import ACTION_KEY, OBS_KEY, PARAM_KEY, VALUE_KEY, make_actor, make_critic
 
 REPLAY_KEYS = TRANSITION_KEYS
@@ -167,11 +166,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
 @hydra.main(version_base="1.3", config_path="../conf", config_name="maddpg")
 def main(cfg: DictConfig) -> dict:
     """Hydra entry point; ``resume=<checkpoint>`` continues a run with its saved config."""
-    if cfg.resume:
-        saved = resume_config(cfg, resolve_checkpoint_path(cfg.resume))
-        # onto the schema: keys added since the checkpoint get their defaults, types are checked
-        cfg = OmegaConf.merge(OmegaConf.structured(TrainConfig), saved)
-    return train(cfg, Path(HydraConfig.get().runtime.output_dir))
+    return train(resumed_config(cfg, TrainConfig), Path(HydraConfig.get().runtime.output_dir))
 
 
 if __name__ == "__main__":

@@ -21,16 +21,15 @@ from pathlib import Path
 import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn.distributions import AddStateIndependentNormalScale
-from torchrl.checkpoint import resolve_checkpoint_path, resume_config
 from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from effcov import EffectiveCoverageEnv
 from trainers.config import MAPPOTrainConfig, register_configs
-from trainers.loop import TRANSITION_KEYS, learner_reward, run
+from trainers.loop import TRANSITION_KEYS, learner_reward, resumed_config, run
 from trainers.models import (
     ACTION_KEY,
     LOG_PROB_KEY,
@@ -140,7 +139,8 @@ class MAPPOLearner:
         logs = {
             f"loss/{k.removeprefix('loss_')}": float(v) for k, v in zip(keys, totals, strict=True)
         }
-        logs["train/sigma"] = float(self.spread.state_independent_scale.detach().exp().mean())
+        scale = self.spread.state_independent_scale.detach().exp().clamp_min(algo.min_scale)
+        logs["train/sigma"] = float(scale.mean())
         logs["updates"] = steps
         return logs
 
@@ -159,10 +159,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
 @hydra.main(version_base="1.3", config_path="../conf", config_name="mappo")
 def main(cfg: DictConfig) -> dict:
     """Hydra entry point; ``resume=<checkpoint>`` continues a run with its saved config."""
-    if cfg.resume:
-        saved = resume_config(cfg, resolve_checkpoint_path(cfg.resume))
-        cfg = OmegaConf.merge(OmegaConf.structured(MAPPOTrainConfig), saved)
-    return train(cfg, Path(HydraConfig.get().runtime.output_dir))
+    config = resumed_config(cfg, MAPPOTrainConfig)
+    return train(config, Path(HydraConfig.get().runtime.output_dir))
 
 
 if __name__ == "__main__":

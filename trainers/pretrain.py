@@ -25,6 +25,8 @@ Examples:
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
@@ -98,9 +100,7 @@ def behaviour_clone(
     if teacher_kwargs is None:
         teacher_kwargs = {"spread": 0.0} if teacher == "team" else {}
     params = env.params
-    data_env = EffectiveCoverageEnv(
-        n_envs=episodes, seed=seed, device=env.device, **_fields(params)
-    )
+    data_env = EffectiveCoverageEnv(n_envs=episodes, seed=seed, device=env.device, **asdict(params))
     gen = torch.Generator(device=env.device).manual_seed(seed)
     policy = NoisyTeacher(make_controller(teacher, params, **teacher_kwargs), noise, gen)
     with torch.no_grad():
@@ -130,9 +130,3 @@ def behaviour_clone(
         "pretrain/loss": final,
         "pretrain/transitions": float(len(data)),
     }
-
-
-def _fields(params) -> dict:
-    from dataclasses import asdict
-
-    return asdict(params)
