@@ -14,7 +14,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from effcov import EffectiveCoverageEnv
 from trainers.loop import shaped_reward
-from trainers.mappo import train
+from trainers.mappo import MAPPOLearner, train
 from trainers.models import (
     ACTION_KEY,
     LOG_PROB_KEY,
@@ -156,3 +156,24 @@ def test_boundary_penalty_is_added_only_at_the_step_that_leaves_the_boundary():
     expected[1, 2] -= 20.0
     torch.testing.assert_close(shaped, expected)
     torch.testing.assert_close(shaped_reward(batch, env.params, {}, 0.95), reward)
+
+
+def test_linear_lr_schedule_decays_from_lr_to_zero_by_frames(tmp_path):
+    cfg = compose_cfg("+experiment=cca", *TINY, "algo.lr_schedule=linear", "algo.lr=0.001")
+    env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
+    learner = MAPPOLearner(cfg, env)
+    assert learner.learning_rate(0) == pytest.approx(1e-3)
+    assert learner.learning_rate(20) == pytest.approx(0.75e-3)  # 20 of 80 frames
+    assert learner.learning_rate(80) == 0.0
+    train(cfg, tmp_path)  # batches start at 0 and 40 frames: lr 1e-3, then 0.5e-3
+    logged = (tmp_path / "cca" / "scalars" / "train" / "lr.csv").read_text().split()
+    assert [float(row.split(",")[1]) for row in logged] == pytest.approx([1e-3, 0.5e-3])
+
+
+def test_constant_lr_schedule_keeps_lr_and_a_bad_one_is_named():
+    cfg = compose_cfg("+experiment=cca", *TINY)
+    env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
+    assert MAPPOLearner(cfg, env).learning_rate(79) == cfg.algo.lr
+    cfg.algo.lr_schedule = "cosine"
+    with pytest.raises(ValueError, match="algo.lr_schedule='cosine'; allowed: constant, linear"):
+        MAPPOLearner(cfg, env)

@@ -73,6 +73,7 @@ class MAPPOConfig:
     critic_input: str = "state"
     share_actor: bool = True
     lr: float = 3e-4
+    lr_schedule: str = "constant"
     epochs: int = 4
     minibatch_size: int = 4096
     clip_epsilon: float = 0.2

@@ -39,6 +39,7 @@ from trainers.models import (
 )
 
 BATCH_KEYS = (*TRANSITION_KEYS, LOG_PROB_KEY)
+LR_SCHEDULES = ("constant", "linear")
 
 register_configs()
 
@@ -93,6 +94,10 @@ class MAPPOLearner:
         self.actor_params = list(self.actor.parameters())
         self.value_params = list(value.parameters())
         self.optimizer = torch.optim.Adam(self.actor_params + self.value_params, lr=algo.lr)
+        if algo.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(
+                f"algo.lr_schedule={algo.lr_schedule!r}; allowed: {', '.join(LR_SCHEDULES)}."
+            )
         frames = algo.n_envs * env.params.max_steps
         self.data = ReplayBuffer(
             storage=LazyTensorStorage(frames, device=env.device),
@@ -104,9 +109,21 @@ class MAPPOLearner:
     def checkpoint_parts(self) -> dict:
         return {"loss": self.loss, "optimizer": self.optimizer}
 
+    def learning_rate(self, frames: int) -> float:
+        """The learning rate of a batch collected after ``frames`` frames: ``algo.lr``, or with
+        ``lr_schedule: linear`` decayed linearly from ``algo.lr`` to 0 at ``total_frames`` (a
+        function of the frames alone, so a resumed run continues the same schedule)."""
+        algo = self.algo
+        if algo.lr_schedule == "constant":
+            return algo.lr
+        return algo.lr * max(1.0 - frames / algo.total_frames, 0.0)
+
     def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
         """GAE on the batch, then ``epochs`` passes of clipped-PPO minibatch steps."""
         algo = self.algo
+        lr = self.learning_rate(frames - batch.numel())
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
         data = batch.select(*BATCH_KEYS)
         data.set(
             ("next", "agents", "reward"),
@@ -142,6 +159,7 @@ class MAPPOLearner:
         scale = self.spread.state_independent_scale.detach().exp().clamp_min(algo.min_scale)
         logs["train/sigma"] = float(scale.mean())
         logs["updates"] = steps
+        logs["train/lr"] = lr
         return logs
 
     def after_batch(self, frames: int) -> dict:

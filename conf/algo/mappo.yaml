@@ -11,6 +11,7 @@ critic_hidden_units: 128       # value: units per hidden layer
 critic_input: state            # critic reads: state (S: positions, E_j[, PoIs]) | observations (all o_i)
 share_actor: true              # one actor for all agents (they are interchangeable)
 lr: 0.0003                     # Adam learning rate (actor and value)
+lr_schedule: constant          # constant | linear (lr decays to 0 at total_frames)
 epochs: 4                      # passes over each batch
 minibatch_size: 4096           # transitions per gradient step
 clip_epsilon: 0.2              # PPO ratio clip
