@@ -1,5 +1,9 @@
 # @package _global_
-# NCA: the same learner without the connectivity penalty (p* = 0), all else equal.
+# NCA: no connectivity penalty (p* = 0). The agents see only their own surroundings
+# (env/local.yaml): without connectivity the team cannot share the team observation.
+# `env=team` keeps the CCA interface (p* = 0, all else equal); `env=paper` the paper's.
+defaults:
+  - override /env: local
 experiment_name: nca
 env:
   connectivity_penalty: 0.0
