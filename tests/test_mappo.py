@@ -158,6 +158,20 @@ def test_boundary_penalty_is_added_only_at_the_step_that_leaves_the_boundary():
     torch.testing.assert_close(shaped_reward(batch, env.params, {}, 0.95), reward)
 
 
+def test_incomplete_penalty_is_added_at_every_step_that_ends_with_a_poi_under_covered():
+    env = _env()
+    reward = torch.full((2, 3, 4, 1), 0.5)
+    coverage_rate = torch.tensor([[0.5, 0.95, 1.0], [1.0, 1.0, 1.0]]).unsqueeze(-1)
+    batch = TensorDict(
+        {"next": {"agents": {"reward": reward}, "coverage_rate": coverage_rate}},
+        batch_size=[2, 3],
+    )
+    shaped = shaped_reward(batch, env.params, {}, 0.99, incomplete_penalty=-0.5)
+    expected = reward.clone()
+    expected[0, :2] -= 0.5  # the two steps before the last PoI was covered, every agent
+    torch.testing.assert_close(shaped, expected)
+
+
 def test_linear_lr_schedule_decays_from_lr_to_zero_by_frames(tmp_path):
     cfg = compose_cfg("+experiment=cca", *TINY, "algo.lr_schedule=linear", "algo.lr=0.001")
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))

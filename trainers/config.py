@@ -53,6 +53,7 @@ class MADDPGConfig:
     noise_annealing_frames: int = 1_000_000
     drop_boundary_episodes: bool = False
     boundary_penalty: float = -20.0
+    incomplete_penalty: float = 0.0
     reward_scale: float = 1.0
     shaping: ShapingWeights = field(default_factory=ShapingWeights)
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)
@@ -86,6 +87,7 @@ class MAPPOConfig:
     init_scale: float = 0.15
     min_scale: float = 0.03
     boundary_penalty: float = -100.0
+    incomplete_penalty: float = 0.0
     shaping: ShapingWeights = field(default_factory=ShapingWeights)
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)
 

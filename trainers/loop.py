@@ -93,14 +93,16 @@ class Learner(Protocol):
 
 
 def learner_reward(batch: TensorDictBase, params: TaskParams, algo: DictConfig) -> torch.Tensor:
-    """The reward the learner sees [*B, N, 1], by ``algo``'s ``shaping``, ``boundary_penalty``
-    and ``reward_scale`` (:func:`shaped_reward`). The logged and reported reward stays eq. (6)."""
+    """The reward the learner sees [*B, N, 1], by ``algo``'s ``shaping``, ``boundary_penalty``,
+    ``incomplete_penalty`` and ``reward_scale`` (:func:`shaped_reward`). The logged and reported
+    reward stays eq. (6)."""
     reward = shaped_reward(
         batch,
         params,
         OmegaConf.to_container(algo.shaping),
         algo.gamma,
         boundary_penalty=algo.boundary_penalty,
+        incomplete_penalty=algo.incomplete_penalty,
     )
     return algo.reward_scale * reward
 
@@ -111,14 +113,18 @@ def shaped_reward(
     weights: dict,
     gamma: float,
     boundary_penalty: float = 0.0,
+    incomplete_penalty: float = 0.0,
 ) -> torch.Tensor:
     """Eq. (6) [*B, N, 1], plus the potential-based shaping term of ``weights``
     (:mod:`effcov.shaping`), plus ``boundary_penalty`` at a step that leaves the virtual
-    boundary.
+    boundary, plus ``incomplete_penalty`` at every step that ends with a PoI under-covered.
 
-    ``boundary_penalty`` is not potential-based: it changes the learner's task so that leaving
-    costs what it says (``p* / (1 - gamma)``, the value of staying disconnected for ever, makes
-    an exit no escape from the connectivity penalty)."""
+    Neither penalty is potential-based: each changes the learner's task on purpose.
+    ``boundary_penalty`` makes leaving cost what it says (``p* / (1 - gamma)``, the value of
+    staying disconnected for ever, makes an exit no escape from the connectivity penalty);
+    ``incomplete_penalty`` makes every step before the last PoI is covered cost the same, so
+    the learner hurries to complete (eq. 6 pays the last PoI only 1/M of the coverage reward,
+    min-steps counts it whole)."""
     reward = batch.get(("next", "agents", "reward"))
     weights = ShapingWeights(**weights)
     if weights.any():
@@ -126,6 +132,9 @@ def shaped_reward(
     if boundary_penalty:
         hit = batch.get(("next", "boundary_hit")).to(reward.dtype).unsqueeze(-2)  # [*B, 1, 1]
         reward = reward + boundary_penalty * hit
+    if incomplete_penalty:
+        open_ = batch.get(("next", "coverage_rate")) < 1.0  # [*B, 1]
+        reward = reward + incomplete_penalty * open_.to(reward.dtype).unsqueeze(-2)
     return reward
 
 

@@ -27,6 +27,8 @@ drop_boundary_episodes: false  # keep boundary episodes as terminal (paper: true
 reward_scale: 1.0              # the learner's reward is multiplied by this
 boundary_penalty: -20.0        # added to the learner's reward at an exit (not eq. 6):
                                #   p*/(1-gamma), as if disconnected for ever (paper: none)
+incomplete_penalty: 0.0        # added to the learner's reward at every step that ends with a PoI
+                               #   under-covered (< 0 hurries the last PoIs; not eq. 6)
 shaping:                       # potential-based shaping of the learner's reward (effcov.shaping);
   connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
   coverage: 0.0                #   weight of -remaining deficit (PoIs)

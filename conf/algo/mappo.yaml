@@ -25,6 +25,8 @@ init_scale: 0.15               # initial action spread sigma (pre-tanh; x waypoi
 min_scale: 0.03                # floor on sigma: exploration never dies out
 boundary_penalty: -100.0       # added to the learner's reward at an exit: p*/(1-gamma), as if
                                # disconnected for ever (not eq. 6; 0 lets a CCA learner escape)
+incomplete_penalty: 0.0        # added to the learner's reward at every step that ends with a PoI
+                               #   under-covered (< 0 hurries the last PoIs; not eq. 6)
 shaping:                       # potential-based shaping of the learner's reward (effcov.shaping)
   connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
   coverage: 0.0                #   weight of -remaining deficit (PoIs)
