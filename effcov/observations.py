@@ -16,6 +16,7 @@ which is what makes deficits a fair decentralised input.
 | ``pois_in_radius`` | every PoI, zeroed beyond ``perception_radius``, plus a flag | 4 M |
 | ``team_centroid`` | c - x_i, c = (1/N) sum_k x_k the team's centroid | 2 |
 | ``team_pois_nearest`` | the K PoIs nearest c, under-covered first; covered ones zeros | 3 K |
+| ``agent_id`` | one-hot of the agent's index i | N |
 
 The ``team_*`` features are team-relative: every agent sees the same K PoIs (those nearest the
 team's centroid), so a shared target is one input away; that is the structure of the scripted
@@ -42,6 +43,7 @@ def feature_size(name: str, params: TaskParams) -> int:
         "pois_in_radius": 4 * m,
         "team_centroid": 2,
         "team_pois_nearest": 3 * params.n_nearest_pois,
+        "agent_id": n,
     }[name]
 
 
@@ -91,6 +93,9 @@ def observe(
             parts.append(agent_pos)
         elif name == "team_centroid":
             parts.append(agent_pos.mean(1, keepdim=True) - agent_pos)
+        elif name == "agent_id":
+            eye = torch.eye(n, dtype=agent_pos.dtype, device=agent_pos.device)
+            parts.append(eye.expand(b, n, n))
         elif name == "team_pois_nearest":
             centroid = agent_pos.mean(1, keepdim=True)  # [B, 1, 2]
             order = _under_covered_nearest(
@@ -148,6 +153,7 @@ def observation_scale(params: TaskParams) -> torch.Tensor:
         "pois_in_radius": [w, w, 1.0, 1.0] * params.n_pois,
         "team_centroid": [w, w],
         "team_pois_nearest": [w, w, 1.0] * params.n_nearest_pois,
+        "agent_id": [1.0] * params.n_agents,
     }
     return torch.tensor([v for f in params.observation_features for v in per_feature[f]])
 

@@ -23,6 +23,7 @@ OBSERVATION_FEATURES = (
     "pois_in_radius",
     "team_centroid",
     "team_pois_nearest",
+    "agent_id",
 )
 OBSERVATION_PRESETS = {
     "position": ("own_position",),

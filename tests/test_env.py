@@ -751,6 +751,7 @@ def test_check_env_specs_passes(config):
         ("team", 2 + 3 * 2 + 2 + 3 * 2),
         (["team_centroid"], 2),
         (["team_pois_nearest"], 3 * 2),
+        (["agent_id"], 3),
         (["own_position"], 2),
         (["agents_all"], 2 * 2),
         (["agents_in_range"], 3 * 2),
@@ -839,6 +840,8 @@ def _np_feature(name: str, i: int, k_nearest: int) -> np.ndarray:
     rel_pois = OBS_POIS - x
     if name == "own_position":
         return x
+    if name == "agent_id":
+        return np.eye(len(OBS_AGENTS))[i]
     if name == "agents_all":
         return np.concatenate([OBS_AGENTS[k] - x for k in others])
     if name == "agents_in_range":
@@ -901,6 +904,7 @@ def test_hand_layout_coverage_after_one_step_matches_eq_1():
         "pois_nearest",
         "team_centroid",
         "team_pois_nearest",
+        "agent_id",
     ],
 )
 def test_single_observation_feature_matches_numpy(feature):
