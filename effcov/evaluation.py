@@ -17,6 +17,7 @@ from effcov.env import EffectiveCoverageEnv
 from effcov.metrics import episode_metrics
 
 SUMMARY_METRICS = ("coverage_rate", "connection_rate", "min_steps", "return")
+LOWER_IS_BETTER = ("min_steps",)
 
 
 @torch.no_grad()
@@ -94,7 +95,10 @@ def summarize(metrics: TensorDictBase, *, seed: int = 0) -> dict:
 def compare(first: TensorDictBase, second: TensorDictBase, *, seed: int = 0) -> dict:
     """Paired comparison ``first - second`` per metric (same seeded episodes).
 
-    Returns ``{metric: {"difference", "ci_low", "ci_high", "probability_of_improvement"}}``.
+    Returns ``{metric: {"difference", "ci_low", "ci_high", "probability_of_improvement"}}``:
+    the mean paired difference with its bootstrap interval, and the fraction of episodes where
+    ``first`` does better than ``second`` (ties count half): larger for rates and return,
+    smaller for :data:`LOWER_IS_BETTER` metrics (min-steps).
     """
     gen = torch.Generator().manual_seed(seed)
     out = {}
@@ -102,10 +106,11 @@ def compare(first: TensorDictBase, second: TensorDictBase, *, seed: int = 0) -> 
         res = paired_comparison(
             first[key].float().cpu(), second[key].float().cpu(), statistic="mean", generator=gen
         )
+        larger = float(res["probability_of_improvement"])  # P(first > second), ties half
         out[key] = {
             "difference": float(res["estimate"]),
             "ci_low": float(res["ci_low"]),
             "ci_high": float(res["ci_high"]),
-            "probability_of_improvement": float(res["probability_of_improvement"]),
+            "probability_of_improvement": 1.0 - larger if key in LOWER_IS_BETTER else larger,
         }
     return out

@@ -10,7 +10,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from effcov.evaluation import evaluate_policy
+from effcov.evaluation import compare, evaluate_policy
 from trainers.evaluate import evaluate
 from trainers.report import report
 
@@ -37,6 +37,31 @@ def test_same_seed_gives_every_policy_the_same_layouts():
     assert not torch.equal(a["agents", "action"], b["agents", "action"])
     _, c = evaluate_policy(None, params, episodes=4, seed=8)
     assert not torch.equal(a[:, 0]["pois", "position"], c[:, 0]["pois", "position"])
+
+
+def test_paired_comparison_counts_fewer_min_steps_as_the_improvement():
+    from tensordict import TensorDict
+
+    def episodes(min_steps, coverage):
+        n = len(min_steps)
+        return TensorDict(
+            {
+                "min_steps": torch.tensor(min_steps, dtype=torch.float32),
+                "coverage_rate": torch.tensor(coverage),
+                "connection_rate": torch.ones(n),
+                "return": torch.zeros(n),
+            },
+            batch_size=[n],
+        )
+
+    # first: fewer steps in episodes 0 and 1, a tie in 2, more steps in 3; covers more in all
+    first = episodes([40, 50, 60, 90], [1.0, 1.0, 1.0, 1.0])
+    second = episodes([45, 55, 60, 80], [0.5, 0.5, 0.5, 0.5])
+    out = compare(first, second)
+    assert out["min_steps"]["difference"] == pytest.approx((-5 - 5 + 0 + 10) / 4)
+    assert out["min_steps"]["probability_of_improvement"] == pytest.approx((2 + 0.5) / 4)
+    assert out["coverage_rate"]["probability_of_improvement"] == 1.0
+    assert out["connection_rate"]["probability_of_improvement"] == 0.5  # all ties
 
 
 def test_evaluate_compares_policies_and_writes_every_file(tmp_path):
