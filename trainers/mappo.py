@@ -11,8 +11,9 @@ every env per batch), evaluation, checkpoints and ``summary.json`` as MADDPG
 Each batch: GAE on the whole batch, then ``epochs`` passes of minibatches drawn without
 replacement (a :class:`~torchrl.data.ReplayBuffer` with
 :class:`~torchrl.data.SamplerWithoutReplacement`), at Adam's ``lr`` (or, with
-``lr_schedule: linear``, at ``lr`` times the share of the frames still to come). Episodes ending at the virtual boundary are
-kept as terminal transitions (on-policy data cannot be dropped without biasing the gradient).
+``lr_schedule: linear``, at ``lr`` times the share of the frames still to come). Episodes
+ending at the virtual boundary are kept as terminal transitions (on-policy data cannot be
+dropped without biasing the gradient).
 """
 
 from __future__ import annotations
