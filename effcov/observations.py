@@ -17,17 +17,26 @@ which is what makes deficits a fair decentralised input.
 | ``team_centroid`` | c - x_i, c = (1/N) sum_k x_k the team's centroid | 2 |
 | ``team_pois_nearest`` | the K PoIs nearest c, under-covered first; covered ones zeros | 3 K |
 | ``agent_id`` | one-hot of the agent's index i | N |
+| ``team_target`` | t_i - x_i, the agent's target in the ``team`` controller's plan | 2 |
 
 The ``team_*`` features are team-relative: every agent sees the same K PoIs (those nearest the
 team's centroid), so a shared target is one input away; that is the structure of the scripted
 ``team`` controller. A connected team can share positions as it shares its coverage map; the
 features assume that sharing whether or not the team is connected (a design beyond the paper).
+
+``team_target`` hands each agent its role in the plan of the model-based ``team`` controller
+(:func:`effcov.controllers.team.team_targets`, spread 1.5 R): the under-covered PoI it is
+matched to near the team's goal, or the goal itself; zeros once every PoI is covered. It is
+the plan only, without the controller's connectivity layer: keeping the team connected is
+left to the learner. The matching takes N rounds of batched tensor ops (a loop over agents,
+never over environments).
 """
 
 from __future__ import annotations
 
 import torch
 
+from effcov.controllers.team import DEFAULT_SPREAD, team_targets
 from effcov.params import TaskParams
 
 
@@ -44,6 +53,7 @@ def feature_size(name: str, params: TaskParams) -> int:
         "team_centroid": 2,
         "team_pois_nearest": 3 * params.n_nearest_pois,
         "agent_id": n,
+        "team_target": 2,
     }[name]
 
 
@@ -96,6 +106,18 @@ def observe(
         elif name == "agent_id":
             eye = torch.eye(n, dtype=agent_pos.dtype, device=agent_pos.device)
             parts.append(eye.expand(b, n, n))
+        elif name == "team_target":
+            target_coverage = torch.tensor(
+                params.desired_coverage_list, dtype=deficit.dtype, device=deficit.device
+            )
+            target = team_targets(
+                agent_pos,
+                poi_pos,
+                deficit * target_coverage,
+                radius=DEFAULT_SPREAD * params.comm_range,
+                per_agent_coverage=params.peak_sensing * params.dt,
+            )
+            parts.append(target - agent_pos)
         elif name == "team_pois_nearest":
             centroid = agent_pos.mean(1, keepdim=True)  # [B, 1, 2]
             order = _under_covered_nearest(
@@ -154,6 +176,7 @@ def observation_scale(params: TaskParams) -> torch.Tensor:
         "team_centroid": [w, w],
         "team_pois_nearest": [w, w, 1.0] * params.n_nearest_pois,
         "agent_id": [1.0] * params.n_agents,
+        "team_target": [w, w],
     }
     return torch.tensor([v for f in params.observation_features for v in per_feature[f]])
 

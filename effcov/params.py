@@ -24,6 +24,7 @@ OBSERVATION_FEATURES = (
     "team_centroid",
     "team_pois_nearest",
     "agent_id",
+    "team_target",
 )
 OBSERVATION_PRESETS = {
     "position": ("own_position",),

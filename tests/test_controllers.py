@@ -25,6 +25,7 @@ from effcov.controllers import (
     max_step,
     with_connectivity,
 )
+from effcov.controllers.actions import clamp_norm
 from effcov.controllers.connectivity import project_onto_two_disks, spanning_tree
 from effcov.controllers.effective_coverage import coverage_gradient
 from effcov.geometry import sensing_quality
@@ -368,6 +369,19 @@ def test_team_covers_everything_and_stays_connected():
     td = env.rollout(120, TeamController(env.params))
     assert td["next", "connected"].all()
     assert td["next", "coverage_rate"][:, -1].min() == 1.0
+
+
+def test_team_target_observation_is_the_team_controllers_plan():
+    env = EffectiveCoverageEnv(64, seed=2, observation=["team_target"], agent_init="connected")
+    controller = TeamController(env.params)
+    td = env.reset()
+    for _ in range(30):  # along a team rollout, so some PoIs are covered and the plan changes
+        plan = controller.displacement(
+            td["agents", "position"], td["pois", "position"], td["pois", "coverage"]
+        )
+        torch.testing.assert_close(clamp_norm(td["agents", "observation"], max_step(env.params)), plan)
+        td = env.step(controller(td))["next"]
+    assert 0 < td["coverage_rate"].mean() < 1
 
 
 def test_filter_rejects_an_unknown_root():

@@ -752,6 +752,7 @@ def test_check_env_specs_passes(config):
         (["team_centroid"], 2),
         (["team_pois_nearest"], 3 * 2),
         (["agent_id"], 3),
+        (["team_target"], 2),
         (["own_position"], 2),
         (["agents_all"], 2 * 2),
         (["agents_in_range"], 3 * 2),
@@ -922,6 +923,27 @@ def test_team_pois_nearest_shows_every_agent_the_same_pois():
     obs = _hand_layout_env(["team_pois_nearest"], k_nearest=4)["agents", "observation"][0]
     # the covered PoI 0 comes last, as zeros
     torch.testing.assert_close(obs.view(3, 4, 3)[:, 3], torch.zeros(3, 3))
+
+
+def test_team_target_is_the_team_plan_stacking_and_spreading_by_hand():
+    obs = _hand_layout_env(["team_target"])["agents", "observation"][0]
+    # centroid (3.17, 2.67): the anchor is PoI 2 at (3, 3); the work list within 1.5 R = 3 of it
+    # is PoIs 1 and 2 (PoI 3 is 5.8 away, PoI 0 is covered), each taking ceil(deficit) = 4
+    # agents. Greedy on squared distance: agent 0 -> PoI 1 (0.16), agent 1 -> PoI 1 (1.21),
+    # agent 2 -> PoI 2 (18).
+    expected = torch.tensor([[1.4, 1.0], [1.4, 1.0], [3.0, 3.0]]) - torch.as_tensor(
+        OBS_AGENTS, dtype=obs.dtype
+    )
+    torch.testing.assert_close(obs, expected)
+
+
+def test_team_target_is_zero_once_every_poi_is_covered():
+    env = make_env(n_agents=2, n_pois=1, desired_coverage=1.0, observation=["team_target"])
+    td = start(env, np.array([[1.0, 1.0], [2.0, 1.0]]), np.array([[1.0, 1.0]]))
+    assert td["agents", "observation"][0].tolist() == [[0.0, 0.0], [-1.0, 0.0]]
+    (nxt,) = hover_steps(env, td, 1)
+    assert nxt["pois", "coverage"][0, 0].item() >= 1.0
+    assert nxt["agents", "observation"][0].abs().sum().item() == 0.0
 
 
 def test_features_are_concatenated_in_the_listed_order():

@@ -39,6 +39,8 @@ from effcov.controllers.greedy import greedy_matching
 from effcov.geometry import pairwise_sq_distances
 from effcov.params import TaskParams
 
+DEFAULT_SPREAD = 1.5  # the work list's radius around the anchor, in units of R
+
 
 def team_targets(
     agents: torch.Tensor,
@@ -115,7 +117,7 @@ class TeamController(Controller):
         self,
         params: TaskParams | Mapping | None,
         *,
-        spread: float = 1.5,
+        spread: float = DEFAULT_SPREAD,
         root: str = "nearest",
     ) -> None:
         super().__init__(params)
