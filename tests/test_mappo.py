@@ -87,6 +87,30 @@ def test_every_experiment_composes_for_mappo(name):
     OmegaConf.to_container(cfg, resolve=True)
 
 
+@pytest.mark.parametrize("name", sorted(p.stem for p in (CONF / "ablation").glob("*.yaml")))
+def test_each_ablation_switches_off_exactly_one_choice_of_the_cca_default(name):
+    default = OmegaConf.to_container(compose_cfg("+experiment=cca"), resolve=True)
+    cfg = OmegaConf.to_container(compose_cfg("+experiment=cca", f"+ablation={name}"), resolve=True)
+    changed = {
+        f"{group}.{key}"
+        for group in ("env", "algo")
+        for key in default[group]
+        if cfg[group][key] != default[group][key]
+    }
+    expected = {
+        "none": set(),
+        "no_warm_start": {"algo.pretrain"},
+        "no_team_target": {"env.observation"},
+        "no_team_observation": {"env.observation"},
+        "paper_observation": {"env.observation"},
+        "polar_action": {"env.action_mode"},
+        "no_pois_in_state": {"env.state"},
+        "no_boundary_penalty": {"algo.boundary_penalty"},
+        "no_reward_scale": {"algo.reward_scale"},
+    }
+    assert changed == expected[name]
+
+
 def _env(**kw):
     return EffectiveCoverageEnv(n_envs=3, seed=0, observation="team", **kw)
 

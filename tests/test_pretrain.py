@@ -91,9 +91,27 @@ TINY = [
 )
 def test_both_trainers_warm_start_and_log_the_cloning_loss(tmp_path, app, train, extra):
     cfg = _compose(app, "+experiment=cca", *TINY, *extra)
-    train(cfg, tmp_path)
+    summary = train(cfg, tmp_path)
     loss_csv = next(tmp_path.rglob("pretrain/loss.csv"))
     assert float(loss_csv.read_text().split(",")[-1]) > 0.0
+    assert 0.0 < summary["pretrain_time_s"]
+
+
+def test_mappo_cca_warm_starts_from_the_spreading_team_and_nca_learns_from_scratch():
+    cca = _compose("mappo", "+experiment=cca")
+    assert cca.algo.pretrain.teacher == "team"
+    assert cca.algo.pretrain.teacher_kwargs == {"spread": 1.5}
+    assert cca.env.observation == "team_plan"  # the student sees the plan it clones
+    assert _compose("mappo", "+experiment=nca").algo.pretrain.teacher is None
+    assert _compose("maddpg", "+experiment=cca").algo.pretrain.teacher is None
+
+
+def test_teacher_kwargs_reach_the_teacher(tmp_path):
+    cfg = _compose(
+        "mappo", "+experiment=cca", *TINY, "algo.minibatch_size=20", "+algo.pretrain.teacher_kwargs.sprad=1"
+    )
+    with pytest.raises(TypeError, match="sprad"):
+        train_mappo(cfg, tmp_path)
 
 
 def test_maddpg_target_actor_starts_from_the_warm_started_actor():

@@ -227,7 +227,7 @@ def test_every_experiment_composes(name):
 
 @pytest.mark.parametrize(
     "env_group,observation,action_mode",
-    [(None, "local", "waypoint"), ("team", "team", "waypoint"), ("paper", "position", "polar")],
+    [(None, "local", "waypoint"), ("team", "team_plan", "waypoint"), ("paper", "position", "polar")],
 )
 def test_nca_sees_locally_unless_an_env_is_named(env_group, observation, action_mode):
     overrides = ["+experiment=nca"] + ([f"env={env_group}"] if env_group else [])
@@ -235,7 +235,7 @@ def test_nca_sees_locally_unless_an_env_is_named(env_group, observation, action_
     assert cfg.env.connectivity_penalty == 0.0
     assert (cfg.env.observation, cfg.env.action_mode) == (observation, action_mode)
     cca = compose_cfg("+experiment=cca")
-    assert cca.env.observation == "team" and cca.env.connectivity_penalty == -1.0
+    assert cca.env.observation == "team_plan" and cca.env.connectivity_penalty == -1.0
     # beside the observation, the NCA task and interface are the CCA ones
     nca = OmegaConf.to_container(compose_cfg("+experiment=nca", "env=team").env)
     assert nca == {**OmegaConf.to_container(cca.env), "connectivity_penalty": 0.0}

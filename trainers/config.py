@@ -8,6 +8,7 @@ is :class:`effcov.params.TaskParams` itself: ``conf/env/*.yaml`` use the env's o
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from hydra.core.config_store import ConfigStore
 
@@ -25,6 +26,7 @@ class PretrainConfig:
     batch_size: int = 2048
     lr: float = 3e-3
     noise: float = 0.3
+    teacher_kwargs: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass

@@ -170,6 +170,7 @@ def run(
     )
     learner = build_learner(cfg, base_env)
     pretrain_log = {}
+    pretrain_start = time.perf_counter()
     if algo.pretrain.teacher is not None and cfg.resume is None:  # a resumed actor is trained
         pretrain_log = behaviour_clone(
             learner.actor,
@@ -180,6 +181,7 @@ def run(
             batch_size=algo.pretrain.batch_size,
             lr=algo.pretrain.lr,
             noise=algo.pretrain.noise,
+            teacher_kwargs=dict(algo.pretrain.teacher_kwargs) or None,
             seed=cfg.seed,
         )
         learner.after_pretrain()
@@ -196,6 +198,8 @@ def run(
         auto_register_policy_transforms=False,
     )
     state = RunState()
+    if pretrain_log:
+        state.pretrain_time_s = time.perf_counter() - pretrain_start  # a resume restores it
     checkpoint = Checkpoint(
         config=OmegaConf.to_container(cfg, resolve=False),
         **learner.checkpoint_parts(),
@@ -304,6 +308,7 @@ def _finish(learner, env_params, cfg, run_dir, state, logger) -> dict:
         wall_time_s=state.wall_time_s,
         collect_time_s=state.collect_time_s,
         update_time_s=state.update_time_s,
+        pretrain_time_s=state.pretrain_time_s,
         frames_per_s=state.frames / max(state.collect_time_s, 1e-9),
         updates_per_s=state.updates / max(state.update_time_s, 1e-9),
         experiment=cfg.experiment_name,

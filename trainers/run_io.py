@@ -25,6 +25,7 @@ class RunState:
     wall_time_s: float = 0.0
     collect_time_s: float = 0.0
     update_time_s: float = 0.0
+    pretrain_time_s: float = 0.0  # behaviour cloning before the first batch (not in wall_time_s)
 
     def state_dict(self) -> dict:
         return asdict(self)

@@ -40,3 +40,5 @@ pretrain:                      # behaviour-cloning warm start from a controller 
   batch_size: 2048
   lr: 0.003
   noise: 0.3                   #   sigma of the noise on executed teacher actions
+  teacher_kwargs: {}           #   the teacher's own arguments ({} = its pretrain default;
+                               #   team: spread 0, e.g. {spread: 1.5} spreads as team_target)

@@ -7,3 +7,6 @@ defaults:
 experiment_name: nca
 env:
   connectivity_penalty: 0.0
+algo:
+  pretrain:
+    teacher: null              # learn from scratch: the team teacher keeps the team connected

@@ -4,4 +4,4 @@
 hydra:
   sweeper:
     params:
-      +ablation: none,no_team_observation,paper_observation,polar_action,no_pois_in_state,no_boundary_penalty,no_reward_scale
+      +ablation: none,no_warm_start,no_team_target,no_team_observation,paper_observation,polar_action,no_pois_in_state,no_boundary_penalty,no_reward_scale
