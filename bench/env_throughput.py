@@ -18,6 +18,7 @@ Usage::
 
     python bench/env_throughput.py                 # the full table (minutes: use a quiet machine)
     python bench/env_throughput.py --quick         # two rows, a smoke test
+    python bench/env_throughput.py --only obs      # the rows whose config starts with "obs"
     python bench/env_throughput.py --compile --threads 8
 """
 
@@ -40,6 +41,7 @@ ROWS = [
     *[("paper", b, {}) for b in (1, 64, 1024, 4096, 16384)],
     *[(f"pois M={m}", 1024, {"n_pois": m}) for m in (20, 200, 2000)],
     *[(f"agents N={n}", 1024, {"n_agents": n}) for n in (4, 16, 64)],
+    *[(f"obs {o}", 1024, {"observation": o}) for o in ("position", "local", "team", "team_plan")],
 ]
 QUICK_ROWS = [ROWS[1], ROWS[2]]  # paper at 64 and 1024 envs
 
@@ -117,6 +119,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--threads", type=int, default=None, help="torch.set_num_threads")
     parser.add_argument("--seconds", type=float, default=1.5, help="timed seconds per row")
+    parser.add_argument("--only", default="", help="only the rows whose config starts with this")
     args = parser.parse_args(argv)
     if args.threads is not None:
         torch.set_num_threads(args.threads)
@@ -129,7 +132,10 @@ def main(argv: list[str] | None = None) -> None:
     print()
     print("| config | n_envs | N | M | env-steps/s | us per step call | ns per env-step per N*M |")
     print("|---|---:|---:|---:|---:|---:|---:|")
-    for config, n_envs, params in QUICK_ROWS if args.quick else ROWS:
+    rows = [row for row in (QUICK_ROWS if args.quick else ROWS) if row[0].startswith(args.only)]
+    if not rows:
+        parser.error(f"--only {args.only!r} matches no row; configs: {[r[0] for r in ROWS]}")
+    for config, n_envs, params in rows:
         r = measure(n_envs, params, args.seconds, args.compile)
         per_call = r["seconds"] / r["steps"]
         per_pair = per_call / (r["n_envs"] * r["N"] * r["M"])

@@ -749,6 +749,7 @@ def test_check_env_specs_passes(config):
         ("local", 2 + 3 * 2 + 3 * 2),
         ("full", 2 + 2 * 2 + 3 * 6),
         ("team", 2 + 3 * 2 + 2 + 3 * 2),
+        ("team_plan", 2 + 3 * 2 + 2 + 3 * 2 + 2),
         (["team_centroid"], 2),
         (["team_pois_nearest"], 3 * 2),
         (["agent_id"], 3),
