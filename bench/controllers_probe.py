@@ -28,6 +28,7 @@ CASES = [
     ("greedy", {"assignment": "matching"}),
     ("effective_coverage", {}),
     ("team", {}),
+    ("team", {"spread": 0.0}),  # the whole team onto the under-covered PoI nearest its centroid
 ]
 
 

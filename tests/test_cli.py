@@ -11,7 +11,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from effcov.evaluation import compare, evaluate_policy
-from trainers.evaluate import evaluate
+from trainers.evaluate import build_policy, evaluate
 from trainers.report import report
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -97,6 +97,19 @@ def test_unknown_policy_fails_with_its_name(tmp_path):
     cfg = compose_cfg("evaluate", *TINY_EVAL, "policy=teleport")
     with pytest.raises((ValueError, KeyError), match="teleport"):
         evaluate(cfg, tmp_path)
+
+
+def test_controller_arguments_in_a_policy_spec_reach_the_controller():
+    from effcov.controllers import TeamController
+
+    policy, _ = build_policy("team:spread=0", {"max_steps": 5}, safety=False)
+    assert isinstance(policy, TeamController) and policy.spread == 0
+    policy, _ = build_policy("greedy:assignment=matching+connectivity", {}, safety=False)
+    assert policy[0].assignment == "matching"
+    with pytest.raises(ValueError, match="'spread' is not a controller argument"):
+        build_policy("team:spread", {}, safety=False)
+    with pytest.raises(TypeError, match="sprad"):
+        build_policy("team:sprad=1", {}, safety=False)
 
 
 def _fake_run(

@@ -25,10 +25,12 @@ env:
   terminate_on_full_coverage: false
 policy: greedy
 compare:
-- /work/runs/mappo_fig3/0_cca/policy.pt
+- /work/runs/s4/fig/0_cca_alone/policy.pt
 - team
+- team:spread=0
 - greedy
-- /work/runs/maddpg_defaults/0_cca/policy.pt
+- /work/runs/mappo_fig3/0_cca/policy.pt
+- /work/runs/s4/fig/maddpg_cca/policy.pt
 episodes: 100
 seed: 12345
 device: cpu

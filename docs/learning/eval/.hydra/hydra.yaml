@@ -113,12 +113,12 @@ hydra:
     - hydra.run.dir=docs/learning/eval
     - hydra.mode=RUN
     task:
-    - compare=[/work/runs/mappo_fig3/0_cca/policy.pt,team,greedy,/work/runs/maddpg_defaults/0_cca/policy.pt]
+    - compare=[/work/runs/s4/fig/0_cca_alone/policy.pt,team,'team:spread=0',greedy,/work/runs/mappo_fig3/0_cca/policy.pt,/work/runs/s4/fig/maddpg_cca/policy.pt]
     - gif_episodes=1
   job:
     name: evaluate
     chdir: false
-    override_dirname: compare=[/work/runs/mappo_fig3/0_cca/policy.pt,team,greedy,/work/runs/maddpg_defaults/0_cca/policy.pt],gif_episodes=1
+    override_dirname: compare=[/work/runs/s4/fig/0_cca_alone/policy.pt,team,'team:spread=0',greedy,/work/runs/mappo_fig3/0_cca/policy.pt,/work/runs/s4/fig/maddpg_cca/policy.pt],gif_episodes=1
     id: ???
     num: ???
     config_name: evaluate
