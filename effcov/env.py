@@ -361,12 +361,13 @@ class EffectiveCoverageEnv(EnvBase):
         agent_pos = xy.permute(2, 1, 0)  # [B, N, 2] views of the batch-last tensors
         poi_pos = pois.permute(2, 1, 0)
         deficit = (1.0 - progress).clamp_min(0.0).t()
+        remaining = (self._desired_col - coverage).clamp_min(0.0).t()
         state = [xy.transpose(0, 1).reshape(-1, self.n_envs), coverage]
         if self.params.state == "positions_coverage_pois":
             state.append(pois.transpose(0, 1).reshape(-1, self.n_envs))
         return {
             "position": agent_pos,
-            "observation": observe(self.params, agent_pos, poi_pos, deficit),
+            "observation": observe(self.params, agent_pos, poi_pos, deficit, remaining),
             "poi_position": poi_pos,
             "coverage": coverage.t(),
             "state": torch.cat(state, 0).t(),  # (x_0, y_0, x_1, ...), E_j, (PoIs)

@@ -89,8 +89,11 @@ def observe(
     agent_pos: torch.Tensor,
     poi_pos: torch.Tensor,
     deficit: torch.Tensor,
+    remaining: torch.Tensor,
 ) -> torch.Tensor:
-    """Observations [B, N, obs] from agent positions [B, N, 2], PoIs [B, M, 2], deficits [B, M]."""
+    """Observations [B, N, obs] from agent positions [B, N, 2], PoIs [B, M, 2], deficits
+    ``max(E* - E, 0) / E*`` [B, M] and the remaining coverage ``max(E* - E, 0)`` [B, M] (the
+    ``team`` plan's PoI capacities, computed as the controller does)."""
     features = params.observation_features
     if features == ("own_position",):
         return agent_pos
@@ -107,13 +110,10 @@ def observe(
             eye = torch.eye(n, dtype=agent_pos.dtype, device=agent_pos.device)
             parts.append(eye.expand(b, n, n))
         elif name == "team_target":
-            target_coverage = torch.tensor(
-                params.desired_coverage_list, dtype=deficit.dtype, device=deficit.device
-            )
             target = team_targets(
                 agent_pos,
                 poi_pos,
-                deficit * target_coverage,
+                remaining,
                 radius=DEFAULT_SPREAD * params.comm_range,
                 per_agent_coverage=params.peak_sensing * params.dt,
             )

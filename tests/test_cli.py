@@ -106,7 +106,7 @@ def test_controller_arguments_in_a_policy_spec_reach_the_controller():
     assert isinstance(policy, TeamController) and policy.spread == 0
     policy, _ = build_policy("greedy:assignment=matching+connectivity", {}, safety=False)
     assert policy[0].assignment == "matching"
-    with pytest.raises(ValueError, match="'spread' is not a controller argument"):
+    with pytest.raises(ValueError, match="'spread' is not an argument key=value"):
         build_policy("team:spread", {}, safety=False)
     with pytest.raises(TypeError, match="sprad"):
         build_policy("team:sprad=1", {}, safety=False)

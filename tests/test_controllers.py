@@ -372,14 +372,23 @@ def test_team_covers_everything_and_stays_connected():
 
 
 def test_team_target_observation_is_the_team_controllers_plan():
-    env = EffectiveCoverageEnv(64, seed=2, observation=["team_target"], agent_init="connected")
+    # E* of 3 and 6: E / E* is inexact there, so the capacities must come from E* - E itself
+    env = EffectiveCoverageEnv(
+        64,
+        seed=2,
+        observation=["team_target"],
+        agent_init="connected",
+        desired_coverage=[3.0, 6.0] * 10,
+    )
     controller = TeamController(env.params)
     td = env.reset()
     for _ in range(30):  # along a team rollout, so some PoIs are covered and the plan changes
         plan = controller.displacement(
             td["agents", "position"], td["pois", "position"], td["pois", "coverage"]
         )
-        torch.testing.assert_close(clamp_norm(td["agents", "observation"], max_step(env.params)), plan)
+        torch.testing.assert_close(
+            clamp_norm(td["agents", "observation"], max_step(env.params)), plan
+        )
         td = env.step(controller(td))["next"]
     assert 0 < td["coverage_rate"].mean() < 1
 

@@ -33,7 +33,9 @@ def test_cloned_actor_imitates_the_teacher_on_fresh_states(build):
     torch.manual_seed(0)
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **TASK)
     actor = build(env, 32, 2, True)
-    stats = behaviour_clone(actor, env, "team", episodes=64, epochs=40, batch_size=256, lr=3e-3)
+    stats = behaviour_clone(
+        actor, env, "team:spread=0", episodes=64, epochs=40, batch_size=256, lr=3e-3
+    )
     assert stats["pretrain/loss"] < 0.5 * stats["pretrain/initial_loss"]
     assert stats["pretrain/transitions"] == 64 * 20 * 1  # episodes x steps
     # on episodes the clone never saw, its actions are close to the teacher's
@@ -99,19 +101,32 @@ def test_both_trainers_warm_start_and_log_the_cloning_loss(tmp_path, app, train,
 
 def test_mappo_cca_warm_starts_from_the_spreading_team_and_nca_learns_from_scratch():
     cca = _compose("mappo", "+experiment=cca")
-    assert cca.algo.pretrain.teacher == "team"
-    assert cca.algo.pretrain.teacher_kwargs == {"spread": 1.5}
+    assert cca.algo.pretrain.teacher == "team"  # the spreading controller of team_target
     assert cca.env.observation == "team_plan"  # the student sees the plan it clones
     assert _compose("mappo", "+experiment=nca").algo.pretrain.teacher is None
     assert _compose("maddpg", "+experiment=cca").algo.pretrain.teacher is None
 
 
-def test_teacher_kwargs_reach_the_teacher(tmp_path):
-    cfg = _compose(
-        "mappo", "+experiment=cca", *TINY, "algo.minibatch_size=20", "+algo.pretrain.teacher_kwargs.sprad=1"
-    )
+def test_any_teacher_spec_warm_starts_the_mappo_default(tmp_path):
+    tiny = [o for o in TINY if not o.startswith("algo.pretrain.teacher=")]
+    for teacher in ("greedy", "team:spread=0"):
+        cfg = _compose(
+            "mappo",
+            "+experiment=cca",
+            *tiny,
+            "algo.minibatch_size=20",
+            f"algo.pretrain.teacher='{teacher}'",  # Hydra needs the quotes around '='
+        )
+        assert train_mappo(cfg, tmp_path / teacher.replace(":", "_"))["pretrain_time_s"] > 0
+    cfg = _compose("mappo", "+experiment=cca", *tiny, "algo.pretrain.teacher='team:sprad=1'")
     with pytest.raises(TypeError, match="sprad"):
-        train_mappo(cfg, tmp_path)
+        train_mappo(cfg, tmp_path / "bad")
+
+
+def test_without_a_teacher_no_pretrain_time_is_reported(tmp_path):
+    tiny = [o for o in TINY if not o.startswith("algo.pretrain.teacher=")]
+    cfg = _compose("mappo", "+experiment=nca", *tiny, "algo.minibatch_size=20")
+    assert train_mappo(cfg, tmp_path)["pretrain_time_s"] == 0.0
 
 
 def test_maddpg_target_actor_starts_from_the_warm_started_actor():

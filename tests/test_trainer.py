@@ -227,7 +227,11 @@ def test_every_experiment_composes(name):
 
 @pytest.mark.parametrize(
     "env_group,observation,action_mode",
-    [(None, "local", "waypoint"), ("team", "team_plan", "waypoint"), ("paper", "position", "polar")],
+    [
+        (None, "local", "waypoint"),
+        ("team", "team_plan", "waypoint"),
+        ("paper", "position", "polar"),
+    ],
 )
 def test_nca_sees_locally_unless_an_env_is_named(env_group, observation, action_mode):
     overrides = ["+experiment=nca"] + ([f"env={env_group}"] if env_group else [])

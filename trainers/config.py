@@ -8,7 +8,6 @@ is :class:`effcov.params.TaskParams` itself: ``conf/env/*.yaml`` use the env's o
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 from hydra.core.config_store import ConfigStore
 
@@ -18,7 +17,9 @@ from effcov.shaping import ShapingWeights
 
 @dataclass
 class PretrainConfig:
-    """Behaviour-cloning warm start (trainers.pretrain): ``teacher: null`` (default) skips it."""
+    """Behaviour-cloning warm start (trainers.pretrain): ``teacher`` is a controller spec of
+    :func:`effcov.controllers.make_controller` (``team``, ``team:spread=0``) or null, which
+    skips it (MADDPG's default; MAPPO's is ``team``, and NCA sets null)."""
 
     teacher: str | None = None
     episodes: int = 256
@@ -26,7 +27,6 @@ class PretrainConfig:
     batch_size: int = 2048
     lr: float = 3e-3
     noise: float = 0.3
-    teacher_kwargs: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass

@@ -9,9 +9,10 @@ Examples::
 A policy is a controller name of :mod:`effcov.controllers` (``random``, ``greedy``,
 ``effective_coverage``, ``team``), optionally with the controller's own arguments as
 ``:key=value`` parts (``team:spread=0``, ``greedy:assignment=matching``; quote them on the
-command line), or the path of a ``policy.pt`` written by a trainer; a ``+connectivity`` suffix (or ``+safety=connectivity`` for all) wraps it in the connectivity
-layer. Every policy meets the same seeded layouts (``seed``), so episodes pair: the table
-reports each metric's mean with a bootstrap 95% interval, and
+command line), or the path of a ``policy.pt`` written by a trainer; a ``+connectivity``
+suffix (or ``+safety=connectivity`` for all) wraps it in the connectivity layer. Every
+policy meets the same seeded layouts (``seed``), so episodes pair: the table reports each
+metric's mean with a bootstrap 95% interval, and
 :func:`torchrl.collectors.paired_comparison` of every policy against the first.
 
 A trained policy keeps the observation, action mode and critic state it was trained with; the
@@ -26,7 +27,6 @@ import logging
 from pathlib import Path
 
 import hydra
-import yaml
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
@@ -72,20 +72,10 @@ def build_policy(spec: str, env_params: dict, safety: bool, device: str = "cpu")
         env = EffectiveCoverageEnv(n_envs=1, seed=0, device=device, **params)
         policy = load_policy(name, env)
     else:
-        controller, *options = name.split(":")
-        kwargs = dict(_controller_option(option, spec) for option in options)
-        policy = make_controller(controller, make_params(**params), **kwargs)
+        policy = make_controller(name, make_params(**params))
     if suffix or safety:
         policy = with_connectivity(policy, make_params(**params))
     return policy, params
-
-
-def _controller_option(option: str, spec: str) -> tuple[str, object]:
-    """``"key=value"`` as ``(key, value)``, the value read as YAML (``0`` is an int)."""
-    key, eq, value = option.partition("=")
-    if not (key and eq and value):
-        raise ValueError(f"policy {spec!r}: {option!r} is not a controller argument key=value.")
-    return key, yaml.safe_load(value)
 
 
 def evaluate(cfg: DictConfig, out_dir: Path) -> dict:

@@ -169,9 +169,9 @@ def run(
         base_env, DoneTransform(reward_key=("agents", "reward"), done_keys=base_env.done_keys)
     )
     learner = build_learner(cfg, base_env)
-    pretrain_log = {}
-    pretrain_start = time.perf_counter()
+    pretrain_log, pretrain_time_s = {}, 0.0
     if algo.pretrain.teacher is not None and cfg.resume is None:  # a resumed actor is trained
+        pretrain_start = time.perf_counter()
         pretrain_log = behaviour_clone(
             learner.actor,
             base_env,
@@ -181,10 +181,10 @@ def run(
             batch_size=algo.pretrain.batch_size,
             lr=algo.pretrain.lr,
             noise=algo.pretrain.noise,
-            teacher_kwargs=dict(algo.pretrain.teacher_kwargs) or None,
             seed=cfg.seed,
         )
         learner.after_pretrain()
+        pretrain_time_s = time.perf_counter() - pretrain_start
         log.info("behaviour cloning from %s: %s", algo.pretrain.teacher, pretrain_log)
     # Built before the restore: its construction draws from the RNGs, and the restore then
     # puts them back where the checkpointed run was.
@@ -197,9 +197,7 @@ def run(
         device=base_env.device,
         auto_register_policy_transforms=False,
     )
-    state = RunState()
-    if pretrain_log:
-        state.pretrain_time_s = time.perf_counter() - pretrain_start  # a resume restores it
+    state = RunState(pretrain_time_s=pretrain_time_s)  # a resume restores the saved one
     checkpoint = Checkpoint(
         config=OmegaConf.to_container(cfg, resolve=False),
         **learner.checkpoint_parts(),

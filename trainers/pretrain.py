@@ -6,7 +6,7 @@ The teacher runs on the physical state; the student sees only its own observatio
 can copy the teacher only as far as the observation allows (the ``team`` observation carries
 what the ``team`` controller with ``spread: 0`` uses: the under-covered PoIs nearest the team's
 centroid; ``team_plan`` adds each agent's target in the spreading controller's plan, which
-MAPPO's CCA default clones with ``teacher_kwargs: {spread: 1.5}``).
+MAPPO's CCA default clones: ``teacher: team``).
 
 States come from the teacher's own episodes with Gaussian noise added to the executed
 actions (so the student also sees states slightly off the teacher's path); the labels are the
@@ -72,7 +72,6 @@ def behaviour_clone(
     batch_size: int = 4096,
     lr: float = 1e-3,
     noise: float = 0.3,
-    teacher_kwargs: dict | None = None,
     seed: int = 0,
 ) -> dict[str, float]:
     """Fit ``actor`` (in deterministic mode) to the teacher controller ``teacher``.
@@ -80,7 +79,8 @@ def behaviour_clone(
     Args:
         actor: a module writing ``("agents", "action")`` from ``("agents", "observation")``.
         env: the training env; its parameters (and device) are used for fresh episodes.
-        teacher (str): a controller name of :data:`effcov.controllers.CONTROLLERS`.
+        teacher (str): a controller of :func:`effcov.controllers.make_controller`, with its
+            arguments if any (``"team"``, ``"team:spread=0"``).
 
     Keyword Args:
         episodes (int): teacher episodes collected (one batched rollout).
@@ -88,8 +88,6 @@ def behaviour_clone(
         batch_size (int): transitions per Adam step.
         lr (float): Adam's learning rate.
         noise (float): sigma of the noise added to executed actions.
-        teacher_kwargs (dict): the controller's own keyword arguments
-            (default ``{"spread": 0.0}`` for ``team``).
         seed (int): seeds the episodes, the noise and the shuffling.
 
     Returns:
@@ -98,12 +96,10 @@ def behaviour_clone(
     for name, value in (("episodes", episodes), ("epochs", epochs), ("batch_size", batch_size)):
         if not (isinstance(value, int) and value >= 1):
             raise ValueError(f"pretrain {name}={value!r} must be an integer >= 1.")
-    if teacher_kwargs is None:
-        teacher_kwargs = {"spread": 0.0} if teacher == "team" else {}
     params = env.params
     data_env = EffectiveCoverageEnv(n_envs=episodes, seed=seed, device=env.device, **asdict(params))
     gen = torch.Generator(device=env.device).manual_seed(seed)
-    policy = NoisyTeacher(make_controller(teacher, params, **teacher_kwargs), noise, gen)
+    policy = NoisyTeacher(make_controller(teacher, params), noise, gen)
     with torch.no_grad():
         rollout = data_env.rollout(params.max_steps, policy, break_when_any_done=False)
     data = rollout.select(OBS_KEY, LABEL_KEY).reshape(-1)

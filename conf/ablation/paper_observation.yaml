@@ -1,4 +1,4 @@
 # @package _global_
-# The paper's observation o_i = x_i instead of the team observation.
+# The paper's observation o_i = x_i instead of team_plan.
 env:
   observation: position

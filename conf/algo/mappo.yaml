@@ -32,12 +32,12 @@ shaping:                       # potential-based shaping of the learner's reward
   coverage: 0.0                #   weight of -remaining deficit (PoIs)
   distance: 0.0                #   weight of -mean distance to the nearest under-covered PoI / W
 pretrain:                      # behaviour-cloning warm start from a controller (trainers.pretrain)
-  teacher: team                #   null (learn from scratch) | team | greedy | effective_coverage
-                               #   (experiment=nca sets null: NCA learns from scratch)
+  teacher: team                #   null (learn from scratch) | team (spread 1.5 R: the plan of
+                               #   team_target) | greedy | effective_coverage, with arguments if
+                               #   any: 'team:spread=0' (the whole team stacked); experiment=nca
+                               #   sets null (NCA learns from scratch)
   episodes: 256                #   teacher episodes collected
   epochs: 30                   #   passes over them
   batch_size: 2048
   lr: 0.003
   noise: 0.3                   #   sigma of the noise on executed teacher actions
-  teacher_kwargs:              #   the teacher's own arguments ({} = its pretrain default,
-    spread: 1.5                #   team: spread 0); spread 1.5 is the plan of team_target

@@ -1,7 +1,7 @@
 # @package _global_
 # NCA: no connectivity penalty (p* = 0). The agents see only their own surroundings
 # (env/local.yaml): without connectivity the team cannot share the team observation.
-# `env=team` keeps the CCA interface (p* = 0, all else equal); `env=paper` the paper's.
+# `env=team` keeps the CCA interface (p* = 0, no warm start); `env=paper` the paper's.
 defaults:
   - override /env: local
 experiment_name: nca

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import yaml
 from tensordict.nn import TensorDictModuleBase
 
 from effcov.controllers.actions import (
@@ -59,6 +60,16 @@ CONTROLLERS = {
 """The controllers :func:`make_controller` knows, by name."""
 
 
+def _controller_option(option: str, name: str) -> tuple[str, object]:
+    """``"key=value"`` of a controller spec as ``(key, value)``, the value read as YAML."""
+    key, eq, value = option.partition("=")
+    if not (key and eq and value):
+        raise ValueError(
+            f"controller {name!r}: {option!r} is not an argument key=value (e.g. 'team:spread=0')."
+        )
+    return key, yaml.safe_load(value)
+
+
 def make_controller(
     name: str,
     params: TaskParams | Mapping | None,
@@ -69,7 +80,9 @@ def make_controller(
     """Build the controller ``name`` for the task ``params``, optionally with the layer.
 
     Args:
-        name (str): a key of :data:`CONTROLLERS`.
+        name (str): a key of :data:`CONTROLLERS`, optionally followed by the controller's
+            own arguments as ``:key=value`` parts (``"team:spread=0"``; values read as YAML,
+            so ``0`` is a number and ``matching`` a string).
         params (TaskParams or mapping): the task (``env.params``).
 
     Keyword Args:
@@ -77,7 +90,8 @@ def make_controller(
             :func:`with_connectivity`; a mapping is passed to
             :class:`ConnectivityFilter` as keyword arguments. Defaults to ``False``.
         **kwargs: the controller's own keyword arguments (e.g. ``seed`` for ``random``,
-            ``assignment`` for ``greedy``, ``gain`` for ``effective_coverage``).
+            ``assignment`` for ``greedy``, ``gain`` for ``effective_coverage``); they win
+            over the same key in ``name``.
 
     Returns:
         a TensorDict module writing ``("agents", "action")``.
@@ -86,7 +100,11 @@ def make_controller(
         >>> from effcov.params import TaskParams
         >>> make_controller("random", TaskParams(), seed=3).seed
         3
+        >>> make_controller("team:spread=0", TaskParams()).spread
+        0
     """
+    name, *options = name.split(":")
+    kwargs = {**dict(_controller_option(option, name) for option in options), **kwargs}
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; known: {sorted(CONTROLLERS)}")
     controller = CONTROLLERS[name](params, **kwargs)
