@@ -8,6 +8,10 @@ centralised team value ``V(S)`` (the agents share the reward), advantages by
 every env per batch), evaluation, checkpoints and ``summary.json`` as MADDPG
 (:mod:`trainers.loop`).
 
+The CCA default starts the actor from a behaviour clone of the ``team`` controller
+(``algo.pretrain``, :mod:`trainers.pretrain`) and observes ``team_plan``; NCA learns from
+scratch (README "Learning").
+
 Each batch: GAE on the whole batch, then ``epochs`` passes of minibatches drawn without
 replacement (a :class:`~torchrl.data.ReplayBuffer` with
 :class:`~torchrl.data.SamplerWithoutReplacement`), at Adam's ``lr`` (or, with
