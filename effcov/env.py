@@ -357,11 +357,11 @@ class EffectiveCoverageEnv(EnvBase):
         coverage [M, B]: the tensors of reset's and step's output, by key."""
         n_covered = (coverage >= self._desired_col).sum(0, dtype=torch.float32)  # [B]
         lam, connected = self._connectivity(xy)
-        progress = coverage / self._desired_col  # E_j / E*_j, [M, B]
         agent_pos = xy.permute(2, 1, 0)  # [B, N, 2] views of the batch-last tensors
         poi_pos = pois.permute(2, 1, 0)
-        deficit = (1.0 - progress).clamp_min(0.0).t()
-        remaining = (self._desired_col - coverage).clamp_min(0.0).t()
+        remaining = (self._desired_col - coverage).clamp_min(0.0)  # max(E*_j - E_j, 0), [M, B]
+        deficit = (remaining / self._desired_col).t()
+        remaining = remaining.t()
         state = [xy.transpose(0, 1).reshape(-1, self.n_envs), coverage]
         if self.params.state == "positions_coverage_pois":
             state.append(pois.transpose(0, 1).reshape(-1, self.n_envs))
