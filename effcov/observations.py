@@ -162,21 +162,36 @@ def observe(
     return torch.cat(parts, -1)
 
 
-def observation_scale(params: TaskParams) -> torch.Tensor:
-    """Typical magnitude of each observation entry [obs]: positions and offsets by the
-    workspace size, deficits and flags by 1. Dividing by it puts every input near [-1, 1]."""
+def observation_scale(params: TaskParams, offset_scale: float | None = None) -> torch.Tensor:
+    """Typical magnitude of each observation entry [obs]: positions by the workspace size W,
+    offsets (relative positions) by ``offset_scale`` (default W), deficits and flags by 1.
+
+    Dividing by it puts positions near [0, 1]; with ``offset_scale`` W, offsets near [-1, 1],
+    and with a smaller one (d_max, say) a PoI one step away is an input of order 1, so a
+    network resolves the last step onto it without large first-layer weights.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> observation_scale(make_params(observation="local", n_agents=2, n_nearest_pois=1))
+        tensor([10., 10., 10., 10.,  1., 10., 10.,  1.])
+        >>> observation_scale(make_params(observation="local", n_agents=2, n_nearest_pois=1), 1.0)
+        tensor([10., 10.,  1.,  1.,  1.,  1.,  1.,  1.])
+    """
     w = params.workspace_size
+    o = w if offset_scale is None else float(offset_scale)
+    if not o > 0:
+        raise ValueError(f"offset_scale={offset_scale!r} must be a number > 0 (or None: W).")
     per_feature = {
         "own_position": [w, w],
-        "agents_all": [w, w] * (params.n_agents - 1),
-        "agents_in_range": [w, w, 1.0] * (params.n_agents - 1),
-        "pois_all": [w, w, 1.0] * params.n_pois,
-        "pois_nearest": [w, w, 1.0] * params.n_nearest_pois,
-        "pois_in_radius": [w, w, 1.0, 1.0] * params.n_pois,
-        "team_centroid": [w, w],
-        "team_pois_nearest": [w, w, 1.0] * params.n_nearest_pois,
+        "agents_all": [o, o] * (params.n_agents - 1),
+        "agents_in_range": [o, o, 1.0] * (params.n_agents - 1),
+        "pois_all": [o, o, 1.0] * params.n_pois,
+        "pois_nearest": [o, o, 1.0] * params.n_nearest_pois,
+        "pois_in_radius": [o, o, 1.0, 1.0] * params.n_pois,
+        "team_centroid": [o, o],
+        "team_pois_nearest": [o, o, 1.0] * params.n_nearest_pois,
         "agent_id": [1.0] * params.n_agents,
-        "team_target": [w, w],
+        "team_target": [o, o],
     }
     return torch.tensor([v for f in params.observation_features for v in per_feature[f]])
 

@@ -41,6 +41,7 @@ class MADDPGConfig:
     share_actor: bool = True
     share_critic: bool = False
     critic_input: str = "state"
+    offset_scale: float | None = None
     tau: float = 0.01
     lr_actor: float = 1e-3
     lr_critic: float = 1e-3
@@ -53,6 +54,8 @@ class MADDPGConfig:
     noise_sigma_init: float = 0.1
     noise_sigma_end: float = 0.02
     noise_annealing_frames: int = 1_000_000
+    random_frames: int = 0
+    n_steps: int = 1
     drop_boundary_episodes: bool = False
     boundary_penalty: float = -20.0
     incomplete_penalty: float = 0.0

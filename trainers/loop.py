@@ -258,6 +258,8 @@ def run(
                 next_eval += cfg.eval.every_frames
                 eval_log = _evaluate(learner.actor, env_params, cfg, run_dir, logger, state.frames)
                 train_log.update(eval_log)
+                if hasattr(learner, "diagnostics"):
+                    train_log.update(learner.diagnostics(batch))
                 postfix["eval_cov"] = f"{eval_log['eval/coverage_rate']:.2f}"
                 postfix["eval_conn"] = f"{eval_log['eval/connection_rate']:.2f}"
             bar.set_postfix(postfix)

@@ -25,8 +25,9 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictSequential
+from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
+from torchrl.data.postprocs import MultiStep
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 
@@ -37,8 +38,45 @@ from trainers.loop import TRANSITION_KEYS, learner_reward, resumed_config, run
 from trainers.models import ACTION_KEY, OBS_KEY, PARAM_KEY, VALUE_KEY, make_actor, make_critic
 
 REPLAY_KEYS = TRANSITION_KEYS
+STEPS_KEY = ("agents", "steps_to_next_obs")
+"""Steps from a stored transition to its next observation (n-step returns), [B, N, 1]."""
 
 register_configs()
+
+
+class RandomActions(TensorDictModuleBase):
+    """Replaces the action by a uniform draw from the action box while ``active`` (the first
+    ``algo.random_frames`` frames: exploration before the actor means anything); ``active``
+    is checkpointed.
+
+    Examples:
+        >>> from torchrl.data import Bounded
+        >>> warmup = RandomActions(Bounded(-1.0, 1.0, (4, 2)), active=True)
+        >>> td = TensorDict({ACTION_KEY: torch.zeros(3, 4, 2)}, [3])
+        >>> bool(warmup(td)[ACTION_KEY].abs().sum() > 0)
+        True
+    """
+
+    def __init__(self, spec, active: bool) -> None:
+        super().__init__()
+        self.in_keys = [ACTION_KEY]
+        self.out_keys = [ACTION_KEY]
+        self.register_buffer("low", spec.space.low.clone())
+        self.register_buffer("high", spec.space.high.clone())
+        self.active = active
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if self.active:
+            action = tensordict.get(ACTION_KEY)
+            u = torch.rand(action.shape, device=action.device)
+            tensordict.set(ACTION_KEY, self.low + (self.high - self.low) * u)
+        return tensordict
+
+    def state_dict(self, *args, **kwargs) -> dict:
+        return {"active": self.active}
+
+    def load_state_dict(self, state: dict, *args, **kwargs) -> None:
+        self.active = bool(state["active"])
 
 
 class MADDPGLearner:
@@ -47,16 +85,26 @@ class MADDPGLearner:
 
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
         algo = self.algo = cfg.algo
+        if algo.n_steps < 1:
+            raise ValueError(f"algo.n_steps={algo.n_steps} must be an integer >= 1 (1: TD(0)).")
         self.params = env.params
         self.model = {
             "family": "maddpg",
             "hidden_units": algo.hidden_units,
             "depth": algo.depth,
             "share_params": algo.share_actor,
+            "offset_scale": algo.offset_scale,
         }
-        self.actor = make_actor(env, algo.hidden_units, algo.depth, algo.share_actor)
+        self.actor = make_actor(
+            env, algo.hidden_units, algo.depth, algo.share_actor, algo.offset_scale
+        )
         critic = make_critic(
-            env, algo.hidden_units, algo.depth, algo.share_critic, algo.critic_input
+            env,
+            algo.hidden_units,
+            algo.depth,
+            algo.share_critic,
+            algo.critic_input,
+            algo.offset_scale,
         )
         self.noise = AdditiveGaussianModule(
             spec=env.full_action_spec_unbatched[ACTION_KEY],
@@ -66,7 +114,10 @@ class MADDPGLearner:
             action_key=ACTION_KEY,
             device=env.device,
         )
-        self.explore = TensorDictSequential(self.actor, self.noise)
+        self.warmup = RandomActions(
+            env.full_action_spec_unbatched[ACTION_KEY], active=algo.random_frames > 0
+        )
+        self.explore = TensorDictSequential(self.actor, self.noise, self.warmup)
         self.loss = DDPGLoss(
             self.actor, critic, delay_actor=True, delay_value=True, loss_function="l2"
         )
@@ -77,11 +128,21 @@ class MADDPGLearner:
             terminated=("agents", "terminated"),
         )
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=algo.gamma)
+        self.multistep = None
+        if algo.n_steps > 1:
+            # Every batch holds whole episodes, so TorchRL's batch-wise MultiStep is exact here
+            # (no window crosses a batch) and keeps no state between batches.
+            self.multistep = MultiStep(gamma=algo.gamma, n_steps=algo.n_steps)
+            self.multistep.reward_keys = (("agents", "reward"),)
+            # only the root done splits trajectories; terminated is read at the window's end
+            self.multistep.done_keys = ("done",)
+            self.loss.value_estimator.set_keys(steps_to_next_obs=STEPS_KEY)
         self.target_update = SoftUpdate(self.loss, tau=algo.tau)
         self.actor_params = list(self.actor.parameters())
         self.critic_params = list(critic.parameters())
         self.opt_actor = torch.optim.Adam(self.actor_params, lr=algo.lr_actor)
         self.opt_critic = torch.optim.Adam(self.critic_params, lr=algo.lr_critic)
+        self.replay_keys = REPLAY_KEYS + ((STEPS_KEY,) if self.multistep is not None else ())
         self.buffer = TensorDictReplayBuffer(
             storage=LazyTensorStorage(algo.buffer_size, device=env.device),
             sampler=RandomSampler(),
@@ -95,27 +156,44 @@ class MADDPGLearner:
             "opt_actor": self.opt_actor,
             "opt_critic": self.opt_critic,
             "replay_buffer": self.buffer,
+            "warmup": self.warmup,
         }
 
-    def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
-        """Store the batch (without its boundary episodes if ``drop_boundary_episodes``), then
-        ``updates_per_batch`` gradient steps on replayed minibatches (eq. 7-8); the actor
-        stays fixed until ``actor_warmup_frames`` frames were collected (critics first)."""
+    def transitions(self, batch: TensorDictBase) -> tuple[TensorDictBase, torch.Tensor]:
+        """What a collected batch [B, T] stores: its transitions with the learner's reward
+        (n-step sums with ``algo.n_steps`` > 1, the next observation n steps on, and
+        ``("agents", "steps_to_next_obs")``), and the mask [B, T] of those kept (all, or
+        without the boundary episodes if ``drop_boundary_episodes``)."""
         algo = self.algo
         keep = (
             completed_inside_mask(batch)
             if algo.drop_boundary_episodes
             else torch.ones(batch.shape, dtype=torch.bool, device=batch.device)
         )
-        out = {"train/stored_fraction": float(keep.float().mean())}
-        data = batch.select(*REPLAY_KEYS)
+        data = batch.select(*REPLAY_KEYS, "done", ("next", "done"))
         data.set(("next", "agents", "reward"), learner_reward(batch, self.params, algo))
+        if self.multistep is not None:
+            data = self.multistep(data)
+            steps = data.get("steps_to_next_obs")  # [B, T]
+            data.set(
+                STEPS_KEY, steps[..., None, None].expand(*steps.shape, self.params.n_agents, 1)
+            )
+        return data.select(*self.replay_keys), keep
+
+    def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
+        """Store the batch (without its boundary episodes if ``drop_boundary_episodes``), then
+        ``updates_per_batch`` gradient steps on replayed minibatches (eq. 7-8); the actor
+        stays fixed until ``actor_warmup_frames`` frames were collected (critics first)."""
+        algo = self.algo
+        data, keep = self.transitions(batch)
+        out = {"train/stored_fraction": float(keep.float().mean())}
         if keep.any():  # a batch whose every episode hit the boundary stores nothing
             self.buffer.extend(data[keep])
         elif not self.buffer.storage.initialized:
             # a checkpoint needs an initialised storage: shape it on this batch, keep nothing
             self.buffer.extend(data[0])
             self.buffer.empty()
+        self.warmup.active = frames < algo.random_frames
         if len(self.buffer) < algo.batch_size:
             return out
         totals = torch.zeros(3)
@@ -149,6 +227,14 @@ class MADDPGLearner:
         )
         return out
 
+    def diagnostics(self, batch: TensorDictBase) -> dict:
+        """Why the critics lead the actor where they do, on a collected batch [B, T]
+        (:func:`critic_diagnostics`)."""
+        reward = learner_reward(batch, self.params, self.algo)
+        return critic_diagnostics(
+            self.actor, self.loss.value_network, batch, reward, self.algo.gamma, self.params
+        )
+
     def after_pretrain(self) -> None:
         # the target actor was copied at construction: copy the warm-started actor again
         self.loss.target_actor_network_params.update_(self.loss.actor_network_params)
@@ -156,6 +242,80 @@ class MADDPGLearner:
     def after_batch(self, frames: int) -> dict:
         self.noise.step(frames)
         return {"train/sigma": float(self.noise.sigma)}
+
+
+def critic_diagnostics(actor, critic, batch, reward, gamma: float, params) -> dict:
+    """What the critic tells the actor, on a collected batch [B, T] (logged as ``diag/*``):
+
+    * ``saturation``: fraction of action components with |a| > 0.99 (tanh saturated);
+    * ``action_norm``: mean ||a_i|| of the deterministic actor;
+    * ``aim_cosine``: mean cosine between agent i's move and the direction to its nearest
+      under-covered PoI (agents farther than r from it): 1 when every agent heads for work;
+    * ``grad_cosine``: mean cosine between the actor's ascent direction d(sum_k Q_k)/da_i and
+      ``a*_i - a_i``, a*_i the action that moves agent i straight onto that PoI (waypoint and
+      cartesian actions; NaN for polar): 1 when the critic pulls every action toward it;
+    * ``q_bias``, ``q_abs_error``: Q_i(s_t, a_t) of the collected actions against the
+      discounted Monte-Carlo return of ``reward`` (the learner's), over the first half of
+      the episodes (where the truncation at T discounts to little).
+
+    Examples:
+        >>> # logged by the trainer at every evaluation: diag/grad_cosine, diag/saturation, ...
+    """
+    from torchrl.objectives.value.functional import reward2go
+
+    data = batch.select(
+        OBS_KEY,
+        ACTION_KEY,
+        "state",
+        ("agents", "position"),
+        ("pois", "position"),
+        ("pois", "coverage"),
+    ).reshape(-1)
+    with torch.no_grad():
+        mine = actor(data.select(OBS_KEY).clone())
+    action = mine.get(ACTION_KEY).detach().requires_grad_(True)
+    probe = data.clone(False).set(ACTION_KEY, action)
+    (grad,) = torch.autograd.grad(critic(probe).get(VALUE_KEY).sum(), action)  # [S, N, 2]
+    agents = data.get(("agents", "position"))
+    pois = data.get(("pois", "position"))
+    desired = torch.tensor(params.desired_coverage_list, device=pois.device)
+    open_ = data.get(("pois", "coverage")) < desired  # [S, M]
+    offset = pois.unsqueeze(1) - agents.unsqueeze(2)  # [S, N, M, 2]
+    dist = offset.norm(dim=-1).masked_fill(~open_.unsqueeze(1), torch.inf)
+    nearest, index = dist.min(-1)  # [S, N]
+    to_poi = offset.gather(2, index[..., None, None].expand(-1, -1, 1, 2)).squeeze(2)
+    far = torch.isfinite(nearest) & (nearest > params.sensing_radius)
+    to_poi = torch.where(far.unsqueeze(-1), to_poi, torch.zeros_like(to_poi))
+    a = mine.get(ACTION_KEY)
+    cos = torch.nn.functional.cosine_similarity
+    move = (
+        a
+        if params.action_mode != "polar"
+        else torch.stack([torch.cos(torch.pi * a[..., 0]), torch.sin(torch.pi * a[..., 0])], -1)
+    )
+    aim = cos(move, to_poi, dim=-1, eps=1e-12)
+    reach = {"waypoint": params.waypoint_range, "cartesian": params.max_distance}
+    grad_cosine = float("nan")
+    if params.action_mode in reach and far.any():
+        best = to_poi / reach[params.action_mode]
+        best = best / best.norm(dim=-1, keepdim=True).clamp_min(1.0)  # inside the unit disk
+        grad_cosine = float(cos(grad, best - a, dim=-1, eps=1e-12)[far].mean())
+    with torch.no_grad():
+        q_taken = critic(data.clone(False)).get(VALUE_KEY).view(batch.shape + (-1,))
+    done = batch.get(("next", "done")).unsqueeze(-2).expand(reward.shape)  # [B, T, N, 1]
+    returns = reward2go(reward, done, gamma, time_dim=-3)
+    half = batch.shape[1] // 2
+    error = q_taken[:, :half] - returns[:, :half, :, 0]
+    param = mine.get(ACTION_KEY).abs()
+    return {
+        "diag/saturation": float((param > 0.99).float().mean()),
+        "diag/action_norm": float(mine.get(ACTION_KEY).norm(dim=-1).mean()),
+        "diag/aim_cosine": float(aim[far].mean()) if far.any() else float("nan"),
+        "diag/grad_cosine": grad_cosine,
+        "diag/q_bias": float(error.mean()),
+        "diag/q_abs_error": float(error.abs().mean()),
+        "diag/mc_return": float(returns[:, :half].mean()),
+    }
 
 
 def train(cfg: DictConfig, run_dir: Path) -> dict:

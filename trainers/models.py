@@ -41,8 +41,12 @@ LOG_PROB_KEY = ("agents", "action_log_prob")
 STATE_VALUE_KEY = ("agents", "state_value")
 
 
-def make_actor(env, hidden_units: int, depth: int, share_params: bool) -> TensorDictSequential:
-    """Decentralised deterministic actor writing ``("agents", "action")`` in [-1, 1]^2.
+def make_actor(
+    env, hidden_units: int, depth: int, share_params: bool, offset_scale: float | None = None
+) -> TensorDictSequential:
+    """Decentralised deterministic actor writing ``("agents", "action")`` in [-1, 1]^2;
+    ``offset_scale`` divides the observation's relative positions (default: the workspace
+    size, :func:`effcov.observations.observation_scale`).
 
     Examples:
         >>> from effcov import EffectiveCoverageEnv
@@ -53,7 +57,7 @@ def make_actor(env, hidden_units: int, depth: int, share_params: bool) -> Tensor
     """
     return TensorDictSequential(
         TensorDictModule(
-            _actor_net(env, hidden_units, depth, share_params),
+            _actor_net(env, hidden_units, depth, share_params, offset_scale),
             in_keys=[OBS_KEY],
             out_keys=[PARAM_KEY],
         ),
@@ -65,7 +69,9 @@ def make_actor(env, hidden_units: int, depth: int, share_params: bool) -> Tensor
     )
 
 
-def _actor_net(env, hidden_units: int, depth: int, share_params: bool) -> nn.Sequential:
+def _actor_net(
+    env, hidden_units: int, depth: int, share_params: bool, offset_scale: float | None = None
+) -> nn.Sequential:
     """Scaled own observation -> per-agent 2-D pre-activation, small at initialisation."""
     mlp = MultiAgentMLP(
         n_agent_inputs=env.observation_spec[OBS_KEY].shape[-1],
@@ -79,7 +85,8 @@ def _actor_net(env, hidden_units: int, depth: int, share_params: bool) -> nn.Seq
         device=env.device,
     )
     _shrink_output_layer(mlp)
-    return nn.Sequential(InputScale(observation_scale(env.params)), mlp).to(env.device)
+    scale = observation_scale(env.params, offset_scale)
+    return nn.Sequential(InputScale(scale), mlp).to(env.device)
 
 
 def make_stochastic_actor(
@@ -190,16 +197,24 @@ CRITIC_INPUTS = ("state", "observations")
 
 
 class CentralCriticInput(nn.Module):
-    """Builds each agent's critic input ``[x / scale, a_1, ..., a_N]``: [B, N, X + 2N].
+    """Builds the critics' joint input ``[x / scale, a_1, ..., a_N]``: [B, X + 2N], or
+    [B, N, X + 2N] with ``per_agent`` (one copy for each agent's own critic).
 
     ``x`` is the global state [B, S] or, with ``observations=True``, every agent's
     observation [B, N, obs] flattened to [B, N obs] (MADDPG's original critic input).
     """
 
-    def __init__(self, n_agents: int, scale: torch.Tensor, observations: bool = False) -> None:
+    def __init__(
+        self,
+        n_agents: int,
+        scale: torch.Tensor,
+        observations: bool = False,
+        per_agent: bool = True,
+    ) -> None:
         super().__init__()
         self.n_agents = n_agents
         self.observations = observations
+        self.per_agent = per_agent
         self.register_buffer("inv_scale", 1.0 / scale.float())
 
     def forward(self, inputs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
@@ -207,46 +222,92 @@ class CentralCriticInput(nn.Module):
         if self.observations:
             inputs = inputs.flatten(-2)
         joint = torch.cat([inputs, action.flatten(-2)], -1)
+        if not self.per_agent:
+            return joint
         return joint.unsqueeze(-2).expand(*joint.shape[:-1], self.n_agents, joint.shape[-1])
 
 
-def _critic_source(env, critic_input: str) -> tuple:
+class TeamQ(nn.Module):
+    """One critic shared by the agents, evaluated once on the joint input [B, X + 2N] and
+    copied to every agent: [B, N, 1] (the agents share one reward, so one Q serves all)."""
+
+    def __init__(self, n_agents: int, in_dim: int, hidden_units: int, depth: int) -> None:
+        super().__init__()
+        self.n_agents = n_agents
+        self.mlp = MLP(
+            in_features=in_dim,
+            out_features=1,
+            depth=depth,
+            num_cells=hidden_units,
+            activation_class=nn.ReLU,
+        )
+        with torch.no_grad():  # small initial Q: the first targets are the rewards
+            self.mlp[-1].weight.mul_(0.01)
+            self.mlp[-1].bias.mul_(0.01)
+
+    def forward(self, joint: torch.Tensor) -> torch.Tensor:
+        q = self.mlp(joint)
+        return q.unsqueeze(-2).expand(*q.shape[:-1], self.n_agents, 1)
+
+
+def _critic_source(env, critic_input: str, offset_scale: float | None = None) -> tuple:
     """(input key, scale, width) of the centralised input ``critic_input``."""
     if critic_input == "state":
         return "state", state_scale(env.params), env.observation_spec["state"].shape[-1]
     if critic_input == "observations":
-        scale = observation_scale(env.params)
+        scale = observation_scale(env.params, offset_scale)
         return OBS_KEY, scale, scale.numel() * env.params.n_agents
     raise ValueError(f"critic_input={critic_input!r} is not one of {CRITIC_INPUTS}.")
 
 
 def make_critic(
-    env, hidden_units: int, depth: int, share_params: bool, critic_input: str = "state"
+    env,
+    hidden_units: int,
+    depth: int,
+    share_params: bool,
+    critic_input: str = "state",
+    offset_scale: float | None = None,
 ) -> TensorDictSequential:
-    """Centralised critics ``Q_i(x, a_1..a_N)`` writing ``("agents", "state_action_value")``;
-    ``x`` is the ``state`` (paper) or every agent's observation (``critic_input``)."""
+    """Centralised critics ``Q_i(x, a_1..a_N)`` writing ``("agents", "state_action_value")``
+    [B, N, 1]; ``x`` is the ``state`` (paper) or every agent's observation (``critic_input``,
+    its relative positions divided by ``offset_scale`` as the actor's).
+
+    ``share_params=False`` gives each agent its own critic (the paper); ``True`` one team
+    critic (:class:`TeamQ`), evaluated once per sample since every agent's input is the same.
+
+    Examples:
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env = EffectiveCoverageEnv(n_envs=2, seed=0)
+        >>> critic = make_critic(env, 32, 2, share_params=True)
+        >>> td = env.reset().set(ACTION_KEY, torch.zeros(2, 4, 2))
+        >>> critic(td)[VALUE_KEY].shape
+        torch.Size([2, 4, 1])
+    """
     n_agents = env.params.n_agents
-    key, scale, width = _critic_source(env, critic_input)
+    key, scale, width = _critic_source(env, critic_input, offset_scale)
     in_dim = width + 2 * n_agents
-    mlp = MultiAgentMLP(
-        n_agent_inputs=in_dim,
-        n_agent_outputs=1,
-        n_agents=n_agents,
-        centralized=False,  # the input is already global
-        share_params=share_params,
-        depth=depth,
-        num_cells=hidden_units,
-        activation_class=nn.ReLU,
-        device=env.device,
+    if share_params:
+        net = TeamQ(n_agents, in_dim, hidden_units, depth)
+    else:
+        net = MultiAgentMLP(
+            n_agent_inputs=in_dim,
+            n_agent_outputs=1,
+            n_agents=n_agents,
+            centralized=False,  # the input is already global
+            share_params=False,
+            depth=depth,
+            num_cells=hidden_units,
+            activation_class=nn.ReLU,
+            device=env.device,
+        )
+        _shrink_output_layer(net)
+    joint = CentralCriticInput(
+        n_agents, scale, critic_input == "observations", per_agent=not share_params
     )
-    _shrink_output_layer(mlp)
+    joint_key = "critic_input" if share_params else ("agents", "critic_input")
     return TensorDictSequential(
-        TensorDictModule(
-            CentralCriticInput(n_agents, scale, critic_input == "observations").to(env.device),
-            in_keys=[key, ACTION_KEY],
-            out_keys=[("agents", "critic_input")],
-        ),
-        TensorDictModule(mlp, in_keys=[("agents", "critic_input")], out_keys=[VALUE_KEY]),
+        TensorDictModule(joint.to(env.device), in_keys=[key, ACTION_KEY], out_keys=[joint_key]),
+        TensorDictModule(net.to(env.device), in_keys=[joint_key], out_keys=[VALUE_KEY]),
     )
 
 

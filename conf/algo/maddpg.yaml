@@ -10,6 +10,7 @@ depth: 2                       # hidden layers of actors and critics
 share_actor: true              # one actor for all agents (interchangeable; paper: one per agent)
 share_critic: false            # one critic for all agents (paper: one per agent)
 critic_input: state            # critic reads: state (S: positions, E_j[, PoIs]) | observations (all o_i)
+offset_scale: null             # networks divide the observation's relative positions by this (null: W)
 tau: 0.01                      # soft target update (paper)
 lr_actor: 0.001                # Adam learning rate of the actors
 lr_critic: 0.001               # Adam learning rate of the critics
@@ -23,6 +24,8 @@ noise_sigma_init: 0.1          # Gaussian exploration noise, annealed linearly .
                                #   x waypoint_range 3 = 0.3 per step)
 noise_sigma_end: 0.02          # ... to this (paper: 0.1) ...
 noise_annealing_frames: 1000000  # ... over that many frames
+random_frames: 0               # uniform random actions for the first that many frames
+n_steps: 1                     # n-step returns in the critics' targets (1: TD(0), the paper)
 drop_boundary_episodes: false  # keep boundary episodes as terminal (paper: true, drop them)
 reward_scale: 1.0              # the learner's reward is multiplied by this
 boundary_penalty: -20.0        # added to the learner's reward at an exit (not eq. 6):

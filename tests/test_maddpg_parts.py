@@ -1,0 +1,185 @@
+"""MADDPG's parts checked against hand computations: n-step targets, the team critic, random
+warm-up actions and the critic diagnostics."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+
+from effcov import EffectiveCoverageEnv
+from trainers.maddpg import STEPS_KEY, MADDPGLearner, RandomActions, critic_diagnostics
+from trainers.models import ACTION_KEY, OBS_KEY, VALUE_KEY, make_critic
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+def _learner(*overrides: str, n_agents: int = 2):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose(
+            "maddpg",
+            overrides=[
+                "+experiment=nca",
+                f"env.n_agents={n_agents}",
+                "env.n_pois=3",
+                "env.n_nearest_pois=2",
+                "algo.hidden_units=8",
+                "algo.boundary_penalty=0",
+                *overrides,
+            ],
+        )
+    env = EffectiveCoverageEnv(n_envs=1, seed=0, **dict(cfg.env))
+    return MADDPGLearner(cfg, env), env
+
+
+class _ZeroActor(torch.nn.Module):
+    def forward(self, td):
+        return td.set(ACTION_KEY, torch.zeros(*td.get(OBS_KEY).shape[:-1], 2))
+
+
+def _episode(env, rewards, terminated):
+    """One env's batch [1, T] of zero actions, with the given per-step rewards and
+    terminations written in (the step after a termination begins the next episode)."""
+    t_len, n = len(rewards), env.n_agents
+    batch = env.rollout(t_len, _ZeroActor(), break_when_any_done=False)
+    term = torch.tensor(terminated).view(1, t_len, 1)
+    done = term.clone()
+    done[:, -1] = True
+    nxt = batch.get("next")
+    nxt.set(("agents", "reward"), torch.tensor(rewards).view(1, t_len, 1, 1).expand(1, t_len, n, 1))
+    for key, value in (("terminated", term), ("done", done)):
+        nxt.set(key, value)
+        nxt.set(("agents", key), value.unsqueeze(-2).expand(1, t_len, n, 1))
+    nxt.set("boundary_hit", torch.zeros_like(term))
+    batch.set("done", torch.cat([torch.zeros(1, 1, 1, dtype=torch.bool), term[:, :-1]], 1))
+    return batch
+
+
+def test_n_step_targets_match_a_hand_computation_across_a_termination():
+    gamma = 0.9
+    learner, env = _learner("algo.n_steps=3", f"algo.gamma={gamma}")
+    rewards = [1.0, 2.0, 4.0, 8.0, 16.0]
+    terminated = [False, False, True, False, False]  # a 3-step episode, then a 2-step one
+    batch = _episode(env, rewards, terminated)
+    data, keep = learner.transitions(batch)
+    assert keep.all()
+    r = data.get(("next", "agents", "reward"))[0, :, 0, 0]
+    expected = [1 + gamma * 2 + gamma**2 * 4, 2 + gamma * 4, 4.0, 8 + gamma * 16, 16.0]
+    torch.testing.assert_close(r, torch.tensor(expected))
+    steps = data.get(STEPS_KEY)[0, :, 0, 0]
+    assert steps.tolist() == [3, 2, 1, 2, 1]
+    term = data.get(("next", "agents", "terminated"))[0, :, 0, 0]
+    assert term.tolist() == [True, True, True, False, False]
+    # each next observation is the one the window ends on
+    next_obs = batch.get(("next", OBS_KEY))[0]
+    torch.testing.assert_close(data.get(("next", OBS_KEY))[0], next_obs[[2, 2, 2, 4, 4]])
+    # the critic's target: sum + gamma^k Q'(s_{t+k}, mu'(s_{t+k})) unless terminated
+    flat = data.reshape(-1)
+    loss = learner.loss
+    target = loss.value_estimator.value_estimate(
+        flat.clone(), target_params=loss._cached_target_params
+    )
+    with torch.no_grad(), loss.target_actor_network_params.to_module(loss.actor_network):
+        nxt = loss.actor_network(flat.get("next").clone())
+    with torch.no_grad(), loss.target_value_network_params.to_module(loss.value_network):
+        q_next = loss.value_network(nxt).get(VALUE_KEY)[:, 0, 0]
+    k = torch.tensor([3.0, 2.0, 1.0, 2.0, 1.0])
+    alive = torch.tensor([0.0, 0.0, 0.0, 1.0, 1.0])
+    hand = torch.tensor(expected) + gamma**k * alive * q_next
+    torch.testing.assert_close(target[:, 0, 0], hand)
+
+
+def test_one_step_stores_the_batch_unchanged():
+    learner, env = _learner("algo.n_steps=1")
+    batch = _episode(env, [1.0, 2.0, 3.0], [False, False, False])
+    data, _ = learner.transitions(batch)
+    torch.testing.assert_close(
+        data.get(("next", "agents", "reward")), batch.get(("next", "agents", "reward"))
+    )
+    assert STEPS_KEY not in data.keys(True)
+
+
+def test_team_critic_is_one_q_for_every_agent_and_reads_every_action():
+    env = EffectiveCoverageEnv(n_envs=5, seed=0, observation="team")
+    critic = make_critic(env, 16, 2, share_params=True)
+    td = env.reset()
+    action = torch.rand(5, env.n_agents, 2, requires_grad=True)
+    td.set(ACTION_KEY, action)
+    q = critic(td).get(VALUE_KEY)
+    assert q.shape == (5, env.n_agents, 1)
+    assert torch.equal(q, q[:, :1].expand_as(q))
+    (grad,) = torch.autograd.grad(q[:, 0].sum(), action)
+    assert torch.all(grad.abs().sum((0, 2)) > 0)
+
+
+def test_random_actions_cover_the_box_while_active_and_keep_their_state():
+    spec = EffectiveCoverageEnv(n_envs=1).full_action_spec_unbatched[ACTION_KEY]
+    warmup = RandomActions(spec, active=True)
+    td = TensorDict({ACTION_KEY: torch.zeros(4000, 4, 2)}, [4000])
+    action = warmup(td.clone()).get(ACTION_KEY)
+    assert action.min() >= -1 and action.max() <= 1
+    np.testing.assert_allclose(action.mean().item(), 0.0, atol=0.02)
+    np.testing.assert_allclose(action.var().item(), 1 / 3, atol=0.02)  # uniform on [-1, 1]
+    warmup.active = False
+    assert torch.equal(warmup(td.clone()).get(ACTION_KEY), td.get(ACTION_KEY))
+    other = RandomActions(spec, active=True)
+    other.load_state_dict(warmup.state_dict())
+    assert other.active is False
+
+
+def test_the_learner_explores_uniformly_for_the_first_random_frames():
+    learner, env = _learner("algo.random_frames=100")
+    assert learner.warmup.active
+    batch = _episode(env, [0.0] * 3, [False] * 3)
+    learner.update(batch, None, frames=50)
+    assert learner.warmup.active
+    learner.update(batch, None, frames=100)
+    assert not learner.warmup.active
+
+
+def _pull_critic(constant: float | None = None):
+    """Q = -sum_i ||x_i + a_i - p_0||^2 (every agent pulled to PoI 0), or a constant."""
+
+    def q(agents, pois, action):
+        if constant is not None:
+            value = torch.full(agents.shape[:-2], constant) + 0 * action.sum((-1, -2))
+        else:
+            value = -(agents + action - pois[..., :1, :]).square().sum((-1, -2))
+        return value[..., None, None].expand(*agents.shape[:-1], 1)
+
+    return TensorDictModule(
+        q, in_keys=[("agents", "position"), ("pois", "position"), ACTION_KEY], out_keys=[VALUE_KEY]
+    )
+
+
+def test_diagnostics_read_a_critic_that_points_at_the_poi_and_one_that_is_biased():
+    env = EffectiveCoverageEnv(
+        n_envs=8,
+        seed=0,
+        n_agents=2,
+        n_pois=1,
+        n_nearest_pois=1,
+        observation="local",
+        action_mode="waypoint",
+    )
+    batch = env.rollout(10, break_when_any_done=False)
+    reward = torch.full((8, 10, 2, 1), 0.5)
+    diag = critic_diagnostics(_ZeroActor(), _pull_critic(), batch, reward, 0.9, env.params)
+    assert diag["diag/grad_cosine"] == pytest.approx(1.0, abs=1e-5)
+    assert diag["diag/aim_cosine"] == 0.0  # a hovering actor aims nowhere
+    assert diag["diag/saturation"] == 0.0 and diag["diag/action_norm"] == 0.0
+    # a constant Q of 3 against Monte-Carlo returns of 0.5 sum_k 0.9^k (first half, t < 5)
+    biased = critic_diagnostics(_ZeroActor(), _pull_critic(3.0), batch, reward, 0.9, env.params)
+    mc = np.mean([0.5 * sum(0.9**k for k in range(10 - t)) for t in range(5)])
+    assert biased["diag/mc_return"] == pytest.approx(mc, rel=1e-5)
+    assert biased["diag/q_bias"] == pytest.approx(3.0 - mc, rel=1e-5)
+
+
+def test_n_steps_below_one_fails_naming_the_key():
+    with pytest.raises(ValueError, match="n_steps"):
+        _learner("algo.n_steps=0")
