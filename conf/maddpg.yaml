@@ -2,10 +2,15 @@
 # Pick the experiment with +experiment=cca (connectivity penalty) or +experiment=nca.
 defaults:
   - maddpg_schema        # typed schema (trainers/config.py): typos fail at start
-  - env: team            # the task: conf/env/*.yaml (paper: the paper's interface)
+  - env: team_cartesian  # the task: conf/env/*.yaml (paper: the paper's interface)
   - algo: maddpg         # learning hyper-parameters
   - logger: csv          # csv | wandb | none
   - common               # eval, checkpoint and run-folder settings (conf/common.yaml)
   - _self_
 
 experiment_name: maddpg  # names the run folder and the logger's run
+
+eval:
+  every_frames: 76800    # evaluate every 10 batches (and at the end)
+checkpoint:
+  every_frames: 76800

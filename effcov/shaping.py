@@ -8,7 +8,11 @@ weighted sum of three negative costs of a state:
   agents' Euclidean minimum spanning tree exceed R, in units of R (0 iff connected);
 * ``coverage``: the total remaining deficit sum_j max(E*_j - E_j, 0) / E*_j, in PoIs;
 * ``distance``: the agents' mean distance to their nearest under-covered PoI, in units of
-  the workspace size (0 when every PoI is covered).
+  the workspace size (0 when every PoI is covered);
+* ``team_distance``: the agents' mean distance to the team's goal, the under-covered PoI
+  nearest the team's centroid (the first PoI of the ``team_pois_nearest`` feature), in units
+  of the workspace size: one target for the whole team, so approaching it keeps a connected
+  team together.
 
 Examples:
     >>> import torch
@@ -35,9 +39,11 @@ class ShapingWeights:
     connectivity: float = 0.0
     coverage: float = 0.0
     distance: float = 0.0
+    team_distance: float = 0.0
 
     def any(self) -> bool:
-        return any(w != 0.0 for w in (self.connectivity, self.coverage, self.distance))
+        weights = (self.connectivity, self.coverage, self.distance, self.team_distance)
+        return any(w != 0.0 for w in weights)
 
 
 def mst_excess(positions: torch.Tensor, comm_range: float) -> torch.Tensor:
@@ -85,6 +91,15 @@ def potential(
         nearest = dist.masked_fill(~open_, torch.inf).amin(-1)  # [..., N]
         nearest = torch.where(open_.any(-1), nearest, torch.zeros_like(nearest))
         phi = phi - weights.distance * nearest.mean(-1) / params.workspace_size
+    if weights.team_distance:
+        open_ = deficit > 0  # [..., M]
+        centroid = agents.mean(-2, keepdim=True)  # [..., 1, 2]
+        to_centroid = pairwise_sq_distances(centroid, pois).squeeze(-2)  # [..., M]
+        goal = to_centroid.masked_fill(~open_, torch.inf).argmin(-1)  # [...]
+        goal_xy = pois.gather(-2, goal[..., None, None].expand(*goal.shape, 1, 2))
+        dist = (agents - goal_xy).square().sum(-1).sqrt().mean(-1)  # [...]
+        dist = torch.where(open_.any(-1), dist, torch.zeros_like(dist))
+        phi = phi - weights.team_distance * dist / params.workspace_size
     return phi
 
 

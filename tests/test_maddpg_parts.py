@@ -30,6 +30,8 @@ def _learner(*overrides: str, n_agents: int = 2):
                 "env.n_nearest_pois=2",
                 "algo.hidden_units=8",
                 "algo.boundary_penalty=0",
+                "algo.shaping.distance=0",
+                "algo.shaping.coverage=0",
                 *overrides,
             ],
         )
@@ -183,3 +185,74 @@ def test_diagnostics_read_a_critic_that_points_at_the_poi_and_one_that_is_biased
 def test_n_steps_below_one_fails_naming_the_key():
     with pytest.raises(ValueError, match="n_steps"):
         _learner("algo.n_steps=0")
+
+
+@pytest.mark.parametrize("critic_input", ["agent_sum", "agent_sum_joint"])
+def test_additive_critic_ignores_the_agents_order(critic_input):
+    env = EffectiveCoverageEnv(n_envs=6, seed=0, observation="team", action_mode="cartesian")
+    critic = make_critic(env, 16, 2, share_params=False, critic_input=critic_input)
+    td = env.rollout(3, break_when_any_done=False)[:, -1]
+    td.set(ACTION_KEY, torch.rand(6, env.n_agents, 2) * 2 - 1)
+    q = critic(td.clone()).get(VALUE_KEY)
+    assert torch.equal(q, q[:, :1].expand_as(q))  # one team value
+    if critic_input == "agent_sum":  # a sum over agents: any order of them gives the same Q
+        perm = torch.tensor([2, 0, 3, 1])
+        shuffled = td.clone()
+        shuffled.set(OBS_KEY, td.get(OBS_KEY)[:, perm])
+        shuffled.set(ACTION_KEY, td.get(ACTION_KEY)[:, perm])
+        torch.testing.assert_close(critic(shuffled).get(VALUE_KEY), q)
+
+
+def test_additive_critic_gives_each_agent_the_gradient_of_its_own_term():
+    env = EffectiveCoverageEnv(n_envs=4, seed=0, observation="local", action_mode="cartesian")
+    critic = make_critic(env, 16, 2, share_params=False, critic_input="agent_sum")
+
+    def grad_of_agent_0(obs):
+        action = torch.zeros(4, env.n_agents, 2, requires_grad=True)
+        td = env.reset().set(OBS_KEY, obs).set(ACTION_KEY, action)
+        (grad,) = torch.autograd.grad(critic(td).get(VALUE_KEY)[:, 0].sum(), action)
+        return grad[:, 0]
+
+    obs = env.reset().get(OBS_KEY)
+    base = grad_of_agent_0(obs)
+    others = obs.clone()
+    others[:, 1:] += 3.0  # the other agents' views change: agent 0's gradient does not
+    torch.testing.assert_close(grad_of_agent_0(others), base)
+    own = obs.clone()
+    own[:, 0] += 3.0  # its own view changes: so does its gradient
+    assert not torch.allclose(grad_of_agent_0(own), base)
+
+
+@pytest.mark.parametrize("algo", ["maddpg", "matd3"])
+def test_each_algo_trains_two_batches_and_resumes_to_the_same_numbers(tmp_path, algo):
+    import json
+
+    from omegaconf import open_dict
+
+    from tests.test_trainer import TINY, compose_cfg
+    from trainers.maddpg import train
+
+    cfg = compose_cfg("+experiment=cca", f"algo={algo}", *TINY, "algo.random_frames=40")
+    full = train(cfg, tmp_path / "full")
+    assert (tmp_path / "full" / "policy.pt").is_file()
+    assert json.loads((tmp_path / "full" / "summary.json").read_text())["frames"] == 80
+    with open_dict(cfg):
+        cfg.resume = str(sorted((tmp_path / "full" / "checkpoints").glob("checkpoint-*"))[0])
+    resumed = train(cfg, tmp_path / "resumed")
+    for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
+        assert resumed[key] == full[key]
+
+
+def test_unknown_algo_loss_or_delay_fails_naming_the_key():
+    from hydra.errors import ConfigCompositionException
+
+    from tests.test_trainer import compose_cfg
+
+    with pytest.raises(ConfigCompositionException, match="algo"):
+        compose_cfg("algo=maddpgg")
+    with pytest.raises(ValueError, match="algo.loss"):
+        _learner("algo.loss=sac")
+    with pytest.raises(ValueError, match="algo.policy_delay"):
+        _learner("algo.policy_delay=0")
+    with pytest.raises(ValueError, match="algo.loss=td3"):
+        _learner("algo=matd3", "algo.critic_input=state")

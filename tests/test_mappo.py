@@ -88,9 +88,11 @@ def test_every_experiment_composes_for_mappo(name):
 
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in (CONF / "ablation").glob("*.yaml")))
-def test_each_ablation_switches_off_exactly_one_choice_of_the_cca_default(name):
-    default = OmegaConf.to_container(compose_cfg("+experiment=cca"), resolve=True)
-    cfg = OmegaConf.to_container(compose_cfg("+experiment=cca", f"+ablation={name}"), resolve=True)
+def test_each_ablation_switches_off_exactly_one_choice_of_the_warm_preset(name):
+    default = OmegaConf.to_container(compose_cfg("+experiment=cca_warm"), resolve=True)
+    cfg = OmegaConf.to_container(
+        compose_cfg("+experiment=cca_warm", f"+ablation={name}"), resolve=True
+    )
     changed = {
         f"{group}.{key}"
         for group in ("env", "algo")

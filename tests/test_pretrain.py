@@ -100,11 +100,12 @@ def test_both_trainers_warm_start_and_log_the_cloning_loss(tmp_path, app, train,
 
 
 def test_mappo_cca_warm_starts_from_the_spreading_team_and_nca_learns_from_scratch():
-    cca = _compose("mappo", "+experiment=cca")
+    cca = _compose("mappo", "+experiment=cca_warm")
     assert cca.algo.pretrain.teacher == "team"  # the spreading controller of team_target
     assert cca.env.observation == "team_plan"  # the student sees the plan it clones
     assert _compose("mappo", "+experiment=nca").algo.pretrain.teacher is None
     assert _compose("maddpg", "+experiment=cca").algo.pretrain.teacher is None
+    assert _compose("mappo", "+experiment=cca").algo.pretrain.teacher is None
 
 
 def test_any_teacher_spec_warm_starts_the_mappo_default(tmp_path):

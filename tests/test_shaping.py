@@ -47,6 +47,15 @@ def test_hand_cases_of_each_potential_term():
     assert conn.item() == pytest.approx(-1.5)
     assert cov.item() == pytest.approx(-0.75)
     assert dist.item() == pytest.approx(-(9.0 + 4.0) / 2 / 10.0)  # only PoI 2 is open
+    team = potential(agents, pois, coverage, params, ShapingWeights(team_distance=1.0))
+    assert team.item() == pytest.approx(-(9.0 + 4.0) / 2 / 10.0)  # the goal is PoI 2
+    # both open: the centroid (2.5, 0) is nearer PoI 1 (distance 2.69) than PoI 2 (6.5)
+    both = potential(agents, pois, torch.zeros(2), params, ShapingWeights(team_distance=1.0))
+    expected = (1.0 + (25.0 + 1.0) ** 0.5) / 2 / 10.0  # agents to (0, 1): 1 and sqrt(26)
+    assert both.item() == pytest.approx(-expected)
+    # every PoI covered: nothing to approach
+    done = potential(agents, pois, torch.full((2,), 4.0), params, ShapingWeights(team_distance=1.0))
+    assert done.item() == 0.0
 
 
 def test_discounted_shaping_telescopes_so_the_optimum_is_unchanged():

@@ -139,7 +139,12 @@ def test_learner_reward_scales_eq_6_after_the_boundary_penalty():
 
     from trainers.loop import learner_reward
 
-    cfg = compose_cfg("algo.reward_scale=0.1", "algo.boundary_penalty=-20")
+    cfg = compose_cfg(
+        "algo.reward_scale=0.1",
+        "algo.boundary_penalty=-20",
+        "algo.shaping.distance=0",
+        "algo.shaping.coverage=0",
+    )
     reward = torch.full((2, 3, 4, 1), 0.5)
     hit = torch.zeros(2, 3, 1, dtype=torch.bool)
     hit[0, 1] = True
@@ -226,23 +231,30 @@ def test_every_experiment_composes(name):
 
 
 @pytest.mark.parametrize(
-    "env_group,observation,action_mode",
-    [
-        (None, "local", "waypoint"),
-        ("team", "team_plan", "waypoint"),
-        ("paper", "position", "polar"),
-    ],
+    "env_group,action_mode",
+    [(None, "cartesian"), ("team", "waypoint"), ("paper", "polar")],
 )
-def test_nca_sees_locally_unless_an_env_is_named(env_group, observation, action_mode):
+def test_nca_sees_locally_with_the_action_interface_of_the_env(env_group, action_mode):
     overrides = ["+experiment=nca"] + ([f"env={env_group}"] if env_group else [])
     cfg = compose_cfg(*overrides)
     assert cfg.env.connectivity_penalty == 0.0
-    assert (cfg.env.observation, cfg.env.action_mode) == (observation, action_mode)
+    assert (cfg.env.observation, cfg.env.action_mode) == ("local", action_mode)
     cca = compose_cfg("+experiment=cca")
-    assert cca.env.observation == "team_plan" and cca.env.connectivity_penalty == -1.0
-    # beside the observation, the NCA task and interface are the CCA ones
-    nca = OmegaConf.to_container(compose_cfg("+experiment=nca", "env=team").env)
-    assert nca == {**OmegaConf.to_container(cca.env), "connectivity_penalty": 0.0}
+    assert (cca.env.observation, cca.env.action_mode) == ("team", "cartesian")
+    assert cca.env.connectivity_penalty == -1.0
+    # beside p* and the observation, the NCA task and interface are the CCA ones
+    nca = OmegaConf.to_container(compose_cfg("+experiment=nca").env)
+    expected = {**OmegaConf.to_container(cca.env), "connectivity_penalty": 0.0}
+    assert nca == {**expected, "observation": "local"}
+
+
+def test_the_maddpg_defaults_learn_from_the_task_alone():
+    for experiment in ("cca", "nca"):
+        cfg = compose_cfg(f"+experiment={experiment}")
+        assert "team_target" not in cfg.env.observation and cfg.env.observation != "team_plan"
+        assert cfg.algo.pretrain.teacher is None
+    warm = compose_cfg("+experiment=cca_warm")
+    assert (warm.env.observation, warm.algo.pretrain.teacher) == ("team_plan", "team")
 
 
 def test_misspelt_override_fails_at_start():

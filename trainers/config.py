@@ -33,6 +33,10 @@ class PretrainConfig:
 class MADDPGConfig:
     """MADDPG (paper Sec. III-B, Algorithm 1) hyper-parameters; see conf/algo/maddpg.yaml."""
 
+    loss: str = "ddpg"
+    policy_noise: float = 0.2
+    noise_clip: float = 0.5
+    policy_delay: int = 1
     n_envs: int = 64
     total_frames: int = 1_536_000
     gamma: float = 0.95

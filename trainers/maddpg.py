@@ -29,7 +29,7 @@ from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 from torchrl.data.postprocs import MultiStep
 from torchrl.modules import AdditiveGaussianModule
-from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
+from torchrl.objectives import DDPGLoss, SoftUpdate, TD3Loss, ValueEstimators
 
 from effcov import EffectiveCoverageEnv
 from effcov.metrics import completed_inside_mask
@@ -38,6 +38,8 @@ from trainers.loop import TRANSITION_KEYS, learner_reward, resumed_config, run
 from trainers.models import ACTION_KEY, OBS_KEY, PARAM_KEY, VALUE_KEY, make_actor, make_critic
 
 REPLAY_KEYS = TRANSITION_KEYS
+LOSSES = ("ddpg", "td3")
+"""``algo.loss``: MADDPG (DDPGLoss) or MATD3 (TD3Loss), both on the same actors and critics."""
 STEPS_KEY = ("agents", "steps_to_next_obs")
 """Steps from a stored transition to its next observation (n-step returns), [B, N, 1]."""
 
@@ -87,6 +89,16 @@ class MADDPGLearner:
         algo = self.algo = cfg.algo
         if algo.n_steps < 1:
             raise ValueError(f"algo.n_steps={algo.n_steps} must be an integer >= 1 (1: TD(0)).")
+        if algo.policy_delay < 1:
+            raise ValueError(f"algo.policy_delay={algo.policy_delay} must be an integer >= 1.")
+        if algo.loss not in LOSSES:
+            raise ValueError(f"algo.loss={algo.loss!r} is not one of {LOSSES}.")
+        if algo.loss == "td3" and algo.critic_input == "state":
+            raise ValueError(
+                "algo.loss=td3 needs a critic on the observations (algo.critic_input: "
+                "agent_sum, agent_sum_joint or observations): TD3Loss's actor loss passes the "
+                "critic only the actor's inputs and outputs, not the state."
+            )
         self.params = env.params
         self.model = {
             "family": "maddpg",
@@ -118,15 +130,31 @@ class MADDPGLearner:
             env.full_action_spec_unbatched[ACTION_KEY], active=algo.random_frames > 0
         )
         self.explore = TensorDictSequential(self.actor, self.noise, self.warmup)
-        self.loss = DDPGLoss(
-            self.actor, critic, delay_actor=True, delay_value=True, loss_function="l2"
-        )
-        self.loss.set_keys(
-            state_action_value=VALUE_KEY,
-            reward=("agents", "reward"),
-            done=("agents", "done"),
-            terminated=("agents", "terminated"),
-        )
+        keys = {
+            "state_action_value": VALUE_KEY,
+            "reward": ("agents", "reward"),
+            "done": ("agents", "done"),
+            "terminated": ("agents", "terminated"),
+        }
+        if algo.loss == "ddpg":
+            self.loss = DDPGLoss(
+                self.actor, critic, delay_actor=True, delay_value=True, loss_function="l2"
+            )
+            self.critic_params = list(critic.parameters())
+        else:  # MATD3: twin critics, target policy smoothing; the actor steps every policy_delay
+            self.loss = TD3Loss(
+                self.actor,
+                critic,
+                action_spec=env.full_action_spec_unbatched[ACTION_KEY],
+                num_qvalue_nets=2,
+                policy_noise=algo.policy_noise,
+                noise_clip=algo.noise_clip,
+                loss_function="l2",
+            )
+            keys["action"] = ACTION_KEY
+            self.critic_params = list(self.loss.qvalue_network_params.values(True, True))
+        self.critic = critic
+        self.loss.set_keys(**keys)
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=algo.gamma)
         self.multistep = None
         if algo.n_steps > 1:
@@ -139,7 +167,6 @@ class MADDPGLearner:
             self.loss.value_estimator.set_keys(steps_to_next_obs=STEPS_KEY)
         self.target_update = SoftUpdate(self.loss, tau=algo.tau)
         self.actor_params = list(self.actor.parameters())
-        self.critic_params = list(critic.parameters())
         self.opt_actor = torch.optim.Adam(self.actor_params, lr=algo.lr_actor)
         self.opt_critic = torch.optim.Adam(self.critic_params, lr=algo.lr_critic)
         self.replay_keys = REPLAY_KEYS + ((STEPS_KEY,) if self.multistep is not None else ())
@@ -197,24 +224,23 @@ class MADDPGLearner:
         if len(self.buffer) < algo.batch_size:
             return out
         totals = torch.zeros(3)
-        for _ in range(algo.updates_per_batch):
+        value_key = "loss_value" if algo.loss == "ddpg" else "loss_qvalue"
+        for step in range(algo.updates_per_batch):
             sample = self.buffer.sample()
             losses = self.loss(sample)
             penalty = self.actor[0](sample.select(OBS_KEY)).get(PARAM_KEY).square().mean()
-            total = (
-                losses["loss_value"] + losses["loss_actor"] + algo.preactivation_penalty * penalty
-            )
+            total = losses[value_key] + losses["loss_actor"] + algo.preactivation_penalty * penalty
             self.opt_actor.zero_grad(set_to_none=True)
             self.opt_critic.zero_grad(set_to_none=True)
             total.backward()
             torch.nn.utils.clip_grad_norm_(self.actor_params, algo.max_grad_norm)
             torch.nn.utils.clip_grad_norm_(self.critic_params, algo.max_grad_norm)
-            if frames > algo.actor_warmup_frames:
+            if frames > algo.actor_warmup_frames and step % algo.policy_delay == 0:
                 self.opt_actor.step()
             self.opt_critic.step()
             self.target_update.step()
             totals += torch.stack(
-                [losses["loss_value"].detach(), losses["loss_actor"].detach(), penalty.detach()]
+                [losses[value_key].detach(), losses["loss_actor"].detach(), penalty.detach()]
             )
         totals /= algo.updates_per_batch
         out.update(
@@ -231,6 +257,11 @@ class MADDPGLearner:
         """Why the critics lead the actor where they do, on a collected batch [B, T]
         (:func:`critic_diagnostics`)."""
         reward = learner_reward(batch, self.params, self.algo)
+        if self.algo.loss == "td3":  # the first of the twin critics
+            with self.loss.qvalue_network_params[0].to_module(self.critic):
+                return critic_diagnostics(
+                    self.actor, self.critic, batch, reward, self.algo.gamma, self.params
+                )
         return critic_diagnostics(
             self.actor, self.loss.value_network, batch, reward, self.algo.gamma, self.params
         )

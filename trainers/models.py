@@ -193,7 +193,7 @@ def _shrink_output_layer(mlp: MultiAgentMLP, factor: float = 0.01) -> None:
                 value.mul_(factor)
 
 
-CRITIC_INPUTS = ("state", "observations")
+CRITIC_INPUTS = ("state", "observations", "agent_sum", "agent_sum_joint")
 
 
 class CentralCriticInput(nn.Module):
@@ -234,20 +234,64 @@ class TeamQ(nn.Module):
     def __init__(self, n_agents: int, in_dim: int, hidden_units: int, depth: int) -> None:
         super().__init__()
         self.n_agents = n_agents
-        self.mlp = MLP(
-            in_features=in_dim,
-            out_features=1,
-            depth=depth,
-            num_cells=hidden_units,
-            activation_class=nn.ReLU,
-        )
-        with torch.no_grad():  # small initial Q: the first targets are the rewards
-            self.mlp[-1].weight.mul_(0.01)
-            self.mlp[-1].bias.mul_(0.01)
+        self.mlp = _small_output_mlp(in_dim, hidden_units, depth)
 
     def forward(self, joint: torch.Tensor) -> torch.Tensor:
         q = self.mlp(joint)
         return q.unsqueeze(-2).expand(*q.shape[:-1], self.n_agents, 1)
+
+
+class AgentSumQ(nn.Module):
+    """A team critic summed over the agents: ``Q = sum_i f(o_i, a_i)``, one network ``f`` on
+    each agent's own (scaled) observation and action, copied to every agent: [B, N, 1]; with
+    ``joint``, plus one term on all of them (``Q = sum_i f(o_i, a_i) + g(o, a)``).
+
+    Each term reads one agent, so ``dQ/da_i`` is agent i's own effect (the agents' credit is
+    assigned by the sum), and the sum is invariant to the agents' order.
+
+    Examples:
+        >>> q = AgentSumQ(n_agents=3, scale=torch.ones(5), hidden_units=8, depth=1)
+        >>> q(torch.zeros(2, 3, 5), torch.zeros(2, 3, 2)).shape
+        torch.Size([2, 3, 1])
+    """
+
+    def __init__(
+        self,
+        n_agents: int,
+        scale: torch.Tensor,
+        hidden_units: int,
+        depth: int,
+        joint: bool = False,
+    ) -> None:
+        super().__init__()
+        self.n_agents = n_agents
+        self.register_buffer("inv_scale", 1.0 / scale.float())
+        self.mlp = _small_output_mlp(scale.numel() + 2, hidden_units, depth)
+        # with ``joint``, one more term on every agent's observation and action (interactions)
+        width = n_agents * (scale.numel() + 2)
+        self.joint = _small_output_mlp(width, hidden_units, depth) if joint else None
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        own = torch.cat([obs * self.inv_scale, action], -1)  # [B, N, obs + 2]
+        q = self.mlp(own).sum(-2)  # [B, 1]
+        if self.joint is not None:
+            q = q + self.joint(own.flatten(-2))
+        return q.unsqueeze(-2).expand(*q.shape[:-1], self.n_agents, 1)
+
+
+def _small_output_mlp(in_features: int, hidden_units: int, depth: int) -> MLP:
+    """A ReLU MLP to one output whose last layer starts 100x smaller (Q near 0 at first)."""
+    mlp = MLP(
+        in_features=in_features,
+        out_features=1,
+        depth=depth,
+        num_cells=hidden_units,
+        activation_class=nn.ReLU,
+    )
+    with torch.no_grad():
+        mlp[-1].weight.mul_(0.01)
+        mlp[-1].bias.mul_(0.01)
+    return mlp
 
 
 def _critic_source(env, critic_input: str, offset_scale: float | None = None) -> tuple:
@@ -284,6 +328,11 @@ def make_critic(
         torch.Size([2, 4, 1])
     """
     n_agents = env.params.n_agents
+    if critic_input in ("agent_sum", "agent_sum_joint"):
+        scale = observation_scale(env.params, offset_scale)
+        joint = critic_input == "agent_sum_joint"
+        net = AgentSumQ(n_agents, scale, hidden_units, depth, joint).to(env.device)
+        return TensorDictModule(net, in_keys=[OBS_KEY, ACTION_KEY], out_keys=[VALUE_KEY])
     key, scale, width = _critic_source(env, critic_input, offset_scale)
     in_dim = width + 2 * n_agents
     if share_params:

@@ -1,30 +1,37 @@
-# MADDPG: decentralised actors mu_i(o_i), centralised critics Q_i(S, a_1..a_N) (eq. 7-8),
-# pushed as far as it went (README "Learning"); algo=maddpg_paper is the paper's settings.
+# MADDPG: decentralised deterministic actors mu_i(o_i) and a centralised critic on every agent's
+# observation and action (eq. 7-8), factored as a sum over the agents, with the choices that
+# make it learn (docs/maddpg.md); algo=maddpg_paper is the paper's settings.
 defaults:
   - maddpg_schema
+loss: ddpg                     # ddpg (MADDPG: DDPGLoss) | td3 (MATD3: TD3Loss, algo=matd3)
+policy_noise: 0.2              # td3: sigma of the target policy smoothing noise
+noise_clip: 0.5                # td3: the smoothing noise is clipped to +-this
+policy_delay: 1                # the actor steps every that many critic steps (td3: 2)
 n_envs: 64                     # envs collected in parallel; a batch is one episode of each
-total_frames: 1536000          # env-steps of training (64 envs x 120 steps x 200 batches)
+total_frames: 384000           # env-steps of training (64 envs x 120 steps x 50 batches)
 gamma: 0.95                    # discount (paper: best at 0.95-0.96)
 hidden_units: 64               # per hidden layer (paper: best at 64)
 depth: 2                       # hidden layers of actors and critics
 share_actor: true              # one actor for all agents (interchangeable; paper: one per agent)
-share_critic: false            # one critic for all agents (paper: one per agent)
-critic_input: state            # critic reads: state (S: positions, E_j[, PoIs]) | observations (all o_i)
-offset_scale: null             # networks divide the observation's relative positions by this (null: W)
+share_critic: false            # state | observations critics: one for all agents (paper: one each)
+critic_input: agent_sum        # critic reads: agent_sum (Q = sum_i f(o_i, a_i), one shared f) |
+                               #   agent_sum_joint (the same + g(all o_i, a_i)) |
+                               #   state (S: positions, E_j[, PoIs]) | observations (all o_i)
+offset_scale: 1.0              # networks divide the observation's relative positions by this
+                               #   (d_max: a PoI one step away is an input of 1; null: W)
 tau: 0.01                      # soft target update (paper)
-lr_actor: 0.001                # Adam learning rate of the actors
+lr_actor: 0.0001               # Adam learning rate of the actors
 lr_critic: 0.001               # Adam learning rate of the critics
-batch_size: 1024               # transitions per gradient step
-updates_per_batch: 64          # gradient steps per collected batch (7680 frames)
+batch_size: 256                # transitions per gradient step
+updates_per_batch: 256         # gradient steps per collected batch (7680 frames)
 buffer_size: 200000            # replay capacity (transitions, about 1700 episodes)
-actor_warmup_frames: 0         # only the critics learn until that many frames (e.g. after pretrain)
+actor_warmup_frames: 38400     # only the critics learn until that many frames (5 batches)
 max_grad_norm: 1.0             # gradient clipping
-preactivation_penalty: 0.001   # 1e-3 * mean(pre-tanh actor output^2), as MADDPG's code
-noise_sigma_init: 0.1          # Gaussian exploration noise, annealed linearly ... (paper: 0.9;
-                               #   x waypoint_range 3 = 0.3 per step)
-noise_sigma_end: 0.02          # ... to this (paper: 0.1) ...
-noise_annealing_frames: 1000000  # ... over that many frames
-random_frames: 0               # uniform random actions for the first that many frames
+preactivation_penalty: 0.01    # weight of mean(pre-tanh actor output^2) (MADDPG's code: 1e-3)
+noise_sigma_init: 0.8          # Gaussian exploration noise, annealed linearly ... (paper: 0.9)
+noise_sigma_end: 0.1           # ... to this (paper: 0.1) ...
+noise_annealing_frames: 150000 # ... over that many frames
+random_frames: 38400           # uniform random actions for the first that many frames (5 batches)
 n_steps: 1                     # n-step returns in the critics' targets (1: TD(0), the paper)
 drop_boundary_episodes: false  # keep boundary episodes as terminal (paper: true, drop them)
 reward_scale: 1.0              # the learner's reward is multiplied by this
@@ -34,8 +41,10 @@ incomplete_penalty: 0.0        # added to the learner's reward at every step tha
                                #   under-covered (< 0 hurries the last PoIs; not eq. 6)
 shaping:                       # potential-based shaping of the learner's reward (effcov.shaping);
   connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
-  coverage: 0.0                #   weight of -remaining deficit (PoIs)
-  distance: 0.0                #   weight of -mean distance to the nearest under-covered PoI / W
+  coverage: 2.0                #   weight of -remaining deficit (PoIs): pays sensing at once
+  distance: 5.0                #   weight of -mean distance to the nearest under-covered PoI / W
+  team_distance: 0.0           #   weight of -mean distance to the team goal (the under-covered PoI
+                               #   nearest the centroid) / W
 pretrain:                      # behaviour-cloning warm start from a controller (trainers.pretrain)
   teacher: null                #   null (learn from scratch) | team | greedy | effective_coverage,
                                #   with arguments if any: 'team:spread=0' (the whole team stacked)

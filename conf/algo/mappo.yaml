@@ -31,11 +31,13 @@ shaping:                       # potential-based shaping of the learner's reward
   connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
   coverage: 0.0                #   weight of -remaining deficit (PoIs)
   distance: 0.0                #   weight of -mean distance to the nearest under-covered PoI / W
+  team_distance: 0.0           #   weight of -mean distance to the team goal (the under-covered PoI
+                               #   nearest the centroid) / W
 pretrain:                      # behaviour-cloning warm start from a controller (trainers.pretrain)
-  teacher: team                #   null (learn from scratch) | team (spread 1.5 R: the plan of
-                               #   team_target) | greedy | effective_coverage, with arguments if
-                               #   any: 'team:spread=0' (the whole team stacked); experiment=nca
-                               #   sets null (NCA learns from scratch)
+  teacher: null                #   null (learn from scratch) | team (spread 1.5 R: the plan of
+                               #   team_target; +experiment=cca_warm) | greedy |
+                               #   effective_coverage, with arguments if any: 'team:spread=0'
+                               #   (the whole team stacked)
   episodes: 256                #   teacher episodes collected
   epochs: 30                   #   passes over them
   batch_size: 2048

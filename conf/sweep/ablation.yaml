@@ -1,6 +1,6 @@
 # @package _global_
-# Ablation of the learning choices (README "Learning"): one run per choice switched off.
-# Run: python -m trainers.mappo -m +experiment=cca +sweep=ablation hydra/launcher=local_parallel
+# Ablation of the choices of the warm-started MAPPO preset: one run per choice switched off.
+# Run: python -m trainers.mappo -m +experiment=cca_warm +sweep=ablation hydra/launcher=local_parallel
 hydra:
   sweeper:
     params:
