@@ -33,10 +33,11 @@ from trainers.mappo import MAPPOLearner
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 ROWS = [
-    ("maddpg", ["algo=maddpg_paper"]),  # one actor and one critic per agent (vmap)
-    ("maddpg", []),  # one shared actor, per-agent critics
-    ("maddpg", ["algo.share_critic=true"]),
-    ("maddpg", ["algo.batch_size=256"]),
+    ("maddpg", ["algo=maddpg_paper"]),  # one actor and one critic per agent (vmap), batch 1024
+    ("maddpg", []),  # one shared actor, the additive critic, batch 256
+    ("maddpg", ["algo.critic_input=observations"]),  # one joint critic per agent
+    ("maddpg", ["algo.critic_input=observations", "algo.share_critic=true"]),  # one team critic
+    ("maddpg", ["algo=matd3"]),
     ("mappo", []),
     ("mappo", ["algo.critic_hidden_units=256"]),
     ("mappo", ["algo.minibatch_size=1024"]),

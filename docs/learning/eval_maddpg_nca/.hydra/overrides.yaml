@@ -1,0 +1,3 @@
+- compare=[/work/runs/maddpg_nca/policy.pt,greedy,team]
+- env.connectivity_penalty=0
+- gif_episodes=1
