@@ -1,5 +1,5 @@
 """MADDPG's learning probe: train in-process and print the test metrics and the critic
-diagnostics (:func:`trainers.maddpg.critic_diagnostics`) every few batches, one row each.
+diagnostics (:meth:`trainers.maddpg.MADDPGLearner.diagnostics`) every few batches, one row each.
 
 A rung of the task ladder is a set of overrides (``--rung``): ``nca1`` one agent and one PoI
 under NCA, ``nca5`` one agent and five PoIs, ``nca`` and ``cca`` the full task (N = 4, M = 20).
@@ -25,8 +25,7 @@ from torchrl.envs import DoneTransform, TransformedEnv
 
 from effcov import EffectiveCoverageEnv
 from effcov.evaluation import evaluate_policy
-from trainers.loop import learner_reward
-from trainers.maddpg import MADDPGLearner, critic_diagnostics
+from trainers.maddpg import MADDPGLearner
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 RUNGS = {
@@ -82,10 +81,7 @@ def main() -> None:
         learner.after_batch(batch.numel())
         if (i + 1) % args.every and i + 1 != args.batches:
             continue
-        reward = learner_reward(batch, learner.params, learner.algo)
-        diag = critic_diagnostics(
-            learner.actor, learner.loss.value_network, batch, reward, cfg.algo.gamma, base.params
-        )
+        diag = learner.diagnostics(batch)
         metrics, _ = evaluate_policy(learner.actor, dict(cfg.env), episodes=args.episodes, seed=1)
         print(
             f"| {frames} | {time.perf_counter() - start:.0f} "
