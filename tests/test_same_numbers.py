@@ -1,0 +1,120 @@
+"""The same seed gives the same numbers: fingerprints of tiny runs held bit for bit.
+
+``tests/data/fingerprints.json`` holds, for fixed seeds, every metric of a tiny MADDPG and
+MAPPO training run (``summary.json`` less its timings), the trained actor's actions on a fixed
+state, and controller rollouts on each observation preset. A refactor that changes any number
+fails here. After a change that is meant to change numbers, record again with
+``python tests/test_same_numbers.py`` and say why in the commit.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from effcov import EffectiveCoverageEnv
+from effcov.controllers import make_controller, with_connectivity
+from effcov.evaluation import evaluate_policy, summarize
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORD = Path(__file__).with_name("data") / "fingerprints.json"
+TIMINGS = ("_time_s", "_per_s")
+TINY = [
+    "algo.n_envs=4",
+    "env.max_steps=10",
+    "algo.total_frames=80",
+    "algo.hidden_units=16",
+    "eval.episodes=4",
+    "eval.final_episodes=4",
+    "eval.every_frames=40",
+    "checkpoint.every_frames=40",
+    "logger=none",
+    "progress=false",
+]
+TRAINERS = {
+    "maddpg_cca": ("maddpg", ["+experiment=cca", "algo.updates_per_batch=2",
+                              "algo.batch_size=16", "algo.random_frames=40",
+                              "algo.actor_warmup_frames=40"]),
+    "maddpg_nca": ("maddpg", ["+experiment=nca", "algo.updates_per_batch=2",
+                              "algo.batch_size=16", "algo.n_steps=3"]),
+    "mappo_cca": ("mappo", ["+experiment=cca", "algo.epochs=2", "algo.minibatch_size=20",
+                            "algo.critic_hidden_units=16"]),
+}
+CONTROLLERS = {
+    "team_on_team_plan": ("team", {"observation": "team_plan"}),
+    "greedy_on_local": ("greedy", {"observation": "local"}),
+    "effective_coverage_on_paper": ("effective_coverage", {}),
+    "greedy+connectivity_on_team": ("greedy+connectivity", {"observation": "team"}),
+}
+
+
+def _floats(x: torch.Tensor) -> list[float]:
+    return [float(v) for v in x.detach().double().flatten()]
+
+
+def _training_fingerprint(trainer: str, overrides: list[str], run_dir: Path) -> dict:
+    module = __import__(f"trainers.{trainer}", fromlist=["train"])
+    from trainers.models import ACTION_KEY, load_policy
+
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(trainer, overrides=[*TINY, *overrides])
+    summary = module.train(cfg, run_dir)
+    env = EffectiveCoverageEnv(n_envs=3, seed=7, **OmegaConf.to_container(cfg.env))
+    policy = load_policy(run_dir / "policy.pt", env)
+    action = policy(env.reset())[ACTION_KEY]
+    kept = {k: v for k, v in summary.items() if not k.endswith(TIMINGS)}
+    return {"summary": kept, "actions": _floats(action)}
+
+
+def _controller_fingerprint(spec: str, env_params: dict) -> dict:
+    name, _, suffix = spec.partition("+")
+    env_params = {"max_steps": 30, **env_params}
+    env = EffectiveCoverageEnv(n_envs=1, seed=0, **env_params)
+    policy = make_controller(name, env.params)
+    if suffix:
+        policy = with_connectivity(policy, env.params)
+    metrics, rollout = evaluate_policy(policy, env_params, episodes=6, seed=3)
+    return {
+        "summary": summarize(metrics, seed=0),
+        "observation_sum": float(rollout["agents", "observation"].double().sum()),
+        "positions": _floats(rollout["next", "agents", "position"][:, -1]),
+        "reward_sum": float(rollout["next", "agents", "reward"].double().sum()),
+    }
+
+
+def fingerprints(tmp: Path) -> dict:
+    torch.manual_seed(0)
+    out = {}
+    for label, (trainer, overrides) in TRAINERS.items():
+        out[label] = _training_fingerprint(trainer, overrides, tmp / label)
+    for label, (spec, env_params) in CONTROLLERS.items():
+        out[label] = _controller_fingerprint(spec, env_params)
+    return json.loads(json.dumps(out))
+
+
+@pytest.mark.parametrize("label", [*TRAINERS, *CONTROLLERS])
+def test_fingerprint_is_unchanged(label, tmp_path):
+    recorded = json.loads(RECORD.read_text())[label]
+    torch.manual_seed(0)
+    if label in TRAINERS:
+        trainer, overrides = TRAINERS[label]
+        now = _training_fingerprint(trainer, overrides, tmp_path / label)
+    else:
+        now = _controller_fingerprint(*CONTROLLERS[label])
+    assert json.loads(json.dumps(now)) == recorded
+
+
+if __name__ == "__main__":
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        data = fingerprints(Path(tmp))
+    RECORD.parent.mkdir(exist_ok=True)
+    RECORD.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    print(f"recorded {len(data)} fingerprints in {RECORD}", file=sys.stderr)
