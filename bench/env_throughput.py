@@ -35,6 +35,7 @@ import torchrl
 from torchrl.envs.utils import step_mdp
 
 from effcov import EffectiveCoverageEnv
+from effcov.keys import ACTION_KEY
 
 # (config name, n_envs, env parameters)
 ROWS = [
@@ -59,7 +60,7 @@ def reversed_polar(action: torch.Tensor) -> torch.Tensor:
 def run_steps(env, td, actions, n_steps: int):
     """``n_steps`` of action, ``env.step``, ``step_mdp``; returns the last tensordict."""
     for t in range(n_steps):
-        td.set(("agents", "action"), actions[t % 2])
+        td.set(ACTION_KEY, actions[t % 2])
         td = step_mdp(env.step(td))
     return td
 

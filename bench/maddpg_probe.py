@@ -25,6 +25,7 @@ from torchrl.envs import DoneTransform, TransformedEnv
 
 from effcov import EffectiveCoverageEnv
 from effcov.evaluation import evaluate_policy
+from effcov.keys import REWARD_KEY
 from trainers.maddpg import MADDPGLearner
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -62,9 +63,7 @@ def main() -> None:
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("maddpg", overrides=RUNGS[args.rung] + args.overrides)
     base = EffectiveCoverageEnv(n_envs=cfg.algo.n_envs, seed=0, **dict(cfg.env))
-    env = TransformedEnv(
-        base, DoneTransform(reward_key=("agents", "reward"), done_keys=base.done_keys)
-    )
+    env = TransformedEnv(base, DoneTransform(reward_key=REWARD_KEY, done_keys=base.done_keys))
     learner = MADDPGLearner(cfg, base)
     print(f"{cpu_model()}, {torch.get_num_threads()} threads")
     print(f"rung {args.rung}, overrides: {' '.join(args.overrides) or 'none'}")

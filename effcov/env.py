@@ -26,6 +26,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from effcov import geometry
+from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, COVERAGE_KEY, POI_POSITION_KEY
 from effcov.observations import observation_size, observe, state_size
 from effcov.params import TaskParams, make_params
 
@@ -200,8 +201,8 @@ class EffectiveCoverageEnv(EnvBase):
         given = None
         if tensordict is not None and (set_state or "step_count" not in tensordict.keys()):
             given = tensordict
-        agents = given.get(("agents", "position"), None) if given is not None else None
-        pois = given.get(("pois", "position"), None) if given is not None else None
+        agents = given.get(AGENT_POSITION_KEY, None) if given is not None else None
+        pois = given.get(POI_POSITION_KEY, None) if given is not None else None
         if set_state and agents is None and pois is None:
             raise ValueError(
                 "reset(set_state=True) needs ('agents', 'position') and/or ('pois', 'position')."
@@ -237,13 +238,13 @@ class EffectiveCoverageEnv(EnvBase):
 
     # ------------------------------------------------------------------ step
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        action = tensordict.get(("agents", "action"))
+        action = tensordict.get(ACTION_KEY)
         self._check_action(action)
         out = self._advance(
-            _batch_last(tensordict.get(("agents", "position"))),
+            _batch_last(tensordict.get(AGENT_POSITION_KEY)),
             _batch_last(action),
-            _batch_last(tensordict.get(("pois", "position"))),
-            tensordict.get(("pois", "coverage")).t(),
+            _batch_last(tensordict.get(POI_POSITION_KEY)),
+            tensordict.get(COVERAGE_KEY).t(),
             tensordict.get("step_count"),
         )
         return self._pack(out)

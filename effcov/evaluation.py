@@ -14,6 +14,7 @@ from torchrl.collectors import bootstrap_estimate, paired_comparison
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from effcov.env import EffectiveCoverageEnv
+from effcov.keys import ACTION_KEY
 from effcov.metrics import episode_metrics
 
 SUMMARY_METRICS = ("coverage_rate", "connection_rate", "min_steps", "return")
@@ -57,7 +58,7 @@ def evaluate_policy(
         def policy(td):
             shape = env.full_action_spec["agents", "action"].shape
             action = torch.rand(shape, generator=gen, device=env.device) * 2 - 1
-            return td.set(("agents", "action"), action)
+            return td.set(ACTION_KEY, action)
 
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         rollout = env.rollout(

@@ -11,6 +11,8 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict, TensorDictBase
 
+from effcov.keys import REWARD_KEY
+
 METRICS = ("coverage_rate", "connection_rate", "min_steps", "completed", "return", "boundary_hit")
 
 
@@ -51,7 +53,7 @@ def episode_metrics(rollout: TensorDictBase, max_steps: int) -> TensorDict:
     full = (coverage >= 1.0) & in_episode
     steps = torch.arange(1, t + 1, device=done.device).expand_as(full)
     first_full = torch.where(full, steps, torch.full_like(steps, max_steps)).amin(-1)
-    reward = nxt.get(("agents", "reward"))[..., 0, 0]
+    reward = nxt.get(REWARD_KEY)[..., 0, 0]
     return TensorDict(
         coverage_rate=gather(coverage),
         connection_rate=connected.sum(-1).float() / max_steps,

@@ -35,6 +35,7 @@ from matplotlib.patches import Rectangle
 from tensordict import TensorDictBase
 
 from effcov import geometry
+from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, COVERAGE_KEY, POI_POSITION_KEY
 from effcov.params import TaskParams
 
 logger = logging.getLogger(__name__)
@@ -514,9 +515,9 @@ def _arrays(td: TensorDictBase) -> _State:
     step = td.get("step_count", None)
     connected = td.get("connected", None)
     return _State(
-        agents=_numpy(td.get(("agents", "position"))).astype(np.float64),
-        pois=_numpy(td.get(("pois", "position"))).astype(np.float64),
-        coverage=_numpy(td.get(("pois", "coverage"))).astype(np.float64),
+        agents=_numpy(td.get(AGENT_POSITION_KEY)).astype(np.float64),
+        pois=_numpy(td.get(POI_POSITION_KEY)).astype(np.float64),
+        coverage=_numpy(td.get(COVERAGE_KEY)).astype(np.float64),
         step=None if step is None else _numpy(step).reshape(*td.shape, -1)[..., 0],
         connected=None if connected is None else _numpy(connected).reshape(*td.shape, -1)[..., 0],
     )
@@ -573,13 +574,13 @@ def _atomic(path: str | os.PathLike) -> Iterator[str]:
 # ---------------------------------------------------------------------- CLI
 def _random_policy(action_spec, seed: int):
     """A policy drawing uniform actions in the spec's box from its own seeded generator."""
-    spec = action_spec[("agents", "action")]
+    spec = action_spec[ACTION_KEY]
     low, high = spec.space.low, spec.space.high
     generator = torch.Generator(device=low.device).manual_seed(seed)
 
     def policy(td: TensorDictBase) -> TensorDictBase:
         u = torch.rand(low.shape, generator=generator, device=low.device)
-        td.set(("agents", "action"), low + (high - low) * u)
+        td.set(ACTION_KEY, low + (high - low) * u)
         return td
 
     return policy

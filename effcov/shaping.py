@@ -29,6 +29,7 @@ import torch
 from tensordict import TensorDictBase
 
 from effcov.geometry import pairwise_sq_distances
+from effcov.keys import AGENT_POSITION_KEY, COVERAGE_KEY, POI_POSITION_KEY
 from effcov.params import TaskParams
 
 
@@ -111,9 +112,9 @@ def shaping_term(
 
     def phi(td: TensorDictBase) -> torch.Tensor:
         return potential(
-            td.get(("agents", "position")),
-            td.get(("pois", "position")),
-            td.get(("pois", "coverage")),
+            td.get(AGENT_POSITION_KEY),
+            td.get(POI_POSITION_KEY),
+            td.get(COVERAGE_KEY),
             params,
             weights,
         )

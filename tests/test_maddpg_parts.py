@@ -13,8 +13,9 @@ from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 
 from effcov import EffectiveCoverageEnv
-from trainers.maddpg import STEPS_KEY, MADDPGLearner, RandomActions, critic_diagnostics
-from trainers.models import ACTION_KEY, OBS_KEY, VALUE_KEY, make_critic
+from effcov.keys import ACTION_KEY, OBS_KEY, STEPS_KEY, VALUE_KEY
+from trainers.maddpg import MADDPGLearner, RandomActions, critic_diagnostics
+from trainers.models import make_critic
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 

@@ -11,10 +11,11 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import make_controller
+from effcov.keys import ACTION_KEY
 from trainers.maddpg import MADDPGLearner
 from trainers.maddpg import train as train_maddpg
 from trainers.mappo import train as train_mappo
-from trainers.models import ACTION_KEY, make_actor, make_stochastic_actor
+from trainers.models import make_actor, make_stochastic_actor
 from trainers.pretrain import behaviour_clone
 
 CONF = Path(__file__).resolve().parents[1] / "conf"

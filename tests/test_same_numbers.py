@@ -38,13 +38,29 @@ TINY = [
     "progress=false",
 ]
 TRAINERS = {
-    "maddpg_cca": ("maddpg", ["+experiment=cca", "algo.updates_per_batch=2",
-                              "algo.batch_size=16", "algo.random_frames=40",
-                              "algo.actor_warmup_frames=40"]),
-    "maddpg_nca": ("maddpg", ["+experiment=nca", "algo.updates_per_batch=2",
-                              "algo.batch_size=16", "algo.n_steps=3"]),
-    "mappo_cca": ("mappo", ["+experiment=cca", "algo.epochs=2", "algo.minibatch_size=20",
-                            "algo.critic_hidden_units=16"]),
+    "maddpg_cca": (
+        "maddpg",
+        [
+            "+experiment=cca",
+            "algo.updates_per_batch=2",
+            "algo.batch_size=16",
+            "algo.random_frames=40",
+            "algo.actor_warmup_frames=40",
+        ],
+    ),
+    "maddpg_nca": (
+        "maddpg",
+        ["+experiment=nca", "algo.updates_per_batch=2", "algo.batch_size=16", "algo.n_steps=3"],
+    ),
+    "mappo_cca": (
+        "mappo",
+        [
+            "+experiment=cca",
+            "algo.epochs=2",
+            "algo.minibatch_size=20",
+            "algo.critic_hidden_units=16",
+        ],
+    ),
 }
 CONTROLLERS = {
     "team_on_team_plan": ("team", {"observation": "team_plan"}),

@@ -12,8 +12,9 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf, open_dict
 
 from effcov import EffectiveCoverageEnv
+from effcov.keys import ACTION_KEY, OBS_KEY, VALUE_KEY
 from trainers.maddpg import REPLAY_KEYS, train  # noqa: F401  (registers the schemas)
-from trainers.models import ACTION_KEY, OBS_KEY, VALUE_KEY, load_policy, make_actor, make_critic
+from trainers.models import load_policy, make_actor, make_critic
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 TINY = [

@@ -34,10 +34,11 @@ from torchrl.envs import DoneTransform, TransformedEnv
 
 from effcov import EffectiveCoverageEnv
 from effcov.evaluation import evaluate_policy, summarize
+from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, TERMINATED_KEY
 from effcov.metrics import episode_metrics
 from effcov.params import TaskParams
 from effcov.shaping import ShapingWeights, shaping_term
-from trainers.models import ACTION_KEY, OBS_KEY, save_policy
+from trainers.models import save_policy
 from trainers.pretrain import behaviour_clone
 from trainers.run_io import (
     GeneratorState,
@@ -56,9 +57,9 @@ TRANSITION_KEYS = (
     "state",
     ("next", OBS_KEY),
     ("next", "state"),
-    ("next", "agents", "reward"),
-    ("next", "agents", "done"),
-    ("next", "agents", "terminated"),
+    ("next", *REWARD_KEY),
+    ("next", *DONE_KEY),
+    ("next", *TERMINATED_KEY),
 )
 """What a learner keeps of a collected transition (both critics read state or observations)."""
 
@@ -125,7 +126,7 @@ def shaped_reward(
     ``incomplete_penalty`` makes every step before the last PoI is covered cost the same, so
     the learner hurries to complete (eq. 6 pays the last PoI only 1/M of the coverage reward,
     min-steps counts it whole)."""
-    reward = batch.get(("next", "agents", "reward"))
+    reward = batch.get(("next", *REWARD_KEY))
     weights = ShapingWeights(**weights)
     if weights.any():
         reward = reward + shaping_term(batch, params, weights, gamma).unsqueeze(-2)
@@ -166,7 +167,7 @@ def run(
         n_envs=algo.n_envs, seed=cfg.seed, device=cfg.device, **env_params
     )
     env = TransformedEnv(
-        base_env, DoneTransform(reward_key=("agents", "reward"), done_keys=base_env.done_keys)
+        base_env, DoneTransform(reward_key=REWARD_KEY, done_keys=base_env.done_keys)
     )
     learner = build_learner(cfg, base_env)
     pretrain_log, pretrain_time_s = {}, 0.0

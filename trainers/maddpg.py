@@ -32,15 +32,27 @@ from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import DDPGLoss, SoftUpdate, TD3Loss, ValueEstimators
 
 from effcov import EffectiveCoverageEnv
+from effcov.keys import (
+    ACTION_KEY,
+    AGENT_POSITION_KEY,
+    COVERAGE_KEY,
+    DONE_KEY,
+    OBS_KEY,
+    PARAM_KEY,
+    POI_POSITION_KEY,
+    REWARD_KEY,
+    STEPS_KEY,
+    TERMINATED_KEY,
+    VALUE_KEY,
+)
 from effcov.metrics import completed_inside_mask
 from trainers.config import TrainConfig, register_configs
 from trainers.loop import TRANSITION_KEYS, learner_reward, resumed_config, run
-from trainers.models import ACTION_KEY, OBS_KEY, PARAM_KEY, VALUE_KEY, make_actor, make_critic
+from trainers.models import make_actor, make_critic
 
 REPLAY_KEYS = TRANSITION_KEYS
 LOSSES = ("ddpg", "td3")
 """``algo.loss``: MADDPG (DDPGLoss) or MATD3 (TD3Loss), both on the same actors and critics."""
-STEPS_KEY = ("agents", "steps_to_next_obs")
 """Steps from a stored transition to its next observation (n-step returns), [B, N, 1]."""
 
 register_configs()
@@ -132,9 +144,9 @@ class MADDPGLearner:
         self.explore = TensorDictSequential(self.actor, self.noise, self.warmup)
         keys = {
             "state_action_value": VALUE_KEY,
-            "reward": ("agents", "reward"),
-            "done": ("agents", "done"),
-            "terminated": ("agents", "terminated"),
+            "reward": REWARD_KEY,
+            "done": DONE_KEY,
+            "terminated": TERMINATED_KEY,
         }
         if algo.loss == "ddpg":
             self.loss = DDPGLoss(
@@ -161,7 +173,7 @@ class MADDPGLearner:
             # Every batch holds whole episodes, so TorchRL's batch-wise MultiStep is exact here
             # (no window crosses a batch) and keeps no state between batches.
             self.multistep = MultiStep(gamma=algo.gamma, n_steps=algo.n_steps)
-            self.multistep.reward_keys = (("agents", "reward"),)
+            self.multistep.reward_keys = (REWARD_KEY,)
             # only the root done splits trajectories; terminated is read at the window's end
             self.multistep.done_keys = ("done",)
             self.loss.value_estimator.set_keys(steps_to_next_obs=STEPS_KEY)
@@ -198,7 +210,7 @@ class MADDPGLearner:
             else torch.ones(batch.shape, dtype=torch.bool, device=batch.device)
         )
         data = batch.select(*REPLAY_KEYS, "done", ("next", "done"))
-        data.set(("next", "agents", "reward"), learner_reward(batch, self.params, algo))
+        data.set(("next", *REWARD_KEY), learner_reward(batch, self.params, algo))
         if self.multistep is not None:
             data = self.multistep(data)
             steps = data.get("steps_to_next_obs")  # [B, T]
@@ -298,19 +310,19 @@ def critic_diagnostics(actor, critic, batch, reward, gamma: float, params) -> di
         OBS_KEY,
         ACTION_KEY,
         "state",
-        ("agents", "position"),
-        ("pois", "position"),
-        ("pois", "coverage"),
+        AGENT_POSITION_KEY,
+        POI_POSITION_KEY,
+        COVERAGE_KEY,
     ).reshape(-1)
     with torch.no_grad():
         mine = actor(data.select(OBS_KEY).clone())
     action = mine.get(ACTION_KEY).detach().requires_grad_(True)
     probe = data.clone(False).set(ACTION_KEY, action)
     (grad,) = torch.autograd.grad(critic(probe).get(VALUE_KEY).sum(), action)  # [S, N, 2]
-    agents = data.get(("agents", "position"))
-    pois = data.get(("pois", "position"))
+    agents = data.get(AGENT_POSITION_KEY)
+    pois = data.get(POI_POSITION_KEY)
     desired = torch.tensor(params.desired_coverage_list, device=pois.device)
-    open_ = data.get(("pois", "coverage")) < desired  # [S, M]
+    open_ = data.get(COVERAGE_KEY) < desired  # [S, M]
     offset = pois.unsqueeze(1) - agents.unsqueeze(2)  # [S, N, M, 2]
     dist = offset.norm(dim=-1).masked_fill(~open_.unsqueeze(1), torch.inf)
     nearest, index = dist.min(-1)  # [S, N]

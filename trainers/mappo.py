@@ -34,15 +34,17 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacem
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from effcov import EffectiveCoverageEnv
+from effcov.keys import (
+    ACTION_KEY,
+    DONE_KEY,
+    LOG_PROB_KEY,
+    REWARD_KEY,
+    STATE_VALUE_KEY,
+    TERMINATED_KEY,
+)
 from trainers.config import MAPPOTrainConfig, register_configs
 from trainers.loop import TRANSITION_KEYS, learner_reward, resumed_config, run
-from trainers.models import (
-    ACTION_KEY,
-    LOG_PROB_KEY,
-    STATE_VALUE_KEY,
-    make_stochastic_actor,
-    make_team_value,
-)
+from trainers.models import make_stochastic_actor, make_team_value
 
 BATCH_KEYS = (*TRANSITION_KEYS, LOG_PROB_KEY)
 LR_SCHEDULES = ("constant", "linear")
@@ -92,9 +94,9 @@ class MAPPOLearner:
             action=ACTION_KEY,
             sample_log_prob=LOG_PROB_KEY,
             value=STATE_VALUE_KEY,
-            reward=("agents", "reward"),
-            done=("agents", "done"),
-            terminated=("agents", "terminated"),
+            reward=REWARD_KEY,
+            done=DONE_KEY,
+            terminated=TERMINATED_KEY,
         )
         self.loss.make_value_estimator(ValueEstimators.GAE, gamma=algo.gamma, lmbda=algo.gae_lambda)
         self.actor_params = list(self.actor.parameters())
@@ -132,7 +134,7 @@ class MAPPOLearner:
             group["lr"] = lr
         data = batch.select(*BATCH_KEYS)
         data.set(
-            ("next", "agents", "reward"),
+            ("next", *REWARD_KEY),
             learner_reward(batch, self.params, algo),
         )
         with torch.no_grad():

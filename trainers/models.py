@@ -31,14 +31,17 @@ from tensordict.nn.distributions import AddStateIndependentNormalScale
 from torch import nn
 from torchrl.modules import MLP, MultiAgentMLP, ProbabilisticActor, TanhModule, TanhNormal
 
+from effcov.keys import (
+    ACTION_KEY,
+    LOC_KEY,
+    LOG_PROB_KEY,
+    OBS_KEY,
+    PARAM_KEY,
+    SCALE_KEY,
+    STATE_VALUE_KEY,
+    VALUE_KEY,
+)
 from effcov.observations import observation_scale, state_scale
-
-ACTION_KEY = ("agents", "action")
-OBS_KEY = ("agents", "observation")
-PARAM_KEY = ("agents", "param")
-VALUE_KEY = ("agents", "state_action_value")
-LOG_PROB_KEY = ("agents", "action_log_prob")
-STATE_VALUE_KEY = ("agents", "state_value")
 
 
 def make_actor(
@@ -125,8 +128,8 @@ def make_stochastic_actor(
     )
     spec = env.full_action_spec_unbatched[ACTION_KEY]
     return ProbabilisticActor(
-        TensorDictModule(net, in_keys=[OBS_KEY], out_keys=[("agents", "loc"), ("agents", "scale")]),
-        in_keys={"loc": ("agents", "loc"), "scale": ("agents", "scale")},
+        TensorDictModule(net, in_keys=[OBS_KEY], out_keys=[LOC_KEY, SCALE_KEY]),
+        in_keys={"loc": LOC_KEY, "scale": SCALE_KEY},
         out_keys=[ACTION_KEY],
         spec=spec,
         distribution_class=TanhNormal,

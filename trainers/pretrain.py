@@ -35,17 +35,14 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import make_controller
-
-ACTION_KEY = ("agents", "action")
-OBS_KEY = ("agents", "observation")
-LABEL_KEY = ("agents", "teacher_action")
+from effcov.keys import ACTION_KEY, OBS_KEY, TEACHER_ACTION_KEY
 
 
 class NoisyTeacher(TensorDictModuleBase):
     """Writes the teacher's action as the label and executes it plus N(0, sigma^2) noise."""
 
     in_keys = []
-    out_keys = [ACTION_KEY, LABEL_KEY]
+    out_keys = [ACTION_KEY, TEACHER_ACTION_KEY]
 
     def __init__(self, teacher: TensorDictModuleBase, sigma: float, generator: torch.Generator):
         super().__init__()
@@ -58,7 +55,7 @@ class NoisyTeacher(TensorDictModuleBase):
         noise = torch.randn(
             label.shape, generator=self.generator, device=label.device, dtype=label.dtype
         )
-        tensordict.set(LABEL_KEY, label.clone())
+        tensordict.set(TEACHER_ACTION_KEY, label.clone())
         return tensordict.set(ACTION_KEY, (label + self.sigma * noise).clamp(-1.0, 1.0))
 
 
@@ -102,13 +99,13 @@ def behaviour_clone(
     policy = NoisyTeacher(make_controller(teacher, params), noise, gen)
     with torch.no_grad():
         rollout = data_env.rollout(params.max_steps, policy, break_when_any_done=False)
-    data = rollout.select(OBS_KEY, LABEL_KEY).reshape(-1)
+    data = rollout.select(OBS_KEY, TEACHER_ACTION_KEY).reshape(-1)
     optimizer = torch.optim.Adam(actor.parameters(), lr=lr)
     shuffle = torch.Generator().manual_seed(seed)
 
     def mse(batch: TensorDictBase) -> torch.Tensor:
         out = actor(batch.select(OBS_KEY).clone()).get(ACTION_KEY)
-        return (out - batch.get(LABEL_KEY)).square().sum(-1).mean()
+        return (out - batch.get(TEACHER_ACTION_KEY)).square().sum(-1).mean()
 
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         with torch.no_grad():

@@ -19,14 +19,8 @@ from tensordict.nn import TensorDictModuleBase
 
 from effcov.controllers.actions import displacement_to_action, max_step
 from effcov.geometry import pairwise_sq_distances
+from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, COVERAGE_KEY, POI_POSITION_KEY, STATE_KEYS
 from effcov.params import TaskParams, make_params
-
-AGENT_POSITION_KEY = ("agents", "position")
-POI_POSITION_KEY = ("pois", "position")
-COVERAGE_KEY = ("pois", "coverage")
-ACTION_KEY = ("agents", "action")
-STATE_KEYS = [AGENT_POSITION_KEY, POI_POSITION_KEY, COVERAGE_KEY]
-"""What every controller reads: agent positions, PoI positions and coverage E_j."""
 
 
 def as_params(params: TaskParams | Mapping | None) -> TaskParams:

@@ -59,7 +59,8 @@ from effcov.controllers.actions import (
     displacement_to_action,
     max_step,
 )
-from effcov.controllers.base import ACTION_KEY, AGENT_POSITION_KEY, as_params
+from effcov.controllers.base import as_params
+from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY
 from effcov.params import TaskParams
 
 ROOTS = ("nearest", "farthest", "first")

@@ -12,7 +12,8 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from effcov.controllers.base import ACTION_KEY, AGENT_POSITION_KEY, as_params
+from effcov.controllers.base import as_params
+from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY
 from effcov.params import TaskParams
 
 

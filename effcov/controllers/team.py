@@ -33,10 +33,11 @@ import torch
 from tensordict import TensorDictBase
 
 from effcov.controllers.actions import clamp_norm
-from effcov.controllers.base import ACTION_KEY, AGENT_POSITION_KEY, Controller
+from effcov.controllers.base import Controller
 from effcov.controllers.connectivity import ConnectivityFilter
 from effcov.controllers.greedy import greedy_matching
 from effcov.geometry import pairwise_sq_distances
+from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY
 from effcov.params import TaskParams
 
 DEFAULT_SPREAD = 1.5  # the work list's radius around the anchor, in units of R
