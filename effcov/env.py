@@ -26,6 +26,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from effcov import geometry
+from effcov.actions import action_to_displacement
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, COVERAGE_KEY, POI_POSITION_KEY
 from effcov.observations import observation_size, observe, state_size
 from effcov.params import TaskParams, make_params
@@ -260,7 +261,7 @@ class EffectiveCoverageEnv(EnvBase):
         """One step on batch-last tensors: agents [2, N, B], action [2, N, B], PoIs [2, M, B],
         coverage [M, B], step_count [B, 1]. Returns the output tensors by key."""
         p = self.params
-        new_xy = xy + self._displacement(action.clamp(-1.0, 1.0))
+        new_xy = xy + action_to_displacement(action, p, dim=0)
         coverage = coverage + self._coverage_increment(xy, new_xy, pois)
         out = self._observe(new_xy, pois, coverage)
         step_count = step_count + 1
@@ -292,21 +293,6 @@ class EffectiveCoverageEnv(EnvBase):
             raise ValueError(
                 f"non-finite action {action[env, agent].tolist()} for env {env}, agent {agent}."
             )
-
-    def _displacement(self, a: torch.Tensor) -> torch.Tensor:
-        """Displacement [2, N, B] of an action in [-1, 1], laid out [2, N, B]."""
-        p = self.params
-        if p.action_mode == "polar":
-            heading = a[0] * math.pi
-            dist = (a[1] + 1.0) * (p.max_distance / 2)
-            return torch.stack([dist * heading.cos(), dist * heading.sin()])
-        norm = (a[0].square() + a[1].square()).sqrt()
-        if p.action_mode == "cartesian":
-            # d_max a, scaled down to norm d_max if longer
-            return a * (p.max_distance / norm.clamp_min(1.0))
-        # waypoint: target x + waypoint_range a, approached by at most d_max
-        length = norm * p.waypoint_range
-        return a * (p.waypoint_range * (p.max_distance / length.clamp_min(p.max_distance)))
 
     def _coverage_increment(
         self, xy: torch.Tensor, new_xy: torch.Tensor, pois: torch.Tensor

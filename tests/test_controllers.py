@@ -10,6 +10,7 @@ from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 
 from effcov import EffectiveCoverageEnv
+from effcov.actions import clamp_norm
 from effcov.controllers import (
     CONTROLLERS,
     ConnectivityFilter,
@@ -25,7 +26,6 @@ from effcov.controllers import (
     max_step,
     with_connectivity,
 )
-from effcov.controllers.actions import clamp_norm
 from effcov.controllers.connectivity import project_onto_two_disks, spanning_tree
 from effcov.controllers.effective_coverage import coverage_gradient
 from effcov.geometry import sensing_quality

@@ -33,7 +33,7 @@ from collections.abc import Mapping
 import yaml
 from tensordict.nn import TensorDictModuleBase
 
-from effcov.controllers.actions import (
+from effcov.actions import (
     action_to_displacement,
     clamp_norm,
     displacement_to_action,

@@ -5,7 +5,7 @@ A controller has the interface of a learned actor: a
 :data:`ACTION_KEY`, so it plugs into ``env.rollout``, collectors and evaluators unchanged.
 Subclasses only compute a world-frame displacement per agent
 (:meth:`Controller.displacement`); the shell converts it to the env's action for
-``params.action_mode`` (:mod:`effcov.controllers.actions`). Everything broadcasts over any
+``params.action_mode`` (:mod:`effcov.actions`). Everything broadcasts over any
 leading batch dimensions: there is no Python loop over environments.
 """
 
@@ -17,7 +17,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from effcov.controllers.actions import displacement_to_action, max_step
+from effcov.actions import displacement_to_action, max_step
 from effcov.geometry import pairwise_sq_distances
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, COVERAGE_KEY, POI_POSITION_KEY, STATE_KEYS
 from effcov.params import TaskParams, make_params
@@ -70,7 +70,7 @@ class Controller(TensorDictModuleBase):
 
     @property
     def max_step(self) -> float:
-        """The longest move the controller commands (:func:`~.actions.max_step`)."""
+        """The longest move the controller commands (:func:`~effcov.actions.max_step`)."""
         return max_step(self.params)
 
     def deficit(self, coverage: torch.Tensor) -> torch.Tensor:

@@ -20,7 +20,7 @@ graph stays connected. It works on one step, in three parts:
    keeps travelling with its root instead of stalling, and a follower reaches its own goal
    whenever that goal lies within reach of the leash.
 3. **Safety check.** The repaired moves are turned into actions and back
-   (:mod:`~effcov.controllers.actions`), the next positions predicted exactly as the env
+   (:mod:`~effcov.actions`), the next positions predicted exactly as the env
    computes them, and their graph tested with a slightly shorter range ``R (1 - 1e-5)``.
    Where that test fails although G(t) is connected (float rounding at an edge of length
    ~R, say), the env's agents hover instead: a zero move keeps the positions, and so the
@@ -53,7 +53,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 
 from effcov import geometry
-from effcov.controllers.actions import (
+from effcov.actions import (
     action_to_displacement,
     clamp_norm,
     displacement_to_action,
@@ -214,7 +214,7 @@ def leash_displacement(
 
     Keyword Args:
         comm_range (float): R.
-        step (float): the longest move (:func:`~.actions.max_step`).
+        step (float): the longest move (:func:`~effcov.actions.max_step`).
         root (str or torch.Tensor, optional): which agent leads where the graph is
             connected: ``"nearest"`` (the shortest desired move: an agent that is covering,
             or about to reach its goal, is never dragged away), ``"farthest"`` (the longest),

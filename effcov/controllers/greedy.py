@@ -21,7 +21,7 @@ from collections.abc import Mapping
 
 import torch
 
-from effcov.controllers.actions import clamp_norm
+from effcov.actions import clamp_norm
 from effcov.controllers.base import Controller, nearest_target
 from effcov.geometry import pairwise_sq_distances
 from effcov.params import TaskParams

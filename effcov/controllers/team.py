@@ -32,7 +32,7 @@ from collections.abc import Mapping
 import torch
 from tensordict import TensorDictBase
 
-from effcov.controllers.actions import clamp_norm
+from effcov.actions import clamp_norm
 from effcov.controllers.base import Controller
 from effcov.controllers.connectivity import ConnectivityFilter
 from effcov.controllers.greedy import greedy_matching

@@ -2,7 +2,7 @@
 
 Model-based controllers think in displacements ``dx`` [..., N, 2] (where each agent should
 move this step); the env takes actions ``a`` in [-1, 1]^2 per agent. This module holds the
-one conversion each way, with the env's conventions (DESIGN.md, ``TaskParams``):
+one conversion each way, with the env's conventions (docs/design.md, ``TaskParams``):
 
 * ``polar`` (paper): ``th = pi a0``, ``d = d_max (a1 + 1) / 2``, ``dx = d (cos th, sin th)``;
   inverse ``a0 = atan2(dy, dx) / pi``, ``a1 = 2 |dx| / d_max - 1``.
@@ -10,11 +10,11 @@ one conversion each way, with the env's conventions (DESIGN.md, ``TaskParams``):
 * ``waypoint``: target ``x + W a`` (W = ``waypoint_range``) approached by at most d_max;
   inverse ``a = dx / W`` (the target is the displacement itself, reached in one step).
 
-:func:`action_to_displacement` is the env's own forward map (``EffectiveCoverageEnv``
-applies the same arithmetic); :func:`displacement_to_action` is its right inverse on the
-disk of radius :func:`max_step`, so ``action_to_displacement(displacement_to_action(dx))``
-gives ``dx`` back (to float rounding) whenever ``|dx| <= max_step``, and the longest move in
-the direction of ``dx`` otherwise.
+:func:`action_to_displacement` is the env's own forward map (``EffectiveCoverageEnv`` calls
+it); :func:`displacement_to_action` is its right inverse on the disk of radius
+:func:`max_step`, so ``action_to_displacement(displacement_to_action(dx))`` gives ``dx`` back
+(to float rounding) whenever ``|dx| <= max_step``, and the longest move in the direction of
+``dx`` otherwise.
 """
 
 from __future__ import annotations
@@ -107,15 +107,17 @@ def displacement_to_action(displacement: torch.Tensor, params: TaskParams) -> to
     return action.clamp(-1.0, 1.0)
 
 
-def action_to_displacement(action: torch.Tensor, params: TaskParams) -> torch.Tensor:
-    """The displacement ``[..., 2]`` the env applies for ``action`` ``[..., 2]``.
+def action_to_displacement(action: torch.Tensor, params: TaskParams, dim: int = -1) -> torch.Tensor:
+    """The displacement the env applies for ``action``: the env's own map.
 
-    The env's own map (``EffectiveCoverageEnv._displacement``) in the ``[..., 2]`` layout:
-    actions are clipped to [-1, 1] first, as the env does.
+    Actions are clipped to [-1, 1] first, as the env does. The two components lie along
+    ``dim``: ``[..., 2]`` by default; the env calls it on its batch-last ``[2, N, B]`` layout
+    with ``dim=0``.
 
     Args:
-        action (torch.Tensor): actions, last dimension the two action components.
-        params (TaskParams): the task.
+        action (torch.Tensor): actions, two components along ``dim``.
+        params (TaskParams): the task (``action_mode``, ``max_distance``, ``waypoint_range``).
+        dim (int, optional): the dimension of the two components. Defaults to ``-1``.
 
     Returns:
         world-frame displacements of the same shape.
@@ -125,15 +127,22 @@ def action_to_displacement(action: torch.Tensor, params: TaskParams) -> torch.Te
         >>> from effcov.params import TaskParams
         >>> action_to_displacement(torch.tensor([0.5, 0.0]), TaskParams())  # polar: up, d_max/2
         tensor([-2.1856e-08,  5.0000e-01])
+        >>> cartesian = TaskParams(action_mode="cartesian")
+        >>> action_to_displacement(torch.tensor([[2.0], [0.0]]), cartesian, dim=0)
+        tensor([[1.],
+                [0.]])
     """
     a = action.clamp(-1.0, 1.0)
+    a0, a1 = a.unbind(dim)
     if params.action_mode == "polar":
-        heading = a[..., 0] * math.pi
-        dist = (a[..., 1] + 1.0) * (params.max_distance / 2)
-        return torch.stack([dist * heading.cos(), dist * heading.sin()], -1)
-    norm = (a[..., 0].square() + a[..., 1].square()).sqrt().unsqueeze(-1)
+        heading = a0 * math.pi
+        dist = (a1 + 1.0) * (params.max_distance / 2)
+        return torch.stack([dist * heading.cos(), dist * heading.sin()], dim)
+    norm = (a0.square() + a1.square()).sqrt().unsqueeze(dim)
     if params.action_mode == "cartesian":
+        # d_max a, scaled down to norm d_max if longer
         return a * (params.max_distance / norm.clamp_min(1.0))
+    # waypoint: target x + waypoint_range a, approached by at most d_max
     length = norm * params.waypoint_range
     return a * (
         params.waypoint_range * (params.max_distance / length.clamp_min(params.max_distance))
