@@ -13,8 +13,8 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.collectors import bootstrap_estimate, paired_comparison
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from effcov.controllers.random_policy import RandomController
 from effcov.env import EffectiveCoverageEnv
-from effcov.keys import ACTION_KEY
 from effcov.metrics import episode_metrics
 
 SUMMARY_METRICS = ("coverage_rate", "connection_rate", "min_steps", "return")
@@ -34,7 +34,8 @@ def evaluate_policy(
 
     Args:
         policy: a module writing ``("agents", "action")`` (run in deterministic mode), or
-            ``None`` for uniformly random actions.
+            ``None`` for uniformly random actions
+            (:class:`~effcov.controllers.RandomController` seeded with ``seed``).
         env_params (dict): the task's parameters (:class:`effcov.TaskParams` fields).
 
     Keyword Args:
@@ -53,13 +54,7 @@ def evaluate_policy(
     """
     env = EffectiveCoverageEnv(n_envs=episodes, seed=seed, device=device, **env_params)
     if policy is None:
-        gen = torch.Generator(device=env.device).manual_seed(seed)
-
-        def policy(td):
-            shape = env.full_action_spec["agents", "action"].shape
-            action = torch.rand(shape, generator=gen, device=env.device) * 2 - 1
-            return td.set(ACTION_KEY, action)
-
+        policy = RandomController(env.params, seed=seed)
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         rollout = env.rollout(
             env.params.max_steps, policy, break_when_any_done=False, auto_cast_to_device=True

@@ -1,9 +1,11 @@
 """Named observation features of an agent, and the critic's state.
 
 An observation is the concatenation of the features listed in ``TaskParams.observation``
-(see :data:`effcov.params.OBSERVATION_FEATURES`), each a pure function of the physical
-state. Relative positions are ``other - own``; a PoI's deficit is ``max(E* - E, 0) / E*``
-(1 for an untouched PoI, 0 for a covered one). A connected team can share its coverage map,
+(a preset of :data:`OBSERVATION_PRESETS` or a list of names), each a pure function of the
+physical state. :data:`FEATURES` is the registry: each feature's width, the typical magnitude
+of its entries and its computation together, so a new feature is one entry. Relative
+positions are ``other - own``; a PoI's deficit is ``max(E* - E, 0) / E*`` (1 for an untouched
+PoI, 0 for a covered one). A connected team can share its coverage map,
 which is what makes deficits a fair decentralised input.
 
 | feature | per agent | size |
@@ -25,7 +27,7 @@ team's centroid), so a shared target is one input away; that is the structure of
 features assume that sharing whether or not the team is connected (a design beyond the paper).
 
 ``team_target`` hands each agent its role in the plan of the model-based ``team`` controller
-(:func:`effcov.controllers.team.team_targets`, spread 1.5 R): the under-covered PoI it is
+(:func:`effcov.planning.team_targets`, spread 1.5 R): the under-covered PoI it is
 matched to near the team's goal, or the goal itself; zeros once every PoI is covered. It is
 the plan only, without the controller's connectivity layer: keeping the team connected is
 left to the learner. The matching takes N rounds of batched tensor ops (a loop over agents,
@@ -34,40 +36,62 @@ never over environments).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING
+
 import torch
 
-from effcov.controllers.team import DEFAULT_SPREAD, team_targets
-from effcov.params import TaskParams
+from effcov.planning import DEFAULT_SPREAD, team_targets
+
+if TYPE_CHECKING:
+    from effcov.params import TaskParams
 
 
-def feature_size(name: str, params: TaskParams) -> int:
-    """Width of feature ``name`` for the task ``params``."""
-    n, m = params.n_agents, params.n_pois
-    return {
-        "own_position": 2,
-        "agents_all": 2 * (n - 1),
-        "agents_in_range": 3 * (n - 1),
-        "pois_all": 3 * m,
-        "pois_nearest": 3 * params.n_nearest_pois,
-        "pois_in_radius": 4 * m,
-        "team_centroid": 2,
-        "team_pois_nearest": 3 * params.n_nearest_pois,
-        "agent_id": n,
-        "team_target": 2,
-    }[name]
+class _Scene:
+    """One batch of physical state seen from every agent; shared pieces computed once.
+
+    Agents [B, N, 2], PoIs [B, M, 2], deficits ``max(E* - E, 0) / E*`` [B, M] and the
+    remaining coverage ``max(E* - E, 0)`` [B, M].
+    """
+
+    def __init__(self, params, agent_pos, poi_pos, deficit, remaining) -> None:
+        self.params, self.agent_pos, self.poi_pos = params, agent_pos, poi_pos
+        self.deficit, self.remaining = deficit, remaining
+        self.b, self.n, _ = agent_pos.shape
+
+    @cached_property
+    def agent_rel(self) -> torch.Tensor:
+        """x_k - x_i of the other agents, in index order [B, N, N-1, 2]."""
+        others = self.agent_pos[:, _others(self.n, self.agent_pos.device)]
+        return others - self.agent_pos.unsqueeze(2)
+
+    @cached_property
+    def poi_rel(self) -> torch.Tensor:
+        """p_j - x_i [B, N, M, 2]."""
+        return self.poi_pos.unsqueeze(1) - self.agent_pos.unsqueeze(2)
+
+    @cached_property
+    def poi_def(self) -> torch.Tensor:
+        """deficit_j seen by every agent [B, N, M, 1]."""
+        return self.deficit.unsqueeze(1).expand(self.b, self.n, -1).unsqueeze(-1)
+
+    def flat(self, x: torch.Tensor) -> torch.Tensor:
+        return x.reshape(self.b, self.n, -1)
 
 
-def observation_size(params: TaskParams) -> int:
-    """Width of an agent's observation."""
-    return sum(feature_size(f, params) for f in params.observation_features)
+@dataclass(frozen=True)
+class Feature:
+    """One observation feature: its width, its entries' typical magnitudes, its computation.
 
+    ``scale(params, w, o)`` lists the magnitudes with ``w`` the workspace size (absolute
+    positions) and ``o`` the offset scale (relative positions); deficits and flags are 1.
+    """
 
-def state_size(params: TaskParams) -> int:
-    """Width of the critic's state: 2N positions, M coverage levels, optionally 2M PoI positions."""
-    size = 2 * params.n_agents + params.n_pois
-    if params.state == "positions_coverage_pois":
-        size += 2 * params.n_pois
-    return size
+    size: Callable[[TaskParams], int]
+    scale: Callable[[TaskParams, float, float], list[float]]
+    compute: Callable[[_Scene], torch.Tensor]
 
 
 def _others(n: int, device: torch.device) -> torch.Tensor:
@@ -84,6 +108,146 @@ def _under_covered_nearest(dist: torch.Tensor, covered: torch.Tensor, k: int) ->
     return order.gather(-1, rank)[..., :k]
 
 
+def _agents_in_range(s: _Scene) -> torch.Tensor:
+    near = (s.agent_rel.square().sum(-1, keepdim=True) <= s.params.comm_range**2).to(
+        s.agent_pos.dtype
+    )
+    return s.flat(torch.cat([s.agent_rel * near, near], -1))
+
+
+def _pois_in_radius(s: _Scene) -> torch.Tensor:
+    seen = (s.poi_rel.square().sum(-1, keepdim=True) <= s.params.perception_radius**2).to(
+        s.agent_pos.dtype
+    )
+    return s.flat(torch.cat([s.poi_rel * seen, s.poi_def * seen, seen], -1))
+
+
+def _pois_nearest(s: _Scene) -> torch.Tensor:
+    order = _under_covered_nearest(
+        s.poi_rel.square().sum(-1), s.poi_def.squeeze(-1) <= 0, s.params.n_nearest_pois
+    )
+    rel = s.poi_rel.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))
+    dfc = s.poi_def.gather(2, order.unsqueeze(-1))
+    return s.flat(torch.cat([rel, dfc], -1))
+
+
+def _team_pois_nearest(s: _Scene) -> torch.Tensor:
+    centroid = s.agent_pos.mean(1, keepdim=True)  # [B, 1, 2]
+    order = _under_covered_nearest(
+        (s.poi_pos - centroid).square().sum(-1), s.deficit <= 0, s.params.n_nearest_pois
+    )  # [B, K]
+    chosen = s.poi_pos.gather(1, order.unsqueeze(-1).expand(-1, -1, 2))  # [B, K, 2]
+    dfc = s.deficit.gather(1, order)[:, None, :, None]  # [B, 1, K, 1]
+    # a covered PoI's slot is all zeros: nothing left to do there
+    rel = (chosen.unsqueeze(1) - s.agent_pos.unsqueeze(2)) * (dfc > 0)  # [B, N, K, 2]
+    return s.flat(torch.cat([rel, dfc.expand(s.b, s.n, -1, 1)], -1))
+
+
+def _team_target(s: _Scene) -> torch.Tensor:
+    p = s.params
+    target = team_targets(
+        s.agent_pos,
+        s.poi_pos,
+        s.remaining,
+        radius=DEFAULT_SPREAD * p.comm_range,
+        per_agent_coverage=p.peak_sensing * p.dt,
+    )
+    return target - s.agent_pos
+
+
+def _agent_id(s: _Scene) -> torch.Tensor:
+    eye = torch.eye(s.n, dtype=s.agent_pos.dtype, device=s.agent_pos.device)
+    return eye.expand(s.b, s.n, s.n)
+
+
+FEATURES: dict[str, Feature] = {
+    "own_position": Feature(
+        size=lambda p: 2,
+        scale=lambda p, w, o: [w, w],
+        compute=lambda s: s.agent_pos,
+    ),
+    "agents_all": Feature(
+        size=lambda p: 2 * (p.n_agents - 1),
+        scale=lambda p, w, o: [o, o] * (p.n_agents - 1),
+        compute=lambda s: s.flat(s.agent_rel),
+    ),
+    "agents_in_range": Feature(
+        size=lambda p: 3 * (p.n_agents - 1),
+        scale=lambda p, w, o: [o, o, 1.0] * (p.n_agents - 1),
+        compute=_agents_in_range,
+    ),
+    "pois_all": Feature(
+        size=lambda p: 3 * p.n_pois,
+        scale=lambda p, w, o: [o, o, 1.0] * p.n_pois,
+        compute=lambda s: s.flat(torch.cat([s.poi_rel, s.poi_def], -1)),
+    ),
+    "pois_nearest": Feature(
+        size=lambda p: 3 * p.n_nearest_pois,
+        scale=lambda p, w, o: [o, o, 1.0] * p.n_nearest_pois,
+        compute=_pois_nearest,
+    ),
+    "pois_in_radius": Feature(
+        size=lambda p: 4 * p.n_pois,
+        scale=lambda p, w, o: [o, o, 1.0, 1.0] * p.n_pois,
+        compute=_pois_in_radius,
+    ),
+    "team_centroid": Feature(
+        size=lambda p: 2,
+        scale=lambda p, w, o: [o, o],
+        compute=lambda s: s.agent_pos.mean(1, keepdim=True) - s.agent_pos,
+    ),
+    "team_pois_nearest": Feature(
+        size=lambda p: 3 * p.n_nearest_pois,
+        scale=lambda p, w, o: [o, o, 1.0] * p.n_nearest_pois,
+        compute=_team_pois_nearest,
+    ),
+    "agent_id": Feature(
+        size=lambda p: p.n_agents,
+        scale=lambda p, w, o: [1.0] * p.n_agents,
+        compute=_agent_id,
+    ),
+    "team_target": Feature(
+        size=lambda p: 2,
+        scale=lambda p, w, o: [o, o],
+        compute=_team_target,
+    ),
+}
+"""The observation features by name (module docstring's table)."""
+
+OBSERVATION_PRESETS = {
+    "position": ("own_position",),
+    "local": ("own_position", "agents_in_range", "pois_nearest"),
+    "full": ("own_position", "agents_all", "pois_all"),
+    "team": ("own_position", "agents_in_range", "team_centroid", "team_pois_nearest"),
+    "team_plan": (
+        "own_position",
+        "agents_in_range",
+        "team_centroid",
+        "team_pois_nearest",
+        "team_target",
+    ),
+}
+"""Named observations: ``env.observation=team`` is the list of features it names."""
+
+
+def feature_size(name: str, params: TaskParams) -> int:
+    """Width of feature ``name`` for the task ``params``."""
+    return FEATURES[name].size(params)
+
+
+def observation_size(params: TaskParams) -> int:
+    """Width of an agent's observation."""
+    return sum(feature_size(f, params) for f in params.observation_features)
+
+
+def state_size(params: TaskParams) -> int:
+    """Width of the critic's state: 2N positions, M coverage levels, optionally 2M PoI positions."""
+    size = 2 * params.n_agents + params.n_pois
+    if params.state == "positions_coverage_pois":
+        size += 2 * params.n_pois
+    return size
+
+
 def observe(
     params: TaskParams,
     agent_pos: torch.Tensor,
@@ -97,69 +261,8 @@ def observe(
     features = params.observation_features
     if features == ("own_position",):
         return agent_pos
-    b, n, _ = agent_pos.shape
-    parts = []
-    agent_rel = None
-    poi_rel = None
-    for name in features:
-        if name == "own_position":
-            parts.append(agent_pos)
-        elif name == "team_centroid":
-            parts.append(agent_pos.mean(1, keepdim=True) - agent_pos)
-        elif name == "agent_id":
-            eye = torch.eye(n, dtype=agent_pos.dtype, device=agent_pos.device)
-            parts.append(eye.expand(b, n, n))
-        elif name == "team_target":
-            target = team_targets(
-                agent_pos,
-                poi_pos,
-                remaining,
-                radius=DEFAULT_SPREAD * params.comm_range,
-                per_agent_coverage=params.peak_sensing * params.dt,
-            )
-            parts.append(target - agent_pos)
-        elif name == "team_pois_nearest":
-            centroid = agent_pos.mean(1, keepdim=True)  # [B, 1, 2]
-            order = _under_covered_nearest(
-                (poi_pos - centroid).square().sum(-1), deficit <= 0, params.n_nearest_pois
-            )  # [B, K]
-            chosen = poi_pos.gather(1, order.unsqueeze(-1).expand(-1, -1, 2))  # [B, K, 2]
-            dfc = deficit.gather(1, order)[:, None, :, None]  # [B, 1, K, 1]
-            # a covered PoI's slot is all zeros: nothing left to do there
-            rel = (chosen.unsqueeze(1) - agent_pos.unsqueeze(2)) * (dfc > 0)  # [B, N, K, 2]
-            parts.append(torch.cat([rel, dfc.expand(b, n, -1, 1)], -1).reshape(b, n, -1))
-        elif name in ("agents_all", "agents_in_range"):
-            if agent_rel is None:
-                others = agent_pos[:, _others(n, agent_pos.device)]  # [B, N, N-1, 2]
-                agent_rel = others - agent_pos.unsqueeze(2)
-            if name == "agents_all":
-                parts.append(agent_rel.reshape(b, n, -1))
-            else:
-                near = (agent_rel.square().sum(-1, keepdim=True) <= params.comm_range**2).to(
-                    agent_pos.dtype
-                )
-                parts.append(torch.cat([agent_rel * near, near], -1).reshape(b, n, -1))
-        else:
-            if poi_rel is None:
-                poi_rel = poi_pos.unsqueeze(1) - agent_pos.unsqueeze(2)  # [B, N, M, 2]
-                poi_def = deficit.unsqueeze(1).expand(b, n, -1).unsqueeze(-1)  # [B, N, M, 1]
-            if name == "pois_all":
-                parts.append(torch.cat([poi_rel, poi_def], -1).reshape(b, n, -1))
-            elif name == "pois_in_radius":
-                seen = (poi_rel.square().sum(-1, keepdim=True) <= params.perception_radius**2).to(
-                    agent_pos.dtype
-                )
-                parts.append(
-                    torch.cat([poi_rel * seen, poi_def * seen, seen], -1).reshape(b, n, -1)
-                )
-            else:  # pois_nearest
-                order = _under_covered_nearest(
-                    poi_rel.square().sum(-1), poi_def.squeeze(-1) <= 0, params.n_nearest_pois
-                )
-                rel = poi_rel.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))
-                dfc = poi_def.gather(2, order.unsqueeze(-1))
-                parts.append(torch.cat([rel, dfc], -1).reshape(b, n, -1))
-    return torch.cat(parts, -1)
+    scene = _Scene(params, agent_pos, poi_pos, deficit, remaining)
+    return torch.cat([FEATURES[name].compute(scene) for name in features], -1)
 
 
 def observation_scale(params: TaskParams, offset_scale: float | None = None) -> torch.Tensor:
@@ -181,19 +284,9 @@ def observation_scale(params: TaskParams, offset_scale: float | None = None) -> 
     o = w if offset_scale is None else float(offset_scale)
     if not o > 0:
         raise ValueError(f"offset_scale={offset_scale!r} must be a number > 0 (or None: W).")
-    per_feature = {
-        "own_position": [w, w],
-        "agents_all": [o, o] * (params.n_agents - 1),
-        "agents_in_range": [o, o, 1.0] * (params.n_agents - 1),
-        "pois_all": [o, o, 1.0] * params.n_pois,
-        "pois_nearest": [o, o, 1.0] * params.n_nearest_pois,
-        "pois_in_radius": [o, o, 1.0, 1.0] * params.n_pois,
-        "team_centroid": [o, o],
-        "team_pois_nearest": [o, o, 1.0] * params.n_nearest_pois,
-        "agent_id": [1.0] * params.n_agents,
-        "team_target": [o, o],
-    }
-    return torch.tensor([v for f in params.observation_features for v in per_feature[f]])
+    return torch.tensor(
+        [v for f in params.observation_features for v in FEATURES[f].scale(params, w, o)]
+    )
 
 
 def state_scale(params: TaskParams) -> torch.Tensor:

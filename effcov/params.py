@@ -1,4 +1,4 @@
-"""The task's parameters (DESIGN.md, preset ``paper``) and their validation.
+"""The task's parameters (docs/design.md, preset ``paper``) and their validation.
 
 :class:`TaskParams` is a plain dataclass: the env builds one from its keyword arguments, and
 the Hydra schema of ``conf/env`` is this very class, so a name means the same thing everywhere.
@@ -10,35 +10,13 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
+from effcov.observations import FEATURES, OBSERVATION_PRESETS
+
 ACTION_MODES = ("polar", "cartesian", "waypoint")
 AGENT_INITS = ("uniform", "connected")
 POI_LAYOUTS = ("random", "fixed")
 STATE_MODES = ("positions_coverage", "positions_coverage_pois")
-OBSERVATION_FEATURES = (
-    "own_position",
-    "agents_all",
-    "agents_in_range",
-    "pois_all",
-    "pois_nearest",
-    "pois_in_radius",
-    "team_centroid",
-    "team_pois_nearest",
-    "agent_id",
-    "team_target",
-)
-OBSERVATION_PRESETS = {
-    "position": ("own_position",),
-    "local": ("own_position", "agents_in_range", "pois_nearest"),
-    "full": ("own_position", "agents_all", "pois_all"),
-    "team": ("own_position", "agents_in_range", "team_centroid", "team_pois_nearest"),
-    "team_plan": (
-        "own_position",
-        "agents_in_range",
-        "team_centroid",
-        "team_pois_nearest",
-        "team_target",
-    ),
-}
+OBSERVATION_FEATURES = tuple(FEATURES)
 
 
 @dataclass
@@ -171,6 +149,28 @@ class TaskParams:
                 f"terminate_on_full_coverage={self.terminate_on_full_coverage!r} must be a bool."
             )
         _check_int("poi_seed", self.poi_seed, minimum=0)
+
+
+POLICY_INTERFACE = (
+    "observation",
+    "n_nearest_pois",
+    "perception_radius",
+    "action_mode",
+    "waypoint_range",
+    "state",
+)
+"""The parameters a trained policy is built for: what it observes, what its critic reads and
+what its action means. A policy evaluated on another task keeps these from its training run."""
+
+
+def policy_interface(params: dict) -> dict:
+    """The :data:`POLICY_INTERFACE` entries of a mapping of task parameters.
+
+    Examples:
+        >>> policy_interface({"n_agents": 6, "observation": "team", "action_mode": "cartesian"})
+        {'observation': 'team', 'action_mode': 'cartesian'}
+    """
+    return {k: params[k] for k in POLICY_INTERFACE if k in params}
 
 
 def param_names() -> set[str]:

@@ -16,12 +16,10 @@ Run ``python -m effcov.render --out episode.gif`` for a random-policy episode.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import logging
 import os
 import time
-import uuid
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -35,7 +33,9 @@ from matplotlib.patches import Rectangle
 from tensordict import TensorDictBase
 
 from effcov import geometry
-from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, COVERAGE_KEY, POI_POSITION_KEY
+from effcov.controllers.random_policy import RandomController
+from effcov.files import atomic_path
+from effcov.keys import AGENT_POSITION_KEY, COVERAGE_KEY, POI_POSITION_KEY
 from effcov.params import TaskParams
 
 logger = logging.getLogger(__name__)
@@ -454,7 +454,7 @@ def save_png(frame: np.ndarray, path: str | os.PathLike) -> None:
     """
     from PIL import Image
 
-    with _atomic(path) as tmp:
+    with atomic_path(path) as tmp:
         Image.fromarray(_check_frame(frame)).save(tmp, format="PNG")
 
 
@@ -492,7 +492,7 @@ def save_gif(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: float =
     images = [
         Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames
     ]
-    with _atomic(path) as tmp:
+    with atomic_path(path) as tmp:
         images[0].save(
             tmp,
             format="GIF",
@@ -554,38 +554,7 @@ def _check_frame(frame: np.ndarray) -> np.ndarray:
     return frame
 
 
-@contextlib.contextmanager
-def _atomic(path: str | os.PathLike) -> Iterator[str]:
-    """A temp path beside ``path`` to write to, moved onto ``path`` if the block succeeds.
-
-    The temp file is created by the writer, so it gets the usual permissions (umask).
-    """
-    path = os.path.abspath(os.fspath(path))
-    folder, name = os.path.split(path)
-    tmp = os.path.join(folder, f".{name}.{uuid.uuid4().hex[:12]}.tmp")
-    try:
-        yield tmp
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-
-
 # ---------------------------------------------------------------------- CLI
-def _random_policy(action_spec, seed: int):
-    """A policy drawing uniform actions in the spec's box from its own seeded generator."""
-    spec = action_spec[ACTION_KEY]
-    low, high = spec.space.low, spec.space.high
-    generator = torch.Generator(device=low.device).manual_seed(seed)
-
-    def policy(td: TensorDictBase) -> TensorDictBase:
-        u = torch.rand(low.shape, generator=generator, device=low.device)
-        td.set(ACTION_KEY, low + (high - low) * u)
-        return td
-
-    return policy
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m effcov.render",
@@ -649,7 +618,7 @@ def main(argv: Sequence[str] | None = None) -> list[np.ndarray]:
     params = {k: getattr(args, k) for k in _ENV_ARGS if getattr(args, k) is not None}
     env = EffectiveCoverageEnv(1, seed=args.seed, max_steps=args.steps, **params)
     start = time.perf_counter()
-    rollout = env.rollout(args.steps, policy=_random_policy(env.action_spec, args.seed))
+    rollout = env.rollout(args.steps, policy=RandomController(env.params, seed=args.seed))
     simulated = time.perf_counter()
     frames = render_rollout(rollout, env.params, every=args.every, size_px=args.size)
     drawn = time.perf_counter()

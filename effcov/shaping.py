@@ -6,7 +6,7 @@ weighted sum of three negative costs of a state:
 
 * ``connectivity``: how far the team is from connected, the length by which the edges of the
   agents' Euclidean minimum spanning tree exceed R, in units of R (0 iff connected);
-* ``coverage``: the total remaining deficit sum_j max(E*_j - E_j, 0) / E*_j, in PoIs;
+* ``coverage``: the total deficit sum_j max(E*_j - E_j, 0) / E*_j, in PoIs;
 * ``distance``: the agents' mean distance to their nearest under-covered PoI, in units of
   the workspace size (0 when every PoI is covered);
 * ``team_distance``: the agents' mean distance to the team's goal, the under-covered PoI

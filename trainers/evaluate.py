@@ -38,15 +38,14 @@ from effcov.evaluation import (
     format_interval,
     summarize,
 )
+from effcov.files import atomic_path, write_text
 from effcov.metrics import METRICS
-from effcov.params import make_params
+from effcov.params import make_params, policy_interface
 from trainers.config import register_configs
 from trainers.models import load_policy, policy_env_params
 from trainers.plots import bar_chart
 
 log = logging.getLogger(__name__)
-POLICY_KEYS = ("observation", "n_nearest_pois", "perception_radius", "action_mode", "state")
-POLICY_KEYS += ("waypoint_range",)
 
 
 register_configs()
@@ -67,8 +66,7 @@ def build_policy(spec: str, env_params: dict, safety: bool, device: str = "cpu")
     if name.endswith(".pt") or Path(name).is_file():
         if not Path(name).is_file():
             raise ValueError(f"policy file {name!r} does not exist.")
-        trained = policy_env_params(name)
-        params.update({k: trained[k] for k in POLICY_KEYS if k in trained})
+        params.update(policy_interface(policy_env_params(name)))
         env = EffectiveCoverageEnv(n_envs=1, seed=0, device=device, **params)
         policy = load_policy(name, env)
     else:
@@ -106,9 +104,9 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
         for label in labels[1:]
     }
     _write_csv(out_dir / "episodes.csv", per_episode)
-    (out_dir / "results.md").write_text(markdown_table(results, comparisons, labels[0]))
+    write_text(out_dir / "results.md", markdown_table(results, comparisons, labels[0]))
     payload = {"results": results, "paired_vs_first": comparisons, "seed": cfg.seed}
-    (out_dir / "results.json").write_text(json.dumps(payload, indent=2) + "\n")
+    write_text(out_dir / "results.json", json.dumps(payload, indent=2) + "\n")
     bar_chart(results, out_dir / "bars.png")
     return payload
 
@@ -150,7 +148,7 @@ def _line(r: dict) -> str:
 
 
 def _write_csv(path: Path, per_episode: dict) -> None:
-    with path.open("w", newline="") as f:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["policy", "episode", *METRICS])
         for label, metrics in per_episode.items():

@@ -34,6 +34,7 @@ from torchrl.envs import DoneTransform, TransformedEnv
 
 from effcov import EffectiveCoverageEnv
 from effcov.evaluation import evaluate_policy, summarize
+from effcov.files import write_json
 from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, TERMINATED_KEY
 from effcov.metrics import episode_metrics
 from effcov.params import TaskParams
@@ -46,7 +47,6 @@ from trainers.run_io import (
     make_logger,
     progress_bar,
     write_eval_gif,
-    write_json,
 )
 
 log = logging.getLogger(__name__)

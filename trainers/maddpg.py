@@ -53,7 +53,6 @@ from trainers.models import make_actor, make_critic
 REPLAY_KEYS = TRANSITION_KEYS
 LOSSES = ("ddpg", "td3")
 """``algo.loss``: MADDPG (DDPGLoss) or MATD3 (TD3Loss), both on the same actors and critics."""
-"""Steps from a stored transition to its next observation (n-step returns), [B, N, 1]."""
 
 register_configs()
 

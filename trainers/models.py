@@ -31,6 +31,7 @@ from tensordict.nn.distributions import AddStateIndependentNormalScale
 from torch import nn
 from torchrl.modules import MLP, MultiAgentMLP, ProbabilisticActor, TanhModule, TanhNormal
 
+from effcov.files import atomic_path
 from effcov.keys import (
     ACTION_KEY,
     LOC_KEY,
@@ -365,11 +366,8 @@ def make_critic(
 
 def save_policy(path: str | Path, actor: nn.Module, env_params: dict, model: dict) -> None:
     """Write a trained actor that :func:`load_policy` rebuilds (atomically)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save({"env": env_params, "model": model, "state_dict": actor.state_dict()}, tmp)
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        torch.save({"env": env_params, "model": model, "state_dict": actor.state_dict()}, tmp)
 
 
 def load_policy(path: str | Path, env) -> TensorDictSequential:

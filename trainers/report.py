@@ -29,6 +29,7 @@ import numpy as np
 import yaml
 
 from effcov.evaluation import SUMMARY_METRICS, format_interval
+from effcov.files import write_text
 from trainers.plots import bar_chart, curves, sweep_chart
 
 log = logging.getLogger(__name__)
@@ -176,7 +177,7 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
         name = f"fig2_{key.replace('.', '_')}.png"
         sweep_chart(points, out / name, xlabel=key)
         written.append(name)
-    (out / "report.md").write_text(_markdown(runs, groups, written))
+    write_text(out / "report.md", _markdown(runs, groups, written))
     return {"groups": groups, "figures": written, "runs": len(runs)}
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 from dataclasses import asdict, dataclass
@@ -89,13 +88,6 @@ def progress_bar(cfg: DictConfig, total: int, initial: int) -> tqdm:
         disable=not cfg.progress,
         desc=cfg.experiment_name,
     )
-
-
-def write_json(path: Path, payload: dict) -> None:
-    """Write JSON atomically (temp file, then rename)."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=2, sort_keys=True) + "\n")
-    tmp.replace(path)
 
 
 def write_eval_gif(rollout, env_params: dict, path: Path, logger) -> None:

@@ -41,7 +41,7 @@ incomplete_penalty: 0.0        # added to the learner's reward at every step tha
                                #   under-covered (< 0 hurries the last PoIs; not eq. 6)
 shaping:                       # potential-based shaping of the learner's reward (effcov.shaping);
   connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
-  coverage: 2.0                #   weight of -remaining deficit (PoIs): pays sensing at once
+  coverage: 2.0                #   weight of -total deficit (in PoIs): pays sensing at once
   distance: 5.0                #   weight of -mean distance to the nearest under-covered PoI / W
   team_distance: 0.0           #   weight of -mean distance to the team goal (the under-covered PoI
                                #   nearest the centroid) / W

@@ -18,7 +18,6 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from effcov.actions import displacement_to_action, max_step
-from effcov.geometry import pairwise_sq_distances
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, COVERAGE_KEY, POI_POSITION_KEY, STATE_KEYS
 from effcov.params import TaskParams, make_params
 
@@ -73,7 +72,7 @@ class Controller(TensorDictModuleBase):
         """The longest move the controller commands (:func:`~effcov.actions.max_step`)."""
         return max_step(self.params)
 
-    def deficit(self, coverage: torch.Tensor) -> torch.Tensor:
+    def remaining(self, coverage: torch.Tensor) -> torch.Tensor:
         """Remaining coverage ``max(E*_j - E_j, 0)`` of each PoI, ``[..., M]``."""
         return (self.desired_coverage.to(coverage) - coverage).clamp_min(0.0)
 
@@ -96,31 +95,3 @@ class Controller(TensorDictModuleBase):
 
     def extra_repr(self) -> str:
         return f"action_mode={self.params.action_mode!r}"
-
-
-def nearest_target(
-    agents: torch.Tensor, pois: torch.Tensor, open_mask: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Each agent's nearest open PoI: its position ``[..., N, 2]`` and whether one exists.
-
-    Args:
-        agents (torch.Tensor): ``[..., N, 2]``.
-        pois (torch.Tensor): ``[..., M, 2]``.
-        open_mask (torch.Tensor): bool ``[..., M]``, the PoIs that count (e.g. under-covered).
-
-    Returns:
-        ``(target, found)``: ``target`` ``[..., N, 2]`` (the agent's own position where no PoI
-        is open, so that ``target - agents`` is a hover) and ``found`` bool ``[..., N]``.
-
-    Examples:
-        >>> import torch
-        >>> pois = torch.tensor([[3.0, 0.0], [1.0, 0.0]])
-        >>> target, found = nearest_target(torch.zeros(1, 2), pois, torch.tensor([True, True]))
-        >>> target, found
-        (tensor([[1., 0.]]), tensor([True]))
-    """
-    d2 = pairwise_sq_distances(agents, pois).masked_fill(~open_mask.unsqueeze(-2), float("inf"))
-    index = d2.argmin(-1)  # [..., N]
-    target = torch.gather(pois, -2, index.unsqueeze(-1).expand(*index.shape, 2))
-    found = open_mask.any(-1, keepdim=True).expand(index.shape)
-    return torch.where(found.unsqueeze(-1), target, agents), found

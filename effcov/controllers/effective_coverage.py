@@ -18,7 +18,7 @@ and ``Q`` is the env's coverage E_j:
 
 Choices the source leaves to a discrete-time, discrete-PoI implementation:
 
-* Gain. Near an untouched PoI (deficit E*, ``l -> 0``) the law is the linear feedback
+* Gain. Near an untouched PoI (remaining coverage E*, ``l -> 0``) the law is the linear feedback
   ``u_i ~ k 3 E*^2 4 M_p / r^2 (p_j - x_i)``; the default ``k = r^2 / (12 M_p E*^2)`` makes
   that one-step gain 1 (an agent next to a fresh PoI steps onto it, no overshoot at dt = 1).
   ``gain`` multiplies it.
@@ -39,23 +39,24 @@ from collections.abc import Mapping
 import torch
 
 from effcov.actions import clamp_norm
-from effcov.controllers.base import Controller, nearest_target
+from effcov.controllers.base import Controller
 from effcov.params import TaskParams
+from effcov.planning import nearest_target
 
 
 def coverage_gradient(
     agents: torch.Tensor,
     pois: torch.Tensor,
-    deficit: torch.Tensor,
+    remaining: torch.Tensor,
     sensing_radius: float,
     peak_sensing: float,
 ) -> torch.Tensor:
-    """``sum_j h'(deficit_j) grad_{x_i} P(x_i, p_j)`` with ``h(z) = max(0, z)^3``: ``[..., N, 2]``.
+    """``sum_j h'(remaining_j) grad_{x_i} P(x_i, p_j)``, ``h(z) = max(0, z)^3``: ``[..., N, 2]``.
 
     Args:
         agents (torch.Tensor): positions ``[..., N, 2]``.
         pois (torch.Tensor): positions ``[..., M, 2]``.
-        deficit (torch.Tensor): ``E*_j - E_j`` ``[..., M]`` (negative values count as 0).
+        remaining (torch.Tensor): ``E*_j - E_j`` ``[..., M]`` (negative values count as 0).
         sensing_radius (float): r.
         peak_sensing (float): M_p.
 
@@ -73,7 +74,7 @@ def coverage_gradient(
     r2 = sensing_radius * sensing_radius
     diff = pois.unsqueeze(-3) - agents.unsqueeze(-2)  # p_j - x_i, [..., N, M, 2]
     sq = diff.square().sum(-1)  # l_ij
-    weight = 3.0 * deficit.clamp_min(0.0).square().unsqueeze(-2)  # h'(E* - E), [..., 1, M]
+    weight = 3.0 * remaining.clamp_min(0.0).square().unsqueeze(-2)  # h'(E* - E), [..., 1, M]
     slope = (4.0 * peak_sensing / (r2 * r2)) * (r2 - sq).clamp_min(0.0)  # [..., N, M]
     return ((weight * slope).unsqueeze(-1) * diff).sum(-2)
 
@@ -120,9 +121,9 @@ class EffectiveCoverageController(Controller):
         self, agents: torch.Tensor, pois: torch.Tensor, coverage: torch.Tensor
     ) -> torch.Tensor:
         p = self.params
-        deficit = self.deficit(coverage)
-        u = self.gain * coverage_gradient(agents, pois, deficit, p.sensing_radius, p.peak_sensing)
-        target, _ = nearest_target(agents, pois, deficit > 0)
+        remaining = self.remaining(coverage)
+        u = self.gain * coverage_gradient(agents, pois, remaining, p.sensing_radius, p.peak_sensing)
+        target, _ = nearest_target(agents, pois, remaining > 0)
         escape = u.norm(dim=-1, keepdim=True) < self.escape_threshold * p.max_distance
         u = torch.where(escape, target - agents, u)
         return clamp_norm(u, self.max_step)

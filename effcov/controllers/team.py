@@ -11,10 +11,10 @@ Hussein & Stipanovic, ACC 2007) and a hard connectivity constraint
    ``c = (1/N) sum_i x_i``: ``a = argmin_{j in U} ||p_j - c||`` (a nearest-neighbour tour of
    U, re-planned every step).
 2. **Spread.** The PoIs of U within ``rho = spread R`` of the anchor are the formation's
-   work list; agents are assigned to them by :func:`~.greedy.greedy_matching` on squared
+   work list; agents are assigned to them by :func:`~effcov.planning.greedy_matching` on squared
    distance, PoI j taking up to ``ceil((E*_j - E_j) / (M_p dt))`` agents (the most that still
    help: an agent on a PoI adds at most ``M_p dt`` per step), so agents stack on a PoI
-   with a large deficit and spread over a cluster of small ones. An agent left over goes to
+   with much coverage remaining and spread over a cluster of small ones. An agent left over goes to
    the anchor.
 3. **Move and stay connected.** Each agent's desired move ``t_i - x_i`` (saturated at
    d_max) goes through the spanning-tree leash and safety check of
@@ -35,60 +35,9 @@ from tensordict import TensorDictBase
 from effcov.actions import clamp_norm
 from effcov.controllers.base import Controller
 from effcov.controllers.connectivity import ConnectivityFilter
-from effcov.controllers.greedy import greedy_matching
-from effcov.geometry import pairwise_sq_distances
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY
 from effcov.params import TaskParams
-
-DEFAULT_SPREAD = 1.5  # the work list's radius around the anchor, in units of R
-
-
-def team_targets(
-    agents: torch.Tensor,
-    pois: torch.Tensor,
-    deficit: torch.Tensor,
-    *,
-    radius: float,
-    per_agent_coverage: float,
-) -> torch.Tensor:
-    """Each agent's target ``[..., N, 2]`` under steps 1-2 of the module docstring.
-
-    Args:
-        agents (torch.Tensor): ``[..., N, 2]``.
-        pois (torch.Tensor): ``[..., M, 2]``.
-        deficit (torch.Tensor): ``max(E*_j - E_j, 0)`` ``[..., M]``.
-
-    Keyword Args:
-        radius (float): rho, the reach of the work list around the anchor.
-        per_agent_coverage (float): what one agent adds to a PoI per step at best
-            (``M_p dt``), which sets each PoI's capacity.
-
-    Returns:
-        the targets (the agents' own positions once every PoI is covered).
-
-    Examples:
-        >>> import torch
-        >>> agents = torch.tensor([[0.0, 0.0], [0.5, 0.0]])
-        >>> pois = torch.tensor([[0.0, 1.0], [5.0, 5.0]])
-        >>> team_targets(agents, pois, torch.tensor([4.0, 4.0]), radius=3.0,
-        ...              per_agent_coverage=1.0)  # both stack on the PoI near the team
-        tensor([[0., 1.],
-                [0., 1.]])
-    """
-    open_mask = deficit > 0
-    centroid = agents.mean(-2, keepdim=True)
-    to_centroid = pairwise_sq_distances(centroid, pois).squeeze(-2)  # [..., M]
-    anchor_index = to_centroid.masked_fill(~open_mask, float("inf")).argmin(-1)  # [...]
-    anchor = torch.gather(pois, -2, anchor_index[..., None, None].expand(*anchor_index.shape, 1, 2))
-    near = pairwise_sq_distances(anchor, pois).squeeze(-2) <= radius * radius
-    work = open_mask & near
-    capacity = torch.ceil(deficit / per_agent_coverage).long().masked_fill(~work, 0)
-    index, matched = greedy_matching(
-        pairwise_sq_distances(agents, pois), work.unsqueeze(-2), capacity
-    )
-    target = torch.gather(pois, -2, index.unsqueeze(-1).expand(*index.shape, 2))
-    target = torch.where(matched.unsqueeze(-1), target, anchor)
-    return torch.where(open_mask.any(-1)[..., None, None], target, agents)
+from effcov.planning import DEFAULT_SPREAD, team_targets
 
 
 class TeamController(Controller):
@@ -134,7 +83,7 @@ class TeamController(Controller):
         target = team_targets(
             agents,
             pois,
-            self.deficit(coverage),
+            self.remaining(coverage),
             radius=self.spread * p.comm_range,
             per_agent_coverage=p.peak_sensing * p.dt,
         )
