@@ -2,7 +2,7 @@
 
 For each start (``agent_init`` uniform and connected) and each controller, with and without
 the connectivity layer, runs ``--n-envs`` episodes of ``--steps`` steps (one episode per env,
-env seed ``--seed``) and prints the episode metrics of DESIGN.md, averaged:
+env seed ``--seed``) and prints the episode metrics of docs/design.md, averaged:
 
 * coverage: M*/M at the episode's last step;
 * connection: the fraction of the T steps whose ``("next", "connected")`` is true (steps

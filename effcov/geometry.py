@@ -17,7 +17,7 @@ import functools
 import torch
 
 CONNECTED_TOL = 1e-6
-"""A graph is connected iff lambda2 > CONNECTED_TOL (DESIGN.md)."""
+"""A graph is connected iff lambda2 > CONNECTED_TOL (docs/design.md)."""
 
 LOOKUP_MAX_AGENTS = 6
 """Largest team whose lambda2 comes from the exact lookup table (2^15 graphs for 6 agents)."""
@@ -144,7 +144,7 @@ def edge_code(edges: torch.Tensor, dim: int = -1) -> torch.Tensor:
 
 
 def is_connected(lambda2_value: torch.Tensor, n_agents: int) -> torch.Tensor:
-    """Connectivity from lambda2 (DESIGN.md: lambda2 > 1e-6; a single agent is connected)."""
+    """Connectivity from lambda2 (docs/design.md: lambda2 > 1e-6; a single agent is connected)."""
     if n_agents == 1:
         return torch.ones_like(lambda2_value, dtype=torch.bool)
     return lambda2_value > CONNECTED_TOL

@@ -1,4 +1,4 @@
-"""Per-episode metrics of the paper (Sec. IV) from a rollout, as DESIGN.md defines them.
+"""Per-episode metrics of the paper (Sec. IV) from a rollout, as docs/design.md defines them.
 
 Each row of a rollout tensordict [B, T] is read from its first step: its first episode is
 the one measured (a rollout started by ``reset``, or a collector batch with

@@ -219,6 +219,13 @@ OBSERVATION_PRESETS = {
     "local": ("own_position", "agents_in_range", "pois_nearest"),
     "full": ("own_position", "agents_all", "pois_all"),
     "team": ("own_position", "agents_in_range", "team_centroid", "team_pois_nearest"),
+    "team_local": (
+        "own_position",
+        "agents_in_range",
+        "team_centroid",
+        "team_pois_nearest",
+        "pois_nearest",
+    ),
     "team_plan": (
         "own_position",
         "agents_in_range",

@@ -1,4 +1,4 @@
-"""The batched env against DESIGN.md: dynamics, reward, episode ends, resets, specs, features.
+"""The batched env against docs/design.md: dynamics, reward, episode ends, resets, specs, features.
 
 Expected values come from hand derivations, numpy and networkx, never from the env itself.
 Layouts are set with ``env.reset(layout_td)``, ``layout_td`` holding only positions.
@@ -836,7 +836,7 @@ COMM_RANGE, PERCEPTION_RADIUS = 2.0, 1.5
 
 
 def _np_feature(name: str, i: int, k_nearest: int) -> np.ndarray:
-    """Feature ``name`` of agent ``i`` in the hand layout, from DESIGN.md and numpy."""
+    """Feature ``name`` of agent ``i`` in the hand layout, from docs/design.md and numpy."""
     x = OBS_AGENTS[i]
     others = [k for k in range(len(OBS_AGENTS)) if k != i]
     rel_pois = OBS_POIS - x

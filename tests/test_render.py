@@ -11,13 +11,13 @@ from tensordict import TensorDict
 from effcov import EffectiveCoverageEnv
 from effcov.render import (
     FrameRenderer,
-    main,
     render_frame,
     render_rollout,
     save_gif,
     save_png,
     view_limits,
 )
+from effcov.render.__main__ import main
 
 SIZE = 200
 

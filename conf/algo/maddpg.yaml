@@ -8,7 +8,7 @@ policy_noise: 0.2              # td3: sigma of the target policy smoothing noise
 noise_clip: 0.5                # td3: the smoothing noise is clipped to +-this
 policy_delay: 1                # the actor steps every that many critic steps (td3: 2)
 n_envs: 64                     # envs collected in parallel; a batch is one episode of each
-total_frames: 384000           # env-steps of training (64 envs x 120 steps x 50 batches)
+total_frames: 768000           # env-steps of training (64 envs x 120 steps x 100 batches)
 gamma: 0.95                    # discount (paper: best at 0.95-0.96)
 hidden_units: 64               # per hidden layer (paper: best at 64)
 depth: 2                       # hidden layers of actors and critics

@@ -1,4 +1,4 @@
-# The paper's task and interface (Sec. III-IV), DESIGN.md preset `paper`: heading/distance
+# The paper's task and interface (Sec. III-IV), docs/design.md preset `paper`: heading/distance
 # actions, o_i = x_i, critic state (positions, E_j). Names are effcov.TaskParams'.
 # The trainers default to env=team: the same task with an interface that learns.
 defaults:
