@@ -69,7 +69,7 @@ def test_n_step_targets_match_a_hand_computation_across_a_termination():
     rewards = [1.0, 2.0, 4.0, 8.0, 16.0]
     terminated = [False, False, True, False, False]  # a 3-step episode, then a 2-step one
     batch = _episode(env, rewards, terminated)
-    data, keep = learner.transitions(batch)
+    data, keep = learner.process_batch(batch), learner.kept(batch)
     assert keep.all()
     r = data.get(("next", "agents", "reward"))[0, :, 0, 0]
     expected = [1 + gamma * 2 + gamma**2 * 4, 2 + gamma * 4, 4.0, 8 + gamma * 16, 16.0]
@@ -100,7 +100,7 @@ def test_n_step_targets_match_a_hand_computation_across_a_termination():
 def test_one_step_stores_the_batch_unchanged():
     learner, env = _learner("algo.n_steps=1")
     batch = _episode(env, [1.0, 2.0, 3.0], [False, False, False])
-    data, _ = learner.transitions(batch)
+    data, _ = learner.process_batch(batch), learner.kept(batch)
     torch.testing.assert_close(
         data.get(("next", "agents", "reward")), batch.get(("next", "agents", "reward"))
     )

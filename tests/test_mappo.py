@@ -14,9 +14,9 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, LOG_PROB_KEY, OBS_KEY, STATE_VALUE_KEY
-from trainers.loop import shaped_reward
 from trainers.mappo import MAPPOLearner, train
 from trainers.models import load_policy, make_stochastic_actor, make_team_value
+from trainers.reward import shaped_reward
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 TINY = [

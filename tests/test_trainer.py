@@ -138,7 +138,7 @@ def test_actor_stays_fixed_during_the_warm_up_while_the_critic_learns():
 def test_learner_reward_scales_eq_6_after_the_boundary_penalty():
     from tensordict import TensorDict
 
-    from trainers.loop import learner_reward
+    from trainers.reward import learner_reward
 
     cfg = compose_cfg(
         "algo.reward_scale=0.1",
@@ -241,7 +241,7 @@ def test_nca_sees_locally_with_the_action_interface_of_the_env(env_group, action
     assert cfg.env.connectivity_penalty == 0.0
     assert (cfg.env.observation, cfg.env.action_mode) == ("local", action_mode)
     cca = compose_cfg("+experiment=cca")
-    assert (cca.env.observation, cca.env.action_mode) == ("team", "cartesian")
+    assert (cca.env.observation, cca.env.action_mode) == ("team_local", "cartesian")
     assert cca.env.connectivity_penalty == -1.0
     # beside p* and the observation, the NCA task and interface are the CCA ones
     nca = OmegaConf.to_container(compose_cfg("+experiment=nca").env)

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
 
 from effcov.params import TaskParams
 from effcov.shaping import ShapingWeights
@@ -17,88 +18,80 @@ from effcov.shaping import ShapingWeights
 
 @dataclass
 class PretrainConfig:
-    """Behaviour-cloning warm start (trainers.pretrain): ``teacher`` is a controller spec of
-    :func:`effcov.controllers.make_controller` (``team``, ``team:spread=0``) or null, which
-    skips it (MADDPG's default; MAPPO's is ``team``, and NCA sets null)."""
+    """Behaviour-cloning warm start (trainers.pretrain); conf/algo/shared.yaml documents it."""
 
-    teacher: str | None = None
-    episodes: int = 256
-    epochs: int = 30
-    batch_size: int = 2048
-    lr: float = 3e-3
-    noise: float = 0.3
+    teacher: str | None = MISSING
+    episodes: int = MISSING
+    epochs: int = MISSING
+    batch_size: int = MISSING
+    lr: float = MISSING
+    noise: float = MISSING
 
 
 @dataclass
-class MADDPGConfig:
-    """MADDPG (paper Sec. III-B, Algorithm 1) hyper-parameters; see conf/algo/maddpg.yaml."""
+class AlgoConfig:
+    """What every algorithm has. The values live in YAML, each written once:
+    conf/algo/shared.yaml for those all algorithms share, conf/algo/<algo>.yaml for the rest."""
 
-    loss: str = "ddpg"
-    policy_noise: float = 0.2
-    noise_clip: float = 0.5
-    policy_delay: int = 1
-    n_envs: int = 64
-    total_frames: int = 1_536_000
-    gamma: float = 0.95
-    hidden_units: int = 64
-    depth: int = 2
-    share_actor: bool = True
-    share_critic: bool = False
-    critic_input: str = "state"
-    offset_scale: float | None = None
-    tau: float = 0.01
-    lr_actor: float = 1e-3
-    lr_critic: float = 1e-3
-    batch_size: int = 1024
-    updates_per_batch: int = 64
-    buffer_size: int = 200_000
-    actor_warmup_frames: int = 0
-    max_grad_norm: float = 1.0
-    preactivation_penalty: float = 1e-3
-    noise_sigma_init: float = 0.1
-    noise_sigma_end: float = 0.02
-    noise_annealing_frames: int = 1_000_000
-    random_frames: int = 0
-    n_steps: int = 1
-    drop_boundary_episodes: bool = False
-    boundary_penalty: float = -20.0
-    incomplete_penalty: float = 0.0
-    reward_scale: float = 1.0
+    n_envs: int = MISSING
+    total_frames: int = MISSING
+    gamma: float = MISSING
+    hidden_units: int = MISSING
+    depth: int = MISSING
+    share_actor: bool = MISSING
+    critic_input: str = MISSING
+    max_grad_norm: float = MISSING
+    reward_scale: float = MISSING
+    boundary_penalty: float | None = MISSING
+    incomplete_penalty: float = MISSING
     shaping: ShapingWeights = field(default_factory=ShapingWeights)
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)
 
 
 @dataclass
-class MAPPOConfig:
-    """MAPPO (clipped PPO, decentralised actors, a centralised team value) hyper-parameters;
-    see conf/algo/mappo.yaml."""
+class MADDPGConfig(AlgoConfig):
+    """MADDPG and MATD3 (paper Sec. III-B, Algorithm 1); see conf/algo/maddpg.yaml."""
 
-    n_envs: int = 512
-    total_frames: int = 7_372_800
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    hidden_units: int = 128
-    depth: int = 2
-    critic_hidden_units: int = 128
-    critic_input: str = "state"
-    share_actor: bool = True
-    lr: float = 3e-4
-    lr_schedule: str = "constant"
-    epochs: int = 4
-    minibatch_size: int = 4096
-    clip_epsilon: float = 0.2
-    entropy_coeff: float = 0.01
-    critic_coeff: float = 1.0
-    critic_loss: str = "l2"
-    reward_scale: float = 0.1
-    normalize_advantage: bool = True
-    max_grad_norm: float = 1.0
-    init_scale: float = 0.15
-    min_scale: float = 0.03
-    boundary_penalty: float = -100.0
-    incomplete_penalty: float = 0.0
-    shaping: ShapingWeights = field(default_factory=ShapingWeights)
-    pretrain: PretrainConfig = field(default_factory=PretrainConfig)
+    loss: str = MISSING
+    policy_noise: float = MISSING
+    noise_clip: float = MISSING
+    policy_delay: int = MISSING
+    share_critic: bool = MISSING
+    offset_scale: float | None = MISSING
+    tau: float = MISSING
+    lr_actor: float = MISSING
+    lr_critic: float = MISSING
+    batch_size: int = MISSING
+    updates_per_batch: int = MISSING
+    buffer_size: int = MISSING
+    actor_warmup_frames: int = MISSING
+    preactivation_penalty: float = MISSING
+    noise_sigma_init: float = MISSING
+    noise_sigma_end: float = MISSING
+    noise_annealing_frames: int = MISSING
+    random_frames: int = MISSING
+    n_steps: int = MISSING
+    drop_boundary_episodes: bool = MISSING
+
+
+@dataclass
+class MAPPOConfig(AlgoConfig):
+    """MAPPO (clipped PPO, decentralised actors, a centralised team value); see
+    conf/algo/mappo.yaml."""
+
+    gae_lambda: float = MISSING
+    critic_hidden_units: int = MISSING
+    lr: float = MISSING
+    lr_schedule: str = MISSING
+    epochs: int = MISSING
+    minibatch_size: int = MISSING
+    clip_epsilon: float = MISSING
+    entropy_coeff: float = MISSING
+    critic_coeff: float = MISSING
+    critic_loss: str = MISSING
+    normalize_advantage: bool = MISSING
+    init_scale: float = MISSING
+    min_scale: float = MISSING
 
 
 @dataclass
@@ -116,19 +109,19 @@ class LoggerConfig:
 class EvalConfig:
     """Deterministic evaluation on a fixed set of seeded episodes."""
 
-    episodes: int = 100
-    seed: int = 12345
-    every_frames: int = 384_000
-    final_episodes: int = 100
-    gif_episodes: int = 1
+    episodes: int = MISSING
+    seed: int = MISSING
+    every_frames: int = MISSING
+    final_episodes: int = MISSING
+    gif_episodes: int = MISSING
 
 
 @dataclass
 class CheckpointConfig:
     """Atomic checkpoints of everything a resumed run needs."""
 
-    every_frames: int = 384_000
-    keep_last: int = 2
+    every_frames: int = MISSING
+    keep_last: int = MISSING
 
 
 @dataclass
@@ -140,12 +133,12 @@ class TrainConfig:
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
-    experiment_name: str = "maddpg"
-    seed: int = 0
-    device: str = "cpu"
-    threads: int = 0
-    resume: str | None = None
-    progress: bool = True
+    experiment_name: str = MISSING
+    seed: int = MISSING
+    device: str = MISSING
+    threads: int = MISSING
+    resume: str | None = MISSING
+    progress: bool = MISSING
 
 
 @dataclass
@@ -153,7 +146,6 @@ class MAPPOTrainConfig(TrainConfig):
     """The whole run of ``python -m trainers.mappo``."""
 
     algo: MAPPOConfig = field(default_factory=MAPPOConfig)
-    experiment_name: str = "mappo"
 
 
 @dataclass
@@ -168,12 +160,12 @@ class EvaluateConfig:
     """``python -m trainers.evaluate``: which policies, on which seeded episodes."""
 
     env: TaskParams = field(default_factory=TaskParams)
-    policy: str = "greedy"
-    compare: list[str] = field(default_factory=list)
-    episodes: int = 100
-    seed: int = 12345
-    device: str = "cpu"
-    gif_episodes: int = 2
+    policy: str = MISSING
+    compare: list[str] = MISSING
+    episodes: int = MISSING
+    seed: int = MISSING
+    device: str = MISSING
+    gif_episodes: int = MISSING
     safety: SafetyConfig | None = None
 
 

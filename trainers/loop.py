@@ -1,8 +1,9 @@
 """The training loop both trainers share: collect, update, log, evaluate, checkpoint, finish.
 
-A trainer supplies a :class:`Learner` (its networks, losses and update rule); this module owns
-everything else, so MADDPG and MAPPO runs write the same files (``summary.json``,
-``policy.pt``, CSV/wandb scalars, eval GIFs, ``checkpoints/``) and log the same metrics.
+A trainer supplies an :class:`~trainers.algorithm.Algorithm` (its networks, losses and update
+rule); this module owns everything else, so MADDPG and MAPPO runs write the same files
+(``summary.json``, ``policy.pt``, CSV/wandb scalars, eval GIFs, ``checkpoints/``) and log the
+same metrics.
 
 Each batch is one episode of every env (a TorchRL :class:`~torchrl.collectors.Collector` with
 ``reset_at_each_iter``): batches are whole episodes, so a run checkpointed between batches
@@ -16,12 +17,9 @@ import logging
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Protocol
 
 import torch
 from omegaconf import DictConfig, OmegaConf
-from tensordict import TensorDictBase
-from torch import nn
 from torchrl.checkpoint import (
     Checkpoint,
     GlobalRNGState,
@@ -37,8 +35,7 @@ from effcov.evaluation import evaluate_policy, summarize
 from effcov.files import write_json
 from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, TERMINATED_KEY
 from effcov.metrics import episode_metrics
-from effcov.params import TaskParams
-from effcov.shaping import ShapingWeights, shaping_term
+from trainers.algorithm import Algorithm
 from trainers.models import save_policy
 from trainers.pretrain import behaviour_clone
 from trainers.run_io import (
@@ -64,81 +61,6 @@ TRANSITION_KEYS = (
 """What a learner keeps of a collected transition (both critics read state or observations)."""
 
 
-class Learner(Protocol):
-    """What a trainer plugs into :func:`run`.
-
-    Attributes:
-        explore: the collector's (exploring) policy.
-        actor: the deterministic actor that is evaluated and saved to ``policy.pt``.
-        model: keyword arguments that rebuild ``actor`` (:func:`trainers.models.load_policy`).
-    """
-
-    explore: nn.Module
-    actor: nn.Module
-    model: dict
-
-    def checkpoint_parts(self) -> dict[str, Any]:
-        """Stateful parts (``state_dict``/``load_state_dict``) to checkpoint, by name."""
-
-    def update(
-        self, batch: TensorDictBase, episodes: TensorDictBase, frames: int
-    ) -> dict[str, float]:
-        """Learn from one collected batch [n_envs, T] (its episode metrics beside it, ``frames``
-        collected so far with it); returns scalars to log (``updates``: gradient steps)."""
-
-    def after_batch(self, frames: int) -> dict[str, float]:
-        """Called once per batch after the update (exploration schedules); scalars to log."""
-
-    def after_pretrain(self) -> None:
-        """Called after a behaviour-cloning warm start changed ``actor`` (sync targets)."""
-
-
-def learner_reward(batch: TensorDictBase, params: TaskParams, algo: DictConfig) -> torch.Tensor:
-    """The reward the learner sees [*B, N, 1], by ``algo``'s ``shaping``, ``boundary_penalty``,
-    ``incomplete_penalty`` and ``reward_scale`` (:func:`shaped_reward`). The logged and reported
-    reward stays eq. (6)."""
-    reward = shaped_reward(
-        batch,
-        params,
-        OmegaConf.to_container(algo.shaping),
-        algo.gamma,
-        boundary_penalty=algo.boundary_penalty,
-        incomplete_penalty=algo.incomplete_penalty,
-    )
-    return algo.reward_scale * reward
-
-
-def shaped_reward(
-    batch: TensorDictBase,
-    params: TaskParams,
-    weights: dict,
-    gamma: float,
-    boundary_penalty: float = 0.0,
-    incomplete_penalty: float = 0.0,
-) -> torch.Tensor:
-    """Eq. (6) [*B, N, 1], plus the potential-based shaping term of ``weights``
-    (:mod:`effcov.shaping`), plus ``boundary_penalty`` at a step that leaves the virtual
-    boundary, plus ``incomplete_penalty`` at every step that ends with a PoI under-covered.
-
-    Neither penalty is potential-based: each changes the learner's task on purpose.
-    ``boundary_penalty`` makes leaving cost what it says (``p* / (1 - gamma)``, the value of
-    staying disconnected for ever, makes an exit no escape from the connectivity penalty);
-    ``incomplete_penalty`` makes every step before the last PoI is covered cost the same, so
-    the learner hurries to complete (eq. 6 pays the last PoI only 1/M of the coverage reward,
-    min-steps counts it whole)."""
-    reward = batch.get(("next", *REWARD_KEY))
-    weights = ShapingWeights(**weights)
-    if weights.any():
-        reward = reward + shaping_term(batch, params, weights, gamma).unsqueeze(-2)
-    if boundary_penalty:
-        hit = batch.get(("next", "boundary_hit")).to(reward.dtype).unsqueeze(-2)  # [*B, 1, 1]
-        reward = reward + boundary_penalty * hit
-    if incomplete_penalty:
-        open_ = batch.get(("next", "coverage_rate")) < 1.0  # [*B, 1]
-        reward = reward + incomplete_penalty * open_.to(reward.dtype).unsqueeze(-2)
-    return reward
-
-
 def resumed_config(cfg: DictConfig, schema: type) -> DictConfig:
     """``cfg`` itself, or with ``cfg.resume`` set, the config saved in that checkpoint merged
     onto ``schema`` (keys added since the checkpoint get their defaults, types are checked)."""
@@ -151,7 +73,7 @@ def resumed_config(cfg: DictConfig, schema: type) -> DictConfig:
 def run(
     cfg: DictConfig,
     run_dir: Path,
-    build_learner: Callable[[DictConfig, EffectiveCoverageEnv], Learner],
+    build_learner: Callable[[DictConfig, EffectiveCoverageEnv], Algorithm],
 ) -> dict:
     """Train the learner of ``build_learner(cfg, env)`` as ``cfg`` says, writing everything under
     ``run_dir``; returns the summary (also written to ``run_dir/summary.json``)."""
@@ -259,8 +181,7 @@ def run(
                 next_eval += cfg.eval.every_frames
                 eval_log = _evaluate(learner.actor, env_params, cfg, run_dir, logger, state.frames)
                 train_log.update(eval_log)
-                if hasattr(learner, "diagnostics"):
-                    train_log.update(learner.diagnostics(batch))
+                train_log.update(learner.diagnostics(batch))
                 postfix["eval_cov"] = f"{eval_log['eval/coverage_rate']:.2f}"
                 postfix["eval_conn"] = f"{eval_log['eval/connection_rate']:.2f}"
             bar.set_postfix(postfix)

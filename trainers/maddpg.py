@@ -46,9 +46,11 @@ from effcov.keys import (
     VALUE_KEY,
 )
 from effcov.metrics import completed_inside_mask
+from trainers.algorithm import Algorithm
 from trainers.config import TrainConfig, register_configs
-from trainers.loop import TRANSITION_KEYS, learner_reward, resumed_config, run
+from trainers.loop import TRANSITION_KEYS, resumed_config, run
 from trainers.models import make_actor, make_critic
+from trainers.reward import learner_reward
 
 REPLAY_KEYS = TRANSITION_KEYS
 LOSSES = ("ddpg", "td3")
@@ -92,12 +94,13 @@ class RandomActions(TensorDictModuleBase):
         self.active = bool(state["active"])
 
 
-class MADDPGLearner:
-    """Actors, critics, DDPGLoss, replay buffer and exploration noise of one MADDPG run
-    (a :class:`trainers.loop.Learner`)."""
+class MADDPGLearner(Algorithm):
+    """Actors, critics, DDPGLoss (or TD3Loss), replay buffer and exploration noise of one
+    MADDPG run (an :class:`~trainers.algorithm.Algorithm`)."""
 
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
-        algo = self.algo = cfg.algo
+        super().__init__(cfg, env)
+        algo = self.algo
         if algo.n_steps < 1:
             raise ValueError(f"algo.n_steps={algo.n_steps} must be an integer >= 1 (1: TD(0)).")
         if algo.policy_delay < 1:
@@ -110,7 +113,6 @@ class MADDPGLearner:
                 "agent_sum, agent_sum_joint or observations): TD3Loss's actor loss passes the "
                 "critic only the actor's inputs and outputs, not the state."
             )
-        self.params = env.params
         self.model = {
             "family": "maddpg",
             "hidden_units": algo.hidden_units,
@@ -197,17 +199,21 @@ class MADDPGLearner:
             "warmup": self.warmup,
         }
 
-    def transitions(self, batch: TensorDictBase) -> tuple[TensorDictBase, torch.Tensor]:
+    def parameter_groups(self) -> dict:
+        return {"actor": self.actor_params, "critic": self.critic_params}
+
+    def kept(self, batch: TensorDictBase) -> torch.Tensor:
+        """The mask [B, T] of the transitions stored: all, or without the boundary episodes
+        if ``algo.drop_boundary_episodes``."""
+        if self.algo.drop_boundary_episodes:
+            return completed_inside_mask(batch)
+        return torch.ones(batch.shape, dtype=torch.bool, device=batch.device)
+
+    def process_batch(self, batch: TensorDictBase) -> TensorDictBase:
         """What a collected batch [B, T] stores: its transitions with the learner's reward
         (n-step sums with ``algo.n_steps`` > 1, the next observation n steps on, and
-        ``("agents", "steps_to_next_obs")``), and the mask [B, T] of those kept (all, or
-        without the boundary episodes if ``drop_boundary_episodes``)."""
+        ``("agents", "steps_to_next_obs")``)."""
         algo = self.algo
-        keep = (
-            completed_inside_mask(batch)
-            if algo.drop_boundary_episodes
-            else torch.ones(batch.shape, dtype=torch.bool, device=batch.device)
-        )
         data = batch.select(*REPLAY_KEYS, "done", ("next", "done"))
         data.set(("next", *REWARD_KEY), learner_reward(batch, self.params, algo))
         if self.multistep is not None:
@@ -216,14 +222,14 @@ class MADDPGLearner:
             data.set(
                 STEPS_KEY, steps[..., None, None].expand(*steps.shape, self.params.n_agents, 1)
             )
-        return data.select(*self.replay_keys), keep
+        return data.select(*self.replay_keys)
 
     def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
         """Store the batch (without its boundary episodes if ``drop_boundary_episodes``), then
         ``updates_per_batch`` gradient steps on replayed minibatches (eq. 7-8); the actor
         stays fixed until ``actor_warmup_frames`` frames were collected (critics first)."""
         algo = self.algo
-        data, keep = self.transitions(batch)
+        data, keep = self.process_batch(batch), self.kept(batch)
         out = {"train/stored_fraction": float(keep.float().mean())}
         if keep.any():  # a batch whose every episode hit the boundary stores nothing
             self.buffer.extend(data[keep])
@@ -241,14 +247,9 @@ class MADDPGLearner:
             losses = self.loss(sample)
             penalty = self.actor[0](sample.select(OBS_KEY)).get(PARAM_KEY).square().mean()
             total = losses[value_key] + losses["loss_actor"] + algo.preactivation_penalty * penalty
-            self.opt_actor.zero_grad(set_to_none=True)
-            self.opt_critic.zero_grad(set_to_none=True)
-            total.backward()
-            torch.nn.utils.clip_grad_norm_(self.actor_params, algo.max_grad_norm)
-            torch.nn.utils.clip_grad_norm_(self.critic_params, algo.max_grad_norm)
-            if frames > algo.actor_warmup_frames and step % algo.policy_delay == 0:
-                self.opt_actor.step()
-            self.opt_critic.step()
+            actor_steps = frames > algo.actor_warmup_frames and step % algo.policy_delay == 0
+            held = () if actor_steps else [self.opt_actor]
+            self.optimiser_step(total, [self.opt_actor, self.opt_critic], skip=held)
             self.target_update.step()
             totals += torch.stack(
                 [losses[value_key].detach(), losses["loss_actor"].detach(), penalty.detach()]

@@ -42,9 +42,11 @@ from effcov.keys import (
     STATE_VALUE_KEY,
     TERMINATED_KEY,
 )
+from trainers.algorithm import Algorithm
 from trainers.config import MAPPOTrainConfig, register_configs
-from trainers.loop import TRANSITION_KEYS, learner_reward, resumed_config, run
+from trainers.loop import TRANSITION_KEYS, resumed_config, run
 from trainers.models import make_stochastic_actor, make_team_value
+from trainers.reward import learner_reward
 
 BATCH_KEYS = (*TRANSITION_KEYS, LOG_PROB_KEY)
 LR_SCHEDULES = ("constant", "linear")
@@ -52,13 +54,13 @@ LR_SCHEDULES = ("constant", "linear")
 register_configs()
 
 
-class MAPPOLearner:
+class MAPPOLearner(Algorithm):
     """Actor, team value, ClipPPOLoss with GAE and the optimiser of one MAPPO run
-    (a :class:`trainers.loop.Learner`)."""
+    (an :class:`~trainers.algorithm.Algorithm`)."""
 
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
-        algo = self.algo = cfg.algo
-        self.params = env.params
+        super().__init__(cfg, env)
+        algo = self.algo
         self.model = {
             "family": "mappo",
             "hidden_units": algo.hidden_units,
@@ -117,6 +119,21 @@ class MAPPOLearner:
     def checkpoint_parts(self) -> dict:
         return {"loss": self.loss, "optimizer": self.optimizer}
 
+    def parameter_groups(self) -> dict:
+        return {"actor": self.actor_params, "value": self.value_params}
+
+    def process_batch(self, batch: TensorDictBase) -> TensorDictBase:
+        """The batch's transitions with the learner's reward and GAE advantages."""
+        data = batch.select(*BATCH_KEYS)
+        data.set(("next", *REWARD_KEY), learner_reward(batch, self.params, self.algo))
+        with torch.no_grad():
+            self.loss.value_estimator(
+                data,
+                params=self.loss.critic_network_params,
+                target_params=self.loss.target_critic_network_params,
+            )
+        return data
+
     def learning_rate(self, frames: int) -> float:
         """The learning rate of a batch collected after ``frames`` frames: ``algo.lr``, or with
         ``lr_schedule: linear`` decayed linearly from ``algo.lr`` to 0 at ``total_frames`` (a
@@ -132,17 +149,7 @@ class MAPPOLearner:
         lr = self.learning_rate(frames - batch.numel())
         for group in self.optimizer.param_groups:
             group["lr"] = lr
-        data = batch.select(*BATCH_KEYS)
-        data.set(
-            ("next", *REWARD_KEY),
-            learner_reward(batch, self.params, algo),
-        )
-        with torch.no_grad():
-            self.loss.value_estimator(
-                data,
-                params=self.loss.critic_network_params,
-                target_params=self.loss.target_critic_network_params,
-            )
+        data = self.process_batch(batch)
         self.data.empty()
         self.data.extend(data.reshape(-1))
         keys = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx")
@@ -152,12 +159,7 @@ class MAPPOLearner:
             for _ in range(self.steps_per_epoch):
                 out = self.loss(self.data.sample())
                 total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
-                self.optimizer.zero_grad(set_to_none=True)
-                total.backward()
-                # separately: the value's large gradients must not shrink the actor's
-                torch.nn.utils.clip_grad_norm_(self.actor_params, algo.max_grad_norm)
-                torch.nn.utils.clip_grad_norm_(self.value_params, algo.max_grad_norm)
-                self.optimizer.step()
+                self.optimiser_step(total, [self.optimizer])
                 totals += torch.stack([out[k].detach() for k in keys])
                 steps += 1
         totals /= steps
@@ -169,12 +171,6 @@ class MAPPOLearner:
         logs["updates"] = steps
         logs["train/lr"] = lr
         return logs
-
-    def after_batch(self, frames: int) -> dict:
-        return {}
-
-    def after_pretrain(self) -> None:
-        pass  # no target networks
 
 
 def train(cfg: DictConfig, run_dir: Path) -> dict:

@@ -3,6 +3,8 @@
 # make it learn (docs/maddpg.md); algo=maddpg_paper is the paper's settings.
 defaults:
   - maddpg_schema
+  - shared                     # conf/algo/shared.yaml: what every algorithm shares
+  - _self_
 loss: ddpg                     # ddpg (MADDPG: DDPGLoss) | td3 (MATD3: TD3Loss, algo=matd3)
 policy_noise: 0.2              # td3: sigma of the target policy smoothing noise
 noise_clip: 0.5                # td3: the smoothing noise is clipped to +-this
@@ -26,7 +28,6 @@ batch_size: 256                # transitions per gradient step
 updates_per_batch: 256         # gradient steps per collected batch (7680 frames)
 buffer_size: 200000            # replay capacity (transitions, about 1700 episodes)
 actor_warmup_frames: 38400     # only the critics learn until that many frames (5 batches)
-max_grad_norm: 1.0             # gradient clipping
 preactivation_penalty: 0.01    # weight of mean(pre-tanh actor output^2) (MADDPG's code: 1e-3)
 noise_sigma_init: 0.8          # Gaussian exploration noise, annealed linearly ... (paper: 0.9)
 noise_sigma_end: 0.1           # ... to this (paper: 0.1) ...
@@ -35,21 +36,6 @@ random_frames: 38400           # uniform random actions for the first that many 
 n_steps: 1                     # n-step returns in the critics' targets (1: TD(0), the paper)
 drop_boundary_episodes: false  # keep boundary episodes as terminal (paper: true, drop them)
 reward_scale: 1.0              # the learner's reward is multiplied by this
-boundary_penalty: -20.0        # added to the learner's reward at an exit (not eq. 6):
-                               #   p*/(1-gamma), as if disconnected for ever (paper: none)
-incomplete_penalty: 0.0        # added to the learner's reward at every step that ends with a PoI
-                               #   under-covered (< 0 hurries the last PoIs; not eq. 6)
-shaping:                       # potential-based shaping of the learner's reward (effcov.shaping);
-  connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
+shaping:                       # potential-based shaping of the learner's reward (shared.yaml)
   coverage: 2.0                #   weight of -total deficit (in PoIs): pays sensing at once
   distance: 5.0                #   weight of -mean distance to the nearest under-covered PoI / W
-  team_distance: 0.0           #   weight of -mean distance to the team goal (the under-covered PoI
-                               #   nearest the centroid) / W
-pretrain:                      # behaviour-cloning warm start from a controller (trainers.pretrain)
-  teacher: null                #   null (learn from scratch) | team | greedy | effective_coverage,
-                               #   with arguments if any: 'team:spread=0' (the whole team stacked)
-  episodes: 256                #   teacher episodes collected
-  epochs: 30                   #   passes over them
-  batch_size: 2048
-  lr: 0.003
-  noise: 0.3                   #   sigma of the noise on executed teacher actions

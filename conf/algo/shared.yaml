@@ -1,0 +1,24 @@
+# Settings every algorithm shares, included by each conf/algo/<algo>.yaml (not an algorithm by
+# itself). An algorithm's own file may override any of them.
+max_grad_norm: 1.0             # gradient clipping, per parameter group (actor, critic or value)
+boundary_penalty: null         # added to the learner's reward at an exit (not eq. 6); null:
+                               #   p*/(1-gamma), the value of staying disconnected for ever, so
+                               #   an exit is no escape from the connectivity penalty (0 for NCA)
+incomplete_penalty: 0.0        # added to the learner's reward at every step that ends with a PoI
+                               #   under-covered (< 0 hurries the last PoIs; not eq. 6)
+shaping:                       # potential-based shaping of the learner's reward (effcov.shaping)
+  connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
+  coverage: 0.0                #   weight of -total deficit (in PoIs): pays sensing at once
+  distance: 0.0                #   weight of -mean distance to the nearest under-covered PoI / W
+  team_distance: 0.0           #   weight of -mean distance to the team goal (the under-covered PoI
+                               #   nearest the centroid) / W
+pretrain:                      # behaviour-cloning warm start from a controller (trainers.pretrain)
+  teacher: null                #   null (learn from scratch) | team (spread 1.5 R: the plan of
+                               #   team_target; +experiment=cca_warm) | greedy |
+                               #   effective_coverage, with arguments if any: 'team:spread=0'
+                               #   (the whole team stacked)
+  episodes: 256                #   teacher episodes collected
+  epochs: 30                   #   passes over them
+  batch_size: 2048             #   transitions per cloning step
+  lr: 0.003                    #   Adam learning rate of the cloning
+  noise: 0.3                   #   sigma of the noise on executed teacher actions

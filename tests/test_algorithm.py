@@ -1,0 +1,103 @@
+"""The algorithms' shared shape: the clipped optimiser step, the learner's reward, the configs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException, MissingConfigException
+from omegaconf import OmegaConf
+from tensordict import TensorDict
+from torch import nn
+
+from effcov.params import TaskParams
+from trainers.algorithm import Algorithm
+from trainers.maddpg import MADDPGLearner  # noqa: F401  (registers the schemas)
+from trainers.reward import boundary_penalty, learner_reward
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+def compose_cfg(app: str, *overrides: str):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(app, overrides=list(overrides))
+
+
+class _TwoGroups(Algorithm):
+    def __init__(self, max_grad_norm: float) -> None:
+        self.algo = OmegaConf.create({"max_grad_norm": max_grad_norm})
+        self.a, self.b = nn.Linear(2, 1, bias=False), nn.Linear(2, 1, bias=False)
+
+    def parameter_groups(self) -> dict:
+        return {"actor": list(self.a.parameters()), "critic": list(self.b.parameters())}
+
+
+def test_optimiser_step_clips_each_group_on_its_own_and_skips_held_optimisers():
+    algo = _TwoGroups(max_grad_norm=1.0)
+    with torch.no_grad():
+        algo.a.weight.fill_(0.0)
+        algo.b.weight.fill_(0.0)
+    opt_a = torch.optim.SGD(algo.a.parameters(), lr=1.0)
+    opt_b = torch.optim.SGD(algo.b.parameters(), lr=1.0)
+    x = torch.tensor([[3.0, 4.0]])
+    # d/dw of (0.1 w.x) is 0.1 x (norm 0.5, kept); of (10 w.x) is 10 x (norm 50, clipped to 1)
+    total = 0.1 * algo.a(x).sum() + 10.0 * algo.b(x).sum()
+    algo.optimiser_step(total, [opt_a, opt_b])
+    torch.testing.assert_close(algo.a.weight, -torch.tensor([[0.3, 0.4]]))
+    torch.testing.assert_close(algo.b.weight, -torch.tensor([[0.6, 0.8]]))
+    # a held optimiser does not step, the other does
+    total = algo.a(x).sum() + algo.b(x).sum()
+    algo.optimiser_step(total, [opt_a, opt_b], skip=[opt_a])
+    torch.testing.assert_close(algo.a.weight, -torch.tensor([[0.3, 0.4]]))
+    torch.testing.assert_close(algo.b.weight, -torch.tensor([[1.2, 1.6]]))
+
+
+@pytest.mark.parametrize(
+    "penalty,gamma,set_to,expected",
+    [
+        (-1.0, 0.95, None, -20.0),
+        (-1.0, 0.99, None, -100.0),
+        (0.0, 0.95, None, 0.0),
+        (-1.0, 0.95, -7.0, -7.0),
+        (0.0, 0.99, -100.0, -100.0),
+    ],
+)
+def test_boundary_penalty_is_p_star_over_one_minus_gamma_unless_set(
+    penalty, gamma, set_to, expected
+):
+    algo = OmegaConf.create({"boundary_penalty": set_to, "gamma": gamma})
+    params = TaskParams(connectivity_penalty=penalty)
+    assert boundary_penalty(algo, params) == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize("experiment,expected", [("cca", -20.0), ("nca", 0.0)])
+def test_maddpg_learner_reward_carries_the_derived_penalty(experiment, expected):
+    cfg = compose_cfg(
+        "maddpg", f"+experiment={experiment}", "algo.shaping.distance=0", "algo.shaping.coverage=0"
+    )
+    assert cfg.algo.boundary_penalty is None
+    reward = torch.full((1, 2, 4, 1), 0.5)
+    hit = torch.tensor([[[False], [True]]])
+    batch = TensorDict({"next": {"agents": {"reward": reward}, "boundary_hit": hit}}, [1, 2])
+    out = learner_reward(batch, TaskParams(**OmegaConf.to_container(cfg.env)), cfg.algo)
+    torch.testing.assert_close(out[0, 0], torch.full((4, 1), 0.5))
+    torch.testing.assert_close(out[0, 1], torch.full((4, 1), 0.5 + expected))
+
+
+def test_shared_settings_are_written_once():
+    shared = OmegaConf.load(CONF / "algo" / "shared.yaml")
+    for algo in ("maddpg", "mappo"):
+        own = OmegaConf.load(CONF / "algo" / f"{algo}.yaml")
+        repeated = {k for k in shared if k in own and own[k] == shared[k]}
+        assert not repeated, f"conf/algo/{algo}.yaml repeats {repeated} of shared.yaml"
+    mappo = compose_cfg("mappo", "+experiment=nca").algo
+    maddpg = compose_cfg("maddpg", "+experiment=nca").algo
+    for key in ("max_grad_norm", "incomplete_penalty", "pretrain"):
+        assert mappo[key] == maddpg[key] == shared[key]
+
+
+def test_unknown_algo_fails_at_start_naming_the_choices():
+    with pytest.raises((ConfigCompositionException, MissingConfigException), match="maddpg"):
+        compose_cfg("maddpg", "algo=masac")

@@ -1,0 +1,93 @@
+"""The shape every algorithm of the trainers has: the hooks :func:`trainers.loop.run` calls.
+
+An :class:`Algorithm` owns its networks, its TorchRL loss and its optimisers; the train loop
+owns everything else (collection, evaluation, logging, checkpoints, the run's files), so a new
+algorithm is a subclass with its hooks:
+
+* :attr:`explore` - the policy the collector runs (the actor plus exploration);
+* :attr:`actor` - the deterministic policy that is evaluated and saved (``policy.pt``), and
+  :attr:`model`, the keyword arguments that rebuild it (:func:`trainers.models.load_policy`);
+* :attr:`loss` - the TorchRL loss module (``DDPGLoss``, ``TD3Loss``, ``ClipPPOLoss``);
+* :meth:`parameter_groups` - the parameters by group, each clipped on its own;
+* :meth:`process_batch` - a collected batch as the loss reads it (the learner's reward,
+  :mod:`trainers.reward`, n-step sums or advantages);
+* :meth:`update` - learning from one batch, with :meth:`optimiser_step` for every step;
+* :meth:`checkpoint_parts`, :meth:`after_batch`, :meth:`after_pretrain`, :meth:`diagnostics`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from omegaconf import DictConfig
+from tensordict import TensorDictBase
+from torch import nn
+
+from effcov import EffectiveCoverageEnv
+
+
+class Algorithm:
+    """Base class of the trainers' algorithms (module docstring).
+
+    Args:
+        cfg (DictConfig): the run's config; ``cfg.algo`` holds the algorithm's settings.
+        env (EffectiveCoverageEnv): the training env (its specs size the networks).
+    """
+
+    explore: nn.Module
+    actor: nn.Module
+    model: dict
+    loss: nn.Module
+
+    def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
+        self.algo = cfg.algo
+        self.params = env.params
+
+    def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
+        """The trained parameters by group (``actor``, ``critic``, ``value``); each group's
+        gradient norm is clipped to ``algo.max_grad_norm`` on its own, so a critic's large
+        gradients never shrink the actor's."""
+        raise NotImplementedError
+
+    def process_batch(self, batch: TensorDictBase) -> TensorDictBase:
+        """A collected batch [n_envs, T] as the loss reads it."""
+        raise NotImplementedError
+
+    def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
+        """Learn from one collected batch [n_envs, T] (its episode metrics beside it, ``frames``
+        collected so far with it); returns scalars to log (``updates``: gradient steps)."""
+        raise NotImplementedError
+
+    def checkpoint_parts(self) -> dict:
+        """Stateful parts (``state_dict``/``load_state_dict``) to checkpoint, by name."""
+        raise NotImplementedError
+
+    def after_batch(self, frames: int) -> dict:
+        """Called once per batch after the update (exploration schedules); scalars to log."""
+        return {}
+
+    def after_pretrain(self) -> None:
+        """Called after a behaviour-cloning warm start changed :attr:`actor` (sync targets)."""
+
+    def diagnostics(self, batch: TensorDictBase) -> dict:
+        """Scalars logged at each evaluation, computed on the latest batch."""
+        return {}
+
+    def optimiser_step(
+        self,
+        total: torch.Tensor,
+        optimisers: Sequence[torch.optim.Optimizer],
+        skip: Sequence[torch.optim.Optimizer] = (),
+    ) -> None:
+        """One gradient step: zero every optimiser's gradients, back-propagate ``total``,
+        clip each of :meth:`parameter_groups` to ``algo.max_grad_norm``, then step every
+        optimiser not in ``skip`` (an actor held during a warm-up or a policy delay)."""
+        for optimiser in optimisers:
+            optimiser.zero_grad(set_to_none=True)
+        total.backward()
+        for params in self.parameter_groups().values():
+            torch.nn.utils.clip_grad_norm_(params, self.algo.max_grad_norm)
+        for optimiser in optimisers:
+            if not any(optimiser is s for s in skip):
+                optimiser.step()

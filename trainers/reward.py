@@ -1,0 +1,82 @@
+"""The learner's reward: eq. (6) plus what the algorithm adds to learn from it.
+
+The env's reward (eq. 6) is what every run logs and reports. A learner may see more
+(``algo`` settings, conf/algo/shared.yaml): potential-based shaping (:mod:`effcov.shaping`,
+which leaves the optimal policy unchanged), a penalty at an exit through the virtual boundary,
+a penalty per step with a PoI still under-covered, and a scale.
+"""
+
+from __future__ import annotations
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDictBase
+
+from effcov.keys import REWARD_KEY
+from effcov.params import TaskParams
+from effcov.shaping import ShapingWeights, shaping_term
+
+
+def boundary_penalty(algo: DictConfig, params: TaskParams) -> float:
+    """``algo.boundary_penalty``, or where it is null ``p* / (1 - gamma)``: the discounted value
+    of staying disconnected for ever, so that leaving W is no escape from the connectivity
+    penalty (0 under NCA).
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> from effcov.params import TaskParams
+        >>> algo = OmegaConf.create({"boundary_penalty": None, "gamma": 0.95})
+        >>> round(boundary_penalty(algo, TaskParams(connectivity_penalty=-1.0)), 9)
+        -20.0
+        >>> boundary_penalty(algo, TaskParams(connectivity_penalty=0.0))
+        0.0
+    """
+    if algo.boundary_penalty is not None:
+        return float(algo.boundary_penalty)
+    return params.connectivity_penalty / (1.0 - algo.gamma)
+
+
+def learner_reward(batch: TensorDictBase, params: TaskParams, algo: DictConfig) -> torch.Tensor:
+    """The reward the learner sees [*B, N, 1], by ``algo``'s ``shaping``, ``boundary_penalty``,
+    ``incomplete_penalty`` and ``reward_scale`` (:func:`shaped_reward`). The logged and reported
+    reward stays eq. (6)."""
+    reward = shaped_reward(
+        batch,
+        params,
+        OmegaConf.to_container(algo.shaping),
+        algo.gamma,
+        boundary_penalty=boundary_penalty(algo, params),
+        incomplete_penalty=algo.incomplete_penalty,
+    )
+    return algo.reward_scale * reward
+
+
+def shaped_reward(
+    batch: TensorDictBase,
+    params: TaskParams,
+    weights: dict,
+    gamma: float,
+    boundary_penalty: float = 0.0,
+    incomplete_penalty: float = 0.0,
+) -> torch.Tensor:
+    """Eq. (6) [*B, N, 1], plus the potential-based shaping term of ``weights``
+    (:mod:`effcov.shaping`), plus ``boundary_penalty`` at a step that leaves the virtual
+    boundary, plus ``incomplete_penalty`` at every step that ends with a PoI under-covered.
+
+    Neither penalty is potential-based: each changes the learner's task on purpose.
+    ``boundary_penalty`` makes leaving cost what it says (``p* / (1 - gamma)``, the value of
+    staying disconnected for ever, makes an exit no escape from the connectivity penalty);
+    ``incomplete_penalty`` makes every step before the last PoI is covered cost the same, so
+    the learner hurries to complete (eq. 6 pays the last PoI only 1/M of the coverage reward,
+    min-steps counts it whole)."""
+    reward = batch.get(("next", *REWARD_KEY))
+    weights = ShapingWeights(**weights)
+    if weights.any():
+        reward = reward + shaping_term(batch, params, weights, gamma).unsqueeze(-2)
+    if boundary_penalty:
+        hit = batch.get(("next", "boundary_hit")).to(reward.dtype).unsqueeze(-2)  # [*B, 1, 1]
+        reward = reward + boundary_penalty * hit
+    if incomplete_penalty:
+        open_ = batch.get(("next", "coverage_rate")) < 1.0  # [*B, 1]
+        reward = reward + incomplete_penalty * open_.to(reward.dtype).unsqueeze(-2)
+    return reward
