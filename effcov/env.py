@@ -50,8 +50,8 @@ class EffectiveCoverageEnv(EnvBase):
             the defaults), validated at construction (``ValueError`` names the parameter).
 
     Actions outside [-1, 1] are clipped; a NaN or infinite action raises ``ValueError``
-    naming the env and agent. Keys under ``next`` also hold ``lambda2`` [B, 1] (float32 of
-    the exact float64 value), ``connected`` [B, 1], ``boundary_hit`` [B, 1] and
+    naming the env and agent. Keys under ``next`` also hold ``connected`` [B, 1], ``lambda2``
+    [B, 1] (float32 of the exact float64 value; for N > 6 only with ``report_lambda2``), ``boundary_hit`` [B, 1] and
     ``coverage_rate`` [B, 1] (M*/M after the move).
 
     ``reset`` with a tensordict holding ``("agents", "position")`` and/or
@@ -97,6 +97,7 @@ class EffectiveCoverageEnv(EnvBase):
         self._bounds = (centre - half, centre + half)
         self._pairs = geometry.pair_indices(p.n_agents, self.device)
         self._use_table = 2 <= p.n_agents <= geometry.LOOKUP_MAX_AGENTS
+        self._report_lambda2 = p.n_agents <= geometry.LOOKUP_MAX_AGENTS or p.report_lambda2
         if self._use_table:
             self._lambda2_table = geometry.lambda2_table(p.n_agents, self.device).float()
             self._edge_weights = (
@@ -142,12 +143,13 @@ class EffectiveCoverageEnv(EnvBase):
             step_count=Bounded(
                 0, self.params.max_steps, (b, 1), dtype=torch.int64, device=self.device
             ),
-            lambda2=Unbounded((b, 1), device=self.device),
             connected=flag(),
             boundary_hit=flag(),
             coverage_rate=Bounded(0.0, 1.0, (b, 1), device=self.device),
             shape=bs,
         )
+        if self._report_lambda2:
+            self.observation_spec["lambda2"] = Unbounded((b, 1), device=self.device)
         self.action_spec = Composite(
             agents=Composite(
                 action=Bounded(-1.0, 1.0, (b, n, 2), device=self.device), shape=(b, n)
@@ -320,8 +322,10 @@ class EffectiveCoverageEnv(EnvBase):
         quality = geometry.sensing_quality_(l2, p.sensing_radius, p.peak_sensing)
         return quality.sum(0).mul_(p.dt / k)
 
-    def _connectivity(self, xy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """lambda2 [B, 1] (float32) and connected [B, 1] of agents laid out [2, N, B]."""
+    def _connectivity(self, xy: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
+        """lambda2 [B, 1] (float32; None where not reported) and connected [B, 1] of agents
+        laid out [2, N, B]. Above the lookup table's size, without ``report_lambda2``, the
+        flag comes from a graph search (:func:`effcov.geometry.graph_connected`)."""
         n = self.n_agents
         if n == 1:
             lam = torch.zeros(self.n_envs, 1, device=self.device)
@@ -334,6 +338,8 @@ class EffectiveCoverageEnv(EnvBase):
             lam = self._lambda2_table[code].unsqueeze(-1)
         else:
             adj = geometry.adjacency(xy.permute(2, 1, 0), self.params.comm_range)
+            if not self._report_lambda2:
+                return None, geometry.graph_connected(adj).unsqueeze(-1)
             lam = geometry.lambda2_eig(adj).float().unsqueeze(-1)
         return lam, geometry.is_connected(lam, n)
 
@@ -358,7 +364,7 @@ class EffectiveCoverageEnv(EnvBase):
             "poi_position": poi_pos,
             "coverage": coverage.t(),
             "state": torch.cat(state, 0).t(),  # (x_0, y_0, x_1, ...), E_j, (PoIs)
-            "lambda2": lam,
+            **({} if lam is None else {"lambda2": lam}),
             "connected": connected,
             "coverage_rate": (n_covered / self.n_pois).unsqueeze(-1),
         }

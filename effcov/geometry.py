@@ -8,6 +8,8 @@ A_ik = 1 iff i != k and ||x_i - x_k|| <= R, with L = D - A. For up to
 :data:`LOOKUP_MAX_AGENTS` agents, lambda2 is read from a table holding the exact (float64)
 value for every one of the 2^(N(N-1)/2) possible graphs, so a step costs one gather instead of
 a batched eigen-decomposition; above that it falls back to ``torch.linalg.eigvalsh`` in float64.
+Where only the flag is needed, :func:`graph_connected` decides it exactly by a batched graph
+search (no eigenvalues): the env's route for teams above the table's size.
 """
 
 from __future__ import annotations
@@ -148,3 +150,34 @@ def is_connected(lambda2_value: torch.Tensor, n_agents: int) -> torch.Tensor:
     if n_agents == 1:
         return torch.ones_like(lambda2_value, dtype=torch.bool)
     return lambda2_value > CONNECTED_TOL
+
+
+def graph_connected(adj: torch.Tensor) -> torch.Tensor:
+    """Whether each graph ``adj`` (bool [..., N, N], symmetric) is connected: bool [...].
+
+    A breadth-first search from node 0, batched: each round adds the neighbours of the last
+    frontier (one batched boolean reduction), until no graph's frontier grows (at most
+    N - 1 rounds, as many as the largest graph distance from node 0). Exactly the test
+    ``lambda2 > CONNECTED_TOL`` (a connected graph on N <= 64 nodes has lambda2 >= 2(1 -
+    cos(pi / N)) > 2e-3), at O(N^2) per round instead of an eigen-decomposition.
+
+    Examples:
+        >>> import torch
+        >>> path = torch.tensor([[0, 1, 0], [1, 0, 1], [0, 1, 0]], dtype=torch.bool)
+        >>> graph_connected(torch.stack([path, torch.eye(3, dtype=torch.bool)])).tolist()
+        [True, False]
+    """
+    n = adj.shape[-1]
+    if n == 1:
+        return torch.ones(adj.shape[:-2], dtype=torch.bool, device=adj.device)
+    a = adj.flatten(0, -3) if adj.ndim > 2 else adj.unsqueeze(0)  # [B, N, N]
+    seen = torch.zeros(a.shape[:-1], dtype=torch.bool, device=adj.device)  # [B, N]
+    seen[:, 0] = True
+    frontier = seen
+    for _ in range(n - 1):
+        reached = (a & frontier.unsqueeze(-1)).any(-2)  # a neighbour of the frontier
+        frontier = reached & ~seen
+        if not frontier.any():
+            break
+        seen = seen | frontier
+    return seen.all(-1).view(adj.shape[:-2])

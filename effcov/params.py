@@ -35,7 +35,8 @@ class TaskParams:
     :data:`OBSERVATION_PRESETS` or a list of :data:`OBSERVATION_FEATURES`), ``n_nearest_pois``
     (K of ``pois_nearest``), ``perception_radius`` (of ``pois_in_radius``), ``state``,
     ``agent_init``, ``poi_layout`` (``fixed``: one layout drawn from ``poi_seed``),
-    ``coverage_substeps`` K, ``terminate_on_full_coverage``.
+    ``coverage_substeps`` K, ``terminate_on_full_coverage``, ``report_lambda2`` (lambda2 in the
+    output above 6 agents, by ``eigvalsh``: slow; ``connected`` is always exact).
     """
 
     n_agents: int = 4
@@ -62,6 +63,7 @@ class TaskParams:
     poi_seed: int = 0
     coverage_substeps: int = 1
     terminate_on_full_coverage: bool = False
+    report_lambda2: bool = False
 
     def __post_init__(self) -> None:
         self.validate()
@@ -149,6 +151,8 @@ class TaskParams:
                 f"terminate_on_full_coverage={self.terminate_on_full_coverage!r} must be a bool."
             )
         _check_int("poi_seed", self.poi_seed, minimum=0)
+        if not isinstance(self.report_lambda2, bool):
+            raise ValueError(f"report_lambda2={self.report_lambda2!r} must be a bool.")
 
 
 POLICY_INTERFACE = (

@@ -1023,3 +1023,24 @@ def test_state_holds_agent_positions_then_coverage_then_optionally_pois():
     np.testing.assert_allclose(state[10:], OBS_POIS.reshape(-1), rtol=1e-6)
     nxt = _hand_layout_env("position")
     assert nxt["state"].shape == (1, 10)
+
+
+@pytest.mark.parametrize("n_agents", [8, 16])
+def test_large_teams_report_connected_by_graph_search_and_lambda2_on_request(n_agents):
+    kw = dict(n_envs=64, seed=3, n_agents=n_agents, agent_init="connected", max_steps=15)
+    fast, full = EffectiveCoverageEnv(**kw), EffectiveCoverageEnv(**kw, report_lambda2=True)
+    assert "lambda2" not in fast.observation_spec.keys()
+    policy = lambda td: td.set(("agents", "action"), torch.rand(64, n_agents, 2) * 2 - 1)  # noqa: E731
+    torch.manual_seed(0)
+    a = fast.rollout(15, policy, break_when_any_done=False)
+    torch.manual_seed(0)
+    b = full.rollout(15, policy, break_when_any_done=False)
+    assert torch.equal(a["next", "connected"], b["next", "connected"])
+    assert torch.equal(b["next", "connected"], b["next", "lambda2"] > 1e-6)
+    assert 0 < a["next", "connected"].float().mean() < 1  # both outcomes occur
+    torch.testing.assert_close(a["next", "agents", "reward"], b["next", "agents", "reward"])
+
+
+def test_report_lambda2_must_be_a_bool():
+    with pytest.raises(ValueError, match="report_lambda2"):
+        EffectiveCoverageEnv(n_envs=1, report_lambda2="yes")

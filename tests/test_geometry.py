@@ -288,3 +288,30 @@ def test_connected_threshold_is_strictly_above_1e_minus_6():
     lam = torch.tensor([0.0, -1e-12, 1e-7, 1e-6, 2e-6, 0.27], dtype=torch.float64)
     assert is_connected(lam, 4).tolist() == [False, False, False, False, True, True]
     assert is_connected(lam, 1).all()
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 7, 16, 33, 64])
+def test_graph_search_connected_equals_lambda2_test_and_networkx(n):
+    gen = torch.Generator().manual_seed(n)
+    # side chosen so that about half of the range graphs are connected at each size
+    side = 2.0 * math.sqrt(n) * (0.85 if n < 10 else 0.62)
+    positions = torch.rand(300, n, 2, generator=gen, dtype=torch.float64) * side
+    adj = adjacency(positions, 2.0)
+    fast = geometry.graph_connected(adj)
+    slow = is_connected(lambda2_eig(adj), n)
+    assert torch.equal(fast, slow)
+    for b in range(0, 300, 7):
+        graph = nx.from_numpy_array(adj[b].numpy().astype(np.int64))
+        assert bool(fast[b]) == nx.is_connected(graph)
+    if n > 2:
+        assert 0.05 < fast.float().mean() < 0.95  # both outcomes are tested
+
+
+def test_graph_search_handles_chains_as_long_as_the_team():
+    n = 40
+    path = torch.zeros(n, n, dtype=torch.bool)
+    idx = torch.arange(n - 1)
+    path[idx, idx + 1] = path[idx + 1, idx] = True
+    cut = path.clone()
+    cut[n - 2, n - 1] = cut[n - 1, n - 2] = False  # the far end alone
+    assert geometry.graph_connected(torch.stack([path, cut])).tolist() == [True, False]
