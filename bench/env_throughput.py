@@ -11,9 +11,9 @@ keeps stepping past T), so the rows time the step alone.
 
 Rows: the paper preset at 1 to 16384 envs, then 1024 envs with more PoIs M and with more
 agents N (N > 6 leaves the exact lambda2 lookup table: the connected flag then comes from a
-batched graph search, and the ``+lambda2`` rows add ``eigvalsh`` for ``report_lambda2``). Columns: env-steps/s
-(n_envs x steps / s), microseconds per ``step`` call, and nanoseconds per env-step per N*M
-agent-PoI pair (the sensing work's unit).
+batched graph search, and the ``+lambda2`` rows add ``eigvalsh`` for ``report_lambda2``).
+Columns: env-steps/s (n_envs x steps / s), microseconds per ``step`` call, and nanoseconds per
+env-step per N*M agent-PoI pair (the sensing work's unit).
 
 Usage::
 
