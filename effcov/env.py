@@ -51,8 +51,8 @@ class EffectiveCoverageEnv(EnvBase):
 
     Actions outside [-1, 1] are clipped; a NaN or infinite action raises ``ValueError``
     naming the env and agent. Keys under ``next`` also hold ``connected`` [B, 1], ``lambda2``
-    [B, 1] (float32 of the exact float64 value; for N > 6 only with ``report_lambda2``), ``boundary_hit`` [B, 1] and
-    ``coverage_rate`` [B, 1] (M*/M after the move).
+    [B, 1] (float32 of the exact float64 value; for N > 6 only with ``report_lambda2``),
+    ``boundary_hit`` [B, 1] and ``coverage_rate`` [B, 1] (M*/M after the move).
 
     ``reset`` with a tensordict holding ``("agents", "position")`` and/or
     ``("pois", "position")`` starts from that layout (for the envs in ``_reset`` if given);
