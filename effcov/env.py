@@ -148,6 +148,8 @@ class EffectiveCoverageEnv(EnvBase):
             coverage_rate=Bounded(0.0, 1.0, (b, 1), device=self.device),
             shape=bs,
         )
+        if self.params.poi_speed > 0:
+            self.observation_spec["pois", "velocity"] = Unbounded((b, m, 2), device=self.device)
         if self._report_lambda2:
             self.observation_spec["lambda2"] = Unbounded((b, 1), device=self.device)
         self.action_spec = Composite(
@@ -199,6 +201,11 @@ class EffectiveCoverageEnv(EnvBase):
             return _batch_last(self._fixed_pois.expand(self.n_envs, -1, -1)).permute(2, 1, 0)
         return self._rand(2, self.n_pois, self.n_envs).permute(2, 1, 0) * self.params.workspace_size
 
+    def _sample_poi_velocity(self) -> torch.Tensor:
+        """Each PoI's velocity [B, M, 2]: ``poi_speed`` in a uniform random direction."""
+        angle = self._rand(self.n_envs, self.n_pois) * (2 * math.pi)
+        return torch.stack([angle.cos(), angle.sin()], -1) * self.params.poi_speed
+
     def _reset(self, tensordict: TensorDictBase | None = None, set_state: bool = False, **kwargs):
         # a running episode's state (it has step_count) is honoured only with set_state=True
         given = None
@@ -212,6 +219,14 @@ class EffectiveCoverageEnv(EnvBase):
             )
         agents = self._sample_agents() if agents is None else self._check_layout(agents, "agents")
         pois = self._sample_pois() if pois is None else self._check_layout(pois, "pois")
+        velocity = None
+        if self.params.poi_speed > 0:
+            given_velocity = given.get(("pois", "velocity"), None) if given is not None else None
+            velocity = (
+                self._sample_poi_velocity()
+                if given_velocity is None
+                else given_velocity.to(self.device, torch.float32).clone()
+            )
         out = self._observe(
             _batch_last(agents),
             _batch_last(pois),
@@ -225,6 +240,8 @@ class EffectiveCoverageEnv(EnvBase):
             terminated=zeros.clone(),
             truncated=zeros.clone(),
         )
+        if velocity is not None:
+            out["poi_velocity"] = velocity
         return self._pack(out)
 
     def _check_layout(self, value: torch.Tensor, group: str) -> torch.Tensor:
@@ -243,12 +260,15 @@ class EffectiveCoverageEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get(ACTION_KEY)
         self._check_action(action)
+        moving = self.params.poi_speed > 0
+        velocity = (_batch_last(tensordict.get(("pois", "velocity"))),) if moving else ()
         out = self._advance(
             _batch_last(tensordict.get(AGENT_POSITION_KEY)),
             _batch_last(action),
             _batch_last(tensordict.get(POI_POSITION_KEY)),
             tensordict.get(COVERAGE_KEY).t(),
             tensordict.get("step_count"),
+            *velocity,
         )
         return self._pack(out)
 
@@ -259,13 +279,19 @@ class EffectiveCoverageEnv(EnvBase):
         pois: torch.Tensor,
         coverage: torch.Tensor,
         step_count: torch.Tensor,
+        velocity: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
         """One step on batch-last tensors: agents [2, N, B], action [2, N, B], PoIs [2, M, B],
-        coverage [M, B], step_count [B, 1]. Returns the output tensors by key."""
+        coverage [M, B], step_count [B, 1] (and the PoIs' velocity [2, M, B] if they move).
+        Returns the output tensors by key."""
         p = self.params
+        if velocity is not None:  # the PoIs move first; the agents sense them where they went
+            pois, velocity = _reflect(pois + velocity * p.dt, velocity, p.workspace_size)
         new_xy = xy + action_to_displacement(action, p, dim=0)
         coverage = coverage + self._coverage_increment(xy, new_xy, pois)
         out = self._observe(new_xy, pois, coverage)
+        if velocity is not None:
+            out["poi_velocity"] = velocity.permute(2, 1, 0)
         step_count = step_count + 1
         lo, hi = self._bounds
         boundary_hit = ((new_xy.amin((0, 1)) < lo) | (new_xy.amax((0, 1)) > hi)).unsqueeze(-1)
@@ -376,6 +402,8 @@ class EffectiveCoverageEnv(EnvBase):
         if "reward" in out:
             agents["reward"] = out.pop("reward")
         pois = {"position": out.pop("poi_position"), "coverage": out.pop("coverage")}
+        if "poi_velocity" in out:
+            pois["velocity"] = out.pop("poi_velocity")
         out["agents"] = TensorDict._new_unsafe(
             agents, batch_size=torch.Size((b, n)), device=self.device
         )
@@ -383,6 +411,16 @@ class EffectiveCoverageEnv(EnvBase):
             pois, batch_size=torch.Size((b, m)), device=self.device
         )
         return TensorDict._new_unsafe(out, batch_size=torch.Size((b,)), device=self.device)
+
+
+def _reflect(
+    position: torch.Tensor, velocity: torch.Tensor, size: float
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Positions folded back into [0, size] (one reflection: a step is shorter than ``size``)
+    and the velocity components reversed where they reflected."""
+    low, high = position < 0, position > size
+    position = torch.where(low, -position, torch.where(high, 2 * size - position, position))
+    return position, torch.where(low | high, -velocity, velocity)
 
 
 def _batch_last(x: torch.Tensor) -> torch.Tensor:

@@ -36,7 +36,9 @@ class TaskParams:
     (K of ``pois_nearest``), ``perception_radius`` (of ``pois_in_radius``), ``state``,
     ``agent_init``, ``poi_layout`` (``fixed``: one layout drawn from ``poi_seed``),
     ``coverage_substeps`` K, ``terminate_on_full_coverage``, ``report_lambda2`` (lambda2 in the
-    output above 6 agents, by ``eigvalsh``: slow; ``connected`` is always exact).
+    output above 6 agents, by ``eigvalsh``: slow; ``connected`` is always exact), ``poi_speed``
+    (moving PoIs: each moves at that speed in a direction drawn at reset, reflecting off W's
+    edges, before the agents move and sense; 0 is the paper's static PoIs).
     """
 
     n_agents: int = 4
@@ -64,6 +66,7 @@ class TaskParams:
     coverage_substeps: int = 1
     terminate_on_full_coverage: bool = False
     report_lambda2: bool = False
+    poi_speed: float = 0.0
 
     def __post_init__(self) -> None:
         self.validate()
@@ -151,6 +154,12 @@ class TaskParams:
                 f"terminate_on_full_coverage={self.terminate_on_full_coverage!r} must be a bool."
             )
         _check_int("poi_seed", self.poi_seed, minimum=0)
+        _check_real("poi_speed", self.poi_speed)
+        if not 0 <= self.poi_speed * self.dt < self.workspace_size:
+            raise ValueError(
+                f"poi_speed={self.poi_speed!r} must be >= 0 and move a PoI less than "
+                f"workspace_size={self.workspace_size} per step (dt={self.dt})."
+            )
         if not isinstance(self.report_lambda2, bool):
             raise ValueError(f"report_lambda2={self.report_lambda2!r} must be a bool.")
 

@@ -1044,3 +1044,59 @@ def test_large_teams_report_connected_by_graph_search_and_lambda2_on_request(n_a
 def test_report_lambda2_must_be_a_bool():
     with pytest.raises(ValueError, match="report_lambda2"):
         EffectiveCoverageEnv(n_envs=1, report_lambda2="yes")
+
+
+def test_moving_pois_stay_in_w_move_at_poi_speed_and_reflect_off_its_edges():
+    speed = 0.3
+    env = EffectiveCoverageEnv(n_envs=32, seed=5, poi_speed=speed, agent_init="connected")
+    hover = torch.tensor([0.0, -1.0]).expand(32, 4, 2)  # polar: distance 0
+    td = env.rollout(120, lambda td: td.set(("agents", "action"), hover), break_when_any_done=False)
+    pos = torch.cat([td["pois", "position"][:, :1], td["next", "pois", "position"]], 1)
+    vel = torch.cat([td["pois", "velocity"][:, :1], td["next", "pois", "velocity"]], 1)
+    assert pos.min() >= 0 and pos.max() <= env.params.workspace_size
+    torch.testing.assert_close(vel.norm(dim=-1), torch.full(vel.shape[:-1], speed))
+    step = pos[:, 1:] - pos[:, :-1]
+    straight = (vel[:, 1:] == vel[:, :-1]).all(-1)  # no reflection in this step
+    torch.testing.assert_close(step[straight], vel[:, :-1][straight] * env.params.dt)
+    # a reflection reverses the component that crossed an edge and keeps the other
+    flipped = (vel[:, 1:] == -vel[:, :-1]) & (vel[:, :-1] != 0)
+    assert flipped.any() and ((vel[:, 1:] == vel[:, :-1]) | flipped).all()
+
+
+def test_reflection_off_an_edge_by_hand():
+    from effcov.env import _reflect
+
+    # x = 9.9 moving +0.3 reaches 10.2: folded back to 10 - 0.2 = 9.8, heading -x
+    out, v = _reflect(torch.tensor([10.2, 5.0]), torch.tensor([0.3, 0.1]), 10.0)
+    torch.testing.assert_close(out, torch.tensor([9.8, 5.0]))
+    torch.testing.assert_close(v, torch.tensor([-0.3, 0.1]))
+    out, v = _reflect(torch.tensor([-0.1, 5.0]), torch.tensor([-0.3, 0.1]), 10.0)
+    torch.testing.assert_close(out, torch.tensor([0.1, 5.0]))
+    torch.testing.assert_close(v, torch.tensor([0.3, 0.1]))
+
+
+def test_coverage_accumulates_on_a_moving_poi_under_an_agent_that_follows_it():
+    env = EffectiveCoverageEnv(
+        n_envs=1, seed=0, n_agents=1, n_pois=1, poi_speed=0.5, action_mode="cartesian"
+    )
+    layout = {
+        "agents": {"position": torch.tensor([[[2.0, 5.0]]])},
+        "pois": {"position": torch.tensor([[[2.0, 5.0]]])},
+    }
+    td = env.reset(TensorDict(layout, [1]))
+    for _ in range(4):
+        # the PoI moves by v dt, the agent too, and senses it at distance 0 (M_p dt = 1)
+        td["agents", "action"] = td["pois", "velocity"].clone() / env.params.max_distance
+        td = step_mdp(env.step(td))
+        torch.testing.assert_close(td["agents", "position"], td["pois", "position"])
+    assert td["pois", "coverage"].item() == pytest.approx(4.0)
+
+
+def test_static_pois_keep_the_spec_without_velocity():
+    assert ("pois", "velocity") not in EffectiveCoverageEnv(n_envs=1).observation_spec.keys(True)
+
+
+@pytest.mark.parametrize("speed", [-0.1, float("nan"), float("inf"), 10.0])
+def test_bad_poi_speed_raises_naming_it(speed):
+    with pytest.raises(ValueError, match="poi_speed"):
+        EffectiveCoverageEnv(n_envs=1, poi_speed=speed)
