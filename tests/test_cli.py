@@ -230,3 +230,44 @@ def test_policy_files_from_run_folders_of_the_same_name_keep_apart(tmp_path):
         save_policy(files[-1], make_actor(env, **model), trained, model)
     cfg = compose_cfg("evaluate", *TINY_EVAL, f"compare=[{files[0]},{files[1]}]")
     assert list(evaluate(cfg, tmp_path / "eval")["results"]) == ["0_cca", "sweep_b/0_cca"]
+
+
+def test_a_sweep_runs_end_to_end_through_submitit(tmp_path):
+    """The SLURM launcher's path (submitit), on the local executor: a two-job sweep."""
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    import subprocess
+    import sys
+
+    tiny = [
+        "algo.n_envs=4",
+        "env.max_steps=10",
+        "algo.total_frames=40",
+        "algo.updates_per_batch=2",
+        "algo.batch_size=16",
+        "algo.hidden_units=16",
+        "eval.episodes=2",
+        "eval.final_episodes=2",
+        "eval.every_frames=40",
+        "checkpoint.every_frames=40",
+        "logger=none",
+        "progress=false",
+        "threads=1",
+    ]
+    cmd = [
+        sys.executable,
+        "-m",
+        "trainers.maddpg",
+        "-m",
+        "hydra/launcher=slurm_local",
+        "+experiment=cca",
+        "seed=0,1",
+        f"hydra.sweep.dir={tmp_path}",
+        *tiny,
+    ]
+    done = subprocess.run(cmd, cwd=CONF.parent, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    summaries = sorted(tmp_path.glob("*_cca/summary.json"))
+    assert [p.parent.name for p in summaries] == ["0_cca", "1_cca"]
+    seeds = [json.loads(p.read_text())["seed"] for p in summaries]
+    assert seeds == [0, 1]
+    assert list(tmp_path.glob(".submitit/*/*_log.out"))  # submitit ran the jobs
