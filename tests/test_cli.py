@@ -12,7 +12,7 @@ from hydra import compose, initialize_config_dir
 
 from effcov.evaluation import compare, evaluate_policy
 from trainers.evaluate import build_policy, evaluate
-from trainers.report import report
+from trainers.report import load_run, report
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 TINY_EVAL = ["episodes=6", "env.max_steps=15", "gif_episodes=1"]
@@ -128,6 +128,11 @@ def _fake_run(
     for metric in ("return", "coverage_rate", "min_steps", "connection_rate"):
         rows = "\n".join(f"{10 * (i + 1)},{coverage * i}" for i in range(5))
         (scalars / f"{metric}.csv").write_text(rows + "\n")
+    for group, metrics in (("eval", ("coverage_rate", "connection_rate")), ("time", ("wall_s",))):
+        (folder / experiment / "scalars" / group).mkdir()
+        for metric in metrics:
+            rows = "\n".join(f"{100 * (i + 1)},{coverage * i}" for i in range(3))
+            (folder / experiment / "scalars" / group / f"{metric}.csv").write_text(rows + "\n")
 
 
 def test_report_draws_figures_and_tables_matching_its_inputs(tmp_path):
@@ -148,9 +153,17 @@ def test_report_draws_figures_and_tables_matching_its_inputs(tmp_path):
 def test_report_keeps_algorithms_apart(tmp_path):
     _fake_run(tmp_path / "a", "cca", 0, 0.2, algorithm="maddpg")
     _fake_run(tmp_path / "b", "cca", 0, 0.8, algorithm="mappo")
-    groups = report([tmp_path], tmp_path / "out")["groups"]
+    result = report([tmp_path], tmp_path / "out")
+    groups = result["groups"]
     assert groups["maddpg cca"]["coverage_rate"]["mean"] == pytest.approx(0.2)
     assert groups["mappo cca"]["coverage_rate"]["mean"] == pytest.approx(0.8)
+    # both algorithms' test curves on one plot, against frames and against wall time
+    assert {"learning_frames.png", "learning_wall.png"} <= set(result["figures"])
+    run = load_run(tmp_path / "b")
+    frames, coverage = run["eval_by_frames"]["coverage_rate"]
+    wall, same = run["eval_by_wall"]["coverage_rate"]
+    assert frames.tolist() == [100, 200, 300] and coverage.tolist() == pytest.approx([0, 0.8, 1.6])
+    assert wall.tolist() == pytest.approx([0.0, 0.8, 1.6]) and same.tolist() == coverage.tolist()
 
 
 def test_report_without_runs_says_so(tmp_path):

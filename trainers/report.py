@@ -8,6 +8,9 @@ folders holding runs. It writes, in the paper's layout:
 * ``fig3_training.png``: reward, coverage rate, min-steps, connection rate against episodes,
   one line per experiment with the band between its seeds (paper Fig. 3 a-d);
 * ``fig4_test.png``: final-test coverage and connection rate per experiment (Fig. 4);
+* ``learning_frames.png`` and ``learning_wall.png``: the evaluations' coverage and connection
+  rate during training against frames and against wall time, one line per group (MADDPG and
+  MAPPO side by side when the folders hold both);
 * ``fig2_<key>.png``: final rates against any swept hyper-parameter (Fig. 2 a/b);
 * ``report.md``: one row per run and one per group (mean over seeds).
 
@@ -39,6 +42,7 @@ CURVES = (
     ("min_steps", "min-steps"),
     ("connection_rate", "connection rate"),
 )
+EVAL_CURVES = (("coverage_rate", "test coverage rate"), ("connection_rate", "test connection rate"))
 IGNORED_OVERRIDES = (
     "seed",
     "+experiment",
@@ -75,12 +79,23 @@ def load_run(run: Path) -> dict:
         for path in run.glob(f"*/scalars/train/{metric}.csv"):
             frames, values = _read_csv(path)
             curves_[metric] = (frames / max_steps, values)  # one episode per env per T frames
+    by_frames, by_wall = {}, {}
+    walls = list(run.glob("*/scalars/time/wall_s.csv"))
+    for metric, _ in EVAL_CURVES:
+        for path in run.glob(f"*/scalars/eval/{metric}.csv"):
+            frames, values = _read_csv(path)
+            by_frames[metric] = (frames, values)
+            if walls:
+                wall_frames, wall_s = _read_csv(walls[0])
+                by_wall[metric] = (np.interp(frames, wall_frames, wall_s), values)
     return {
         "path": run,
         "summary": summary,
         "config": config,
         "overrides": overrides or [],
         "curves": curves_,
+        "eval_by_frames": by_frames,
+        "eval_by_wall": by_wall,
         "experiment": summary.get("experiment", config.get("experiment_name", run.name)),
         "algorithm": summary.get("algorithm", "maddpg"),
     }
@@ -162,6 +177,14 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
         written.append("fig3_training.png")
     bar_chart(groups, out / "fig4_test.png", title="final 100-episode test")
     written.append("fig4_test.png")
+    for key, name, xlabel in (
+        ("eval_by_frames", "learning_frames.png", "frames"),
+        ("eval_by_wall", "learning_wall.png", "wall time (s)"),
+    ):
+        if any(r[key] for r in runs):
+            series = {g: [r[key] for r in rs] for g, rs in by_experiment.items()}
+            curves(series, out / name, EVAL_CURVES, xlabel=xlabel)
+            written.append(name)
     for key in swept:
         points = defaultdict(list)
         for run in runs:
