@@ -4,6 +4,7 @@ defaults:
   - maddpg_schema        # typed schema (trainers/config.py): typos fail at start
   - env: team_cartesian  # the task: conf/env/*.yaml (paper: the paper's interface)
   - algo: maddpg         # learning hyper-parameters
+  - model: mlp           # mlp | set (entity networks for any N and M)
   - logger: csv          # csv | wandb | none
   - common               # eval, checkpoint and run-folder settings (conf/common.yaml)
   - _self_

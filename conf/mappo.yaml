@@ -4,6 +4,7 @@ defaults:
   - mappo_schema         # typed schema (trainers/config.py): typos fail at start
   - env: team            # the task: conf/env/*.yaml (paper: the paper's interface)
   - algo: mappo          # learning hyper-parameters
+  - model: mlp           # mlp | set (entity networks for any N and M)
   - logger: csv          # csv | wandb | none
   - common               # seed, eval, checkpoint and run-folder settings (conf/common.yaml)
   - _self_

@@ -95,6 +95,13 @@ class MAPPOConfig(AlgoConfig):
 
 
 @dataclass
+class ModelConfig:
+    """The networks' architecture (conf/model): ``mlp`` or ``set``."""
+
+    architecture: str = MISSING
+
+
+@dataclass
 class LoggerConfig:
     """Where metrics go: ``backend`` is ``csv``, ``wandb`` or ``none``."""
 
@@ -130,6 +137,7 @@ class TrainConfig:
 
     env: TaskParams = field(default_factory=TaskParams)
     algo: MADDPGConfig = field(default_factory=MADDPGConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)

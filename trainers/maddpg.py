@@ -113,16 +113,16 @@ class MADDPGLearner(Algorithm):
                 "agent_sum, agent_sum_joint or observations): TD3Loss's actor loss passes the "
                 "critic only the actor's inputs and outputs, not the state."
             )
-        self.model = {
-            "family": "maddpg",
+        architecture = cfg.model.architecture
+        actor_args = {
             "hidden_units": algo.hidden_units,
             "depth": algo.depth,
             "share_params": algo.share_actor,
             "offset_scale": algo.offset_scale,
+            "architecture": architecture,
         }
-        self.actor = make_actor(
-            env, algo.hidden_units, algo.depth, algo.share_actor, algo.offset_scale
-        )
+        self.model = {"family": "maddpg", **actor_args}
+        self.actor = make_actor(env, **actor_args)
         critic = make_critic(
             env,
             algo.hidden_units,
@@ -130,6 +130,7 @@ class MADDPGLearner(Algorithm):
             algo.share_critic,
             algo.critic_input,
             algo.offset_scale,
+            architecture,
         )
         self.noise = AdditiveGaussianModule(
             spec=env.full_action_spec_unbatched[ACTION_KEY],

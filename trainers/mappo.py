@@ -61,27 +61,24 @@ class MAPPOLearner(Algorithm):
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
         super().__init__(cfg, env)
         algo = self.algo
-        self.model = {
-            "family": "mappo",
+        architecture = cfg.model.architecture
+        actor_args = {
             "hidden_units": algo.hidden_units,
             "depth": algo.depth,
             "share_params": algo.share_actor,
             "init_scale": algo.init_scale,
             "min_scale": algo.min_scale,
+            "architecture": architecture,
         }
-        self.actor = make_stochastic_actor(
-            env,
-            algo.hidden_units,
-            algo.depth,
-            algo.share_actor,
-            init_scale=algo.init_scale,
-            min_scale=algo.min_scale,
-        )
+        self.model = {"family": "mappo", **actor_args}
+        self.actor = make_stochastic_actor(env, **actor_args)
         self.explore = self.actor  # samples in the collector, tanh(loc) in evaluation
         self.spread = next(
             m for m in self.actor.modules() if isinstance(m, AddStateIndependentNormalScale)
         )
-        value = make_team_value(env, algo.critic_hidden_units, algo.depth, algo.critic_input)
+        value = make_team_value(
+            env, algo.critic_hidden_units, algo.depth, algo.critic_input, architecture
+        )
         self.loss = ClipPPOLoss(
             self.actor,
             value,

@@ -43,10 +43,25 @@ from effcov.keys import (
     VALUE_KEY,
 )
 from effcov.observations import observation_scale, state_scale
+from trainers.set_models import SetActorNet, SetSumQ, SetTeamValue, check_entities
+
+ARCHITECTURES = ("mlp", "set")
+"""``model.architecture``: flat MLPs on the whole observation, or entity (set) networks
+(:mod:`trainers.set_models`) whose weights run on any N and M."""
+
+
+def _check_architecture(architecture: str) -> None:
+    if architecture not in ARCHITECTURES:
+        raise ValueError(f"model.architecture={architecture!r} is not one of {ARCHITECTURES}.")
 
 
 def make_actor(
-    env, hidden_units: int, depth: int, share_params: bool, offset_scale: float | None = None
+    env,
+    hidden_units: int,
+    depth: int,
+    share_params: bool,
+    offset_scale: float | None = None,
+    architecture: str = "mlp",
 ) -> TensorDictSequential:
     """Decentralised deterministic actor writing ``("agents", "action")`` in [-1, 1]^2;
     ``offset_scale`` divides the observation's relative positions (default: the workspace
@@ -61,7 +76,7 @@ def make_actor(
     """
     return TensorDictSequential(
         TensorDictModule(
-            _actor_net(env, hidden_units, depth, share_params, offset_scale),
+            _actor_net(env, hidden_units, depth, share_params, offset_scale, architecture),
             in_keys=[OBS_KEY],
             out_keys=[PARAM_KEY],
         ),
@@ -74,9 +89,21 @@ def make_actor(
 
 
 def _actor_net(
-    env, hidden_units: int, depth: int, share_params: bool, offset_scale: float | None = None
-) -> nn.Sequential:
-    """Scaled own observation -> per-agent 2-D pre-activation, small at initialisation."""
+    env,
+    hidden_units: int,
+    depth: int,
+    share_params: bool,
+    offset_scale: float | None = None,
+    architecture: str = "mlp",
+) -> nn.Module:
+    """Scaled own observation -> per-agent 2-D pre-activation, small at initialisation (a set
+    network, shared by the agents whatever ``share_params``, with ``architecture="set"``)."""
+    _check_architecture(architecture)
+    if architecture == "set":
+        check_entities(env.params)
+        w = env.params.workspace_size
+        net = SetActorNet(hidden_units, depth, w, w if offset_scale is None else offset_scale)
+        return net.to(env.device)
     mlp = MultiAgentMLP(
         n_agent_inputs=env.observation_spec[OBS_KEY].shape[-1],
         n_agent_outputs=2,
@@ -100,6 +127,7 @@ def make_stochastic_actor(
     share_params: bool,
     init_scale: float = 0.15,
     min_scale: float = 0.03,
+    architecture: str = "mlp",
 ) -> ProbabilisticActor:
     """Decentralised stochastic actor: ``TanhNormal(loc_i(o_i), sigma)`` in [-1, 1]^2.
 
@@ -122,7 +150,7 @@ def make_stochastic_actor(
             "0 < min_scale <= init_scale."
         )
     net = nn.Sequential(
-        _actor_net(env, hidden_units, depth, share_params),
+        _actor_net(env, hidden_units, depth, share_params, architecture=architecture),
         AddStateIndependentNormalScale(
             2, scale_lb=min_scale, init_value=math.log(init_scale), device=env.device
         ),
@@ -166,11 +194,22 @@ class TeamValue(nn.Module):
 
 
 def make_team_value(
-    env, hidden_units: int, depth: int, critic_input: str = "state"
+    env, hidden_units: int, depth: int, critic_input: str = "state", architecture: str = "mlp"
 ) -> TensorDictModule:
     """Centralised value ``V(x)`` writing ``("agents", "state_value")`` [B, N, 1], ``x`` the
     ``state`` or every agent's observation (``critic_input``): the agents share one reward,
-    so they share one value."""
+    so they share one value (a set network on the observations with ``architecture="set"``)."""
+    _check_architecture(architecture)
+    if architecture == "set":
+        if critic_input != "observations":
+            raise ValueError(
+                f"model=set needs algo.critic_input=observations (got {critic_input!r}): the "
+                "set value reads every agent's entities observation."
+            )
+        check_entities(env.params)
+        w = env.params.workspace_size
+        net = SetTeamValue(hidden_units, depth, w, w).to(env.device)
+        return TensorDictModule(net, in_keys=[OBS_KEY], out_keys=[STATE_VALUE_KEY])
     key, scale, width = _critic_source(env, critic_input)
     net = TeamValue(env.params.n_agents, scale, width, hidden_units, depth)
     return TensorDictModule(net.to(env.device), in_keys=[key], out_keys=[STATE_VALUE_KEY])
@@ -315,6 +354,7 @@ def make_critic(
     share_params: bool,
     critic_input: str = "state",
     offset_scale: float | None = None,
+    architecture: str = "mlp",
 ) -> TensorDictSequential:
     """Centralised critics ``Q_i(x, a_1..a_N)`` writing ``("agents", "state_action_value")``
     [B, N, 1]; ``x`` is the ``state`` (paper) or every agent's observation (``critic_input``,
@@ -332,6 +372,18 @@ def make_critic(
         torch.Size([2, 4, 1])
     """
     n_agents = env.params.n_agents
+    _check_architecture(architecture)
+    if architecture == "set":
+        if critic_input != "agent_sum":
+            raise ValueError(
+                f"model=set needs algo.critic_input=agent_sum (got {critic_input!r}): the set "
+                "critic is the sum over agents of one term on entity encodings."
+            )
+        check_entities(env.params)
+        w = env.params.workspace_size
+        o = w if offset_scale is None else offset_scale
+        net = SetSumQ(hidden_units, depth, w, o).to(env.device)
+        return TensorDictModule(net, in_keys=[OBS_KEY, ACTION_KEY], out_keys=[VALUE_KEY])
     if critic_input in ("agent_sum", "agent_sum_joint"):
         scale = observation_scale(env.params, offset_scale)
         joint = critic_input == "agent_sum_joint"
@@ -371,13 +423,21 @@ def save_policy(path: str | Path, actor: nn.Module, env_params: dict, model: dic
 
 
 def load_policy(path: str | Path, env) -> TensorDictSequential:
-    """Rebuild the actor saved by :func:`save_policy` for ``env`` (same N and observation)."""
+    """Rebuild the actor saved by :func:`save_policy` for ``env`` (the same observation; the
+    same N and M for MLP actors, any for set actors)."""
     payload = torch.load(path, map_location=env.device, weights_only=False)
     model = dict(payload["model"])
     build = {"maddpg": make_actor, "mappo": make_stochastic_actor}[model.pop("family", "maddpg")]
     actor = build(env, **model)
-    actor.load_state_dict(payload["state_dict"])
+    # the action box's bounds are the env's (rebuilt above for its N), not learned weights
+    weights = {k: v for k, v in payload["state_dict"].items() if not k.endswith(_BOUNDS)}
+    missing, unexpected = actor.load_state_dict(weights, strict=False)
+    if unexpected or any(not k.endswith(_BOUNDS) for k in missing):
+        raise ValueError(f"policy {path}: weights do not fit ({missing=}, {unexpected=}).")
     return actor
+
+
+_BOUNDS = ("action_low", "action_high")
 
 
 def policy_env_params(path: str | Path) -> dict:

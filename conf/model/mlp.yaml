@@ -1,0 +1,3 @@
+# Flat MLP actors and critics on the whole observation (the default): their weights are tied to
+# the N and M they were trained on.
+architecture: mlp              # mlp | set

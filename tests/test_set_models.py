@@ -1,0 +1,159 @@
+"""Entity (set) networks: permutation invariance, masks, any N and M, both trainers (model=set)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from effcov import EffectiveCoverageEnv
+from effcov.keys import ACTION_KEY, OBS_KEY
+from trainers.evaluate import evaluate
+from trainers.maddpg import train as train_maddpg
+from trainers.mappo import train as train_mappo
+from trainers.models import load_policy, make_actor
+from trainers.set_models import EntityEncoder, SetActorNet, SetSumQ, SetTeamValue
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+TINY = [
+    "algo.n_envs=4",
+    "env.max_steps=10",
+    "algo.total_frames=80",
+    "algo.hidden_units=16",
+    "eval.episodes=4",
+    "eval.final_episodes=4",
+    "eval.every_frames=40",
+    "checkpoint.every_frames=40",
+    "logger=none",
+    "progress=false",
+]
+
+
+def compose_cfg(app: str, *overrides: str):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(app, overrides=list(overrides))
+
+
+def _entities(n: int, m: int, batch: int = 3, seed: int = 0) -> torch.Tensor:
+    env = EffectiveCoverageEnv(
+        n_envs=batch,
+        seed=seed,
+        n_agents=n,
+        n_pois=m,
+        observation="entities",
+        agent_init="connected",
+    )
+    return env.reset()[OBS_KEY]
+
+
+def _permute(obs: torch.Tensor, n: int, m: int, nb_perm, poi_perm) -> torch.Tensor:
+    split = 2 + 3 * (n - 1)
+    nb = obs[..., 2:split].unflatten(-1, (n - 1, 3))[..., nb_perm, :].flatten(-2)
+    po = obs[..., split:].unflatten(-1, (m, 3))[..., poi_perm, :].flatten(-2)
+    return torch.cat([obs[..., :2], nb, po], -1)
+
+
+@pytest.mark.parametrize("net_cls", [SetActorNet, SetTeamValue])
+def test_set_networks_are_invariant_to_the_order_of_neighbours_and_pois(net_cls):
+    torch.manual_seed(0)
+    n, m = 5, 12
+    obs = _entities(n, m)
+    net = net_cls(16, 2, position_scale=10.0, offset_scale=1.0)
+    gen = torch.Generator().manual_seed(1)
+    shuffled = _permute(
+        obs, n, m, torch.randperm(n - 1, generator=gen), torch.randperm(m, generator=gen)
+    )
+    torch.testing.assert_close(net(shuffled), net(obs))
+    q = SetSumQ(16, 2, position_scale=10.0, offset_scale=1.0)
+    action = torch.rand(3, n, 2)
+    torch.testing.assert_close(q(shuffled, action), q(obs, action))
+    # the agents' order permutes a per-agent output and leaves a team output unchanged
+    order = torch.randperm(n, generator=gen)
+    torch.testing.assert_close(q(obs[:, order], action[:, order]), q(obs, action))
+
+
+def test_masked_slots_are_ignored():
+    torch.manual_seed(0)
+    n, m = 4, 6
+    obs = _entities(n, m).clone()
+    enc = EntityEncoder(8, position_scale=10.0, offset_scale=1.0)
+    split = 2 + 3 * (n - 1)
+    nb = obs[..., 2:split].unflatten(-1, (n - 1, 3))
+    po = obs[..., split:].unflatten(-1, (m, 3))
+    po[..., 0, 2] = 0.0  # PoI 0 covered: masked
+    nb[..., 0, 2] = 0.0  # neighbour 0 out of range: masked
+    base = enc(torch.cat([obs[..., :2], nb.flatten(-2), po.flatten(-2)], -1))
+    po2, nb2 = po.clone(), nb.clone()
+    po2[..., 0, :2] += 7.0  # move the masked PoI and neighbour anywhere
+    nb2[..., 0, :2] -= 3.0
+    moved = enc(torch.cat([obs[..., :2], nb2.flatten(-2), po2.flatten(-2)], -1))
+    torch.testing.assert_close(moved, base)
+    # a masked set of every slot pools to zeros
+    po3 = po.clone()
+    po3[..., 2] = 0.0
+    out = enc(torch.cat([obs[..., :2], nb.flatten(-2), po3.flatten(-2)], -1))
+    assert torch.equal(out[..., -16:], torch.zeros_like(out[..., -16:]))
+
+
+def test_a_set_policy_saved_at_n4_acts_at_n6_and_m40(tmp_path):
+    cfg = compose_cfg(
+        "maddpg",
+        "+experiment=cca",
+        "model=set",
+        *TINY,
+        "algo.updates_per_batch=2",
+        "algo.batch_size=16",
+    )
+    assert cfg.env.observation == "entities"
+    summary = train_maddpg(cfg, tmp_path / "run")
+    assert summary["frames"] == 80
+    big = EffectiveCoverageEnv(
+        n_envs=2,
+        seed=0,
+        n_agents=6,
+        n_pois=40,
+        observation="entities",
+        action_mode="cartesian",
+        state="positions_coverage_pois",
+    )
+    action = load_policy(tmp_path / "run" / "policy.pt", big)(big.reset())[ACTION_KEY]
+    assert action.shape == (2, 6, 2) and action.abs().max() <= 1
+    eval_cfg = compose_cfg(
+        "evaluate",
+        f"policy={tmp_path / 'run' / 'policy.pt'}",
+        "env.n_agents=6",
+        "env.n_pois=40",
+        "episodes=3",
+        "env.max_steps=5",
+        "gif_episodes=0",
+    )
+    payload = evaluate(eval_cfg, tmp_path / "eval")
+    assert set(payload["results"]) == {"run"}
+
+
+def test_mappo_trains_a_set_policy(tmp_path):
+    cfg = compose_cfg(
+        "mappo",
+        "+experiment=cca",
+        "model=set",
+        "algo.critic_input=observations",
+        *TINY,
+        "algo.epochs=1",
+        "algo.minibatch_size=20",
+        "algo.critic_hidden_units=16",
+    )
+    summary = train_mappo(cfg, tmp_path / "run")
+    assert summary["updates"] == 2 * 2
+
+
+def test_model_set_without_the_entities_observation_fails_naming_it():
+    env = EffectiveCoverageEnv(n_envs=1, observation="local")
+    with pytest.raises(ValueError, match="env.observation=entities"):
+        make_actor(env, 8, 1, True, architecture="set")
+    with pytest.raises(ValueError, match="model.architecture"):
+        make_actor(env, 8, 1, True, architecture="graph")
+    cfg = compose_cfg("mappo", "+experiment=cca", "model=set", *TINY)
+    with pytest.raises(ValueError, match="algo.critic_input=observations"):
+        train_mappo(cfg, Path("/nonexistent/never-written"))

@@ -1,0 +1,154 @@
+"""Entity (set) networks: one set of weights for teams and PoI fields of any size (``model=set``).
+
+They read the ``entities`` observation (:data:`ENTITY_FEATURES`): agent i's own position, then
+its N - 1 neighbours (``x_k - x_i`` zeroed beyond R and an in-range flag: the mask), then all
+M PoIs (``p_j - x_i`` and the deficit: a covered PoI, deficit 0, is masked). N is the
+observation's agent dimension and M follows from its width, so nothing in the weights depends
+on N or M. Each set goes through its own small network per element and is pooled by a masked
+mean and a masked max (DeepSets), so the output is the same under any permutation of the
+neighbours or of the PoIs and ignores the masked slots.
+
+* :class:`SetActorNet`: ``o_i -> `` the 2-D action pre-activation (MADDPG, MAPPO);
+* :class:`SetSumQ`: MADDPG's additive critic ``Q = sum_i f(enc(o_i), a_i)``;
+* :class:`SetTeamValue`: MAPPO's team value ``V = mean_i g(enc(o_i))``.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torchrl.modules import MLP
+
+ENTITY_FEATURES = ("own_position", "agents_in_range", "pois_all")
+"""The features of the ``entities`` observation preset, in order."""
+
+
+def check_entities(params) -> None:
+    """Raise ``ValueError`` unless ``params.observation`` is the ``entities`` layout."""
+    if params.observation_features != ENTITY_FEATURES:
+        raise ValueError(
+            f"model=set reads padded sets: it needs env.observation=entities (the features "
+            f"{list(ENTITY_FEATURES)}), not env.observation={params.observation!r}."
+        )
+
+
+def _pool(h: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Masked mean and max over the set dimension: h [..., K, H], mask [..., K, 1] -> [..., 2H]."""
+    if h.shape[-2] == 0:
+        return h.new_zeros(*h.shape[:-2], 2 * h.shape[-1])
+    count = mask.sum(-2).clamp_min(1)
+    mean = (h * mask).sum(-2) / count
+    top = h.masked_fill(~mask, float("-inf")).amax(-2)
+    top = torch.where(mask.any(-2), top, torch.zeros_like(top))
+    return torch.cat([mean, top], -1)
+
+
+class EntityEncoder(nn.Module):
+    """An ``entities`` observation [..., N, D] -> one feature vector per agent [..., N, F].
+
+    Args:
+        hidden_units (int): width of each set element's encoding.
+        position_scale (float): divides the own position (the workspace size W).
+        offset_scale (float): divides relative positions.
+
+    Examples:
+        >>> enc = EntityEncoder(8, position_scale=10.0, offset_scale=1.0)
+        >>> enc(torch.zeros(5, 4, 2 + 3 * 3 + 3 * 20)).shape  # N = 4, M = 20
+        torch.Size([5, 4, 34])
+        >>> enc(torch.zeros(5, 6, 2 + 3 * 5 + 3 * 40)).shape  # N = 6, M = 40: same weights
+        torch.Size([5, 6, 34])
+    """
+
+    def __init__(self, hidden_units: int, position_scale: float, offset_scale: float) -> None:
+        super().__init__()
+        self.position_scale = float(position_scale)
+        self.offset_scale = float(offset_scale)
+        kw = dict(out_features=hidden_units, depth=1, num_cells=hidden_units)
+        self.neighbour = MLP(in_features=3, activation_class=nn.Tanh, **kw)
+        self.poi = MLP(in_features=3, activation_class=nn.Tanh, **kw)
+        self.out_features = 2 + 4 * hidden_units
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        n, width = obs.shape[-2], obs.shape[-1]
+        split = 2 + 3 * (n - 1)
+        m, rest = divmod(width - split, 3)
+        if rest or m < 1:
+            raise ValueError(
+                f"an entities observation of {n} agents has width 2 + 3 (N - 1) + 3 M; got {width}."
+            )
+        own = obs[..., :2] / self.position_scale
+        neighbours = obs[..., 2:split].unflatten(-1, (n - 1, 3))
+        pois = obs[..., split:].unflatten(-1, (m, 3))
+        near = neighbours[..., 2:3] > 0
+        open_ = pois[..., 2:3] > 0
+        h_near = self.neighbour(
+            torch.cat([neighbours[..., :2] / self.offset_scale, neighbours[..., 2:3]], -1)
+        )
+        h_pois = self.poi(torch.cat([pois[..., :2] / self.offset_scale, pois[..., 2:3]], -1))
+        return torch.cat([own, _pool(h_near, near), _pool(h_pois, open_)], -1)
+
+
+def _head(in_features: int, out_features: int, hidden_units: int, depth: int, act) -> MLP:
+    mlp = MLP(
+        in_features=in_features,
+        out_features=out_features,
+        depth=depth,
+        num_cells=hidden_units,
+        activation_class=act,
+    )
+    with torch.no_grad():  # small outputs at first (actions near 0, Q near 0)
+        mlp[-1].weight.mul_(0.01)
+        mlp[-1].bias.mul_(0.01)
+    return mlp
+
+
+class SetActorNet(nn.Module):
+    """Each agent's action pre-activation [..., N, 2] from its own ``entities`` observation.
+
+    Examples:
+        >>> net = SetActorNet(16, 2, position_scale=10.0, offset_scale=1.0)
+        >>> net(torch.zeros(3, 4, 2 + 9 + 60)).shape, net(torch.zeros(3, 8, 2 + 21 + 240)).shape
+        (torch.Size([3, 4, 2]), torch.Size([3, 8, 2]))
+    """
+
+    def __init__(self, hidden_units: int, depth: int, position_scale: float, offset_scale: float):
+        super().__init__()
+        self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale)
+        self.head = _head(self.encoder.out_features, 2, hidden_units, depth, nn.Tanh)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.head(self.encoder(obs))
+
+
+class SetSumQ(nn.Module):
+    """MADDPG's additive critic on entity encodings: ``Q = sum_i f(enc(o_i), a_i)``, copied
+    to every agent [..., N, 1]."""
+
+    def __init__(self, hidden_units: int, depth: int, position_scale: float, offset_scale: float):
+        super().__init__()
+        self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale)
+        self.head = _head(self.encoder.out_features + 2, 1, hidden_units, depth, nn.ReLU)
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        q = self.head(torch.cat([self.encoder(obs), action], -1)).sum(-2)  # [..., 1]
+        return q.unsqueeze(-2).expand(*action.shape[:-1], 1)
+
+
+class SetTeamValue(nn.Module):
+    """MAPPO's team value on entity encodings: ``V = mean_i g(enc(o_i))``, copied to every
+    agent [..., N, 1]."""
+
+    def __init__(self, hidden_units: int, depth: int, position_scale: float, offset_scale: float):
+        super().__init__()
+        self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale)
+        self.head = MLP(
+            in_features=self.encoder.out_features,
+            out_features=1,
+            depth=depth,
+            num_cells=hidden_units,
+            activation_class=nn.Tanh,
+        )
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        v = self.head(self.encoder(obs)).mean(-2)  # [..., 1]
+        return v.unsqueeze(-2).expand(*obs.shape[:-1], 1)
