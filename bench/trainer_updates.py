@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
+import sys
 import time
 from pathlib import Path
 
@@ -32,6 +32,9 @@ from effcov.keys import REWARD_KEY
 from trainers.maddpg import REPLAY_KEYS, MADDPGLearner
 from trainers.mappo import MAPPOLearner
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from maddpg_probe import cpu_model  # noqa: E402
+
 CONF = Path(__file__).resolve().parents[1] / "conf"
 ROWS = [
     ("maddpg", ["algo=maddpg_paper"]),  # one actor and one critic per agent (vmap), batch 1024
@@ -42,6 +45,8 @@ ROWS = [
     ("mappo", []),
     ("mappo", ["algo.critic_hidden_units=256"]),
     ("mappo", ["algo.minibatch_size=1024"]),
+    ("maddpg", ["model=set"]),  # entity networks (any N and M)
+    ("mappo", ["model=set", "algo.critic_input=observations"]),
 ]
 
 
@@ -86,17 +91,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=128, help="gradient steps timed per row")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
+    parser.add_argument("--only", default="", help="only the rows whose overrides contain this")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     print(
         f"torch {torch.__version__}, {torch.get_num_threads()} threads, "
-        f"{os.cpu_count()} CPUs, {platform.processor() or platform.machine()}"
+        f"{os.cpu_count()} CPUs, {cpu_model()}"
     )
     print("| trainer | overrides | ms / step | transitions / s | s / training batch |")
     print("|---|---|---|---|---|")
     for app, overrides in ROWS:
+        if args.only not in " ".join(overrides):
+            continue
         cfg, learner, batch = _learner(app, overrides)
         timer = _time_maddpg if app == "maddpg" else _time_mappo
         per_step, size = timer(learner, batch, args.steps)
