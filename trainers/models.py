@@ -55,6 +55,24 @@ def _check_architecture(architecture: str) -> None:
         raise ValueError(f"model.architecture={architecture!r} is not one of {ARCHITECTURES}.")
 
 
+_SET_CRITIC_INPUTS = {SetSumQ: "agent_sum", SetTeamValue: "observations"}
+
+
+def _set_network(env, cls, hidden_units: int, depth: int, offset_scale, critic_input=None):
+    """A set network of class ``cls`` for ``env`` (which must observe ``entities``); a critic
+    or value also needs the ``critic_input`` it is built on."""
+    required = _SET_CRITIC_INPUTS.get(cls)
+    if required is not None and critic_input != required:
+        raise ValueError(
+            f"model=set needs algo.critic_input={required} (got {critic_input!r}): the set "
+            "critic reads every agent's entities observation."
+        )
+    check_entities(env.params)
+    w = env.params.workspace_size
+    net = cls(hidden_units, depth, w, w if offset_scale is None else offset_scale)
+    return net.to(env.device)
+
+
 def make_actor(
     env,
     hidden_units: int,
@@ -100,10 +118,7 @@ def _actor_net(
     network, shared by the agents whatever ``share_params``, with ``architecture="set"``)."""
     _check_architecture(architecture)
     if architecture == "set":
-        check_entities(env.params)
-        w = env.params.workspace_size
-        net = SetActorNet(hidden_units, depth, w, w if offset_scale is None else offset_scale)
-        return net.to(env.device)
+        return _set_network(env, SetActorNet, hidden_units, depth, offset_scale)
     mlp = MultiAgentMLP(
         n_agent_inputs=env.observation_spec[OBS_KEY].shape[-1],
         n_agent_outputs=2,
@@ -201,14 +216,7 @@ def make_team_value(
     so they share one value (a set network on the observations with ``architecture="set"``)."""
     _check_architecture(architecture)
     if architecture == "set":
-        if critic_input != "observations":
-            raise ValueError(
-                f"model=set needs algo.critic_input=observations (got {critic_input!r}): the "
-                "set value reads every agent's entities observation."
-            )
-        check_entities(env.params)
-        w = env.params.workspace_size
-        net = SetTeamValue(hidden_units, depth, w, w).to(env.device)
+        net = _set_network(env, SetTeamValue, hidden_units, depth, None, critic_input)
         return TensorDictModule(net, in_keys=[OBS_KEY], out_keys=[STATE_VALUE_KEY])
     key, scale, width = _critic_source(env, critic_input)
     net = TeamValue(env.params.n_agents, scale, width, hidden_units, depth)
@@ -374,15 +382,7 @@ def make_critic(
     n_agents = env.params.n_agents
     _check_architecture(architecture)
     if architecture == "set":
-        if critic_input != "agent_sum":
-            raise ValueError(
-                f"model=set needs algo.critic_input=agent_sum (got {critic_input!r}): the set "
-                "critic is the sum over agents of one term on entity encodings."
-            )
-        check_entities(env.params)
-        w = env.params.workspace_size
-        o = w if offset_scale is None else offset_scale
-        net = SetSumQ(hidden_units, depth, w, o).to(env.device)
+        net = _set_network(env, SetSumQ, hidden_units, depth, offset_scale, critic_input)
         return TensorDictModule(net, in_keys=[OBS_KEY, ACTION_KEY], out_keys=[VALUE_KEY])
     if critic_input in ("agent_sum", "agent_sum_joint"):
         scale = observation_scale(env.params, offset_scale)
