@@ -351,7 +351,7 @@ class EffectiveCoverageEnv(EnvBase):
     def _connectivity(self, xy: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
         """lambda2 [B, 1] (float32; None where not reported) and connected [B, 1] of agents
         laid out [2, N, B]. Above the lookup table's size, without ``report_lambda2``, the
-        flag comes from a graph search (:func:`effcov.geometry.graph_connected`)."""
+        flag comes from a graph search (:func:`effcov.geometry.edges_connected`)."""
         n = self.n_agents
         if n == 1:
             lam = torch.zeros(self.n_envs, 1, device=self.device)
@@ -362,10 +362,12 @@ class EffectiveCoverageEnv(EnvBase):
             edges = (sq <= self.params.comm_range**2).float()
             code = torch.mm(self._edge_weights, edges).squeeze(0).long()  # [B]
             lam = self._lambda2_table[code].unsqueeze(-1)
+        elif not self._report_lambda2:
+            d = xy.index_select(1, self._pairs[0]).sub_(xy.index_select(1, self._pairs[1]))
+            edges = d[0].square_().add_(d[1].square_()) <= self.params.comm_range**2  # [P, B]
+            return None, geometry.edges_connected(edges, self._pairs, n).unsqueeze(-1)
         else:
             adj = geometry.adjacency(xy.permute(2, 1, 0), self.params.comm_range)
-            if not self._report_lambda2:
-                return None, geometry.graph_connected(adj).unsqueeze(-1)
             lam = geometry.lambda2_eig(adj).float().unsqueeze(-1)
         return lam, geometry.is_connected(lam, n)
 

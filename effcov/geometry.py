@@ -155,11 +155,8 @@ def is_connected(lambda2_value: torch.Tensor, n_agents: int) -> torch.Tensor:
 def graph_connected(adj: torch.Tensor) -> torch.Tensor:
     """Whether each graph ``adj`` (bool [..., N, N], symmetric) is connected: bool [...].
 
-    A breadth-first search from node 0, batched: each round adds the neighbours of the last
-    frontier (one batched boolean reduction), until no graph's frontier grows (at most
-    N - 1 rounds, as many as the largest graph distance from node 0). Exactly the test
-    ``lambda2 > CONNECTED_TOL`` (a connected graph on N <= 64 nodes has lambda2 >= 2(1 -
-    cos(pi / N)) > 2e-3), at O(N^2) per round instead of an eigen-decomposition.
+    Exactly the test ``lambda2 > CONNECTED_TOL`` (a connected graph on N <= 64 nodes has
+    lambda2 >= 2(1 - cos(pi / N)) > 2e-3), by :func:`edges_connected`'s graph search.
 
     Examples:
         >>> import torch
@@ -170,14 +167,40 @@ def graph_connected(adj: torch.Tensor) -> torch.Tensor:
     n = adj.shape[-1]
     if n == 1:
         return torch.ones(adj.shape[:-2], dtype=torch.bool, device=adj.device)
-    a = adj.flatten(0, -3) if adj.ndim > 2 else adj.unsqueeze(0)  # [B, N, N]
-    seen = torch.zeros(a.shape[:-1], dtype=torch.bool, device=adj.device)  # [B, N]
-    seen[:, 0] = True
-    frontier = seen
-    for _ in range(n - 1):
-        reached = (a & frontier.unsqueeze(-1)).any(-2)  # a neighbour of the frontier
-        frontier = reached & ~seen
-        if not frontier.any():
+    pairs = pair_indices(n, adj.device)
+    edges = adj[..., pairs[0], pairs[1]]  # [..., P]
+    flat = edges.reshape(-1, edges.shape[-1]).t()  # [P, B]
+    return edges_connected(flat, pairs, n).view(adj.shape[:-2])
+
+
+def edges_connected(edges: torch.Tensor, pairs: torch.Tensor, n_agents: int) -> torch.Tensor:
+    """Whether each graph given by its edge indicators is connected: bool [B].
+
+    ``edges`` is bool [P, B] over the pairs ``pairs`` [2, P] (:func:`pair_indices`), batch
+    last as the env lays out its agents. A breadth-first search from node 0, batched: each
+    round spreads the reached set along every edge (two gathers and two index-adds over the P
+    pairs), until no graph's reached set grows (at most N - 1 rounds: the largest graph
+    distance from node 0).
+
+    Examples:
+        >>> import torch
+        >>> pairs = pair_indices(3)  # (0, 1), (0, 2), (1, 2)
+        >>> edges = torch.tensor([[True, False], [False, False], [True, True]])
+        >>> edges_connected(edges, pairs, 3).tolist()  # a path 0-1-2; 1-2 alone
+        [True, False]
+    """
+    b = edges.shape[-1]
+    if n_agents == 1:
+        return torch.ones(b, dtype=torch.bool, device=edges.device)
+    weight = edges.to(torch.float32)
+    reached = torch.zeros(n_agents, b, device=edges.device)
+    reached[0] = 1.0
+    for _ in range(n_agents - 1):
+        forward = reached.index_select(0, pairs[0]) * weight  # i reached -> k reached
+        backward = reached.index_select(0, pairs[1]) * weight
+        grown = reached.index_add(0, pairs[1], forward).index_add_(0, pairs[0], backward)
+        grown.clamp_max_(1.0)
+        if torch.equal(grown, reached):
             break
-        seen = seen | frontier
-    return seen.all(-1).view(adj.shape[:-2])
+        reached = grown
+    return (reached > 0).all(0)

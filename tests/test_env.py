@@ -287,10 +287,14 @@ def test_env_lambda2_and_connected_match_networkx_on_random_layouts(n_agents):
     rng = np.random.default_rng(n_agents)
     scale = rng.uniform(1.0, 2.5 * math.sqrt(n_agents), (n_envs, 1, 1))
     agents = (rng.uniform(0, 1, (n_envs, n_agents, 2)) * scale).astype(np.float32)
-    env = make_env(n_envs=n_envs, n_agents=n_agents, n_pois=2)
+    env = make_env(n_envs=n_envs, n_agents=n_agents, n_pois=2, report_lambda2=True)
     td = start(env, agents, np.full((n_envs, 2, 2), 5.0))
     nxt = act(env, td, HOVER)["next"]
     assert torch.equal(nxt["agents", "position"], torch.from_numpy(agents))
+    fast = make_env(n_envs=n_envs, n_agents=n_agents, n_pois=2)  # graph search above N = 6
+    fast_td = start(fast, agents, np.full((n_envs, 2, 2), 5.0))
+    assert torch.equal(fast_td["connected"], td["connected"])
+    assert torch.equal(act(fast, fast_td, HOVER)["next", "connected"], nxt["connected"])
     pos64 = agents.astype(np.float64)
     seen = set()
     for b in range(n_envs):
