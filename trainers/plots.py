@@ -61,7 +61,8 @@ def curves(
                 continue
             x0 = runs[0][0]
             ys = np.stack([np.interp(x0, x, y) for x, y in runs])
-            ax.plot(x0, ys.mean(0), label=f"{group} ({len(runs)} seeds)")
+            seeds = f"{len(runs)} seed{'s' if len(runs) > 1 else ''}"
+            ax.plot(x0, ys.mean(0), label=f"{group} ({seeds})")
             ax.fill_between(x0, ys.min(0), ys.max(0), alpha=0.25)
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
