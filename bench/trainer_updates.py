@@ -46,7 +46,6 @@ ROWS = [
     ("mappo", ["algo.critic_hidden_units=256"]),
     ("mappo", ["algo.minibatch_size=1024"]),
     ("maddpg", ["model=set"]),  # entity networks (any N and M)
-    ("mappo", ["model=set", "algo.critic_input=observations"]),
 ]
 
 

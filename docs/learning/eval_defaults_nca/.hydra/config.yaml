@@ -23,9 +23,12 @@ env:
   poi_seed: 0
   coverage_substeps: 1
   terminate_on_full_coverage: false
+  report_lambda2: false
+  poi_speed: 0.0
 policy: greedy
 compare:
-- /work/runs/maddpg_nca/policy.pt
+- /work/runs/nca_solo/policy.pt
+- /work/runs/cca768_s0/policy.pt
 - greedy
 - team
 episodes: 100

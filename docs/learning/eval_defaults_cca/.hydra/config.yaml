@@ -1,0 +1,39 @@
+env:
+  n_agents: 4
+  n_pois: 20
+  workspace_size: 10.0
+  boundary_size: 30.0
+  sensing_radius: 0.8
+  comm_range: 2.0
+  peak_sensing: 1.0
+  desired_coverage: 4.0
+  coverage_reward: 0.1
+  connectivity_penalty: -1.0
+  max_steps: 120
+  dt: 1.0
+  max_distance: 1.0
+  action_mode: polar
+  waypoint_range: 3.0
+  observation: position
+  n_nearest_pois: 5
+  perception_radius: 3.0
+  state: positions_coverage
+  agent_init: uniform
+  poi_layout: random
+  poi_seed: 0
+  coverage_substeps: 1
+  terminate_on_full_coverage: false
+  report_lambda2: false
+  poi_speed: 0.0
+policy: greedy
+compare:
+- /work/runs/cca768_s0/policy.pt
+- /work/runs/mappo_cca_s0/policy.pt
+- team
+- greedy+connectivity
+- greedy
+episodes: 100
+seed: 12345
+device: cpu
+gif_episodes: 1
+safety: null

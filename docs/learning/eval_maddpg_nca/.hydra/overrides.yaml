@@ -1,3 +1,0 @@
-- compare=[/work/runs/maddpg_nca/policy.pt,greedy,team]
-- env.connectivity_penalty=0
-- gif_episodes=1
