@@ -100,4 +100,4 @@ def test_shared_settings_are_written_once():
 
 def test_unknown_algo_fails_at_start_naming_the_choices():
     with pytest.raises((ConfigCompositionException, MissingConfigException), match="maddpg"):
-        compose_cfg("maddpg", "algo=masac")
+        compose_cfg("maddpg", "algo=qmix")

@@ -20,7 +20,7 @@ from trainers.models import make_critic
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
-def _learner(*overrides: str, n_agents: int = 2):
+def _learner(*overrides: str, n_agents: int = 2, learner=MADDPGLearner):
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose(
             "maddpg",
@@ -37,7 +37,7 @@ def _learner(*overrides: str, n_agents: int = 2):
             ],
         )
     env = EffectiveCoverageEnv(n_envs=1, seed=0, **dict(cfg.env))
-    return MADDPGLearner(cfg, env), env
+    return learner(cfg, env), env
 
 
 class _ZeroActor(torch.nn.Module):
@@ -224,8 +224,11 @@ def test_additive_critic_gives_each_agent_the_gradient_of_its_own_term():
     assert not torch.allclose(grad_of_agent_0(own), base)
 
 
-@pytest.mark.parametrize("algo", ["maddpg", "matd3"])
-def test_each_algo_trains_two_batches_and_resumes_to_the_same_numbers(tmp_path, algo):
+@pytest.mark.parametrize(
+    "algo,extra",
+    [("maddpg", []), ("matd3", []), ("masac", ["algo.actor_warmup_frames=40"])],  # sac: actor
+)  # and alpha step in the second batch, whose actions the stochastic actor samples
+def test_each_algo_trains_two_batches_and_resumes_to_the_same_numbers(tmp_path, algo, extra):
     import json
 
     from omegaconf import open_dict
@@ -233,7 +236,7 @@ def test_each_algo_trains_two_batches_and_resumes_to_the_same_numbers(tmp_path, 
     from tests.test_trainer import TINY, compose_cfg
     from trainers.maddpg import train
 
-    cfg = compose_cfg("+experiment=cca", f"algo={algo}", *TINY, "algo.random_frames=40")
+    cfg = compose_cfg("+experiment=cca", f"algo={algo}", *TINY, "algo.random_frames=40", *extra)
     full = train(cfg, tmp_path / "full")
     assert (tmp_path / "full" / "policy.pt").is_file()
     assert json.loads((tmp_path / "full" / "summary.json").read_text())["frames"] == 80
@@ -251,8 +254,10 @@ def test_unknown_algo_loss_or_delay_fails_naming_the_key():
 
     with pytest.raises(ConfigCompositionException, match="algo"):
         compose_cfg("algo=maddpgg")
-    with pytest.raises(ValueError, match="algo.loss"):
-        _learner("algo.loss=sac")
+    with pytest.raises(ValueError, match=r"algo.loss='ppo' is not one of \('ddpg', 'td3', 'sac'\)"):
+        _learner("algo.loss=ppo")
+    with pytest.raises(ValueError, match="algo.loss='sac' is trained by trainers.masac"):
+        _learner("algo.loss=sac")  # MADDPGLearner itself; train() builds MASACLearner
     with pytest.raises(ValueError, match="algo.policy_delay"):
         _learner("algo.policy_delay=0")
     with pytest.raises(ValueError, match="algo.loss=td3"):

@@ -1,10 +1,12 @@
-"""The same seed gives the same numbers: fingerprints of tiny runs held bit for bit.
+"""The same seed gives the same numbers: fingerprints of tiny runs held to float32 rounding.
 
 ``tests/data/fingerprints.json`` holds, for fixed seeds, every metric of a tiny MADDPG and
 MAPPO training run (``summary.json`` less its timings), the trained actor's actions on a fixed
 state, and controller rollouts on each observation preset. A refactor that changes any number
-fails here. After a change that is meant to change numbers, record again with
-``python tests/test_same_numbers.py`` and say why in the commit.
+by more than float32 rounding (relative 1e-5: CPU models differ in the last bits of their vector
+arithmetic, so bit-for-bit equality holds on one machine only) fails here. After a change
+that is meant to change numbers, record again with ``python tests/test_same_numbers.py`` and
+say why in the commit.
 """
 
 from __future__ import annotations
@@ -70,6 +72,19 @@ CONTROLLERS = {
 }
 
 
+REL, ABS = 1e-5, 1e-6
+"""Tolerances of the comparison: float32 rounding, far below any change a refactor makes."""
+
+
+def _leaves(x, path: str = "") -> dict:
+    """The numbers of a nested fingerprint by path: ``{".summary.seed": 0, ...}``."""
+    if isinstance(x, dict):
+        return {k: v for key, item in x.items() for k, v in _leaves(item, f"{path}.{key}").items()}
+    if isinstance(x, list):
+        return {k: v for i, item in enumerate(x) for k, v in _leaves(item, f"{path}[{i}]").items()}
+    return {path: x}
+
+
 def _floats(x: torch.Tensor) -> list[float]:
     return [float(v) for v in x.detach().double().flatten()]
 
@@ -123,7 +138,17 @@ def test_fingerprint_is_unchanged(label, tmp_path):
         now = _training_fingerprint(trainer, overrides, tmp_path / label)
     else:
         now = _controller_fingerprint(*CONTROLLERS[label])
-    assert json.loads(json.dumps(now)) == recorded
+    now, recorded = _leaves(json.loads(json.dumps(now))), _leaves(recorded)
+    assert now.keys() == recorded.keys()
+    assert now == pytest.approx(recorded, rel=REL, abs=ABS)
+
+
+def test_fingerprint_comparison_sees_a_change():
+    recorded = _leaves({"summary": {"coverage": 0.5, "frames": 80}, "actions": [0.1, -0.2]})
+    rounded = dict(recorded, **{".actions[0]": 0.1 * (1 + 1e-7)})
+    assert rounded == pytest.approx(recorded, rel=REL, abs=ABS)
+    changed = dict(recorded, **{".actions[0]": 0.1001})
+    assert changed != pytest.approx(recorded, rel=REL, abs=ABS)
 
 
 if __name__ == "__main__":

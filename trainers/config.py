@@ -50,11 +50,17 @@ class AlgoConfig:
 
 @dataclass
 class MADDPGConfig(AlgoConfig):
-    """MADDPG and MATD3 (paper Sec. III-B, Algorithm 1); see conf/algo/maddpg.yaml."""
+    """MADDPG, MATD3 and MASAC (paper Sec. III-B, Algorithm 1); see conf/algo/maddpg.yaml
+    (and conf/algo/masac.yaml for the keys only ``loss: sac`` reads)."""
 
     loss: str = MISSING
     policy_noise: float = MISSING
     noise_clip: float = MISSING
+    alpha_init: float = MISSING
+    lr_alpha: float = MISSING
+    target_entropy: float | int | str = MISSING  # "auto" or a number
+    init_scale: float = MISSING
+    min_scale: float = MISSING
     policy_delay: int = MISSING
     share_critic: bool = MISSING
     offset_scale: float | None = MISSING

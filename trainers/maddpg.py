@@ -11,6 +11,10 @@ The actor objective is DDPGLoss's: every agent's critic on the joint action of t
 actors, ``-mean_i Q_i(S, mu_1(o_1), ..., mu_N(o_N))``. Eq. (7) keeps the other agents'
 replayed actions; with the paper's shared reward both ascend the same team value.
 
+``algo=matd3`` trains the same actors and critics with :class:`~torchrl.objectives.TD3Loss`;
+``algo=masac`` trains stochastic actors on the same critics with
+:class:`~torchrl.objectives.SACLoss` (:mod:`trainers.masac`).
+
 Virtual boundary (paper Sec. III-B): with ``algo.drop_boundary_episodes`` (default) the
 transitions of an episode that ended outside the boundary never reach the replay buffer;
 set it to false to store them as terminal transitions.
@@ -53,8 +57,9 @@ from trainers.models import make_actor, make_critic
 from trainers.reward import learner_reward
 
 REPLAY_KEYS = TRANSITION_KEYS
-LOSSES = ("ddpg", "td3")
-"""``algo.loss``: MADDPG (DDPGLoss) or MATD3 (TD3Loss), both on the same actors and critics."""
+LOSSES = ("ddpg", "td3", "sac")
+"""``algo.loss``: MADDPG (DDPGLoss) or MATD3 (TD3Loss) on the same actors and critics, or
+MASAC (SACLoss, :mod:`trainers.masac`: stochastic actors on the same critics)."""
 
 register_configs()
 
@@ -96,7 +101,12 @@ class RandomActions(TensorDictModuleBase):
 
 class MADDPGLearner(Algorithm):
     """Actors, critics, DDPGLoss (or TD3Loss), replay buffer and exploration noise of one
-    MADDPG run (an :class:`~trainers.algorithm.Algorithm`)."""
+    MADDPG run (an :class:`~trainers.algorithm.Algorithm`).
+
+    Its hooks :meth:`build_actor`, :meth:`build_noise`, :meth:`build_loss` and
+    :meth:`step_losses` are what :class:`trainers.masac.MASACLearner` replaces; the critics,
+    n-step targets, target updates, replay buffer, learner's reward and update loop are shared.
+    """
 
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
         super().__init__(cfg, env)
@@ -114,15 +124,7 @@ class MADDPGLearner(Algorithm):
                 "critic only the actor's inputs and outputs, not the state."
             )
         architecture = cfg.model.architecture
-        actor_args = {
-            "hidden_units": algo.hidden_units,
-            "depth": algo.depth,
-            "share_params": algo.share_actor,
-            "offset_scale": algo.offset_scale,
-            "architecture": architecture,
-        }
-        self.model = {"family": "maddpg", **actor_args}
-        self.actor = make_actor(env, **actor_args)
+        self.actor = self.build_actor(env, architecture)
         critic = make_critic(
             env,
             algo.hidden_units,
@@ -132,41 +134,14 @@ class MADDPGLearner(Algorithm):
             algo.offset_scale,
             architecture,
         )
-        self.noise = AdditiveGaussianModule(
-            spec=env.full_action_spec_unbatched[ACTION_KEY],
-            sigma_init=algo.noise_sigma_init,
-            sigma_end=algo.noise_sigma_end,
-            annealing_num_steps=algo.noise_annealing_frames,
-            action_key=ACTION_KEY,
-            device=env.device,
-        )
-        self.warmup = RandomActions(
-            env.full_action_spec_unbatched[ACTION_KEY], active=algo.random_frames > 0
-        )
-        self.explore = TensorDictSequential(self.actor, self.noise, self.warmup)
+        self.explore = self.build_explore(env)
         keys = {
             "state_action_value": VALUE_KEY,
             "reward": REWARD_KEY,
             "done": DONE_KEY,
             "terminated": TERMINATED_KEY,
         }
-        if algo.loss == "ddpg":
-            self.loss = DDPGLoss(
-                self.actor, critic, delay_actor=True, delay_value=True, loss_function="l2"
-            )
-            self.critic_params = list(critic.parameters())
-        else:  # MATD3: twin critics, target policy smoothing; the actor steps every policy_delay
-            self.loss = TD3Loss(
-                self.actor,
-                critic,
-                action_spec=env.full_action_spec_unbatched[ACTION_KEY],
-                num_qvalue_nets=2,
-                policy_noise=algo.policy_noise,
-                noise_clip=algo.noise_clip,
-                loss_function="l2",
-            )
-            keys["action"] = ACTION_KEY
-            self.critic_params = list(self.loss.qvalue_network_params.values(True, True))
+        self.loss, self.critic_params = self.build_loss(env, critic, keys)
         self.critic = critic
         self.loss.set_keys(**keys)
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=algo.gamma)
@@ -183,6 +158,8 @@ class MADDPGLearner(Algorithm):
         self.actor_params = list(self.actor.parameters())
         self.opt_actor = torch.optim.Adam(self.actor_params, lr=algo.lr_actor)
         self.opt_critic = torch.optim.Adam(self.critic_params, lr=algo.lr_critic)
+        self.optimisers = [self.opt_actor, self.opt_critic]
+        self.actor_optimisers = [self.opt_actor]  # held in the warm-up and the policy delay
         self.replay_keys = REPLAY_KEYS + ((STEPS_KEY,) if self.multistep is not None else ())
         self.buffer = TensorDictReplayBuffer(
             storage=LazyTensorStorage(algo.buffer_size, device=env.device),
@@ -190,8 +167,70 @@ class MADDPGLearner(Algorithm):
             batch_size=algo.batch_size,
         )
 
+    def build_actor(self, env: EffectiveCoverageEnv, architecture: str) -> TensorDictSequential:
+        """The deterministic actors (:func:`trainers.models.make_actor`); sets :attr:`model`."""
+        algo = self.algo
+        actor_args = {
+            "hidden_units": algo.hidden_units,
+            "depth": algo.depth,
+            "share_params": algo.share_actor,
+            "offset_scale": algo.offset_scale,
+            "architecture": architecture,
+        }
+        self.model = {"family": "maddpg", **actor_args}
+        return make_actor(env, **actor_args)
+
+    def build_noise(self, env: EffectiveCoverageEnv) -> AdditiveGaussianModule | None:
+        """The exploration noise added to the actor's action (annealed Gaussian)."""
+        algo = self.algo
+        return AdditiveGaussianModule(
+            spec=env.full_action_spec_unbatched[ACTION_KEY],
+            sigma_init=algo.noise_sigma_init,
+            sigma_end=algo.noise_sigma_end,
+            annealing_num_steps=algo.noise_annealing_frames,
+            action_key=ACTION_KEY,
+            device=env.device,
+        )
+
+    def build_explore(self, env: EffectiveCoverageEnv) -> TensorDictSequential:
+        """The collection policy: the actor, its noise (:meth:`build_noise`, if any), then
+        uniform actions for the first ``random_frames`` (:attr:`noise`, :attr:`warmup`)."""
+        self.noise = self.build_noise(env)
+        self.warmup = RandomActions(
+            env.full_action_spec_unbatched[ACTION_KEY], active=self.algo.random_frames > 0
+        )
+        parts = (self.actor, self.noise, self.warmup)
+        return TensorDictSequential(*(part for part in parts if part is not None))
+
+    def build_loss(self, env: EffectiveCoverageEnv, critic, keys: dict) -> tuple:
+        """The loss module on ``critic`` and the critic parameters it trains; adds the loss's
+        own entries to ``keys`` (set on it afterwards)."""
+        algo = self.algo
+        if algo.loss == "ddpg":
+            loss = DDPGLoss(
+                self.actor, critic, delay_actor=True, delay_value=True, loss_function="l2"
+            )
+            return loss, list(critic.parameters())
+        if algo.loss != "td3":
+            raise ValueError(
+                f"algo.loss={algo.loss!r} is trained by trainers.masac.MASACLearner "
+                "(trainers.maddpg.learner_class), not MADDPGLearner."
+            )
+        # MATD3: twin critics, target policy smoothing; the actor steps every policy_delay
+        loss = TD3Loss(
+            self.actor,
+            critic,
+            action_spec=env.full_action_spec_unbatched[ACTION_KEY],
+            num_qvalue_nets=2,
+            policy_noise=algo.policy_noise,
+            noise_clip=algo.noise_clip,
+            loss_function="l2",
+        )
+        keys["action"] = ACTION_KEY
+        return loss, list(loss.qvalue_network_params.values(True, True))
+
     def checkpoint_parts(self) -> dict:
-        return {
+        parts = {
             "loss": self.loss,
             "noise": self.noise,
             "opt_actor": self.opt_actor,
@@ -199,6 +238,7 @@ class MADDPGLearner(Algorithm):
             "replay_buffer": self.buffer,
             "warmup": self.warmup,
         }
+        return {name: part for name, part in parts.items() if part is not None}
 
     def parameter_groups(self) -> dict:
         return {"actor": self.actor_params, "critic": self.critic_params}
@@ -225,6 +265,21 @@ class MADDPGLearner(Algorithm):
             )
         return data.select(*self.replay_keys)
 
+    def step_losses(self, sample: TensorDictBase) -> tuple[torch.Tensor, dict]:
+        """The loss of one replayed minibatch to back-propagate, and its parts to log (by
+        name): the critic's, the actor's and the pre-activation penalty."""
+        algo = self.algo
+        losses = self.loss(sample)
+        value_key = "loss_value" if algo.loss == "ddpg" else "loss_qvalue"
+        penalty = self.actor[0](sample.select(OBS_KEY)).get(PARAM_KEY).square().mean()
+        total = losses[value_key] + losses["loss_actor"] + algo.preactivation_penalty * penalty
+        parts = {
+            "loss/critic": losses[value_key],
+            "loss/actor": losses["loss_actor"],
+            "loss/preactivation": penalty,
+        }
+        return total, parts
+
     def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
         """Store the batch (without its boundary episodes if ``drop_boundary_episodes``), then
         ``updates_per_batch`` gradient steps on replayed minibatches (eq. 7-8); the actor
@@ -241,36 +296,26 @@ class MADDPGLearner(Algorithm):
         self.warmup.active = frames < algo.random_frames
         if len(self.buffer) < algo.batch_size:
             return out
-        totals = torch.zeros(3)
-        value_key = "loss_value" if algo.loss == "ddpg" else "loss_qvalue"
+        totals = names = None
         for step in range(algo.updates_per_batch):
-            sample = self.buffer.sample()
-            losses = self.loss(sample)
-            penalty = self.actor[0](sample.select(OBS_KEY)).get(PARAM_KEY).square().mean()
-            total = losses[value_key] + losses["loss_actor"] + algo.preactivation_penalty * penalty
+            total, parts = self.step_losses(self.buffer.sample())
             actor_steps = frames > algo.actor_warmup_frames and step % algo.policy_delay == 0
-            held = () if actor_steps else [self.opt_actor]
-            self.optimiser_step(total, [self.opt_actor, self.opt_critic], skip=held)
+            held = () if actor_steps else self.actor_optimisers
+            self.optimiser_step(total, self.optimisers, skip=held)
             self.target_update.step()
-            totals += torch.stack(
-                [losses[value_key].detach(), losses["loss_actor"].detach(), penalty.detach()]
-            )
+            if totals is None:
+                names, totals = list(parts), torch.zeros(len(parts))
+            totals += torch.stack([value.detach() for value in parts.values()])
         totals /= algo.updates_per_batch
-        out.update(
-            {
-                "updates": algo.updates_per_batch,
-                "loss/critic": float(totals[0]),
-                "loss/actor": float(totals[1]),
-                "loss/preactivation": float(totals[2]),
-            }
-        )
+        out["updates"] = algo.updates_per_batch
+        out.update({name: float(value) for name, value in zip(names, totals, strict=True)})
         return out
 
     def diagnostics(self, batch: TensorDictBase) -> dict:
         """Why the critics lead the actor where they do, on a collected batch [B, T]
         (:func:`critic_diagnostics`)."""
         reward = learner_reward(batch, self.params, self.algo)
-        if self.algo.loss == "td3":  # the first of the twin critics
+        if self.algo.loss != "ddpg":  # the first of the twin critics (td3, sac)
             with self.loss.qvalue_network_params[0].to_module(self.critic):
                 return critic_diagnostics(
                     self.actor, self.critic, batch, reward, self.algo.gamma, self.params
@@ -362,9 +407,25 @@ def critic_diagnostics(actor, critic, batch, reward, gamma: float, params) -> di
     }
 
 
+def learner_class(loss: str) -> type[MADDPGLearner]:
+    """The learner of ``algo.loss``: :class:`MADDPGLearner` (ddpg, td3; an unknown loss fails
+    there, naming the allowed ones) or :class:`trainers.masac.MASACLearner` (sac).
+
+    Examples:
+        >>> learner_class("sac").__name__, learner_class("td3").__name__
+        ('MASACLearner', 'MADDPGLearner')
+    """
+    if loss == "sac":
+        from trainers.masac import MASACLearner  # a subclass of MADDPGLearner
+
+        return MASACLearner
+    return MADDPGLearner
+
+
 def train(cfg: DictConfig, run_dir: Path) -> dict:
-    """Train MADDPG as ``cfg`` says, writing everything under ``run_dir``; returns the summary."""
-    return run(cfg, run_dir, MADDPGLearner)
+    """Train MADDPG (MATD3, MASAC: ``algo.loss``) as ``cfg`` says, writing everything under
+    ``run_dir``; returns the summary."""
+    return run(cfg, run_dir, learner_class(cfg.algo.loss))
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="maddpg")

@@ -17,7 +17,8 @@ all agents.
 MAPPO (``trainers.mappo``) uses :func:`make_stochastic_actor` (the same network giving the
 location of a :class:`~torchrl.modules.TanhNormal`, with a learned state-independent spread
 that has a floor) and :func:`make_team_value` (one value ``V(S)`` of the team's shared
-reward, read by every agent).
+reward, read by every agent); MASAC (``trainers.masac``) the same actor with a spread that
+depends on the observation (``state_dependent_scale``) and MADDPG's critics.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import math
 from pathlib import Path
 
 import torch
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
 from tensordict.nn.distributions import AddStateIndependentNormalScale
 from torch import nn
 from torchrl.modules import MLP, MultiAgentMLP, ProbabilisticActor, TanhModule, TanhNormal
@@ -58,9 +59,11 @@ def _check_architecture(architecture: str) -> None:
 _SET_CRITIC_INPUTS = {SetSumQ: "agent_sum", SetTeamValue: "observations"}
 
 
-def _set_network(env, cls, hidden_units: int, depth: int, offset_scale, critic_input=None):
+def _set_network(
+    env, cls, hidden_units: int, depth: int, offset_scale, critic_input=None, **kwargs
+):
     """A set network of class ``cls`` for ``env`` (which must observe ``entities``); a critic
-    or value also needs the ``critic_input`` it is built on."""
+    or value also needs the ``critic_input`` it is built on; ``kwargs`` go to ``cls``."""
     required = _SET_CRITIC_INPUTS.get(cls)
     if required is not None and critic_input != required:
         raise ValueError(
@@ -69,7 +72,7 @@ def _set_network(env, cls, hidden_units: int, depth: int, offset_scale, critic_i
         )
     check_entities(env.params)
     w = env.params.workspace_size
-    net = cls(hidden_units, depth, w, w if offset_scale is None else offset_scale)
+    net = cls(hidden_units, depth, w, w if offset_scale is None else offset_scale, **kwargs)
     return net.to(env.device)
 
 
@@ -113,15 +116,17 @@ def _actor_net(
     share_params: bool,
     offset_scale: float | None = None,
     architecture: str = "mlp",
+    outputs: int = 2,
 ) -> nn.Module:
-    """Scaled own observation -> per-agent 2-D pre-activation, small at initialisation (a set
-    network, shared by the agents whatever ``share_params``, with ``architecture="set"``)."""
+    """Scaled own observation -> per-agent pre-activations (``outputs``, 2: the action's),
+    small at initialisation (a set network, shared by the agents whatever ``share_params``,
+    with ``architecture="set"``)."""
     _check_architecture(architecture)
     if architecture == "set":
-        return _set_network(env, SetActorNet, hidden_units, depth, offset_scale)
+        return _set_network(env, SetActorNet, hidden_units, depth, offset_scale, outputs=outputs)
     mlp = MultiAgentMLP(
         n_agent_inputs=env.observation_spec[OBS_KEY].shape[-1],
-        n_agent_outputs=2,
+        n_agent_outputs=outputs,
         n_agents=env.params.n_agents,
         centralized=False,
         share_params=share_params,
@@ -143,13 +148,18 @@ def make_stochastic_actor(
     init_scale: float = 0.15,
     min_scale: float = 0.03,
     architecture: str = "mlp",
+    offset_scale: float | None = None,
+    state_dependent_scale: bool = False,
 ) -> ProbabilisticActor:
     """Decentralised stochastic actor: ``TanhNormal(loc_i(o_i), sigma)`` in [-1, 1]^2.
 
     ``sigma`` (one per action dimension, shared by the agents) is learned, starts at
-    ``init_scale`` and never goes below ``min_scale`` (a floor that keeps exploring). It writes
-    ``("agents", "action")`` and ``("agents", "action_log_prob")``; in deterministic mode the
-    action is ``tanh(loc)``.
+    ``init_scale`` and never goes below ``min_scale`` (a floor that keeps exploring); with
+    ``state_dependent_scale`` it is ``sigma_i(o_i)``, a second output of the same network
+    (a softplus that gives ``init_scale`` at first and stays above ``min_scale < init_scale``).
+    ``offset_scale`` divides the observation's relative positions as in :func:`make_actor`.
+    It writes ``("agents", "action")`` and ``("agents", "action_log_prob")`` [B, N] (one per
+    agent); in deterministic mode the action is ``tanh(loc)``.
 
     Examples:
         >>> from effcov import EffectiveCoverageEnv
@@ -159,17 +169,24 @@ def make_stochastic_actor(
         >>> td["agents", "action"].shape, td["agents", "action_log_prob"].shape
         (torch.Size([2, 4, 2]), torch.Size([2, 4]))
     """
-    if not 0 < min_scale <= init_scale:
+    if not 0 < min_scale <= init_scale or (state_dependent_scale and min_scale == init_scale):
+        below = "<" if state_dependent_scale else "<="
         raise ValueError(
             f"min_scale={min_scale} and init_scale={init_scale} must satisfy "
-            "0 < min_scale <= init_scale."
+            f"0 < min_scale {below} init_scale."
         )
-    net = nn.Sequential(
-        _actor_net(env, hidden_units, depth, share_params, architecture=architecture),
-        AddStateIndependentNormalScale(
-            2, scale_lb=min_scale, init_value=math.log(init_scale), device=env.device
-        ),
-    )
+    if state_dependent_scale:
+        net = nn.Sequential(
+            _actor_net(env, hidden_units, depth, share_params, offset_scale, architecture, 4),
+            NormalParamExtractor(f"biased_softplus_{init_scale}_{min_scale}", min_scale),
+        )
+    else:
+        net = nn.Sequential(
+            _actor_net(env, hidden_units, depth, share_params, offset_scale, architecture),
+            AddStateIndependentNormalScale(
+                2, scale_lb=min_scale, init_value=math.log(init_scale), device=env.device
+            ),
+        )
     spec = env.full_action_spec_unbatched[ACTION_KEY]
     return ProbabilisticActor(
         TensorDictModule(net, in_keys=[OBS_KEY], out_keys=[LOC_KEY, SCALE_KEY]),
@@ -427,7 +444,12 @@ def load_policy(path: str | Path, env) -> TensorDictSequential:
     same N and M for MLP actors, any for set actors)."""
     payload = torch.load(path, map_location=env.device, weights_only=False)
     model = dict(payload["model"])
-    build = {"maddpg": make_actor, "mappo": make_stochastic_actor}[model.pop("family", "maddpg")]
+    builders = {
+        "maddpg": make_actor,
+        "mappo": make_stochastic_actor,
+        "masac": make_stochastic_actor,
+    }
+    build = builders[model.pop("family", "maddpg")]
     actor = build(env, **model)
     # the action box's bounds are the env's (rebuilt above for its N), not learned weights
     weights = {k: v for k, v in payload["state_dict"].items() if not k.endswith(_BOUNDS)}

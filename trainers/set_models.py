@@ -103,7 +103,8 @@ def _head(in_features: int, out_features: int, hidden_units: int, depth: int, ac
 
 
 class SetActorNet(nn.Module):
-    """Each agent's action pre-activation [..., N, 2] from its own ``entities`` observation.
+    """Each agent's action pre-activation [..., N, 2] (``outputs`` of them) from its own
+    ``entities`` observation.
 
     Examples:
         >>> net = SetActorNet(16, 2, position_scale=10.0, offset_scale=1.0)
@@ -111,10 +112,17 @@ class SetActorNet(nn.Module):
         (torch.Size([3, 4, 2]), torch.Size([3, 8, 2]))
     """
 
-    def __init__(self, hidden_units: int, depth: int, position_scale: float, offset_scale: float):
+    def __init__(
+        self,
+        hidden_units: int,
+        depth: int,
+        position_scale: float,
+        offset_scale: float,
+        outputs: int = 2,
+    ):
         super().__init__()
         self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale)
-        self.head = _head(self.encoder.out_features, 2, hidden_units, depth, nn.Tanh)
+        self.head = _head(self.encoder.out_features, outputs, hidden_units, depth, nn.Tanh)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.head(self.encoder(obs))

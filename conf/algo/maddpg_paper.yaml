@@ -3,6 +3,7 @@
 defaults:
   - maddpg
   - _self_
+n_envs: 64                     # 64 episodes per batch
 total_frames: 1536000          # 200 batches of 64 episodes
 share_actor: false             # one actor and one critic per agent
 share_critic: false
