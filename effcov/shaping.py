@@ -1,8 +1,10 @@
 """Potential-based reward shaping for learners (the reported reward stays eq. 6).
 
-``F(s, s') = gamma * Phi(s') * (1 - terminated) - Phi(s)`` added to a transition's reward
-keeps the optimal policies of the task (Ng, Harada & Russell, ICML 1999). The potential is a
-weighted sum of three negative costs of a state:
+``F(s, s') = gamma * Phi(s') - Phi(s)`` added to a transition's reward keeps the optimal
+policies of the task (Ng, Harada & Russell, ICML 1999). A terminal state (an exit through the
+virtual boundary) keeps its potential by default, so leaving is not paid the remaining cost
+as a bonus (:class:`ShapingWeights`). The potential is a weighted sum of negative costs of a
+state:
 
 * ``connectivity``: how far the team is from connected, the length by which the edges of the
   agents' Euclidean minimum spanning tree exceed R, in units of R (0 iff connected);
@@ -32,15 +34,34 @@ from effcov.geometry import pairwise_sq_distances
 from effcov.keys import AGENT_POSITION_KEY, COVERAGE_KEY, POI_POSITION_KEY
 from effcov.params import TaskParams
 
+TERMINAL_POTENTIALS = ("keep", "zero")
+"""``terminal_potential``: the potential a terminal state (an exit through the virtual boundary)
+counts with: ``keep`` its own Phi(s'), ``zero`` Phi = 0 (an absorbing state of zero potential)."""
+
 
 @dataclass
 class ShapingWeights:
-    """Weights of the potential's terms; all zero (the default) means no shaping."""
+    """Weights of the potential's terms (all zero, the default, means no shaping) and the
+    potential of terminal states (:data:`TERMINAL_POTENTIALS`).
+
+    With ``terminal_potential="zero"`` an exit is paid ``-Phi(s)``, the whole remaining cost
+    (about +42 at the start of an episode with the MADDPG defaults' weights) at once, while
+    staying earns it only through a bootstrapped value the critic has yet to learn: a learner
+    can settle on leaving the workspace. ``keep`` pays an exit like any other move.
+    """
 
     connectivity: float = 0.0
     coverage: float = 0.0
     distance: float = 0.0
     team_distance: float = 0.0
+    terminal_potential: str = "keep"
+
+    def __post_init__(self) -> None:
+        if self.terminal_potential not in TERMINAL_POTENTIALS:
+            raise ValueError(
+                f"shaping.terminal_potential={self.terminal_potential!r} is not one of "
+                f"{TERMINAL_POTENTIALS}."
+            )
 
     def any(self) -> bool:
         weights = (self.connectivity, self.coverage, self.distance, self.team_distance)
@@ -107,7 +128,8 @@ def potential(
 def shaping_term(
     batch: TensorDictBase, params: TaskParams, weights: ShapingWeights, gamma: float
 ) -> torch.Tensor:
-    """F = gamma Phi(s') (1 - terminated) - Phi(s) of every transition of ``batch``: [*B, 1]."""
+    """F = gamma Phi(s') - Phi(s) of every transition of ``batch``: [*B, 1]; with
+    ``weights.terminal_potential="zero"``, F = gamma Phi(s') (1 - terminated) - Phi(s)."""
     nxt = batch.get("next")
 
     def phi(td: TensorDictBase) -> torch.Tensor:
@@ -119,5 +141,7 @@ def shaping_term(
             weights,
         )
 
-    alive = (~nxt.get("terminated").squeeze(-1)).float()
-    return (gamma * phi(nxt) * alive - phi(batch)).unsqueeze(-1)
+    after = phi(nxt)
+    if weights.terminal_potential == "zero":
+        after = after * (~nxt.get("terminated").squeeze(-1)).float()
+    return (gamma * after - phi(batch)).unsqueeze(-1)

@@ -76,6 +76,31 @@ def test_discounted_shaping_telescopes_so_the_optimum_is_unchanged():
     torch.testing.assert_close(shaped_sum, expected, rtol=1e-4, atol=1e-4)
 
 
+def test_an_exit_keeps_its_potential_unless_terminal_potential_is_zero():
+    from tensordict import TensorDict
+
+    from effcov.params import TaskParams
+
+    params = TaskParams(n_agents=1, n_pois=1)
+    # one agent 3 from its untouched PoI steps to 4 from it and leaves (terminated)
+    state = {
+        ("agents", "position"): torch.tensor([[[3.0, 0.0]]]),
+        ("pois", "position"): torch.tensor([[[0.0, 0.0]]]),
+        ("pois", "coverage"): torch.zeros(1, 1),
+    }
+    batch = TensorDict(state, [1])
+    batch["next"] = TensorDict(state, [1]).set(("agents", "position"), torch.tensor([[[4.0, 0.0]]]))
+    batch["next", "terminated"] = torch.ones(1, 1, dtype=torch.bool)
+    gamma, w = 0.9, 2.0
+    phi_s, phi_next = -w * 3.0 / 10.0, -w * 4.0 / 10.0  # -w * distance / W
+    kept = shaping_term(batch, params, ShapingWeights(distance=w), gamma)
+    assert kept.item() == pytest.approx(gamma * phi_next - phi_s)  # -0.12: moving away costs
+    zero = ShapingWeights(distance=w, terminal_potential="zero")
+    assert shaping_term(batch, params, zero, gamma).item() == pytest.approx(-phi_s)  # +0.6
+    with pytest.raises(ValueError, match="shaping.terminal_potential"):
+        ShapingWeights(terminal_potential="none")
+
+
 def test_shaping_is_zero_when_no_weight_is_set():
     assert not ShapingWeights().any()
     env = EffectiveCoverageEnv(n_envs=2, seed=0, max_steps=5)

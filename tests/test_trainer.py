@@ -313,3 +313,30 @@ def test_input_scales_match_the_observation_and_state_and_bring_them_near_unit(k
     assert (state / state_scale(env.params)).abs().max() < 5
     fresh = make_actor(env, 16, 2, share_params=False)(env.reset())[ACTION_KEY]
     assert fresh.abs().max() < 0.05  # a fresh actor starts near the zero action
+
+
+def test_one_agent_learns_to_cover_its_one_poi(tmp_path):
+    """The task ladder's first rung (docs/maddpg.md): one agent that sees its one PoI learns,
+    from the reward alone, to reach it and dwell until it is covered, within 4 batches."""
+    cfg = compose_cfg(
+        "+experiment=nca",
+        "env.n_agents=1",
+        "env.n_pois=1",
+        "env.n_nearest_pois=1",
+        "algo.n_envs=64",
+        "algo.total_frames=30720",
+        "algo.updates_per_batch=64",
+        "algo.random_frames=7680",
+        "algo.actor_warmup_frames=7680",
+        "eval.episodes=50",
+        "eval.final_episodes=50",
+        "eval.every_frames=30720",
+        "checkpoint.every_frames=30720",
+        "logger=none",
+        "progress=false",
+        "threads=1",
+    )
+    summary = train(cfg, tmp_path)
+    assert summary["updates"] == 4 * 64
+    assert summary["coverage_rate"]["mean"] >= 0.9  # an untrained actor: 0.00
+    assert summary["min_steps"]["mean"] < 40  # reached and covered, not found by drifting

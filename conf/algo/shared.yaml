@@ -12,6 +12,8 @@ shaping:                       # potential-based shaping of the learner's reward
   distance: 0.0                #   weight of -mean distance to the nearest under-covered PoI / W
   team_distance: 0.0           #   weight of -mean distance to the team goal (the under-covered PoI
                                #   nearest the centroid) / W
+  terminal_potential: keep     #   keep (an exit through the boundary counts with its own Phi) |
+                               #   zero (Phi = 0: an exit is paid -Phi, the remaining cost)
 pretrain:                      # behaviour-cloning warm start from a controller (trainers.pretrain)
   teacher: null                #   null (learn from scratch) | team (spread 1.5 R: the plan of
                                #   team_target; +experiment=cca_warm) | greedy |
