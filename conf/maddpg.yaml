@@ -12,6 +12,6 @@ defaults:
 experiment_name: maddpg  # names the run folder and the logger's run
 
 eval:
-  every_frames: 307200   # evaluate every 10 batches (and at the end)
+  every_frames: 614400   # evaluate every 10 batches (and at the end)
 checkpoint:
-  every_frames: 307200
+  every_frames: 614400

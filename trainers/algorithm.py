@@ -91,3 +91,22 @@ class Algorithm:
         for optimiser in optimisers:
             if not any(optimiser is s for s in skip):
                 optimiser.step()
+
+
+def actor_kwargs(algo: DictConfig, architecture: str, *keys: str) -> dict:
+    """The keyword arguments of an algorithm's actor builder (:mod:`trainers.models`): the
+    shared network size and sharing, ``architecture``, and the named ``algo`` settings.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> algo = OmegaConf.create(dict(hidden_units=64, depth=2, share_actor=True, min_scale=0.1))
+        >>> actor_kwargs(algo, "mlp", "min_scale")["min_scale"]
+        0.1
+    """
+    shared = {
+        "hidden_units": algo.hidden_units,
+        "depth": algo.depth,
+        "share_params": algo.share_actor,
+        "architecture": architecture,
+    }
+    return {**shared, **{key: algo[key] for key in keys}}

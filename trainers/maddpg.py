@@ -50,7 +50,7 @@ from effcov.keys import (
     VALUE_KEY,
 )
 from effcov.metrics import completed_inside_mask
-from trainers.algorithm import Algorithm
+from trainers.algorithm import Algorithm, actor_kwargs
 from trainers.config import TrainConfig, register_configs
 from trainers.loop import TRANSITION_KEYS, resumed_config, run
 from trainers.models import make_actor, make_critic
@@ -169,14 +169,7 @@ class MADDPGLearner(Algorithm):
 
     def build_actor(self, env: EffectiveCoverageEnv, architecture: str) -> TensorDictSequential:
         """The deterministic actors (:func:`trainers.models.make_actor`); sets :attr:`model`."""
-        algo = self.algo
-        actor_args = {
-            "hidden_units": algo.hidden_units,
-            "depth": algo.depth,
-            "share_params": algo.share_actor,
-            "offset_scale": algo.offset_scale,
-            "architecture": architecture,
-        }
+        actor_args = actor_kwargs(self.algo, architecture, "offset_scale")
         self.model = {"family": "maddpg", **actor_args}
         return make_actor(env, **actor_args)
 

@@ -42,7 +42,7 @@ from effcov.keys import (
     STATE_VALUE_KEY,
     TERMINATED_KEY,
 )
-from trainers.algorithm import Algorithm
+from trainers.algorithm import Algorithm, actor_kwargs
 from trainers.config import MAPPOTrainConfig, register_configs
 from trainers.loop import TRANSITION_KEYS, resumed_config, run
 from trainers.models import make_stochastic_actor, make_team_value
@@ -62,14 +62,7 @@ class MAPPOLearner(Algorithm):
         super().__init__(cfg, env)
         algo = self.algo
         architecture = cfg.model.architecture
-        actor_args = {
-            "hidden_units": algo.hidden_units,
-            "depth": algo.depth,
-            "share_params": algo.share_actor,
-            "init_scale": algo.init_scale,
-            "min_scale": algo.min_scale,
-            "architecture": architecture,
-        }
+        actor_args = actor_kwargs(algo, architecture, "init_scale", "min_scale")
         self.model = {"family": "mappo", **actor_args}
         self.actor = make_stochastic_actor(env, **actor_args)
         self.explore = self.actor  # samples in the collector, tanh(loc) in evaluation

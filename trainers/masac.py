@@ -37,6 +37,7 @@ from torchrl.objectives import SACLoss
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, LOG_PROB_KEY, STATE_VALUE_KEY
+from trainers.algorithm import actor_kwargs
 from trainers.maddpg import MADDPGLearner
 from trainers.models import make_stochastic_actor
 
@@ -92,17 +93,8 @@ class MASACLearner(MADDPGLearner):
 
     def build_actor(self, env: EffectiveCoverageEnv, architecture: str):
         """Stochastic actors with a state-dependent spread; sets :attr:`model`."""
-        algo = self.algo
-        actor_args = {
-            "hidden_units": algo.hidden_units,
-            "depth": algo.depth,
-            "share_params": algo.share_actor,
-            "init_scale": algo.init_scale,
-            "min_scale": algo.min_scale,
-            "architecture": architecture,
-            "offset_scale": algo.offset_scale,
-            "state_dependent_scale": True,
-        }
+        keys = ("init_scale", "min_scale", "offset_scale")
+        actor_args = {**actor_kwargs(self.algo, architecture, *keys), "state_dependent_scale": True}
         self.model = {"family": "masac", **actor_args}
         return make_stochastic_actor(env, **actor_args)
 
