@@ -26,7 +26,7 @@ from torchrl.envs import DoneTransform, TransformedEnv
 from effcov import EffectiveCoverageEnv
 from effcov.evaluation import evaluate_policy
 from effcov.keys import REWARD_KEY
-from trainers.maddpg import MADDPGLearner
+from trainers.maddpg import learner_class
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 RUNGS = {
@@ -64,7 +64,7 @@ def main() -> None:
         cfg = compose("maddpg", overrides=RUNGS[args.rung] + args.overrides)
     base = EffectiveCoverageEnv(n_envs=cfg.algo.n_envs, seed=0, **dict(cfg.env))
     env = TransformedEnv(base, DoneTransform(reward_key=REWARD_KEY, done_keys=base.done_keys))
-    learner = MADDPGLearner(cfg, base)
+    learner = learner_class(cfg.algo.loss)(cfg, base)
     print(f"{cpu_model()}, {torch.get_num_threads()} threads")
     print(f"rung {args.rung}, overrides: {' '.join(args.overrides) or 'none'}")
     print(
