@@ -1,3 +1,3 @@
-- compare=[/work/runs/nca_solo/policy.pt,/work/runs/cca768_s0/policy.pt,greedy,team]
+- compare=[/work/runs/b/nca_s0/policy.pt,/work/runs/b/cca_solo/policy.pt,greedy,team]
 - env.connectivity_penalty=0
 - gif_episodes=1
