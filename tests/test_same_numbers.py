@@ -140,11 +140,26 @@ def test_fingerprint_is_unchanged(label, tmp_path):
         now = _controller_fingerprint(*CONTROLLERS[label])
     now, recorded = _leaves(json.loads(json.dumps(now))), _leaves(recorded)
     assert now.keys() == recorded.keys()
-    assert now == pytest.approx(recorded, rel=REL, abs=ABS)
+    assert _numbers(now) == pytest.approx(_numbers(recorded), rel=REL, abs=ABS)
+    assert _others(now) == _others(recorded)  # names and flags exactly
+
+
+def _numbers(leaves: dict) -> dict:
+    return {k: v for k, v in leaves.items() if _is_number(v)}
+
+
+def _others(leaves: dict) -> dict:
+    return {k: v for k, v in leaves.items() if not _is_number(v)}
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def test_fingerprint_comparison_sees_a_change():
     recorded = _leaves({"summary": {"coverage": 0.5, "frames": 80}, "actions": [0.1, -0.2]})
+    names = _leaves({"summary": {"algorithm": "maddpg"}})
+    assert _others(names) == {".summary.algorithm": "maddpg"} and not _numbers(names)
     rounded = dict(recorded, **{".actions[0]": 0.1 * (1 + 1e-7)})
     assert rounded == pytest.approx(recorded, rel=REL, abs=ABS)
     changed = dict(recorded, **{".actions[0]": 0.1001})
