@@ -113,12 +113,21 @@ def test_controller_arguments_in_a_policy_spec_reach_the_controller():
 
 
 def _fake_run(
-    folder: Path, experiment: str, seed: int, coverage: float, extra=(), algorithm="maddpg"
+    folder: Path,
+    experiment: str,
+    seed: int,
+    coverage: float,
+    extra=(),
+    algorithm="maddpg",
+    config="",
+    choices="",
 ) -> None:
     (folder / ".hydra").mkdir(parents=True)
     overrides = [f"+experiment={experiment}", f"seed={seed}", *extra]
     (folder / ".hydra" / "overrides.yaml").write_text("\n".join(f"- {o}" for o in overrides))
-    (folder / ".hydra" / "config.yaml").write_text("env:\n  max_steps: 10\n")
+    (folder / ".hydra" / "config.yaml").write_text("env:\n  max_steps: 10\n" + config)
+    if choices:
+        (folder / ".hydra" / "hydra.yaml").write_text(f"hydra:\n  runtime:\n    choices:\n{choices}")
     stat = {"mean": coverage, "ci_low": coverage - 0.1, "ci_high": coverage + 0.1}
     summary = {k: stat for k in ("coverage_rate", "connection_rate", "min_steps", "return")}
     summary.update(experiment=experiment, frames=100, wall_time_s=3.0, algorithm=algorithm)
@@ -206,6 +215,20 @@ def test_report_separates_runs_that_keep_a_default_from_runs_that_override_it(tm
     groups = report([tmp_path / "a", tmp_path / "b"], tmp_path / "out")["groups"]
     assert set(groups) == {"cca", "cca algo.drop_boundary_episodes=false"}
     assert groups["cca"]["coverage_rate"]["mean"] == pytest.approx(0.4)
+
+
+def test_report_groups_runs_by_resolved_values_not_override_spelling(tmp_path):
+    config, choices = "algo:\n  gamma: 0.95\n", "      algo: maddpg\n"
+    _fake_run(tmp_path / "a", "cca", 0, 0.4, config=config, choices=choices)
+    spelled = ["algo=maddpg", "algo.gamma=0.95"]  # the defaults, spelled out
+    _fake_run(tmp_path / "b", "cca", 1, 0.6, spelled, config=config, choices=choices)
+    other = "algo:\n  gamma: 0.9\n"
+    _fake_run(tmp_path / "c", "cca", 0, 0.9, ["algo=masac", "algo.gamma=0.9"], config=other,
+              choices="      algo: masac\n")
+    groups = report([tmp_path], tmp_path / "out")["groups"]
+    assert set(groups) == {"cca algo=maddpg algo.gamma=0.95", "cca algo=masac algo.gamma=0.9"}
+    pooled = groups["cca algo=maddpg algo.gamma=0.95"]
+    assert pooled["seeds"] == 2 and pooled["coverage_rate"]["mean"] == pytest.approx(0.5)
 
 
 def test_the_paper_figure_sweep_composes_for_mappo():

@@ -20,7 +20,7 @@ from trainers.models import make_critic
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
-def _learner(*overrides: str, n_agents: int = 2, learner=MADDPGLearner):
+def _learner(*overrides: str, n_agents: int = 2, learner=MADDPGLearner, n_envs: int = 1):
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose(
             "maddpg",
@@ -36,7 +36,7 @@ def _learner(*overrides: str, n_agents: int = 2, learner=MADDPGLearner):
                 *overrides,
             ],
         )
-    env = EffectiveCoverageEnv(n_envs=1, seed=0, **dict(cfg.env))
+    env = EffectiveCoverageEnv(n_envs=n_envs, seed=0, **dict(cfg.env))
     return learner(cfg, env), env
 
 
@@ -262,3 +262,46 @@ def test_unknown_algo_loss_or_delay_fails_naming_the_key():
         _learner("algo.policy_delay=0")
     with pytest.raises(ValueError, match="algo.loss=td3"):
         _learner("algo=matd3", "algo.critic_input=state")
+
+
+def test_unknown_noise_type_or_theta_fails_naming_the_key():
+    with pytest.raises(ValueError, match=r"algo.noise_type='pink' is not one of \('gaussian', 'ou'\)"):
+        _learner("algo.noise_type=pink")
+    with pytest.raises(ValueError, match="algo.noise_theta=0.0 must lie in"):
+        _learner("algo.noise_type=ou", "algo.noise_theta=0.0")
+
+
+def test_ou_noise_is_correlated_in_time_and_restarts_in_each_episode():
+    """x_{t+1} = (1 - theta) x_t + s W_t with s = sigma sqrt(2 theta - theta^2), x_{-1} = 0:
+    std s at the first step, sigma once stationary, lag-1 correlation 1 - theta."""
+    from torchrl.collectors import Collector
+    from torchrl.envs import InitTracker, TransformedEnv
+
+    torch.manual_seed(0)
+    sigma, theta, n_envs, steps = 0.05, 0.2, 400, 40
+    learner, base = _learner(
+        "algo.noise_type=ou",
+        f"algo.noise_theta={theta}",
+        f"algo.noise_sigma_init={sigma}",
+        f"algo.noise_sigma_end={sigma}",
+        "algo.random_frames=0",
+        f"env.max_steps={steps}",
+        n_envs=n_envs,
+    )
+    env = TransformedEnv(base, InitTracker())
+    collector = Collector(
+        env, learner.explore, frames_per_batch=n_envs * steps, total_frames=-1,
+        reset_at_each_iter=True, auto_register_policy_transforms=False,
+    )
+    batch = next(iter(collector))
+    collector.shutdown()
+    with torch.no_grad():
+        mean = learner.actor(batch.select(OBS_KEY).clone())[ACTION_KEY]
+    noise = batch[ACTION_KEY] - mean  # [B, T, N, 2]; sigma 0.05 leaves the box's edges unmet
+    first_std = sigma * (2 * theta - theta**2) ** 0.5
+    assert float(noise[:, 0].std()) == pytest.approx(first_std, rel=0.1)
+    late = noise[:, steps // 2 :]
+    assert float(late.std()) == pytest.approx(sigma, rel=0.1)
+    lag1 = np.corrcoef(late[:, :-1].reshape(-1).numpy(), late[:, 1:].reshape(-1).numpy())[0, 1]
+    assert lag1 == pytest.approx(1 - theta, abs=0.03)
+    assert learner.sigma == pytest.approx(sigma)

@@ -72,6 +72,8 @@ class MADDPGConfig(AlgoConfig):
     buffer_size: int = MISSING
     actor_warmup_frames: int = MISSING
     preactivation_penalty: float = MISSING
+    noise_type: str = MISSING
+    noise_theta: float = MISSING
     noise_sigma_init: float = MISSING
     noise_sigma_end: float = MISSING
     noise_annealing_frames: int = MISSING

@@ -28,7 +28,7 @@ from torchrl.checkpoint import (
     resume_config,
 )
 from torchrl.collectors import Collector
-from torchrl.envs import DoneTransform, TransformedEnv
+from torchrl.envs import Compose, DoneTransform, InitTracker, TransformedEnv
 
 from effcov import EffectiveCoverageEnv
 from effcov.evaluation import evaluate_policy, summarize
@@ -88,8 +88,11 @@ def run(
     base_env = EffectiveCoverageEnv(
         n_envs=algo.n_envs, seed=cfg.seed, device=cfg.device, **env_params
     )
-    env = TransformedEnv(
-        base_env, DoneTransform(reward_key=REWARD_KEY, done_keys=base_env.done_keys)
+    env = TransformedEnv(  # is_init: where a policy's noise process restarts (OU)
+        base_env,
+        Compose(
+            DoneTransform(reward_key=REWARD_KEY, done_keys=base_env.done_keys), InitTracker()
+        ),
     )
     learner = build_learner(cfg, base_env)
     pretrain_log, pretrain_time_s = {}, 0.0

@@ -4,7 +4,8 @@ The paper's Algorithm 1 from TorchRL parts: a :class:`~torchrl.collectors.Collec
 batched env (one episode of every env per batch, ``reset_at_each_iter``), a
 :class:`~torchrl.data.TensorDictReplayBuffer`, :class:`~torchrl.objectives.DDPGLoss` with a
 TD(0) target on centralised critics (``trainers.models``), :class:`~torchrl.objectives.SoftUpdate`
-(tau = 0.01), annealed :class:`~torchrl.modules.AdditiveGaussianModule` exploration,
+(tau = 0.01), annealed :class:`~torchrl.modules.AdditiveGaussianModule` exploration (or
+temporally correlated :class:`~torchrl.modules.OrnsteinUhlenbeckProcessModule` noise),
 TorchRL loggers and :class:`~torchrl.checkpoint.RunCheckpointer` checkpoints.
 
 The actor objective is DDPGLoss's: every agent's critic on the joint action of the current
@@ -32,7 +33,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 from torchrl.data.postprocs import MultiStep
-from torchrl.modules import AdditiveGaussianModule
+from torchrl.modules import AdditiveGaussianModule, OrnsteinUhlenbeckProcessModule
 from torchrl.objectives import DDPGLoss, SoftUpdate, TD3Loss, ValueEstimators
 
 from effcov import EffectiveCoverageEnv
@@ -58,6 +59,9 @@ from trainers.reward import learner_reward
 
 REPLAY_KEYS = TRANSITION_KEYS
 LOSSES = ("ddpg", "td3", "sac")
+NOISE_TYPES = ("gaussian", "ou")
+"""``algo.noise_type``: white Gaussian noise, or an Ornstein-Uhlenbeck process per agent and
+action component (correlated over about ``1 / noise_theta`` steps: exploration that travels)."""
 """``algo.loss``: MADDPG (DDPGLoss) or MATD3 (TD3Loss) on the same actors and critics, or
 MASAC (SACLoss, :mod:`trainers.masac`: stochastic actors on the same critics)."""
 
@@ -117,6 +121,13 @@ class MADDPGLearner(Algorithm):
             raise ValueError(f"algo.policy_delay={algo.policy_delay} must be an integer >= 1.")
         if algo.loss not in LOSSES:
             raise ValueError(f"algo.loss={algo.loss!r} is not one of {LOSSES}.")
+        if algo.noise_type not in NOISE_TYPES:
+            raise ValueError(f"algo.noise_type={algo.noise_type!r} is not one of {NOISE_TYPES}.")
+        if algo.noise_type == "ou" and not 0.0 < algo.noise_theta <= 1.0:
+            raise ValueError(
+                f"algo.noise_theta={algo.noise_theta} must lie in (0, 1] (the OU process's "
+                "mean reversion per step)."
+            )
         if algo.loss == "td3" and algo.critic_input == "state":
             raise ValueError(
                 "algo.loss=td3 needs a critic on the observations (algo.critic_input: "
@@ -173,17 +184,44 @@ class MADDPGLearner(Algorithm):
         self.model = {"family": "maddpg", **actor_args}
         return make_actor(env, **actor_args)
 
-    def build_noise(self, env: EffectiveCoverageEnv) -> AdditiveGaussianModule | None:
-        """The exploration noise added to the actor's action (annealed Gaussian)."""
+    def build_noise(
+        self, env: EffectiveCoverageEnv
+    ) -> AdditiveGaussianModule | OrnsteinUhlenbeckProcessModule | None:
+        """The exploration noise added to the actor's action, of standard deviation
+        ``noise_sigma_init`` annealed linearly to ``noise_sigma_end`` (:attr:`sigma`): white
+        Gaussian, or with ``noise_type=ou`` an OU process restarted at 0 in every episode
+        (``dt = 1``, its stationary spread scaled to that standard deviation)."""
         algo = self.algo
-        return AdditiveGaussianModule(
-            spec=env.full_action_spec_unbatched[ACTION_KEY],
-            sigma_init=algo.noise_sigma_init,
-            sigma_end=algo.noise_sigma_end,
+        spec = env.full_action_spec_unbatched[ACTION_KEY]
+        if algo.noise_type == "gaussian":
+            return AdditiveGaussianModule(
+                spec=spec,
+                sigma_init=algo.noise_sigma_init,
+                sigma_end=algo.noise_sigma_end,
+                annealing_num_steps=algo.noise_annealing_frames,
+                action_key=ACTION_KEY,
+                device=env.device,
+            )
+        theta = algo.noise_theta
+        return OrnsteinUhlenbeckProcessModule(
+            spec=spec,
+            eps_init=1.0,
+            eps_end=algo.noise_sigma_end / algo.noise_sigma_init,
             annealing_num_steps=algo.noise_annealing_frames,
+            theta=theta,
+            sigma=algo.noise_sigma_init * (2 * theta - theta**2) ** 0.5,  # stationary std
+            dt=1.0,
             action_key=ACTION_KEY,
+            is_init_key="is_init",
             device=env.device,
         )
+
+    @property
+    def sigma(self) -> float:
+        """The exploration noise's current standard deviation (logged as ``train/sigma``)."""
+        if isinstance(self.noise, OrnsteinUhlenbeckProcessModule):
+            return float(self.noise.eps) * self.algo.noise_sigma_init
+        return float(self.noise.sigma)
 
     def build_explore(self, env: EffectiveCoverageEnv) -> TensorDictSequential:
         """The collection policy: the actor, its noise (:meth:`build_noise`, if any), then
@@ -323,7 +361,7 @@ class MADDPGLearner(Algorithm):
 
     def after_batch(self, frames: int) -> dict:
         self.noise.step(frames)
-        return {"train/sigma": float(self.noise.sigma)}
+        return {"train/sigma": self.sigma}
 
 
 def critic_diagnostics(actor, critic, batch, reward, gamma: float, params) -> dict:

@@ -1,7 +1,8 @@
 """Figures and a table from finished runs: ``python -m trainers.report <folders> [--out docs]``.
 
 Reads what the trainers wrote on disk (never wandb's servers): each run folder's
-``summary.json``, ``.hydra/config.yaml``, ``.hydra/overrides.yaml`` and the CSV scalars of
+``summary.json``, ``.hydra/config.yaml``, ``.hydra/overrides.yaml``, the config-group choices in
+``.hydra/hydra.yaml`` and the CSV scalars of
 TorchRL's CSVLogger (``<run>/<run_name>/scalars/train/*.csv``). Folders may be runs or sweep
 folders holding runs. It writes, in the paper's layout:
 
@@ -16,6 +17,8 @@ folders holding runs. It writes, in the paper's layout:
 
 A group is an experiment (``cca``, ``nca``) and the values of any swept hyper-parameter,
 prefixed by the algorithm (``maddpg``, ``mappo``) when the runs hold several; seeds are pooled.
+A hyper-parameter is swept when the runs' resolved values of an overridden key differ (a run
+that spells a default as an override joins the runs that keep it).
 """
 
 from __future__ import annotations
@@ -73,6 +76,9 @@ def load_run(run: Path) -> dict:
     config = yaml.safe_load(config_file.read_text()) if config_file.is_file() else {}
     overrides_file = run / ".hydra" / "overrides.yaml"
     overrides = yaml.safe_load(overrides_file.read_text()) if overrides_file.is_file() else []
+    hydra_file = run / ".hydra" / "hydra.yaml"
+    hydra_cfg = yaml.safe_load(hydra_file.read_text()) if hydra_file.is_file() else {}
+    choices = ((hydra_cfg or {}).get("hydra") or {}).get("runtime", {}).get("choices") or {}
     max_steps = (config.get("env") or {}).get("max_steps", 120)
     curves_ = {}
     for metric, _ in CURVES:
@@ -93,6 +99,7 @@ def load_run(run: Path) -> dict:
         "summary": summary,
         "config": config,
         "overrides": overrides or [],
+        "choices": choices,
         "curves": curves_,
         "eval_by_frames": by_frames,
         "eval_by_wall": by_wall,
@@ -109,21 +116,32 @@ def _read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def swept_keys(runs: list[dict]) -> dict[str, list]:
-    """Overridden keys (besides seed, experiment, ...) that take several values across runs;
-    a run that does not override a key has its default, which counts as a value."""
-    values = defaultdict(set)
-    for run in runs:
-        for item in run["overrides"]:
-            key, _, value = item.partition("=")
-            if key not in IGNORED_OVERRIDES:
-                values[key].add(value)
-    for key in values:
-        if any(_override(run, key) is None for run in runs):
-            values[key].add("default")
-    return {k: sorted(v) for k, v in values.items() if len(v) > 1}
+    """Overridden keys (besides seed, experiment, ...) whose values (:func:`run_value`) differ
+    across runs, with those values."""
+    keys = {
+        item.partition("=")[0]
+        for run in runs
+        for item in run["overrides"]
+        if item.partition("=")[0] not in IGNORED_OVERRIDES
+    }
+    values = {key: {run_value(run, key) or "default" for run in runs} for key in keys}
+    return {k: sorted(values[k]) for k in sorted(values) if len(values[k]) > 1}
 
 
-def _override(run: dict, key: str) -> str | None:
+def run_value(run: dict, key: str) -> str | None:
+    """A run's value of an override key: the option chosen for a config group (``algo``), else
+    the entry of its saved config (defaults included), else its override; None without any."""
+    name = key.lstrip("+~")
+    if name in run["choices"]:
+        return str(run["choices"][name])
+    node = run["config"]
+    for part in name.split("."):
+        if not isinstance(node, dict) or part not in node:
+            node = None
+            break
+        node = node[part]
+    if node is not None and not isinstance(node, dict | list):
+        return str(node)
     for item in run["overrides"]:
         k, _, v = item.partition("=")
         if k == key:
@@ -166,7 +184,7 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
     several_algorithms = len({run["algorithm"] for run in runs}) > 1
     by_experiment = defaultdict(list)  # one group per experiment and swept value (not seed)
     for run in runs:
-        values = [f"{k}={_override(run, k)}" for k in swept if _override(run, k) is not None]
+        values = [f"{k}={run_value(run, k)}" for k in swept if run_value(run, k) is not None]
         name = [run["algorithm"]] if several_algorithms else []
         by_experiment[" ".join([*name, run["experiment"], *values])].append(run)
     groups = {name: group_stats(rs) for name, rs in by_experiment.items()}
@@ -188,7 +206,7 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
     for key in swept:
         points = defaultdict(list)
         for run in runs:
-            value = _override(run, key)
+            value = run_value(run, key)
             if value is None or not _is_number(value):
                 continue
             for metric in ("coverage_rate", "connection_rate"):

@@ -35,7 +35,9 @@ updates_per_batch: 128         # gradient steps per collected batch (61440 frame
 buffer_size: 200000            # replay capacity (transitions, about 1700 episodes: 3.3 batches)
 actor_warmup_frames: 61440     # only the critics learn until that many frames (1 batch)
 preactivation_penalty: 0.01    # weight of mean(pre-tanh actor output^2) (MADDPG's code: 1e-3)
-noise_sigma_init: 0.8          # Gaussian exploration noise, annealed linearly ... (paper: 0.9)
+noise_type: gaussian           # exploration noise: gaussian (white) | ou (Ornstein-Uhlenbeck)
+noise_theta: 0.15              # ou: mean reversion per step (correlated over ~1/theta steps)
+noise_sigma_init: 0.8          # the noise's standard deviation, annealed linearly ... (paper: 0.9)
 noise_sigma_end: 0.1           # ... to this (paper: 0.1) ...
 noise_annealing_frames: 150000 # ... over that many frames
 random_frames: 122880          # uniform random actions for the first that many frames (2 batches)
