@@ -123,6 +123,11 @@ class MADDPGLearner(Algorithm):
             raise ValueError(f"algo.loss={algo.loss!r} is not one of {LOSSES}.")
         if algo.noise_type not in NOISE_TYPES:
             raise ValueError(f"algo.noise_type={algo.noise_type!r} is not one of {NOISE_TYPES}.")
+        if algo.noise_annealing_frames < 1:
+            raise ValueError(
+                f"algo.noise_annealing_frames={algo.noise_annealing_frames} must be >= 1 "
+                "(sigma_init = sigma_end keeps the noise constant)."
+            )
         if algo.noise_type == "ou" and not 0.0 < algo.noise_theta <= 1.0:
             raise ValueError(
                 f"algo.noise_theta={algo.noise_theta} must lie in (0, 1] (the OU process's "
@@ -193,12 +198,15 @@ class MADDPGLearner(Algorithm):
         (``dt = 1``, its stationary spread scaled to that standard deviation)."""
         algo = self.algo
         spec = env.full_action_spec_unbatched[ACTION_KEY]
+        # annealed once per batch (:meth:`after_batch`): the modules' step(frames) loops over
+        # every frame in Python, seconds per batch of 61,440 frames
+        batches = algo.noise_annealing_frames / (algo.n_envs * self.params.max_steps)
         if algo.noise_type == "gaussian":
             return AdditiveGaussianModule(
                 spec=spec,
                 sigma_init=algo.noise_sigma_init,
                 sigma_end=algo.noise_sigma_end,
-                annealing_num_steps=algo.noise_annealing_frames,
+                annealing_num_steps=batches,
                 action_key=ACTION_KEY,
                 device=env.device,
             )
@@ -207,7 +215,7 @@ class MADDPGLearner(Algorithm):
             spec=spec,
             eps_init=1.0,
             eps_end=algo.noise_sigma_end / algo.noise_sigma_init,
-            annealing_num_steps=algo.noise_annealing_frames,
+            annealing_num_steps=batches,
             theta=theta,
             sigma=algo.noise_sigma_init * (2 * theta - theta**2) ** 0.5,  # stationary std
             dt=1.0,
@@ -360,7 +368,7 @@ class MADDPGLearner(Algorithm):
         self.loss.target_actor_network_params.update_(self.loss.actor_network_params)
 
     def after_batch(self, frames: int) -> dict:
-        self.noise.step(frames)
+        self.noise.step(1)  # one batch (its annealing_num_steps counts batches)
         return {"train/sigma": self.sigma}
 
 
