@@ -269,6 +269,23 @@ def test_unknown_noise_type_or_theta_fails_naming_the_key():
         _learner("algo.noise_type=pink")
     with pytest.raises(ValueError, match="algo.noise_theta=0.0 must lie in"):
         _learner("algo.noise_type=ou", "algo.noise_theta=0.0")
+    with pytest.raises(ValueError, match="algo.noise_annealing_frames=0 must be >= 1"):
+        _learner("algo.noise_annealing_frames=0")
+
+
+@pytest.mark.parametrize("noise_type", ["gaussian", "ou"])
+def test_noise_anneals_linearly_in_frames_one_batch_at_a_time(noise_type):
+    # 4 envs x 10 steps = 40 frames a batch; 0.8 -> 0.1 over 100 frames: 0.8 - 0.7 * 40k / 100
+    learner, _ = _learner(
+        f"algo.noise_type={noise_type}",
+        "algo.n_envs=4",
+        "env.max_steps=10",
+        "algo.noise_sigma_init=0.8",
+        "algo.noise_sigma_end=0.1",
+        "algo.noise_annealing_frames=100",
+    )
+    sigmas = [learner.after_batch(40)["train/sigma"] for _ in range(4)]
+    assert sigmas == pytest.approx([0.52, 0.24, 0.1, 0.1], abs=1e-6)
 
 
 def test_ou_noise_is_correlated_in_time_and_restarts_in_each_episode():
