@@ -59,11 +59,11 @@ from trainers.reward import learner_reward
 
 REPLAY_KEYS = TRANSITION_KEYS
 LOSSES = ("ddpg", "td3", "sac")
+"""``algo.loss``: MADDPG (DDPGLoss) or MATD3 (TD3Loss) on the same actors and critics, or
+MASAC (SACLoss, :mod:`trainers.masac`: stochastic actors on the same critics)."""
 NOISE_TYPES = ("gaussian", "ou")
 """``algo.noise_type``: white Gaussian noise, or an Ornstein-Uhlenbeck process per agent and
 action component (correlated over about ``1 / noise_theta`` steps: exploration that travels)."""
-"""``algo.loss``: MADDPG (DDPGLoss) or MATD3 (TD3Loss) on the same actors and critics, or
-MASAC (SACLoss, :mod:`trainers.masac`: stochastic actors on the same critics)."""
 
 register_configs()
 

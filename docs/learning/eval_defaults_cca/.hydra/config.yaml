@@ -27,7 +27,7 @@ env:
   poi_speed: 0.0
 policy: greedy
 compare:
-- /work/runs/b/cca_solo/policy.pt
+- /work/runs/d/cca_s0/policy.pt
 - /work/runs/mappo_cca_s0/policy.pt
 - team
 - greedy+connectivity

@@ -1,6 +1,6 @@
 hydra:
   run:
-    dir: /work/runs/eval_defaults_cca
+    dir: docs/learning/eval_defaults_cca
   sweep:
     dir: outputs/multirun/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}
@@ -110,15 +110,15 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
-    - hydra.run.dir=/work/runs/eval_defaults_cca
+    - hydra.run.dir=docs/learning/eval_defaults_cca
     - hydra.mode=RUN
     task:
-    - compare=[/work/runs/b/cca_solo/policy.pt,/work/runs/mappo_cca_s0/policy.pt,team,greedy+connectivity,greedy]
+    - compare=[/work/runs/d/cca_s0/policy.pt,/work/runs/mappo_cca_s0/policy.pt,team,greedy+connectivity,greedy]
     - gif_episodes=1
   job:
     name: evaluate
     chdir: false
-    override_dirname: compare=[/work/runs/b/cca_solo/policy.pt,/work/runs/mappo_cca_s0/policy.pt,team,greedy+connectivity,greedy],gif_episodes=1
+    override_dirname: compare=[/work/runs/d/cca_s0/policy.pt,/work/runs/mappo_cca_s0/policy.pt,team,greedy+connectivity,greedy],gif_episodes=1
     id: ???
     num: ???
     config_name: evaluate
@@ -143,7 +143,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/runs/eval_defaults_cca
+    output_dir: /work/main/docs/learning/eval_defaults_cca
     choices:
       env: paper
       hydra/env: default

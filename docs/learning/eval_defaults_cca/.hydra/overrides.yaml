@@ -1,2 +1,2 @@
-- compare=[/work/runs/b/cca_solo/policy.pt,/work/runs/mappo_cca_s0/policy.pt,team,greedy+connectivity,greedy]
+- compare=[/work/runs/d/cca_s0/policy.pt,/work/runs/mappo_cca_s0/policy.pt,team,greedy+connectivity,greedy]
 - gif_episodes=1
