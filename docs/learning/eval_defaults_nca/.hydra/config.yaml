@@ -27,8 +27,8 @@ env:
   poi_speed: 0.0
 policy: greedy
 compare:
-- /work/runs/b/nca_s0/policy.pt
-- /work/runs/b/cca_solo/policy.pt
+- /work/runs/d/nca_s0/policy.pt
+- /work/runs/d/cca_s0/policy.pt
 - greedy
 - team
 episodes: 100

@@ -1,6 +1,6 @@
 hydra:
   run:
-    dir: /work/runs/eval_defaults_nca
+    dir: docs/learning/eval_defaults_nca
   sweep:
     dir: outputs/multirun/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}
@@ -110,16 +110,16 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
-    - hydra.run.dir=/work/runs/eval_defaults_nca
+    - hydra.run.dir=docs/learning/eval_defaults_nca
     - hydra.mode=RUN
     task:
-    - compare=[/work/runs/b/nca_s0/policy.pt,/work/runs/b/cca_solo/policy.pt,greedy,team]
+    - compare=[/work/runs/d/nca_s0/policy.pt,/work/runs/d/cca_s0/policy.pt,greedy,team]
     - env.connectivity_penalty=0
     - gif_episodes=1
   job:
     name: evaluate
     chdir: false
-    override_dirname: compare=[/work/runs/b/nca_s0/policy.pt,/work/runs/b/cca_solo/policy.pt,greedy,team],env.connectivity_penalty=0,gif_episodes=1
+    override_dirname: compare=[/work/runs/d/nca_s0/policy.pt,/work/runs/d/cca_s0/policy.pt,greedy,team],env.connectivity_penalty=0,gif_episodes=1
     id: ???
     num: ???
     config_name: evaluate
@@ -144,7 +144,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/runs/eval_defaults_nca
+    output_dir: /work/main/docs/learning/eval_defaults_nca
     choices:
       env: paper
       hydra/env: default

@@ -1,3 +1,3 @@
-- compare=[/work/runs/b/nca_s0/policy.pt,/work/runs/b/cca_solo/policy.pt,greedy,team]
+- compare=[/work/runs/d/nca_s0/policy.pt,/work/runs/d/cca_s0/policy.pt,greedy,team]
 - env.connectivity_penalty=0
 - gif_episodes=1
