@@ -21,11 +21,10 @@ from pathlib import Path
 
 import torch
 from hydra import compose, initialize_config_dir
-from torchrl.envs import DoneTransform, TransformedEnv
 
 from effcov import EffectiveCoverageEnv
 from effcov.evaluation import evaluate_policy
-from effcov.keys import REWARD_KEY
+from trainers.loop import collection_env
 from trainers.maddpg import learner_class
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -63,7 +62,7 @@ def main() -> None:
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("maddpg", overrides=RUNGS[args.rung] + args.overrides)
     base = EffectiveCoverageEnv(n_envs=cfg.algo.n_envs, seed=0, **dict(cfg.env))
-    env = TransformedEnv(base, DoneTransform(reward_key=REWARD_KEY, done_keys=base.done_keys))
+    env = collection_env(base)
     learner = learner_class(cfg.algo.loss)(cfg, base)
     print(f"{cpu_model()}, {torch.get_num_threads()} threads")
     print(f"rung {args.rung}, overrides: {' '.join(args.overrides) or 'none'}")

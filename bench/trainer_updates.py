@@ -25,10 +25,9 @@ from pathlib import Path
 
 import torch
 from hydra import compose, initialize_config_dir
-from torchrl.envs import DoneTransform, TransformedEnv
 
 from effcov import EffectiveCoverageEnv
-from effcov.keys import REWARD_KEY
+from trainers.loop import collection_env
 from trainers.maddpg import REPLAY_KEYS, MADDPGLearner
 from trainers.mappo import MAPPOLearner
 
@@ -53,7 +52,7 @@ def _learner(app: str, overrides: list[str]):
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose(app, overrides=["+experiment=cca", *overrides])
     base = EffectiveCoverageEnv(n_envs=cfg.algo.n_envs, seed=0, **dict(cfg.env))
-    env = TransformedEnv(base, DoneTransform(reward_key=REWARD_KEY, done_keys=base.done_keys))
+    env = collection_env(base)
     learner = (MADDPGLearner if app == "maddpg" else MAPPOLearner)(cfg, base)
     with torch.no_grad():
         batch = env.rollout(base.params.max_steps, learner.explore, break_when_any_done=False)

@@ -127,7 +127,9 @@ def _fake_run(
     (folder / ".hydra" / "overrides.yaml").write_text("\n".join(f"- {o}" for o in overrides))
     (folder / ".hydra" / "config.yaml").write_text("env:\n  max_steps: 10\n" + config)
     if choices:
-        (folder / ".hydra" / "hydra.yaml").write_text(f"hydra:\n  runtime:\n    choices:\n{choices}")
+        (folder / ".hydra" / "hydra.yaml").write_text(
+            f"hydra:\n  runtime:\n    choices:\n{choices}"
+        )
     stat = {"mean": coverage, "ci_low": coverage - 0.1, "ci_high": coverage + 0.1}
     summary = {k: stat for k in ("coverage_rate", "connection_rate", "min_steps", "return")}
     summary.update(experiment=experiment, frames=100, wall_time_s=3.0, algorithm=algorithm)
@@ -223,8 +225,15 @@ def test_report_groups_runs_by_resolved_values_not_override_spelling(tmp_path):
     spelled = ["algo=maddpg", "algo.gamma=0.95"]  # the defaults, spelled out
     _fake_run(tmp_path / "b", "cca", 1, 0.6, spelled, config=config, choices=choices)
     other = "algo:\n  gamma: 0.9\n"
-    _fake_run(tmp_path / "c", "cca", 0, 0.9, ["algo=masac", "algo.gamma=0.9"], config=other,
-              choices="      algo: masac\n")
+    _fake_run(
+        tmp_path / "c",
+        "cca",
+        0,
+        0.9,
+        ["algo=masac", "algo.gamma=0.9"],
+        config=other,
+        choices="      algo: masac\n",
+    )
     groups = report([tmp_path], tmp_path / "out")["groups"]
     assert set(groups) == {"cca algo=maddpg algo.gamma=0.95", "cca algo=masac algo.gamma=0.9"}
     pooled = groups["cca algo=maddpg algo.gamma=0.95"]

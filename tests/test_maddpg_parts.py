@@ -265,7 +265,9 @@ def test_unknown_algo_loss_or_delay_fails_naming_the_key():
 
 
 def test_unknown_noise_type_or_theta_fails_naming_the_key():
-    with pytest.raises(ValueError, match=r"algo.noise_type='pink' is not one of \('gaussian', 'ou'\)"):
+    with pytest.raises(
+        ValueError, match=r"algo.noise_type='pink' is not one of \('gaussian', 'ou'\)"
+    ):
         _learner("algo.noise_type=pink")
     with pytest.raises(ValueError, match="algo.noise_theta=0.0 must lie in"):
         _learner("algo.noise_type=ou", "algo.noise_theta=0.0")
@@ -292,7 +294,8 @@ def test_ou_noise_is_correlated_in_time_and_restarts_in_each_episode():
     """x_{t+1} = (1 - theta) x_t + s W_t with s = sigma sqrt(2 theta - theta^2), x_{-1} = 0:
     std s at the first step, sigma once stationary, lag-1 correlation 1 - theta."""
     from torchrl.collectors import Collector
-    from torchrl.envs import InitTracker, TransformedEnv
+
+    from trainers.loop import collection_env
 
     torch.manual_seed(0)
     sigma, theta, n_envs, steps = 0.05, 0.2, 400, 40
@@ -305,10 +308,13 @@ def test_ou_noise_is_correlated_in_time_and_restarts_in_each_episode():
         f"env.max_steps={steps}",
         n_envs=n_envs,
     )
-    env = TransformedEnv(base, InitTracker())
     collector = Collector(
-        env, learner.explore, frames_per_batch=n_envs * steps, total_frames=-1,
-        reset_at_each_iter=True, auto_register_policy_transforms=False,
+        collection_env(base),
+        learner.explore,
+        frames_per_batch=n_envs * steps,
+        total_frames=-1,
+        reset_at_each_iter=True,
+        auto_register_policy_transforms=False,
     )
     batch = next(iter(collector))
     collector.shutdown()

@@ -119,13 +119,10 @@ def test_actor_stays_fixed_during_the_warm_up_while_the_critic_learns():
     )
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
     learner = MADDPGLearner(cfg, env)
-    from torchrl.envs import DoneTransform, TransformedEnv
+    from trainers.loop import collection_env
 
-    tenv = TransformedEnv(
-        env, DoneTransform(reward_key=("agents", "reward"), done_keys=env.done_keys)
-    )
     with torch.no_grad():
-        batch = tenv.rollout(10, learner.explore, break_when_any_done=False)
+        batch = collection_env(env).rollout(10, learner.explore, break_when_any_done=False)
     actor_before = [p.clone() for p in learner.actor.parameters()]
     critic_before = [p.clone() for p in learner.critic_params]
     learner.update(batch, None, frames=40)  # inside the warm-up

@@ -61,6 +61,20 @@ TRANSITION_KEYS = (
 """What a learner keeps of a collected transition (both critics read state or observations)."""
 
 
+def collection_env(base_env: EffectiveCoverageEnv) -> TransformedEnv:
+    """The env a learner collects from: ``base_env`` with the root done and reward keys its
+    losses read (:class:`~torchrl.envs.DoneTransform`) and ``is_init``, where a policy's noise
+    process restarts (:class:`~torchrl.envs.InitTracker`, for OU exploration).
+
+    Examples:
+        >>> env = collection_env(EffectiveCoverageEnv(n_envs=2, seed=0))
+        >>> bool(env.reset()["is_init"].all())
+        True
+    """
+    done = DoneTransform(reward_key=REWARD_KEY, done_keys=base_env.done_keys)
+    return TransformedEnv(base_env, Compose(done, InitTracker()))
+
+
 def resumed_config(cfg: DictConfig, schema: type) -> DictConfig:
     """``cfg`` itself, or with ``cfg.resume`` set, the config saved in that checkpoint merged
     onto ``schema`` (keys added since the checkpoint get their defaults, types are checked)."""
@@ -88,12 +102,7 @@ def run(
     base_env = EffectiveCoverageEnv(
         n_envs=algo.n_envs, seed=cfg.seed, device=cfg.device, **env_params
     )
-    env = TransformedEnv(  # is_init: where a policy's noise process restarts (OU)
-        base_env,
-        Compose(
-            DoneTransform(reward_key=REWARD_KEY, done_keys=base_env.done_keys), InitTracker()
-        ),
-    )
+    env = collection_env(base_env)
     learner = build_learner(cfg, base_env)
     pretrain_log, pretrain_time_s = {}, 0.0
     if algo.pretrain.teacher is not None and cfg.resume is None:  # a resumed actor is trained
