@@ -37,7 +37,8 @@ from maddpg_probe import cpu_model  # noqa: E402
 CONF = Path(__file__).resolve().parents[1] / "conf"
 ROWS = [
     ("maddpg", ["algo=maddpg_paper"]),  # one actor and one critic per agent (vmap), batch 1024
-    ("maddpg", []),  # one shared actor, the additive critic, batch 256
+    ("maddpg", []),  # one shared actor, the additive critic plus a joint term (CCA), batch 256
+    ("maddpg", ["algo.critic_input=agent_sum"]),  # the additive critic alone
     ("maddpg", ["algo.critic_input=observations"]),  # one joint critic per agent
     ("maddpg", ["algo.critic_input=observations", "algo.share_critic=true"]),  # one team critic
     ("maddpg", ["algo=matd3"]),

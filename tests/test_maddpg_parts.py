@@ -204,6 +204,24 @@ def test_additive_critic_ignores_the_agents_order(critic_input):
         torch.testing.assert_close(critic(shuffled).get(VALUE_KEY), q)
 
 
+@pytest.mark.parametrize(
+    ("overrides", "joint"),
+    [
+        (["env.connectivity_penalty=-1"], True),  # CCA: the agents' rewards are coupled
+        ([], False),  # NCA
+        (["env.connectivity_penalty=-1", "algo.critic_input=agent_sum"], False),
+    ],
+)
+def test_auto_critic_adds_the_joint_term_under_a_connectivity_penalty(overrides, joint):
+    critic = _learner(*overrides)[0].critic
+    assert (critic.module.joint is not None) == joint
+
+
+def test_unknown_critic_input_fails_naming_the_key():
+    with pytest.raises(ValueError, match=r"algo.critic_input='joint' is not one of"):
+        _learner("algo.critic_input=joint")
+
+
 def test_additive_critic_gives_each_agent_the_gradient_of_its_own_term():
     env = EffectiveCoverageEnv(n_envs=4, seed=0, observation="local", action_mode="cartesian")
     critic = make_critic(env, 16, 2, share_params=False, critic_input="agent_sum")

@@ -54,7 +54,7 @@ from effcov.metrics import completed_inside_mask
 from trainers.algorithm import Algorithm, actor_kwargs
 from trainers.config import TrainConfig, register_configs
 from trainers.loop import TRANSITION_KEYS, resumed_config, run
-from trainers.models import make_actor, make_critic
+from trainers.models import make_actor, make_critic, resolve_critic_input
 from trainers.reward import learner_reward
 
 REPLAY_KEYS = TRANSITION_KEYS
@@ -133,20 +133,23 @@ class MADDPGLearner(Algorithm):
                 f"algo.noise_theta={algo.noise_theta} must lie in (0, 1] (the OU process's "
                 "mean reversion per step)."
             )
-        if algo.loss == "td3" and algo.critic_input == "state":
+        architecture = cfg.model.architecture
+        critic_input = resolve_critic_input(
+            algo.critic_input, env.params.connectivity_penalty, architecture
+        )
+        if algo.loss == "td3" and critic_input == "state":
             raise ValueError(
                 "algo.loss=td3 needs a critic on the observations (algo.critic_input: "
                 "agent_sum, agent_sum_joint or observations): TD3Loss's actor loss passes the "
                 "critic only the actor's inputs and outputs, not the state."
             )
-        architecture = cfg.model.architecture
         self.actor = self.build_actor(env, architecture)
         critic = make_critic(
             env,
             algo.hidden_units,
             algo.depth,
             algo.share_critic,
-            algo.critic_input,
+            critic_input,
             algo.offset_scale,
             architecture,
         )

@@ -1,6 +1,6 @@
 # MADDPG: decentralised deterministic actors mu_i(o_i) and a centralised critic on every agent's
-# observation and action (eq. 7-8), factored as a sum over the agents, with the choices that
-# make it learn (docs/maddpg.md); algo=maddpg_paper is the paper's settings.
+# observation and action (eq. 7-8), factored as a sum over the agents (plus a joint term under
+# CCA), with the choices that make it learn (docs/maddpg.md); algo=maddpg_paper is the paper's settings.
 defaults:
   - maddpg_schema
   - shared                     # conf/algo/shared.yaml: what every algorithm shares
@@ -22,9 +22,10 @@ hidden_units: 64               # per hidden layer (paper: best at 64)
 depth: 2                       # hidden layers of actors and critics
 share_actor: true              # one actor for all agents (interchangeable; paper: one per agent)
 share_critic: false            # state | observations critics: one for all agents (paper: one each)
-critic_input: agent_sum        # critic reads: agent_sum (Q = sum_i f(o_i, a_i), one shared f) |
-                               #   agent_sum_joint (the same + g(all o_i, a_i)) |
-                               #   state (S: positions, E_j[, PoIs]) | observations (all o_i)
+critic_input: auto             # critic reads: agent_sum (Q = sum_i f(o_i, a_i), one shared f) |
+                               #   agent_sum_joint (the same + g(all o_i, a_i)) | state (S:
+                               #   positions, E_j[, PoIs]) | observations (all o_i) | auto:
+                               #   agent_sum_joint under CCA (p* != 0), else agent_sum (NCA, model=set)
 offset_scale: 1.0              # networks divide the observation's relative positions by this
                                #   (d_max: a PoI one step away is an input of 1; null: W)
 tau: 0.01                      # soft target update (paper)
