@@ -27,8 +27,8 @@ env:
   poi_speed: 0.0
 policy: greedy
 compare:
-- /work/runs/d/cca_s0/policy.pt
-- /work/runs/mappo_cca_s0/policy.pt
+- /work/runs/f/maddpg_cca_s0/policy.pt
+- /work/runs/f/mappo_cca_s0/policy.pt
 - team
 - greedy+connectivity
 - greedy

@@ -113,12 +113,12 @@ hydra:
     - hydra.run.dir=docs/learning/eval_defaults_cca
     - hydra.mode=RUN
     task:
-    - compare=[/work/runs/d/cca_s0/policy.pt,/work/runs/mappo_cca_s0/policy.pt,team,greedy+connectivity,greedy]
+    - compare=[/work/runs/f/maddpg_cca_s0/policy.pt,/work/runs/f/mappo_cca_s0/policy.pt,team,greedy+connectivity,greedy]
     - gif_episodes=1
   job:
     name: evaluate
     chdir: false
-    override_dirname: compare=[/work/runs/d/cca_s0/policy.pt,/work/runs/mappo_cca_s0/policy.pt,team,greedy+connectivity,greedy],gif_episodes=1
+    override_dirname: compare=[/work/runs/f/maddpg_cca_s0/policy.pt,/work/runs/f/mappo_cca_s0/policy.pt,team,greedy+connectivity,greedy],gif_episodes=1
     id: ???
     num: ???
     config_name: evaluate

@@ -1,2 +1,2 @@
-- compare=[/work/runs/d/cca_s0/policy.pt,/work/runs/mappo_cca_s0/policy.pt,team,greedy+connectivity,greedy]
+- compare=[/work/runs/f/maddpg_cca_s0/policy.pt,/work/runs/f/mappo_cca_s0/policy.pt,team,greedy+connectivity,greedy]
 - gif_episodes=1

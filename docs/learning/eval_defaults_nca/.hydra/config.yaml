@@ -27,8 +27,8 @@ env:
   poi_speed: 0.0
 policy: greedy
 compare:
-- /work/runs/d/nca_s0/policy.pt
-- /work/runs/d/cca_s0/policy.pt
+- /work/runs/f/maddpg_nca_s0/policy.pt
+- /work/runs/f/maddpg_cca_s0/policy.pt
 - greedy
 - team
 episodes: 100

@@ -113,13 +113,13 @@ hydra:
     - hydra.run.dir=docs/learning/eval_defaults_nca
     - hydra.mode=RUN
     task:
-    - compare=[/work/runs/d/nca_s0/policy.pt,/work/runs/d/cca_s0/policy.pt,greedy,team]
+    - compare=[/work/runs/f/maddpg_nca_s0/policy.pt,/work/runs/f/maddpg_cca_s0/policy.pt,greedy,team]
     - env.connectivity_penalty=0
     - gif_episodes=1
   job:
     name: evaluate
     chdir: false
-    override_dirname: compare=[/work/runs/d/nca_s0/policy.pt,/work/runs/d/cca_s0/policy.pt,greedy,team],env.connectivity_penalty=0,gif_episodes=1
+    override_dirname: compare=[/work/runs/f/maddpg_nca_s0/policy.pt,/work/runs/f/maddpg_cca_s0/policy.pt,greedy,team],env.connectivity_penalty=0,gif_episodes=1
     id: ???
     num: ???
     config_name: evaluate
