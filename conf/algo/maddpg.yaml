@@ -1,6 +1,7 @@
 # MADDPG: decentralised deterministic actors mu_i(o_i) and a centralised critic on every agent's
-# observation and action (eq. 7-8), factored as a sum over the agents (plus a joint term under
-# CCA), with the choices that make it learn (docs/maddpg.md); algo=maddpg_paper is the paper's settings.
+# observation and action (eq. 7-8), factored as a sum over the agents (plus a joint term
+# under CCA), with the choices that make it learn (docs/maddpg.md); algo=maddpg_paper is the
+# paper's settings.
 defaults:
   - maddpg_schema
   - shared                     # conf/algo/shared.yaml: what every algorithm shares
