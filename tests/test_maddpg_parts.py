@@ -210,6 +210,8 @@ def test_additive_critic_ignores_the_agents_order(critic_input):
         (["env.connectivity_penalty=-1"], True),  # CCA: the agents' rewards are coupled
         ([], False),  # NCA
         (["env.connectivity_penalty=-1", "algo.critic_input=agent_sum"], False),
+        (["env.connectivity_penalty=-1", "model=set", "env.observation=entities"], True),  # pooled
+        (["model=set", "env.observation=entities"], False),
     ],
 )
 def test_auto_critic_adds_the_joint_term_under_a_connectivity_penalty(overrides, joint):

@@ -134,9 +134,7 @@ class MADDPGLearner(Algorithm):
                 "mean reversion per step)."
             )
         architecture = cfg.model.architecture
-        critic_input = resolve_critic_input(
-            algo.critic_input, env.params.connectivity_penalty, architecture
-        )
+        critic_input = resolve_critic_input(algo.critic_input, env.params.connectivity_penalty)
         if algo.loss == "td3" and critic_input == "state":
             raise ValueError(
                 "algo.loss=td3 needs a critic on the observations (algo.critic_input: "

@@ -56,7 +56,10 @@ def _check_architecture(architecture: str) -> None:
         raise ValueError(f"model.architecture={architecture!r} is not one of {ARCHITECTURES}.")
 
 
-_SET_CRITIC_INPUTS = {SetSumQ: "agent_sum", SetTeamValue: "observations"}
+_SET_CRITIC_INPUTS = {
+    SetSumQ: ("agent_sum", "agent_sum_joint"),
+    SetTeamValue: ("observations",),
+}
 
 
 def _set_network(
@@ -64,11 +67,11 @@ def _set_network(
 ):
     """A set network of class ``cls`` for ``env`` (which must observe ``entities``); a critic
     or value also needs the ``critic_input`` it is built on; ``kwargs`` go to ``cls``."""
-    required = _SET_CRITIC_INPUTS.get(cls)
-    if required is not None and critic_input != required:
+    allowed = _SET_CRITIC_INPUTS.get(cls)
+    if allowed is not None and critic_input not in allowed:
         raise ValueError(
-            f"model=set needs algo.critic_input={required} (got {critic_input!r}): the set "
-            "critic reads every agent's entities observation."
+            f"model=set needs algo.critic_input={' or '.join(allowed)} (got {critic_input!r}): "
+            "the set critic reads every agent's entities observation."
         )
     check_entities(env.params)
     w = env.params.workspace_size
@@ -264,17 +267,17 @@ def _shrink_output_layer(mlp: MultiAgentMLP, factor: float = 0.01) -> None:
 CRITIC_INPUTS = ("state", "observations", "agent_sum", "agent_sum_joint")
 
 
-def resolve_critic_input(critic_input: str, connectivity_penalty: float, architecture: str) -> str:
+def resolve_critic_input(critic_input: str, connectivity_penalty: float) -> str:
     """MADDPG's ``algo.critic_input``, or where it is ``auto``: ``agent_sum_joint`` when a
-    connectivity penalty couples the agents' rewards and the networks are MLPs (the joint term
-    sees how the agents' steps together keep or break the connection), else ``agent_sum`` (NCA,
-    and ``model=set``, whose critic is the sum alone).
+    connectivity penalty couples the agents' rewards (the joint term sees how the agents' steps
+    together keep or break the connection; for ``model=set`` a pooled team term), else
+    ``agent_sum`` (NCA).
 
     Examples:
-        >>> resolve_critic_input("auto", -1.0, "mlp"), resolve_critic_input("auto", 0.0, "mlp")
+        >>> resolve_critic_input("auto", -1.0), resolve_critic_input("auto", 0.0)
         ('agent_sum_joint', 'agent_sum')
-        >>> resolve_critic_input("auto", -1.0, "set"), resolve_critic_input("state", -1.0, "mlp")
-        ('agent_sum', 'state')
+        >>> resolve_critic_input("state", -1.0)
+        'state'
     """
     if critic_input not in (*CRITIC_INPUTS, "auto"):
         raise ValueError(
@@ -282,7 +285,7 @@ def resolve_critic_input(critic_input: str, connectivity_penalty: float, archite
         )
     if critic_input != "auto":
         return critic_input
-    return "agent_sum_joint" if connectivity_penalty and architecture == "mlp" else "agent_sum"
+    return "agent_sum_joint" if connectivity_penalty else "agent_sum"
 
 
 class CentralCriticInput(nn.Module):
@@ -420,7 +423,10 @@ def make_critic(
     n_agents = env.params.n_agents
     _check_architecture(architecture)
     if architecture == "set":
-        net = _set_network(env, SetSumQ, hidden_units, depth, offset_scale, critic_input)
+        joint = critic_input == "agent_sum_joint"
+        net = _set_network(
+            env, SetSumQ, hidden_units, depth, offset_scale, critic_input, joint=joint
+        )
         return TensorDictModule(net, in_keys=[OBS_KEY, ACTION_KEY], out_keys=[VALUE_KEY])
     if critic_input in ("agent_sum", "agent_sum_joint"):
         scale = observation_scale(env.params, offset_scale)

@@ -1,15 +1,17 @@
 """Entity (set) networks: one set of weights for teams and PoI fields of any size (``model=set``).
 
-They read the ``entities`` observation (:data:`ENTITY_FEATURES`): agent i's own position, then
-its N - 1 neighbours (``x_k - x_i`` zeroed beyond R and an in-range flag: the mask), then all
-M PoIs (``p_j - x_i`` and the deficit: a covered PoI, deficit 0, is masked). N is the
+They read the ``entities`` observation (:data:`ENTITY_FEATURES`): agent i's own position and
+the team centroid's offset ``c - x_i``, then its N - 1 neighbours (``x_k - x_i`` zeroed beyond
+R and an in-range flag: the mask), then all M PoIs (``p_j - x_i`` and the deficit: a covered
+PoI, deficit 0, is masked). N is the
 observation's agent dimension and M follows from its width, so nothing in the weights depends
-on N or M. Each set goes through its own small network per element and is pooled by a masked
-mean and a masked max (DeepSets), so the output is the same under any permutation of the
+on N or M. Each set goes through its own one-layer network per element and is pooled by a
+masked mean and a masked max (DeepSets), so the output is the same under any permutation of the
 neighbours or of the PoIs and ignores the masked slots.
 
 * :class:`SetActorNet`: ``o_i -> `` the 2-D action pre-activation (MADDPG, MAPPO);
-* :class:`SetSumQ`: MADDPG's additive critic ``Q = sum_i f(enc(o_i), a_i)``;
+* :class:`SetSumQ`: MADDPG's additive critic ``Q = sum_i f(enc(o_i), a_i)`` (under CCA plus
+  a pooled team term);
 * :class:`SetTeamValue`: MAPPO's team value ``V = mean_i g(enc(o_i))``.
 """
 
@@ -19,8 +21,11 @@ import torch
 from torch import nn
 from torchrl.modules import MLP
 
-ENTITY_FEATURES = ("own_position", "agents_in_range", "pois_all")
+ENTITY_FEATURES = ("own_position", "team_centroid", "agents_in_range", "pois_all")
 """The features of the ``entities`` observation preset, in order."""
+
+OWN_WIDTH = 4
+"""Width of the ``entities`` observation's own part: the position and the team centroid's offset."""
 
 
 def check_entities(params) -> None:
@@ -32,19 +37,54 @@ def check_entities(params) -> None:
         )
 
 
+def split_entities(obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """An ``entities`` observation [..., N, D] -> (own [..., N, 4], neighbours [..., N, N-1, 3],
+    PoIs [..., N, M, 3]); N is the agent dimension, M follows from the width.
+
+    Examples:
+        >>> own, near, pois = split_entities(torch.zeros(5, 4, 4 + 3 * 3 + 3 * 20))
+        >>> own.shape, near.shape, pois.shape
+        (torch.Size([5, 4, 4]), torch.Size([5, 4, 3, 3]), torch.Size([5, 4, 20, 3]))
+    """
+    n, width = obs.shape[-2], obs.shape[-1]
+    split = OWN_WIDTH + 3 * (n - 1)
+    m, rest = divmod(width - split, 3)
+    if rest or m < 1:
+        raise ValueError(
+            f"an entities observation of {n} agents has width 4 + 3 (N - 1) + 3 M; got {width}."
+        )
+    own = obs[..., :OWN_WIDTH]
+    return (
+        own,
+        obs[..., OWN_WIDTH:split].unflatten(-1, (n - 1, 3)),
+        obs[..., split:].unflatten(-1, (m, 3)),
+    )
+
+
 def _pool(h: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Masked mean and max over the set dimension: h [..., K, H], mask [..., K, 1] -> [..., 2H]."""
+    """Masked mean and max over the set dimension: h [..., K, H] (non-negative), float 0/1
+    mask [..., K, 1] -> [..., 2H]; an empty or wholly masked set pools to zeros.
+
+    With ``h >= 0`` a masked element, zeroed, never exceeds the largest kept one.
+    """
     if h.shape[-2] == 0:
         return h.new_zeros(*h.shape[:-2], 2 * h.shape[-1])
-    count = mask.sum(-2).clamp_min(1)
-    mean = (h * mask).sum(-2) / count
-    top = h.masked_fill(~mask, float("-inf")).amax(-2)
-    top = torch.where(mask.any(-2), top, torch.zeros_like(top))
-    return torch.cat([mean, top], -1)
+    kept = h * mask
+    mean = kept.sum(-2) / mask.sum(-2).clamp_min(1.0)
+    return torch.cat([mean, kept.amax(-2)], -1)
+
+
+def _element_net(in_features: int, units: int) -> nn.Sequential:
+    """Each set element's encoding: one linear layer and a ReLU (non-negative, as
+    :func:`_pool` needs; one layer keeps the [..., K, units] tensors few)."""
+    return nn.Sequential(nn.Linear(in_features, units), nn.ReLU())
 
 
 class EntityEncoder(nn.Module):
     """An ``entities`` observation [..., N, D] -> one feature vector per agent [..., N, F].
+
+    Each neighbour is read as its offset and in-range flag; each PoI as its offset from the
+    agent, its deficit and its offset from the team centroid (what the team shares).
 
     Args:
         hidden_units (int): width of each set element's encoding.
@@ -53,39 +93,35 @@ class EntityEncoder(nn.Module):
 
     Examples:
         >>> enc = EntityEncoder(8, position_scale=10.0, offset_scale=1.0)
-        >>> enc(torch.zeros(5, 4, 2 + 3 * 3 + 3 * 20)).shape  # N = 4, M = 20
-        torch.Size([5, 4, 34])
-        >>> enc(torch.zeros(5, 6, 2 + 3 * 5 + 3 * 40)).shape  # N = 6, M = 40: same weights
-        torch.Size([5, 6, 34])
+        >>> enc(torch.zeros(5, 4, 4 + 3 * 3 + 3 * 20)).shape  # N = 4, M = 20
+        torch.Size([5, 4, 36])
+        >>> enc(torch.zeros(5, 6, 4 + 3 * 5 + 3 * 40)).shape  # N = 6, M = 40: same weights
+        torch.Size([5, 6, 36])
     """
 
     def __init__(self, hidden_units: int, position_scale: float, offset_scale: float) -> None:
         super().__init__()
         self.position_scale = float(position_scale)
         self.offset_scale = float(offset_scale)
-        kw = dict(out_features=hidden_units, depth=1, num_cells=hidden_units)
-        self.neighbour = MLP(in_features=3, activation_class=nn.Tanh, **kw)
-        self.poi = MLP(in_features=3, activation_class=nn.Tanh, **kw)
-        self.out_features = 2 + 4 * hidden_units
+        self.neighbour = _element_net(3, hidden_units)
+        self.poi = _element_net(5, hidden_units)
+        self.out_features = OWN_WIDTH + 4 * hidden_units
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        n, width = obs.shape[-2], obs.shape[-1]
-        split = 2 + 3 * (n - 1)
-        m, rest = divmod(width - split, 3)
-        if rest or m < 1:
-            raise ValueError(
-                f"an entities observation of {n} agents has width 2 + 3 (N - 1) + 3 M; got {width}."
-            )
-        own = obs[..., :2] / self.position_scale
-        neighbours = obs[..., 2:split].unflatten(-1, (n - 1, 3))
-        pois = obs[..., split:].unflatten(-1, (m, 3))
-        near = neighbours[..., 2:3] > 0
-        open_ = pois[..., 2:3] > 0
+        own, neighbours, pois = split_entities(obs)
+        centroid = own[..., 2:] / self.offset_scale  # c - x_i
+        near = neighbours[..., 2:3].gt(0).to(obs.dtype)
+        open_ = pois[..., 2:3].gt(0).to(obs.dtype)
+        poi_offset = pois[..., :2] / self.offset_scale
+        poi_in = torch.cat(
+            [poi_offset, pois[..., 2:3], poi_offset - centroid.unsqueeze(-2)], -1
+        )  # p_j - x_i, deficit, p_j - c
         h_near = self.neighbour(
             torch.cat([neighbours[..., :2] / self.offset_scale, neighbours[..., 2:3]], -1)
         )
-        h_pois = self.poi(torch.cat([pois[..., :2] / self.offset_scale, pois[..., 2:3]], -1))
-        return torch.cat([own, _pool(h_near, near), _pool(h_pois, open_)], -1)
+        h_pois = self.poi(poi_in)
+        own_in = torch.cat([own[..., :2] / self.position_scale, centroid], -1)
+        return torch.cat([own_in, _pool(h_near, near), _pool(h_pois, open_)], -1)
 
 
 def _head(in_features: int, out_features: int, hidden_units: int, depth: int, act) -> MLP:
@@ -108,7 +144,7 @@ class SetActorNet(nn.Module):
 
     Examples:
         >>> net = SetActorNet(16, 2, position_scale=10.0, offset_scale=1.0)
-        >>> net(torch.zeros(3, 4, 2 + 9 + 60)).shape, net(torch.zeros(3, 8, 2 + 21 + 240)).shape
+        >>> net(torch.zeros(3, 4, 4 + 9 + 60)).shape, net(torch.zeros(3, 8, 4 + 21 + 240)).shape
         (torch.Size([3, 4, 2]), torch.Size([3, 8, 2]))
     """
 
@@ -130,15 +166,45 @@ class SetActorNet(nn.Module):
 
 class SetSumQ(nn.Module):
     """MADDPG's additive critic on entity encodings: ``Q = sum_i f(enc(o_i), a_i)``, copied
-    to every agent [..., N, 1]."""
+    to every agent [..., N, 1]; with ``joint``, plus a term on the team's pooled encodings and
+    actions, ``g(pool_i h(enc(o_i), a_i))`` (masked mean and max: still any N).
 
-    def __init__(self, hidden_units: int, depth: int, position_scale: float, offset_scale: float):
+    Examples:
+        >>> q = SetSumQ(8, 1, position_scale=10.0, offset_scale=1.0, joint=True)
+        >>> obs, action = torch.zeros(5, 4, 4 + 3 * 3 + 3 * 20), torch.zeros(5, 4, 2)
+        >>> q(obs, action).shape
+        torch.Size([5, 4, 1])
+    """
+
+    def __init__(
+        self,
+        hidden_units: int,
+        depth: int,
+        position_scale: float,
+        offset_scale: float,
+        joint: bool = False,
+    ):
         super().__init__()
         self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale)
-        self.head = _head(self.encoder.out_features + 2, 1, hidden_units, depth, nn.ReLU)
+        width = self.encoder.out_features + 2
+        self.head = _head(width, 1, hidden_units, depth, nn.ReLU)
+        self.joint_agent = self.joint = None
+        if joint:
+            self.joint_agent = MLP(
+                in_features=width,
+                out_features=hidden_units,
+                depth=1,
+                num_cells=hidden_units,
+                activation_class=nn.ReLU,
+            )
+            self.joint = _head(2 * hidden_units, 1, hidden_units, depth, nn.ReLU)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        q = self.head(torch.cat([self.encoder(obs), action], -1)).sum(-2)  # [..., 1]
+        own = torch.cat([self.encoder(obs), action], -1)  # [..., N, F + 2]
+        q = self.head(own).sum(-2)  # [..., 1]
+        if self.joint is not None:
+            h = self.joint_agent(own)
+            q = q + self.joint(torch.cat([h.mean(-2), h.amax(-2)], -1))
         return q.unsqueeze(-2).expand(*action.shape[:-1], 1)
 
 
