@@ -177,10 +177,11 @@ def edges_connected(edges: torch.Tensor, pairs: torch.Tensor, n_agents: int) -> 
     """Whether each graph given by its edge indicators is connected: bool [B].
 
     ``edges`` is bool [P, B] over the pairs ``pairs`` [2, P] (:func:`pair_indices`), batch
-    last as the env lays out its agents. A breadth-first search from node 0, batched: each
-    round spreads the reached set along every edge (two gathers and two index-adds over the P
-    pairs), until no graph's reached set grows (at most N - 1 rounds: the largest graph
-    distance from node 0).
+    last as the env lays out its agents. A breadth-first search from node 0 on bit-packed
+    graphs: 64 graphs share each int64 word (bit ``b % 64`` of word ``b // 64``), so a round
+    is one AND over [N, N, B / 64] words and log2(N) ORs folding the reached nodes'
+    neighbours together; rounds stop when no graph's reached set grows (at most N - 1: the
+    largest graph distance from node 0).
 
     Examples:
         >>> import torch
@@ -192,15 +193,59 @@ def edges_connected(edges: torch.Tensor, pairs: torch.Tensor, n_agents: int) -> 
     b = edges.shape[-1]
     if n_agents == 1:
         return torch.ones(b, dtype=torch.bool, device=edges.device)
-    weight = edges.to(torch.float32)
-    reached = torch.zeros(n_agents, b, device=edges.device)
-    reached[0] = 1.0
+    words = pack_bits(edges)  # [P, W]
+    rows = 1 << (n_agents - 1).bit_length()  # a power of two: each fold halves exactly
+    adj = words.new_zeros(rows, rows, words.shape[-1])  # adj[i, k]: the graphs with edge i-k
+    adj[pairs[0], pairs[1]] = words
+    adj[pairs[1], pairs[0]] = words
+    reached = words.new_zeros(rows, words.shape[-1])  # padded rows stay empty
+    reached[0] = -1  # node 0, in every graph
+    grown, spread = torch.empty_like(reached), torch.empty_like(adj)
     for _ in range(n_agents - 1):
-        forward = reached.index_select(0, pairs[0]) * weight  # i reached -> k reached
-        backward = reached.index_select(0, pairs[1]) * weight
-        grown = reached.index_add(0, pairs[1], forward).index_add_(0, pairs[0], backward)
-        grown.clamp_max_(1.0)
+        torch.bitwise_and(reached.unsqueeze(1), adj, out=spread)  # i reached, edge i-k
+        half = rows
+        while half > 1:  # OR over i, folding halves in place
+            half //= 2
+            torch.bitwise_or(spread[:half], spread[half : 2 * half], out=spread[:half])
+        torch.bitwise_or(reached, spread[0], out=grown)
         if torch.equal(grown, reached):
             break
-        reached = grown
-    return (reached > 0).all(0)
+        reached, grown = grown, reached
+    return unpack_bits(_fold(reached[:n_agents], torch.bitwise_and), b)
+
+
+def _fold(x: torch.Tensor, op) -> torch.Tensor:
+    """``x[0] op x[1] op ...`` over the first dimension, in log2 rounds of halves."""
+    while x.shape[0] > 1:
+        half = x.shape[0] // 2
+        rest = x[2 * half :]
+        x = op(x[:half], x[half : 2 * half])
+        if rest.shape[0]:
+            x = torch.cat([x, rest])
+    return x[0]
+
+
+_BIT_SHIFTS = torch.arange(64)
+
+
+def pack_bits(x: torch.Tensor) -> torch.Tensor:
+    """Bool [..., B] -> int64 [..., ceil(B / 64)]: bit ``b % 64`` of word ``b // 64`` is
+    ``x[..., b]`` (missing bits of the last word are 0).
+
+    Examples:
+        >>> import torch
+        >>> pack_bits(torch.tensor([True, False, True])).tolist()
+        [5]
+    """
+    b = x.shape[-1]
+    n_words = -(-b // 64)
+    if n_words * 64 != b:
+        x = torch.nn.functional.pad(x, (0, n_words * 64 - b))
+    shifts = _BIT_SHIFTS.to(x.device)
+    return (x.view(*x.shape[:-1], n_words, 64).long() << shifts).sum(-1)  # distinct bits: OR
+
+
+def unpack_bits(words: torch.Tensor, b: int) -> torch.Tensor:
+    """The inverse of :func:`pack_bits`: int64 [..., W] -> bool [..., b]."""
+    shifts = _BIT_SHIFTS.to(words.device)
+    return ((words.unsqueeze(-1) >> shifts) & 1).bool().flatten(-2)[..., :b]

@@ -315,3 +315,13 @@ def test_graph_search_handles_chains_as_long_as_the_team():
     cut = path.clone()
     cut[n - 2, n - 1] = cut[n - 1, n - 2] = False  # the far end alone
     assert geometry.graph_connected(torch.stack([path, cut])).tolist() == [True, False]
+
+
+def test_bit_packing_round_trips_every_bit_including_the_sign_bit():
+    bits = torch.rand(3, 130, generator=torch.Generator().manual_seed(0)) < 0.5
+    bits[:, 63] = True  # bit 63 of word 0 is int64's sign bit
+    words = geometry.pack_bits(bits)
+    assert words.shape == (3, 3) and (words[:, 0] < 0).all()
+    assert torch.equal(geometry.unpack_bits(words, 130), bits)
+    expected = sum(1 << (i - 64) for i in range(64, 128) if bits[0, i])  # word 1 by hand
+    assert words[0, 1].item() == expected - (1 << 64 if expected >= 1 << 63 else 0)
