@@ -62,22 +62,25 @@ def split_entities(obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch
 
 
 def _pool(h: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Masked mean and max over the set dimension: h [..., K, H] (non-negative), float 0/1
-    mask [..., K, 1] -> [..., 2H]; an empty or wholly masked set pools to zeros.
-
-    With ``h >= 0`` a masked element, zeroed, never exceeds the largest kept one.
-    """
+    """Masked mean and max over the set dimension: h [..., K, H] (in [-1, 1]), float 0/1
+    mask [..., K, 1] -> [..., 2H]; an empty or wholly masked set pools to zeros."""
     if h.shape[-2] == 0:
         return h.new_zeros(*h.shape[:-2], 2 * h.shape[-1])
-    kept = h * mask
-    mean = kept.sum(-2) / mask.sum(-2).clamp_min(1.0)
-    return torch.cat([mean, kept.amax(-2)], -1)
+    count = mask.sum(-2)
+    mean = (h * mask).sum(-2) / count.clamp_min(1.0)
+    top = (h + (mask - 1.0) * _MASKED).amax(-2) * (count > 0)  # masked: far below -1
+    return torch.cat([mean, top], -1)
+
+
+_MASKED = 4.0
+"""Subtracted from masked elements before the max (the encodings lie in [-1, 1])."""
 
 
 def _element_net(in_features: int, units: int) -> nn.Sequential:
-    """Each set element's encoding: one linear layer and a ReLU (non-negative, as
-    :func:`_pool` needs; one layer keeps the [..., K, units] tensors few)."""
-    return nn.Sequential(nn.Linear(in_features, units), nn.ReLU())
+    """Each set element's encoding: one linear layer and a tanh (bounded, so an agent far
+    outside the field reads no larger features; one layer keeps the [..., K, units] tensors
+    few)."""
+    return nn.Sequential(nn.Linear(in_features, units), nn.Tanh())
 
 
 class EntityEncoder(nn.Module):
