@@ -178,7 +178,7 @@ def edges_connected(edges: torch.Tensor, pairs: torch.Tensor, n_agents: int) -> 
 
     ``edges`` is bool [P, B] over the pairs ``pairs`` [2, P] (:func:`pair_indices`), batch
     last as the env lays out its agents. A breadth-first search from node 0 on bit-packed
-    graphs: 64 graphs share each int64 word (bit ``b % 64`` of word ``b // 64``), so a round
+    graphs: 64 graphs share each int64 word (:func:`pack_bits`), so a round
     is one AND over [N, N, B / 64] words and log2(N) ORs folding the reached nodes'
     neighbours together; rounds stop when no graph's reached set grows (at most N - 1: the
     largest graph distance from node 0).
@@ -225,27 +225,32 @@ def _fold(x: torch.Tensor, op) -> torch.Tensor:
     return x[0]
 
 
-_BIT_SHIFTS = torch.arange(64)
+_LANE_SHIFTS = torch.arange(8)
+_LANE_BITS = 0x0101010101010101  # bit 0 of each of a word's 8 bytes
 
 
 def pack_bits(x: torch.Tensor) -> torch.Tensor:
-    """Bool [..., B] -> int64 [..., ceil(B / 64)]: bit ``b % 64`` of word ``b // 64`` is
-    ``x[..., b]`` (missing bits of the last word are 0).
+    """Bool [..., B] -> int64 [..., ceil(B / 64)]: graph ``b`` is one bit of word ``b // 64``
+    (graph 64 m + 8 j + i at bit 8 i + j of word m: the bools' bytes are read as words
+    and 8 of them interleaved, two cheap ops; bitwise graph logic ignores the order).
 
     Examples:
         >>> import torch
-        >>> pack_bits(torch.tensor([True, False, True])).tolist()
-        [5]
+        >>> x = torch.tensor([True, False, True] + [False] * 60 + [True])
+        >>> words = pack_bits(x)  # graph 63: bit 63, the sign bit
+        >>> words.shape, bool(words < 0), torch.equal(unpack_bits(words, 64), x)
+        (torch.Size([1]), True, True)
     """
     b = x.shape[-1]
     n_words = -(-b // 64)
     if n_words * 64 != b:
         x = torch.nn.functional.pad(x, (0, n_words * 64 - b))
-    shifts = _BIT_SHIFTS.to(x.device)
-    return (x.view(*x.shape[:-1], n_words, 64).long() << shifts).sum(-1)  # distinct bits: OR
+    lanes = x.contiguous().view(torch.uint8).view(torch.int64)  # graph 8k + i: bit 8i of word k
+    shifts = _LANE_SHIFTS.to(x.device)
+    return (lanes.view(*lanes.shape[:-1], n_words, 8) << shifts).sum(-1)  # distinct bits: OR
 
 
 def unpack_bits(words: torch.Tensor, b: int) -> torch.Tensor:
     """The inverse of :func:`pack_bits`: int64 [..., W] -> bool [..., b]."""
-    shifts = _BIT_SHIFTS.to(words.device)
-    return ((words.unsqueeze(-1) >> shifts) & 1).bool().flatten(-2)[..., :b]
+    lanes = (words.unsqueeze(-1) >> _LANE_SHIFTS.to(words.device)) & _LANE_BITS
+    return lanes.view(torch.uint8).view(torch.bool).flatten(-2)[..., :b]

@@ -317,11 +317,14 @@ def test_graph_search_handles_chains_as_long_as_the_team():
     assert geometry.graph_connected(torch.stack([path, cut])).tolist() == [True, False]
 
 
-def test_bit_packing_round_trips_every_bit_including_the_sign_bit():
+def test_bit_packing_round_trips_and_gives_each_graph_its_own_bit():
     bits = torch.rand(3, 130, generator=torch.Generator().manual_seed(0)) < 0.5
-    bits[:, 63] = True  # bit 63 of word 0 is int64's sign bit
     words = geometry.pack_bits(bits)
-    assert words.shape == (3, 3) and (words[:, 0] < 0).all()
+    assert words.shape == (3, 3)
     assert torch.equal(geometry.unpack_bits(words, 130), bits)
-    expected = sum(1 << (i - 64) for i in range(64, 128) if bits[0, i])  # word 1 by hand
-    assert words[0, 1].item() == expected - (1 << 64 if expected >= 1 << 63 else 0)
+    one = geometry.pack_bits(torch.eye(130, dtype=torch.bool))  # graph b alone, for each b
+    for b in range(130):
+        word = one[b, b // 64].item() & (2**64 - 1)  # as unsigned
+        assert word.bit_count() == 1 and (one[b] != 0).sum() == 1
+    lanes = [one[b, b // 64].item() for b in range(128)]
+    assert len(set(lanes[:64])) == 64 and len(set(lanes[64:])) == 64  # distinct bits
