@@ -96,6 +96,7 @@ class EffectiveCoverageEnv(EnvBase):
         centre = p.workspace_size / 2
         self._bounds = (centre - half, centre + half)
         self._pairs = geometry.pair_indices(p.n_agents, self.device)
+        self._shift_pairs = geometry.shift_pairs(p.n_agents, self.device)
         self._use_table = 2 <= p.n_agents <= geometry.LOOKUP_MAX_AGENTS
         self._report_lambda2 = p.n_agents <= geometry.LOOKUP_MAX_AGENTS or p.report_lambda2
         if self._use_table:
@@ -359,13 +360,12 @@ class EffectiveCoverageEnv(EnvBase):
         if self._use_table:
             d = xy.index_select(1, self._pairs[0]).sub_(xy.index_select(1, self._pairs[1]))
             sq = d[0].square_().add_(d[1].square_())  # [P, B]
-            edges = (sq <= self.params.comm_range**2).float()
+            edges = sq.le_(self.params.comm_range**2)  # 0/1 in place: a bool compare is slower
             code = torch.mm(self._edge_weights, edges).squeeze(0).long()  # [B]
             lam = self._lambda2_table[code].unsqueeze(-1)
         elif not self._report_lambda2:
-            d = xy.index_select(1, self._pairs[0]).sub_(xy.index_select(1, self._pairs[1]))
-            edges = d[0].square_().add_(d[1].square_()) <= self.params.comm_range**2  # [P, B]
-            return None, geometry.edges_connected(edges, self._pairs, n).unsqueeze(-1)
+            edges = geometry.range_edges(xy, self.params.comm_range)
+            return None, geometry.edges_connected(edges, self._shift_pairs, n).unsqueeze(-1)
         else:
             adj = geometry.adjacency(xy.permute(2, 1, 0), self.params.comm_range)
             lam = geometry.lambda2_eig(adj).float().unsqueeze(-1)

@@ -89,6 +89,43 @@ def pair_indices(n_agents: int, device: torch.device | str = "cpu") -> torch.Ten
     return torch.triu_indices(n_agents, n_agents, offset=1, device=device)
 
 
+def shift_pairs(n_agents: int, device: torch.device | str = "cpu") -> torch.Tensor:
+    """The pairs (i, (i + s) mod N) for shifts s = 1 .. N // 2, shift-major: long [2, S N].
+
+    Every pair of agents appears (for even N the pairs of shift N / 2 appear twice): the
+    order of :func:`range_edges`, which reads them without a gather.
+
+    Examples:
+        >>> shift_pairs(4).tolist()
+        [[0, 1, 2, 3, 0, 1, 2, 3], [1, 2, 3, 0, 2, 3, 0, 1]]
+    """
+    i = torch.arange(n_agents, device=device)
+    shifts = torch.arange(1, n_agents // 2 + 1, device=device).unsqueeze(1)
+    return torch.stack([i.repeat(n_agents // 2), (i + shifts).remainder(n_agents).flatten()])
+
+
+def range_edges(xy: torch.Tensor, comm_range: float) -> torch.Tensor:
+    """Whether each pair of :func:`shift_pairs` is within ``comm_range``: bool [S N, B].
+
+    ``xy`` is agents laid out [2, N, B] (batch last). Agent i + s is row i of a strided
+    window on ``xy`` with its first S rows appended, so the differences take one subtraction
+    and no gather.
+
+    Examples:
+        >>> import torch
+        >>> xy = torch.tensor([[0.0, 1.0, 5.0], [0.0, 0.0, 0.0]]).unsqueeze(-1)  # [2, 3, 1]
+        >>> range_edges(xy, 2.0).squeeze(-1).tolist()  # pairs (0, 1), (1, 2), (2, 0)
+        [True, False, False]
+    """
+    _, n, b = xy.shape
+    s = n // 2
+    ring = torch.cat([xy, xy[:, :s]], 1).contiguous()  # [2, N + S, B]
+    ahead = ring.as_strided((2, s, n, b), (ring.stride(0), b, b, 1), b)  # [c, s, i] = x_{i+s+1}
+    d = torch.sub(ahead, xy.unsqueeze(1), out=xy.new_empty(2, s, n, b))
+    sq = d[0].square_().add_(d[1].square_())
+    return sq.le_(comm_range * comm_range).bool().view(s * n, b)  # 0/1, then bool: 4x faster
+
+
 @functools.lru_cache(maxsize=8)
 def _lambda2_table_cpu(n_agents: int) -> torch.Tensor:
     pairs = pair_indices(n_agents)
@@ -176,7 +213,8 @@ def graph_connected(adj: torch.Tensor) -> torch.Tensor:
 def edges_connected(edges: torch.Tensor, pairs: torch.Tensor, n_agents: int) -> torch.Tensor:
     """Whether each graph given by its edge indicators is connected: bool [B].
 
-    ``edges`` is bool [P, B] over the pairs ``pairs`` [2, P] (:func:`pair_indices`), batch
+    ``edges`` is bool [P, B] over the pairs ``pairs`` [2, P] (:func:`pair_indices` or
+    :func:`shift_pairs`; a pair may repeat), batch
     last as the env lays out its agents. A breadth-first search from node 0 on bit-packed
     graphs: 64 graphs share each int64 word (:func:`pack_bits`), so a round
     is one AND over [N, N, B / 64] words and log2(N) ORs folding the reached nodes'

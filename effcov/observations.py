@@ -226,7 +226,14 @@ OBSERVATION_PRESETS = {
         "team_pois_nearest",
         "pois_nearest",
     ),
-    "entities": ("own_position", "team_centroid", "agents_in_range", "pois_all"),
+    "entities": (
+        "own_position",
+        "team_centroid",
+        "team_pois_nearest",
+        "pois_nearest",
+        "agents_in_range",
+        "pois_all",
+    ),
     "team_plan": (
         "own_position",
         "agents_in_range",

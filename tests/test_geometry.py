@@ -328,3 +328,14 @@ def test_bit_packing_round_trips_and_gives_each_graph_its_own_bit():
         assert word.bit_count() == 1 and (one[b] != 0).sum() == 1
     lanes = [one[b, b // 64].item() for b in range(128)]
     assert len(set(lanes[:64])) == 64 and len(set(lanes[64:])) == 64  # distinct bits
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 7, 16])
+def test_range_edges_cover_every_pair_and_match_the_adjacency(n):
+    positions = torch.rand(50, n, 2, generator=torch.Generator().manual_seed(n)) * 2.0 * n**0.5
+    adj = adjacency(positions, 2.0)  # [B, N, N], from the same float32 positions
+    pairs = geometry.shift_pairs(n)
+    edges = geometry.range_edges(positions.permute(2, 1, 0), 2.0)  # [S N, B]
+    assert torch.equal(edges, adj[:, pairs[0], pairs[1]].t())
+    seen = {tuple(sorted(p)) for p in pairs.t().tolist()}
+    assert seen == {(i, k) for i in range(n) for k in range(i + 1, n)}

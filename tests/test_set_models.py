@@ -14,7 +14,7 @@ from trainers.evaluate import evaluate
 from trainers.maddpg import train as train_maddpg
 from trainers.mappo import train as train_mappo
 from trainers.models import load_policy, make_actor
-from trainers.set_models import EntityEncoder, SetActorNet, SetSumQ, SetTeamValue
+from trainers.set_models import EntityEncoder, SetActorNet, SetSumQ, SetTeamValue, own_width
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 TINY = [
@@ -36,12 +36,17 @@ def compose_cfg(app: str, *overrides: str):
         return compose(app, overrides=list(overrides))
 
 
+K = 2  # n_nearest_pois of these tests
+OWN = own_width(K)
+
+
 def _entities(n: int, m: int, batch: int = 3, seed: int = 0) -> torch.Tensor:
     env = EffectiveCoverageEnv(
         n_envs=batch,
         seed=seed,
         n_agents=n,
         n_pois=m,
+        n_nearest_pois=K,
         observation="entities",
         agent_init="connected",
     )
@@ -49,10 +54,10 @@ def _entities(n: int, m: int, batch: int = 3, seed: int = 0) -> torch.Tensor:
 
 
 def _permute(obs: torch.Tensor, n: int, m: int, nb_perm, poi_perm) -> torch.Tensor:
-    split = 4 + 3 * (n - 1)
-    nb = obs[..., 4:split].unflatten(-1, (n - 1, 3))[..., nb_perm, :].flatten(-2)
+    split = OWN + 3 * (n - 1)
+    nb = obs[..., OWN:split].unflatten(-1, (n - 1, 3))[..., nb_perm, :].flatten(-2)
     po = obs[..., split:].unflatten(-1, (m, 3))[..., poi_perm, :].flatten(-2)
-    return torch.cat([obs[..., :4], nb, po], -1)
+    return torch.cat([obs[..., :OWN], nb, po], -1)
 
 
 @pytest.mark.parametrize("net_cls", [SetActorNet, SetTeamValue])
@@ -60,13 +65,13 @@ def test_set_networks_are_invariant_to_the_order_of_neighbours_and_pois(net_cls)
     torch.manual_seed(0)
     n, m = 5, 12
     obs = _entities(n, m)
-    net = net_cls(16, 2, position_scale=10.0, offset_scale=1.0)
+    net = net_cls(16, 2, position_scale=10.0, offset_scale=1.0, n_nearest=K)
     gen = torch.Generator().manual_seed(1)
     shuffled = _permute(
         obs, n, m, torch.randperm(n - 1, generator=gen), torch.randperm(m, generator=gen)
     )
     torch.testing.assert_close(net(shuffled), net(obs))
-    q = SetSumQ(16, 2, position_scale=10.0, offset_scale=1.0, joint=True)
+    q = SetSumQ(16, 2, position_scale=10.0, offset_scale=1.0, n_nearest=K, joint=True)
     action = torch.rand(3, n, 2)
     torch.testing.assert_close(q(shuffled, action), q(obs, action))
     # the agents' order permutes a per-agent output and leaves a team output unchanged
@@ -78,22 +83,22 @@ def test_masked_slots_are_ignored():
     torch.manual_seed(0)
     n, m = 4, 6
     obs = _entities(n, m).clone()
-    enc = EntityEncoder(8, position_scale=10.0, offset_scale=1.0)
-    split = 4 + 3 * (n - 1)
-    nb = obs[..., 4:split].unflatten(-1, (n - 1, 3))
+    enc = EntityEncoder(8, position_scale=10.0, offset_scale=1.0, n_nearest=K)
+    split = OWN + 3 * (n - 1)
+    nb = obs[..., OWN:split].unflatten(-1, (n - 1, 3))
     po = obs[..., split:].unflatten(-1, (m, 3))
     po[..., 0, 2] = 0.0  # PoI 0 covered: masked
     nb[..., 0, 2] = 0.0  # neighbour 0 out of range: masked
-    base = enc(torch.cat([obs[..., :4], nb.flatten(-2), po.flatten(-2)], -1))
+    base = enc(torch.cat([obs[..., :OWN], nb.flatten(-2), po.flatten(-2)], -1))
     po2, nb2 = po.clone(), nb.clone()
     po2[..., 0, :2] += 7.0  # move the masked PoI and neighbour anywhere
     nb2[..., 0, :2] -= 3.0
-    moved = enc(torch.cat([obs[..., :4], nb2.flatten(-2), po2.flatten(-2)], -1))
+    moved = enc(torch.cat([obs[..., :OWN], nb2.flatten(-2), po2.flatten(-2)], -1))
     torch.testing.assert_close(moved, base)
     # a masked set of every slot pools to zeros
     po3 = po.clone()
     po3[..., 2] = 0.0
-    out = enc(torch.cat([obs[..., :4], nb.flatten(-2), po3.flatten(-2)], -1))
+    out = enc(torch.cat([obs[..., :OWN], nb.flatten(-2), po3.flatten(-2)], -1))
     assert torch.equal(out[..., -16:], torch.zeros_like(out[..., -16:]))
 
 

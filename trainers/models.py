@@ -75,7 +75,8 @@ def _set_network(
         )
     check_entities(env.params)
     w = env.params.workspace_size
-    net = cls(hidden_units, depth, w, w if offset_scale is None else offset_scale, **kwargs)
+    offset = w if offset_scale is None else offset_scale
+    net = cls(hidden_units, depth, w, offset, n_nearest=env.params.n_nearest_pois, **kwargs)
     return net.to(env.device)
 
 

@@ -1,13 +1,14 @@
 """Entity (set) networks: one set of weights for teams and PoI fields of any size (``model=set``).
 
-They read the ``entities`` observation (:data:`ENTITY_FEATURES`): agent i's own position and
-the team centroid's offset ``c - x_i``, then its N - 1 neighbours (``x_k - x_i`` zeroed beyond
-R and an in-range flag: the mask), then all M PoIs (``p_j - x_i`` and the deficit: a covered
-PoI, deficit 0, is masked). N is the
-observation's agent dimension and M follows from its width, so nothing in the weights depends
-on N or M. Each set goes through its own one-layer network per element and is pooled by a
-masked mean and a masked max (DeepSets), so the output is the same under any permutation of the
-neighbours or of the PoIs and ignores the masked slots.
+They read the ``entities`` observation (:data:`ENTITY_FEATURES`): agent i's own part (its
+position, the team centroid's offset ``c - x_i``, the K under-covered PoIs nearest the centroid
+and the K nearest the agent: a fixed width whatever N and M), then its N - 1 neighbours
+(``x_k - x_i`` zeroed beyond R and an in-range flag: the mask), then all M PoIs (``p_j - x_i``
+and the deficit: a covered PoI, deficit 0, is masked). N is the observation's agent dimension
+and M follows from its width, so nothing in the weights depends on N or M. Each set goes
+through its own one-layer network per element and is pooled by a masked mean and a masked max
+(DeepSets), so the output is the same under any permutation of the neighbours or of the PoIs
+and ignores the masked slots; the own part goes to the head as it is.
 
 * :class:`SetActorNet`: ``o_i -> `` the 2-D action pre-activation (MADDPG, MAPPO);
 * :class:`SetSumQ`: MADDPG's additive critic ``Q = sum_i f(enc(o_i), a_i)`` (under CCA plus
@@ -21,11 +22,16 @@ import torch
 from torch import nn
 from torchrl.modules import MLP
 
-ENTITY_FEATURES = ("own_position", "team_centroid", "agents_in_range", "pois_all")
+from effcov.observations import OBSERVATION_PRESETS
+
+ENTITY_FEATURES = OBSERVATION_PRESETS["entities"]
 """The features of the ``entities`` observation preset, in order."""
 
-OWN_WIDTH = 4
-"""Width of the ``entities`` observation's own part: the position and the team centroid's offset."""
+
+def own_width(n_nearest: int) -> int:
+    """Width of the ``entities`` observation's own part: position, centroid offset and the two
+    lists of K nearest PoIs (3 entries each)."""
+    return 4 + 6 * n_nearest
 
 
 def check_entities(params) -> None:
@@ -37,26 +43,30 @@ def check_entities(params) -> None:
         )
 
 
-def split_entities(obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """An ``entities`` observation [..., N, D] -> (own [..., N, 4], neighbours [..., N, N-1, 3],
-    PoIs [..., N, M, 3]); N is the agent dimension, M follows from the width.
+def split_entities(
+    obs: torch.Tensor, n_nearest: int
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """An ``entities`` observation [..., N, D] with K = ``n_nearest`` -> (own [..., N, 4 + 6K],
+    neighbours [..., N, N-1, 3], PoIs [..., N, M, 3]); N is the agent dimension, M follows
+    from the width.
 
     Examples:
-        >>> own, near, pois = split_entities(torch.zeros(5, 4, 4 + 3 * 3 + 3 * 20))
+        >>> own, near, pois = split_entities(torch.zeros(5, 4, 4 + 6 * 2 + 3 * 3 + 3 * 20), 2)
         >>> own.shape, near.shape, pois.shape
-        (torch.Size([5, 4, 4]), torch.Size([5, 4, 3, 3]), torch.Size([5, 4, 20, 3]))
+        (torch.Size([5, 4, 16]), torch.Size([5, 4, 3, 3]), torch.Size([5, 4, 20, 3]))
     """
     n, width = obs.shape[-2], obs.shape[-1]
-    split = OWN_WIDTH + 3 * (n - 1)
+    own = own_width(n_nearest)
+    split = own + 3 * (n - 1)
     m, rest = divmod(width - split, 3)
     if rest or m < 1:
         raise ValueError(
-            f"an entities observation of {n} agents has width 4 + 3 (N - 1) + 3 M; got {width}."
+            f"an entities observation of {n} agents and n_nearest_pois={n_nearest} has width "
+            f"4 + 6 K + 3 (N - 1) + 3 M = {split} + 3 M; got {width}."
         )
-    own = obs[..., :OWN_WIDTH]
     return (
-        own,
-        obs[..., OWN_WIDTH:split].unflatten(-1, (n - 1, 3)),
+        obs[..., :own],
+        obs[..., own:split].unflatten(-1, (n - 1, 3)),
         obs[..., split:].unflatten(-1, (m, 3)),
     )
 
@@ -93,26 +103,35 @@ class EntityEncoder(nn.Module):
         hidden_units (int): width of each set element's encoding.
         position_scale (float): divides the own position (the workspace size W).
         offset_scale (float): divides relative positions.
+        n_nearest (int): K, the length of each list of nearest PoIs in the own part.
 
     Examples:
-        >>> enc = EntityEncoder(8, position_scale=10.0, offset_scale=1.0)
-        >>> enc(torch.zeros(5, 4, 4 + 3 * 3 + 3 * 20)).shape  # N = 4, M = 20
-        torch.Size([5, 4, 36])
-        >>> enc(torch.zeros(5, 6, 4 + 3 * 5 + 3 * 40)).shape  # N = 6, M = 40: same weights
-        torch.Size([5, 6, 36])
+        >>> enc = EntityEncoder(8, position_scale=10.0, offset_scale=1.0, n_nearest=2)
+        >>> enc(torch.zeros(5, 4, 16 + 3 * 3 + 3 * 20)).shape  # N = 4, M = 20
+        torch.Size([5, 4, 48])
+        >>> enc(torch.zeros(5, 6, 16 + 3 * 5 + 3 * 40)).shape  # N = 6, M = 40: same weights
+        torch.Size([5, 6, 48])
     """
 
-    def __init__(self, hidden_units: int, position_scale: float, offset_scale: float) -> None:
+    def __init__(
+        self, hidden_units: int, position_scale: float, offset_scale: float, n_nearest: int
+    ) -> None:
         super().__init__()
         self.position_scale = float(position_scale)
         self.offset_scale = float(offset_scale)
+        self.n_nearest = int(n_nearest)
         self.neighbour = _element_net(3, hidden_units)
         self.poi = _element_net(5, hidden_units)
-        self.out_features = OWN_WIDTH + 4 * hidden_units
+        self.out_features = own_width(self.n_nearest) + 4 * hidden_units
+        # the own part's entries are divided by W (position), the offset scale or 1 (deficits)
+        k_scale = [self.offset_scale, self.offset_scale, 1.0] * (2 * self.n_nearest)
+        scale = [self.position_scale] * 2 + [self.offset_scale] * 2 + k_scale
+        self.register_buffer("own_scale", torch.tensor(scale), persistent=False)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        own, neighbours, pois = split_entities(obs)
-        centroid = own[..., 2:] / self.offset_scale  # c - x_i
+        own, neighbours, pois = split_entities(obs, self.n_nearest)
+        own_in = own / self.own_scale
+        centroid = own_in[..., 2:4]  # c - x_i
         near = neighbours[..., 2:3].gt(0).to(obs.dtype)
         open_ = pois[..., 2:3].gt(0).to(obs.dtype)
         poi_offset = pois[..., :2] / self.offset_scale
@@ -123,7 +142,6 @@ class EntityEncoder(nn.Module):
             torch.cat([neighbours[..., :2] / self.offset_scale, neighbours[..., 2:3]], -1)
         )
         h_pois = self.poi(poi_in)
-        own_in = torch.cat([own[..., :2] / self.position_scale, centroid], -1)
         return torch.cat([own_in, _pool(h_near, near), _pool(h_pois, open_)], -1)
 
 
@@ -146,8 +164,8 @@ class SetActorNet(nn.Module):
     ``entities`` observation.
 
     Examples:
-        >>> net = SetActorNet(16, 2, position_scale=10.0, offset_scale=1.0)
-        >>> net(torch.zeros(3, 4, 4 + 9 + 60)).shape, net(torch.zeros(3, 8, 4 + 21 + 240)).shape
+        >>> net = SetActorNet(16, 2, position_scale=10.0, offset_scale=1.0, n_nearest=1)
+        >>> net(torch.zeros(3, 4, 10 + 9 + 60)).shape, net(torch.zeros(3, 8, 10 + 21 + 240)).shape
         (torch.Size([3, 4, 2]), torch.Size([3, 8, 2]))
     """
 
@@ -157,10 +175,11 @@ class SetActorNet(nn.Module):
         depth: int,
         position_scale: float,
         offset_scale: float,
+        n_nearest: int,
         outputs: int = 2,
     ):
         super().__init__()
-        self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale)
+        self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale, n_nearest)
         self.head = _head(self.encoder.out_features, outputs, hidden_units, depth, nn.Tanh)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
@@ -173,8 +192,8 @@ class SetSumQ(nn.Module):
     actions, ``g(pool_i h(enc(o_i), a_i))`` (masked mean and max: still any N).
 
     Examples:
-        >>> q = SetSumQ(8, 1, position_scale=10.0, offset_scale=1.0, joint=True)
-        >>> obs, action = torch.zeros(5, 4, 4 + 3 * 3 + 3 * 20), torch.zeros(5, 4, 2)
+        >>> q = SetSumQ(8, 1, position_scale=10.0, offset_scale=1.0, n_nearest=1, joint=True)
+        >>> obs, action = torch.zeros(5, 4, 10 + 3 * 3 + 3 * 20), torch.zeros(5, 4, 2)
         >>> q(obs, action).shape
         torch.Size([5, 4, 1])
     """
@@ -185,10 +204,11 @@ class SetSumQ(nn.Module):
         depth: int,
         position_scale: float,
         offset_scale: float,
+        n_nearest: int,
         joint: bool = False,
     ):
         super().__init__()
-        self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale)
+        self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale, n_nearest)
         width = self.encoder.out_features + 2
         self.head = _head(width, 1, hidden_units, depth, nn.ReLU)
         self.joint_agent = self.joint = None
@@ -215,9 +235,16 @@ class SetTeamValue(nn.Module):
     """MAPPO's team value on entity encodings: ``V = mean_i g(enc(o_i))``, copied to every
     agent [..., N, 1]."""
 
-    def __init__(self, hidden_units: int, depth: int, position_scale: float, offset_scale: float):
+    def __init__(
+        self,
+        hidden_units: int,
+        depth: int,
+        position_scale: float,
+        offset_scale: float,
+        n_nearest: int,
+    ):
         super().__init__()
-        self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale)
+        self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale, n_nearest)
         self.head = MLP(
             in_features=self.encoder.out_features,
             out_features=1,
