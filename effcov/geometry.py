@@ -236,19 +236,24 @@ def edges_connected(edges: torch.Tensor, pairs: torch.Tensor, n_agents: int) -> 
     adj = words.new_zeros(rows, rows, words.shape[-1])  # adj[i, k]: the graphs with edge i-k
     adj[pairs[0], pairs[1]] = words
     adj[pairs[1], pairs[0]] = words
-    reached = words.new_zeros(rows, words.shape[-1])  # padded rows stay empty
-    reached[0] = -1  # node 0, in every graph
-    grown, spread = torch.empty_like(reached), torch.empty_like(adj)
-    for _ in range(n_agents - 1):
-        torch.bitwise_and(reached.unsqueeze(1), adj, out=spread)  # i reached, edge i-k
-        half = rows
-        while half > 1:  # OR over i, folding halves in place
-            half //= 2
-            torch.bitwise_or(spread[:half], spread[half : 2 * half], out=spread[:half])
-        torch.bitwise_or(reached, spread[0], out=grown)
+    sets = words.new_zeros(2, rows, words.shape[-1])  # the reached nodes, and the next round's
+    sets[0, 0] = -1  # node 0, in every graph (padded rows stay empty)
+    spread = torch.empty_like(adj)
+    # every view a round reads, made once: a round is then 3 + log2(rows) ops and no slicing
+    halves = [rows >> (k + 1) for k in range(rows.bit_length() - 1)]
+    folds = [(spread[:h], spread[h : 2 * h]) for h in halves]  # OR over i, halves in place
+    first = spread[0]
+    rounds = [(sets[c], sets[c].unsqueeze(1), sets[1 - c]) for c in (0, 1)]
+    reached = sets[0]
+    for step in range(n_agents - 1):
+        reached, column, grown = rounds[step % 2]
+        torch.bitwise_and(column, adj, out=spread)  # i reached, edge i-k
+        for low, high in folds:
+            torch.bitwise_or(low, high, out=low)
+        torch.bitwise_or(reached, first, out=grown)
         if torch.equal(grown, reached):
             break
-        reached, grown = grown, reached
+        reached = grown
     return unpack_bits(_fold(reached[:n_agents], torch.bitwise_and), b)
 
 
