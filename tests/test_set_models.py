@@ -13,8 +13,15 @@ from effcov.keys import ACTION_KEY, OBS_KEY
 from trainers.evaluate import evaluate
 from trainers.maddpg import train as train_maddpg
 from trainers.mappo import train as train_mappo
-from trainers.models import load_policy, make_actor
-from trainers.set_models import EntityEncoder, SetActorNet, SetSumQ, SetTeamValue, own_width
+from trainers.models import load_policy, make_actor, make_critic
+from trainers.set_models import (
+    EntityEncoder,
+    SetActorNet,
+    SetSumQ,
+    SetTeamValue,
+    agent_columns,
+    own_width,
+)
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 TINY = [
@@ -162,3 +169,30 @@ def test_model_set_without_the_entities_observation_fails_naming_it():
     cfg = compose_cfg("mappo", "+experiment=cca", "model=set", *TINY)
     with pytest.raises(ValueError, match="algo.critic_input=observations"):
         train_mappo(cfg, Path("/nonexistent/never-written"))
+
+
+def test_the_flat_critic_of_model_set_reads_the_agents_columns_alone():
+    n, m = 4, 6
+    env = EffectiveCoverageEnv(
+        n_envs=3, seed=0, n_agents=n, n_pois=m, n_nearest_pois=K, observation="entities"
+    )
+    critic = make_critic(env, 16, 2, False, "agent_sum_joint", architecture="set")
+    td = env.reset().set(ACTION_KEY, torch.rand(3, n, 2))
+    q = critic(td.clone())["agents", "state_action_value"]
+    obs = td[OBS_KEY].clone()
+    obs[..., agent_columns(n, K) :] += 5.0  # every PoI slot moved
+    moved = critic(td.clone().set(OBS_KEY, obs))["agents", "state_action_value"]
+    torch.testing.assert_close(moved, q)
+    obs[..., 0] += 1.0  # the own position is read
+    assert not torch.allclose(
+        critic(td.clone().set(OBS_KEY, obs))["agents", "state_action_value"], q
+    )
+    sets = make_critic(env, 16, 2, False, "agent_sum_joint", architecture="set", critic="set")
+    assert isinstance(sets.module, SetSumQ)
+
+
+@pytest.mark.parametrize("architecture, critic", [("mlp", "set"), ("set", "graph")])
+def test_a_critic_the_architecture_does_not_offer_fails_naming_model_critic(architecture, critic):
+    env = EffectiveCoverageEnv(n_envs=1, observation="entities")
+    with pytest.raises(ValueError, match="model.critic"):
+        make_critic(env, 8, 1, False, "agent_sum", architecture=architecture, critic=critic)

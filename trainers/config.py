@@ -104,9 +104,11 @@ class MAPPOConfig(AlgoConfig):
 
 @dataclass
 class ModelConfig:
-    """The networks' architecture (conf/model): ``mlp`` or ``set``."""
+    """The networks' architecture (conf/model): ``mlp`` or ``set``, and MADDPG's critic
+    (``flat`` or, with ``set``, ``set``)."""
 
     architecture: str = MISSING
+    critic: str = MISSING
 
 
 @dataclass

@@ -150,6 +150,7 @@ class MADDPGLearner(Algorithm):
             critic_input,
             algo.offset_scale,
             architecture,
+            cfg.model.critic,
         )
         self.explore = self.build_explore(env)
         keys = {

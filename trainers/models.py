@@ -44,11 +44,21 @@ from effcov.keys import (
     VALUE_KEY,
 )
 from effcov.observations import observation_scale, state_scale
-from trainers.set_models import SetActorNet, SetSumQ, SetTeamValue, check_entities
+from trainers.set_models import (
+    SetActorNet,
+    SetSumQ,
+    SetTeamValue,
+    agent_columns,
+    check_entities,
+)
 
 ARCHITECTURES = ("mlp", "set")
 """``model.architecture``: flat MLPs on the whole observation, or entity (set) networks
 (:mod:`trainers.set_models`) whose weights run on any N and M."""
+
+
+CRITICS = ("flat", "set")
+"""``model.critic``: MADDPG's critic (``set``: :class:`~trainers.set_models.SetSumQ`)."""
 
 
 def _check_architecture(architecture: str) -> None:
@@ -62,17 +72,21 @@ _SET_CRITIC_INPUTS = {
 }
 
 
+def _check_set_critic_input(cls, critic_input) -> None:
+    allowed = _SET_CRITIC_INPUTS.get(cls)
+    if allowed is not None and critic_input not in allowed:
+        raise ValueError(
+            f"model=set needs algo.critic_input={' or '.join(allowed)} (got {critic_input!r}): "
+            "its critic reads every agent's entities observation."
+        )
+
+
 def _set_network(
     env, cls, hidden_units: int, depth: int, offset_scale, critic_input=None, **kwargs
 ):
     """A set network of class ``cls`` for ``env`` (which must observe ``entities``); a critic
     or value also needs the ``critic_input`` it is built on; ``kwargs`` go to ``cls``."""
-    allowed = _SET_CRITIC_INPUTS.get(cls)
-    if allowed is not None and critic_input not in allowed:
-        raise ValueError(
-            f"model=set needs algo.critic_input={' or '.join(allowed)} (got {critic_input!r}): "
-            "the set critic reads every agent's entities observation."
-        )
+    _check_set_critic_input(cls, critic_input)
     check_entities(env.params)
     w = env.params.workspace_size
     offset = w if offset_scale is None else offset_scale
@@ -337,7 +351,8 @@ class TeamQ(nn.Module):
 class AgentSumQ(nn.Module):
     """A team critic summed over the agents: ``Q = sum_i f(o_i, a_i)``, one network ``f`` on
     each agent's own (scaled) observation and action, copied to every agent: [B, N, 1]; with
-    ``joint``, plus one term on all of them (``Q = sum_i f(o_i, a_i) + g(o, a)``).
+    ``joint``, plus one term on all of them (``Q = sum_i f(o_i, a_i) + g(o, a)``). With
+    ``columns``, each observation's first that many entries alone (``scale`` has that size).
 
     Each term reads one agent, so ``dQ/da_i`` is agent i's own effect (the agents' credit is
     assigned by the sum), and the sum is invariant to the agents' order.
@@ -355,9 +370,11 @@ class AgentSumQ(nn.Module):
         hidden_units: int,
         depth: int,
         joint: bool = False,
+        columns: int | None = None,
     ) -> None:
         super().__init__()
         self.n_agents = n_agents
+        self.columns = columns
         self.register_buffer("inv_scale", 1.0 / scale.float())
         self.mlp = _small_output_mlp(scale.numel() + 2, hidden_units, depth)
         # with ``joint``, one more term on every agent's observation and action (interactions)
@@ -365,7 +382,7 @@ class AgentSumQ(nn.Module):
         self.joint = _small_output_mlp(width, hidden_units, depth) if joint else None
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        own = torch.cat([obs * self.inv_scale, action], -1)  # [B, N, obs + 2]
+        own = torch.cat([obs[..., : self.columns] * self.inv_scale, action], -1)  # [B, N, D + 2]
         q = self.mlp(own).sum(-2)  # [B, 1]
         if self.joint is not None:
             q = q + self.joint(own.flatten(-2))
@@ -405,6 +422,7 @@ def make_critic(
     critic_input: str = "state",
     offset_scale: float | None = None,
     architecture: str = "mlp",
+    critic: str = "flat",
 ) -> TensorDictSequential:
     """Centralised critics ``Q_i(x, a_1..a_N)`` writing ``("agents", "state_action_value")``
     [B, N, 1]; ``x`` is the ``state`` (paper) or every agent's observation (``critic_input``,
@@ -412,6 +430,9 @@ def make_critic(
 
     ``share_params=False`` gives each agent its own critic (the paper); ``True`` one team
     critic (:class:`TeamQ`), evaluated once per sample since every agent's input is the same.
+    With ``architecture="set"`` the ``flat`` critic is the agent sum on the ``entities``
+    observations' columns before their PoI slots (own part and neighbours: the training N),
+    and ``critic="set"`` is :class:`~trainers.set_models.SetSumQ` (any N and M).
 
     Examples:
         >>> from effcov import EffectiveCoverageEnv
@@ -423,16 +444,24 @@ def make_critic(
     """
     n_agents = env.params.n_agents
     _check_architecture(architecture)
-    if architecture == "set":
-        joint = critic_input == "agent_sum_joint"
+    if critic not in CRITICS or (critic == "set" and architecture != "set"):
+        raise ValueError(
+            f"model.critic={critic!r}: allowed are {CRITICS}, and set only with model=set."
+        )
+    joint = critic_input == "agent_sum_joint"
+    if critic == "set":
         net = _set_network(
             env, SetSumQ, hidden_units, depth, offset_scale, critic_input, joint=joint
         )
         return TensorDictModule(net, in_keys=[OBS_KEY, ACTION_KEY], out_keys=[VALUE_KEY])
+    columns = None
+    if architecture == "set":
+        _check_set_critic_input(SetSumQ, critic_input)
+        check_entities(env.params)
+        columns = agent_columns(n_agents, env.params.n_nearest_pois)
     if critic_input in ("agent_sum", "agent_sum_joint"):
-        scale = observation_scale(env.params, offset_scale)
-        joint = critic_input == "agent_sum_joint"
-        net = AgentSumQ(n_agents, scale, hidden_units, depth, joint).to(env.device)
+        scale = observation_scale(env.params, offset_scale)[:columns]
+        net = AgentSumQ(n_agents, scale, hidden_units, depth, joint, columns).to(env.device)
         return TensorDictModule(net, in_keys=[OBS_KEY, ACTION_KEY], out_keys=[VALUE_KEY])
     key, scale, width = _critic_source(env, critic_input, offset_scale)
     in_dim = width + 2 * n_agents

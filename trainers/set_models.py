@@ -34,6 +34,12 @@ def own_width(n_nearest: int) -> int:
     return 4 + 6 * n_nearest
 
 
+def agent_columns(n_agents: int, n_nearest: int) -> int:
+    """Width of an ``entities`` observation before its PoI slots: the own part and the
+    N - 1 neighbour slots (what MADDPG's ``flat`` critic reads under ``model=set``)."""
+    return own_width(n_nearest) + 3 * (n_agents - 1)
+
+
 def check_entities(params) -> None:
     """Raise ``ValueError`` unless ``params.observation`` is the ``entities`` layout."""
     if params.observation_features != ENTITY_FEATURES:
@@ -57,7 +63,7 @@ def split_entities(
     """
     n, width = obs.shape[-2], obs.shape[-1]
     own = own_width(n_nearest)
-    split = own + 3 * (n - 1)
+    split = agent_columns(n, n_nearest)
     m, rest = divmod(width - split, 3)
     if rest or m < 1:
         raise ValueError(
