@@ -316,3 +316,37 @@ def test_a_sweep_runs_end_to_end_through_submitit(tmp_path):
     seeds = [json.loads(p.read_text())["seed"] for p in summaries]
     assert seeds == [0, 1]
     assert list(tmp_path.glob(".submitit/*/*_log.out"))  # submitit ran the jobs
+
+
+def test_a_sweep_of_evaluations_becomes_one_table_row_per_task_and_policy(tmp_path):
+    import subprocess
+    import sys
+
+    from trainers.eval_table import eval_table
+
+    cmd = [
+        sys.executable,
+        "-m",
+        "trainers.evaluate",
+        "-m",
+        "compare=[team,greedy]",
+        "env.n_agents=3,5",
+        "episodes=3",
+        "env.max_steps=5",
+        "gif_episodes=0",
+        f"hydra.sweep.dir={tmp_path}",
+    ]
+    done = subprocess.run(cmd, cwd=CONF.parent, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    lines = eval_table([tmp_path]).splitlines()
+    assert lines[0].startswith("| env.n_agents | policy | coverage_rate")
+    assert [line.split(" | ")[:2] for line in lines[2:]] == [
+        ["| 3", "team"],
+        ["| 3", "greedy"],
+        ["| 5", "team"],
+        ["| 5", "greedy"],
+    ]
+    job = json.loads((tmp_path / "1" / "results.json").read_text())["results"]["greedy"]
+    assert lines[-1].split(" | ")[2] == f"{job['coverage_rate']['mean']:.3f} [" + (
+        f"{job['coverage_rate']['ci_low']:.3f}, {job['coverage_rate']['ci_high']:.3f}]"
+    )
