@@ -45,7 +45,9 @@ ROWS = [
     ("mappo", []),
     ("mappo", ["algo.critic_hidden_units=256"]),
     ("mappo", ["algo.minibatch_size=1024"]),
-    ("maddpg", ["model=set"]),  # entity networks (any N and M)
+    ("maddpg", ["model=set"]),  # the entity actor (any N and M), the flat critic
+    ("maddpg", ["model=set", "model.critic=set"]),  # and the DeepSets critic
+    ("mappo", ["model=set", "algo.critic_input=observations"]),  # entity actor and value
 ]
 
 
