@@ -47,7 +47,6 @@ ROWS = [
     ("mappo", ["algo.minibatch_size=1024"]),
     ("maddpg", ["model=set"]),  # the entity actor (any N and M), the flat critic
     ("maddpg", ["model=set", "model.critic=set"]),  # and the DeepSets critic
-    ("mappo", ["model=set", "algo.critic_input=observations"]),  # entity actor and value
 ]
 
 
