@@ -119,7 +119,7 @@ def range_edges(xy: torch.Tensor, comm_range: float) -> torch.Tensor:
     """
     _, n, b = xy.shape
     s = n // 2
-    ring = torch.cat([xy, xy[:, :s]], 1).contiguous()  # [2, N + S, B]
+    ring = torch.cat([xy, xy[:, :s]], 1)  # [2, N + S, B], contiguous
     ahead = ring.as_strided((2, s, n, b), (ring.stride(0), b, b, 1), b)  # [c, s, i] = x_{i+s+1}
     d = torch.sub(ahead, xy.unsqueeze(1), out=xy.new_empty(2, s, n, b))
     sq = d[0].square_().add_(d[1].square_())
@@ -244,7 +244,6 @@ def edges_connected(edges: torch.Tensor, pairs: torch.Tensor, n_agents: int) -> 
     folds = [(spread[:h], spread[h : 2 * h]) for h in halves]  # OR over i, halves in place
     first = spread[0]
     rounds = [(sets[c], sets[c].unsqueeze(1), sets[1 - c]) for c in (0, 1)]
-    reached = sets[0]
     for step in range(n_agents - 1):
         reached, column, grown = rounds[step % 2]
         torch.bitwise_and(column, adj, out=spread)  # i reached, edge i-k

@@ -285,8 +285,7 @@ CRITIC_INPUTS = ("state", "observations", "agent_sum", "agent_sum_joint")
 def resolve_critic_input(critic_input: str, connectivity_penalty: float) -> str:
     """MADDPG's ``algo.critic_input``, or where it is ``auto``: ``agent_sum_joint`` when a
     connectivity penalty couples the agents' rewards (the joint term sees how the agents' steps
-    together keep or break the connection; for ``model=set`` a pooled team term), else
-    ``agent_sum`` (NCA).
+    together keep or break the connection), else ``agent_sum`` (NCA).
 
     Examples:
         >>> resolve_critic_input("auto", -1.0), resolve_critic_input("auto", 0.0)

@@ -26,7 +26,7 @@ share_critic: false            # state | observations critics: one for all agent
 critic_input: auto             # critic reads: agent_sum (Q = sum_i f(o_i, a_i), one shared f) |
                                #   agent_sum_joint (the same + g(all o_i, a_i)) | state (S:
                                #   positions, E_j[, PoIs]) | observations (all o_i) | auto:
-                               #   agent_sum_joint under CCA (p* != 0), else agent_sum (NCA, model=set)
+                               #   agent_sum_joint under CCA (p* != 0), else agent_sum (NCA)
 offset_scale: 1.0              # networks divide the observation's relative positions by this
                                #   (d_max: a PoI one step away is an input of 1; null: W)
 tau: 0.01                      # soft target update (paper)
