@@ -298,7 +298,7 @@ class EffectiveCoverageEnv(EnvBase):
         boundary_hit = ((new_xy.amin((0, 1)) < lo) | (new_xy.amax((0, 1)) > hi)).unsqueeze(-1)
         reward = out["coverage_rate"] * (p.coverage_reward * self.n_pois)
         if p.connectivity_penalty != 0:
-            reward = reward + (~out["connected"]) * p.connectivity_penalty
+            reward = torch.where(out["connected"], reward, reward + p.connectivity_penalty)
         terminated = boundary_hit
         if p.terminate_on_full_coverage:
             terminated = terminated | (out["coverage_rate"] >= 1.0)
@@ -328,8 +328,10 @@ class EffectiveCoverageEnv(EnvBase):
     ) -> torch.Tensor:
         """dt * sum_i P(x_i, p_j) after the move (or at K substeps): [M, B].
 
-        The [K N, M, B] temporaries live in two scratch buffers reused every step: fresh
-        megabyte-sized allocations cost more than the arithmetic (page faults on CPU).
+        Eager, the [K N, M, B] temporaries live in two scratch buffers reused every step: fresh
+        megabyte-sized allocations cost more than the arithmetic (page faults on CPU). Under
+        ``torch.compile`` they are fresh: the arithmetic fuses into one loop, where writing the
+        buffers would store every temporary.
         """
         p = self.params
         k = p.coverage_substeps
@@ -339,12 +341,15 @@ class EffectiveCoverageEnv(EnvBase):
             pts = (xy.unsqueeze(1) + self._substep_fractions * (new_xy - xy).unsqueeze(1)).flatten(
                 1, 2
             )  # [2, K N, B]
-        shape = (pts.shape[1], self.n_pois, pts.shape[2])
-        if self._scratch is None or self._scratch[0].shape != shape:
-            self._scratch = (pts.new_empty(shape), pts.new_empty(shape))
-        l2, dy = self._scratch
-        torch.sub(pts[0].unsqueeze(1), pois[0].unsqueeze(0), out=l2)
-        torch.sub(pts[1].unsqueeze(1), pois[1].unsqueeze(0), out=dy)
+        if torch.compiler.is_compiling():
+            l2 = dy = None  # fresh temporaries
+        else:
+            shape = (pts.shape[1], self.n_pois, pts.shape[2])
+            if self._scratch is None or self._scratch[0].shape != shape:
+                self._scratch = (pts.new_empty(shape), pts.new_empty(shape))
+            l2, dy = self._scratch
+        l2 = torch.sub(pts[0].unsqueeze(1), pois[0].unsqueeze(0), out=l2)
+        dy = torch.sub(pts[1].unsqueeze(1), pois[1].unsqueeze(0), out=dy)
         l2.mul_(l2).addcmul_(dy, dy)  # squared distance l
         quality = geometry.sensing_quality_(l2, p.sensing_radius, p.peak_sensing)
         return quality.sum(0).mul_(p.dt / k)

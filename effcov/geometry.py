@@ -105,17 +105,18 @@ def shift_pairs(n_agents: int, device: torch.device | str = "cpu") -> torch.Tens
 
 
 def range_edges(xy: torch.Tensor, comm_range: float) -> torch.Tensor:
-    """Whether each pair of :func:`shift_pairs` is within ``comm_range``: bool [S N, B].
+    """Whether each pair of :func:`shift_pairs` is within ``comm_range``: uint8 0/1 [S N, B].
 
     ``xy`` is agents laid out [2, N, B] (batch last). Agent i + s is row i of a strided
     window on ``xy`` with its first S rows appended, so the differences take one subtraction
-    and no gather.
+    and no gather. The indicators are bytes, not bools: a float compare that writes bools is
+    4x slower on CPU, and ``torch.compile`` cannot vectorise bool reinterpretation.
 
     Examples:
         >>> import torch
         >>> xy = torch.tensor([[0.0, 1.0, 5.0], [0.0, 0.0, 0.0]]).unsqueeze(-1)  # [2, 3, 1]
         >>> range_edges(xy, 2.0).squeeze(-1).tolist()  # pairs (0, 1), (1, 2), (2, 0)
-        [True, False, False]
+        [1, 0, 0]
     """
     _, n, b = xy.shape
     s = n // 2
@@ -123,7 +124,7 @@ def range_edges(xy: torch.Tensor, comm_range: float) -> torch.Tensor:
     ahead = ring.as_strided((2, s, n, b), (ring.stride(0), b, b, 1), b)  # [c, s, i] = x_{i+s+1}
     d = torch.sub(ahead, xy.unsqueeze(1), out=xy.new_empty(2, s, n, b))
     sq = d[0].square_().add_(d[1].square_())
-    return sq.le_(comm_range * comm_range).bool().view(s * n, b)  # 0/1, then bool: 4x faster
+    return sq.le_(comm_range * comm_range).to(torch.uint8).reshape(s * n, b)
 
 
 @functools.lru_cache(maxsize=8)
@@ -213,13 +214,14 @@ def graph_connected(adj: torch.Tensor) -> torch.Tensor:
 def edges_connected(edges: torch.Tensor, pairs: torch.Tensor, n_agents: int) -> torch.Tensor:
     """Whether each graph given by its edge indicators is connected: bool [B].
 
-    ``edges`` is bool [P, B] over the pairs ``pairs`` [2, P] (:func:`pair_indices` or
-    :func:`shift_pairs`; a pair may repeat), batch
-    last as the env lays out its agents. A breadth-first search from node 0 on bit-packed
-    graphs: 64 graphs share each int64 word (:func:`pack_bits`), so a round
-    is one AND over [N, N, B / 64] words and log2(N) ORs folding the reached nodes'
-    neighbours together; rounds stop when no graph's reached set grows (at most N - 1: the
-    largest graph distance from node 0).
+    ``edges`` is bool or uint8 0/1 [P, B] over the pairs ``pairs`` [2, P] (:func:`pair_indices`
+    or :func:`shift_pairs`; a pair may repeat), batch last as the env lays out its agents. A
+    breadth-first search from node 0 on bit-packed graphs: 64 graphs share each int64 word
+    (:func:`pack_bits`), so a round is one AND over [N, N, B / 64] words and log2(N) ORs
+    folding the reached nodes' neighbours together. Eager, the rounds run in place and stop
+    when no graph's reached set grows; under ``torch.compile`` they are written functionally
+    and all N - 2 run (the largest graph distance from node 0 is N - 1), so the search has
+    no data-dependent exit and compiles into one graph.
 
     Examples:
         >>> import torch
@@ -236,7 +238,17 @@ def edges_connected(edges: torch.Tensor, pairs: torch.Tensor, n_agents: int) -> 
     adj = words.new_zeros(rows, rows, words.shape[-1])  # adj[i, k]: the graphs with edge i-k
     adj[pairs[0], pairs[1]] = words
     adj[pairs[1], pairs[0]] = words
-    sets = words.new_zeros(2, rows, words.shape[-1])  # the reached nodes, and the next round's
+    if torch.compiler.is_compiling():
+        reached = _reached_fixed_rounds(adj, n_agents)
+    else:
+        reached = _reached_until_stable(adj, n_agents)
+    return unpack_bits(_fold(reached[:n_agents], torch.bitwise_and), b)
+
+
+def _reached_until_stable(adj: torch.Tensor, n_agents: int) -> torch.Tensor:
+    """The nodes reached from node 0 [rows, W]: rounds in place until nothing grows."""
+    rows = adj.shape[0]
+    sets = adj.new_zeros(2, rows, adj.shape[-1])  # the reached nodes, and the next round's
     sets[0, 0] = -1  # node 0, in every graph (padded rows stay empty)
     spread = torch.empty_like(adj)
     # every view a round reads, made once: a round is then 3 + log2(rows) ops and no slicing
@@ -253,7 +265,16 @@ def edges_connected(edges: torch.Tensor, pairs: torch.Tensor, n_agents: int) -> 
         if torch.equal(grown, reached):
             break
         reached = grown
-    return unpack_bits(_fold(reached[:n_agents], torch.bitwise_and), b)
+    return reached
+
+
+def _reached_fixed_rounds(adj: torch.Tensor, n_agents: int) -> torch.Tensor:
+    """The nodes reached from node 0 [rows, W]: node 0 and its neighbours, then N - 2 rounds."""
+    reached = adj[0].clone()
+    reached[0] = -1
+    for _ in range(n_agents - 2):
+        reached = reached | _fold(reached.unsqueeze(1) & adj, torch.bitwise_or)
+    return reached
 
 
 def _fold(x: torch.Tensor, op) -> torch.Tensor:
@@ -272,8 +293,8 @@ _LANE_BITS = 0x0101010101010101  # bit 0 of each of a word's 8 bytes
 
 
 def pack_bits(x: torch.Tensor) -> torch.Tensor:
-    """Bool [..., B] -> int64 [..., ceil(B / 64)]: graph ``b`` is one bit of word ``b // 64``
-    (graph 64 m + 8 j + i at bit 8 i + j of word m: the bools' bytes are read as words
+    """Bool or uint8 0/1 [..., B] -> int64 [..., ceil(B / 64)]: graph ``b`` is one bit of word
+    ``b // 64`` (graph 64 m + 8 j + i at bit 8 i + j of word m: the bytes are read as words
     and 8 of them interleaved, two cheap ops; bitwise graph logic ignores the order).
 
     Examples:
@@ -295,4 +316,4 @@ def pack_bits(x: torch.Tensor) -> torch.Tensor:
 def unpack_bits(words: torch.Tensor, b: int) -> torch.Tensor:
     """The inverse of :func:`pack_bits`: int64 [..., W] -> bool [..., b]."""
     lanes = (words.unsqueeze(-1) >> _LANE_SHIFTS.to(words.device)) & _LANE_BITS
-    return lanes.view(torch.uint8).view(torch.bool).flatten(-2)[..., :b]
+    return lanes.view(torch.uint8).flatten(-2)[..., :b] != 0  # not a bool view: compilable

@@ -639,6 +639,24 @@ def test_same_seed_gives_identical_rollouts(agent_init):
     assert (a == b).all()
 
 
+def test_compiled_step_matches_eager_above_the_lookup_table():
+    # N = 8: the connected flag comes from the graph search, compiled with fixed rounds
+    kwargs = dict(n_envs=64, seed=3, n_agents=8, agent_init="connected")
+    eager, compiled = make_env(**kwargs), make_env(compile_dynamics=True, **kwargs)
+    actions = torch.rand(6, 64, 8, 2, generator=torch.Generator().manual_seed(0)) * 2 - 1
+    td_e, td_c = eager.reset(), compiled.reset()
+    connected = []
+    for action in actions:
+        td_e = eager.step(td_e.set(("agents", "action"), action))
+        td_c = compiled.step(td_c.set(("agents", "action"), action))
+        assert torch.equal(td_c["next", "connected"], td_e["next", "connected"])
+        for key in (("agents", "reward"), ("pois", "coverage"), ("state",)):
+            torch.testing.assert_close(td_c["next", *key], td_e["next", *key])
+        connected.append(td_e["next", "connected"].float().mean())
+        td_e, td_c = step_mdp(td_e), step_mdp(td_c)
+    assert connected[0] > 0.5 > connected[-1]  # both outcomes are compared
+
+
 def test_same_seed_and_same_global_seed_give_identical_random_rollouts():
     tds = []
     for _ in range(2):

@@ -307,6 +307,21 @@ def test_graph_search_connected_equals_lambda2_test_and_networkx(n):
         assert 0.05 < fast.float().mean() < 0.95  # both outcomes are tested
 
 
+@pytest.mark.parametrize("n", [2, 5, 16, 33])
+def test_fixed_round_search_of_compiled_code_equals_the_lambda2_test(n, monkeypatch):
+    # torch.compile takes the branch without a data-dependent exit; it runs eagerly too
+    gen = torch.Generator().manual_seed(n)
+    side = 2.0 * math.sqrt(n) * (0.85 if n < 10 else 0.62)
+    positions = torch.rand(200, n, 2, generator=gen) * side
+    expected = is_connected(lambda2_eig(adjacency(positions, 2.0)), n)
+    edges = geometry.range_edges(positions.permute(2, 1, 0), 2.0)
+    monkeypatch.setattr(torch.compiler, "is_compiling", lambda: True)
+    fixed = geometry.edges_connected(edges, geometry.shift_pairs(n), n)
+    assert torch.equal(fixed, expected)
+    if n > 2:
+        assert 0.05 < fixed.float().mean() < 0.95
+
+
 def test_graph_search_handles_chains_as_long_as_the_team():
     n = 40
     path = torch.zeros(n, n, dtype=torch.bool)
@@ -315,6 +330,9 @@ def test_graph_search_handles_chains_as_long_as_the_team():
     cut = path.clone()
     cut[n - 2, n - 1] = cut[n - 1, n - 2] = False  # the far end alone
     assert geometry.graph_connected(torch.stack([path, cut])).tolist() == [True, False]
+    with pytest.MonkeyPatch.context() as patch:  # the fixed rounds of compiled code
+        patch.setattr(torch.compiler, "is_compiling", lambda: True)
+        assert geometry.graph_connected(torch.stack([path, cut])).tolist() == [True, False]
 
 
 def test_bit_packing_round_trips_and_gives_each_graph_its_own_bit():
@@ -336,6 +354,7 @@ def test_range_edges_cover_every_pair_and_match_the_adjacency(n):
     adj = adjacency(positions, 2.0)  # [B, N, N], from the same float32 positions
     pairs = geometry.shift_pairs(n)
     edges = geometry.range_edges(positions.permute(2, 1, 0), 2.0)  # [S N, B]
-    assert torch.equal(edges, adj[:, pairs[0], pairs[1]].t())
+    assert edges.dtype == torch.uint8 and set(edges.unique().tolist()) <= {0, 1}
+    assert torch.equal(edges.bool(), adj[:, pairs[0], pairs[1]].t())
     seen = {tuple(sorted(p)) for p in pairs.t().tolist()}
     assert seen == {(i, k) for i in range(n) for k in range(i + 1, n)}
