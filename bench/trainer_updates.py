@@ -47,6 +47,8 @@ ROWS = [
     ("mappo", ["algo.minibatch_size=1024"]),
     ("maddpg", ["model=set"]),  # the entity actor (any N and M), the flat critic
     ("maddpg", ["model=set", "model.critic=set"]),  # and the DeepSets critic
+    ("mappo", ["model=set"]),  # the entity actor, the flat value on the state
+    ("mappo", ["model=set", "model.critic=set", "algo.critic_input=observations"]),
 ]
 
 

@@ -145,12 +145,15 @@ def test_a_set_policy_saved_at_n4_acts_at_n6_and_m40(tmp_path):
     assert set(payload["results"]) == {"run"}
 
 
-def test_mappo_trains_a_set_policy(tmp_path):
+@pytest.mark.parametrize(
+    "value", [[], ["model.critic=set", "algo.critic_input=observations"]], ids=["flat", "set"]
+)
+def test_mappo_trains_a_set_policy(tmp_path, value):
     cfg = compose_cfg(
         "mappo",
         "+experiment=cca",
         "model=set",
-        "algo.critic_input=observations",
+        *value,
         *TINY,
         "algo.epochs=1",
         "algo.minibatch_size=20",
@@ -166,7 +169,7 @@ def test_model_set_without_the_entities_observation_fails_naming_it():
         make_actor(env, 8, 1, True, architecture="set")
     with pytest.raises(ValueError, match="model.architecture"):
         make_actor(env, 8, 1, True, architecture="graph")
-    cfg = compose_cfg("mappo", "+experiment=cca", "model=set", *TINY)
+    cfg = compose_cfg("mappo", "+experiment=cca", "model=set", "model.critic=set", *TINY)
     with pytest.raises(ValueError, match="algo.critic_input=observations"):
         train_mappo(cfg, Path("/nonexistent/never-written"))
 

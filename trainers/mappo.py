@@ -70,7 +70,12 @@ class MAPPOLearner(Algorithm):
             m for m in self.actor.modules() if isinstance(m, AddStateIndependentNormalScale)
         )
         value = make_team_value(
-            env, algo.critic_hidden_units, algo.depth, algo.critic_input, architecture
+            env,
+            algo.critic_hidden_units,
+            algo.depth,
+            algo.critic_input,
+            architecture,
+            cfg.model.critic,
         )
         self.loss = ClipPPOLoss(
             self.actor,

@@ -58,7 +58,16 @@ ARCHITECTURES = ("mlp", "set")
 
 
 CRITICS = ("flat", "set")
-"""``model.critic``: MADDPG's critic (``set``: :class:`~trainers.set_models.SetSumQ`)."""
+"""``model.critic``: the critic or value used in training (``set``, with ``model=set`` only:
+:class:`~trainers.set_models.SetSumQ` for MADDPG, :class:`~trainers.set_models.SetTeamValue`
+for MAPPO)."""
+
+
+def _check_critic(critic: str, architecture: str) -> None:
+    if critic not in CRITICS or (critic == "set" and architecture != "set"):
+        raise ValueError(
+            f"model.critic={critic!r}: allowed are {CRITICS}, and set only with model=set."
+        )
 
 
 def _check_architecture(architecture: str) -> None:
@@ -244,13 +253,28 @@ class TeamValue(nn.Module):
 
 
 def make_team_value(
-    env, hidden_units: int, depth: int, critic_input: str = "state", architecture: str = "mlp"
+    env,
+    hidden_units: int,
+    depth: int,
+    critic_input: str = "state",
+    architecture: str = "mlp",
+    critic: str = "flat",
 ) -> TensorDictModule:
     """Centralised value ``V(x)`` writing ``("agents", "state_value")`` [B, N, 1], ``x`` the
     ``state`` or every agent's observation (``critic_input``): the agents share one reward,
-    so they share one value (a set network on the observations with ``architecture="set"``)."""
+    so they share one value. ``critic="set"`` (with ``architecture="set"``) makes it a set
+    network on the observations (any N and M); ``flat`` is an MLP whatever the actor.
+
+    Examples:
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env = EffectiveCoverageEnv(n_envs=2, seed=0, observation="entities")
+        >>> value = make_team_value(env, 32, 2, architecture="set")  # a flat value on the state
+        >>> value(env.reset())[STATE_VALUE_KEY].shape
+        torch.Size([2, 4, 1])
+    """
     _check_architecture(architecture)
-    if architecture == "set":
+    _check_critic(critic, architecture)
+    if critic == "set":
         net = _set_network(env, SetTeamValue, hidden_units, depth, None, critic_input)
         return TensorDictModule(net, in_keys=[OBS_KEY], out_keys=[STATE_VALUE_KEY])
     key, scale, width = _critic_source(env, critic_input)
@@ -443,10 +467,7 @@ def make_critic(
     """
     n_agents = env.params.n_agents
     _check_architecture(architecture)
-    if critic not in CRITICS or (critic == "set" and architecture != "set"):
-        raise ValueError(
-            f"model.critic={critic!r}: allowed are {CRITICS}, and set only with model=set."
-        )
+    _check_critic(critic, architecture)
     joint = critic_input == "agent_sum_joint"
     if critic == "set":
         net = _set_network(

@@ -1,12 +1,13 @@
 # @package _global_
 # Entity (set) networks (trainers/set_models.py): the actor reads each agent's own part
 # (position, centroid, the K nearest PoIs), its neighbours and the PoIs as masked sets pooled
-# by DeepSets, so one policy.pt runs on any N and M. They read the entities observation;
-# MAPPO's value (a set network) needs algo.critic_input=observations.
+# by DeepSets, so one policy.pt runs on any N and M. They read the entities observation.
 model:
   architecture: set            # mlp | set
-  critic: flat                 # MADDPG's critic, used in training only: flat (algo.critic_input's
-                               #   sum on the agents' columns, no PoI slots: tied to the training
-                               #   N) | set (DeepSets over neighbours and PoIs: any N and M)
+  critic: flat                 # the critic or value, used in training only: flat (tied to the
+                               #   training N: MADDPG's algo.critic_input sum on the agents'
+                               #   columns, no PoI slots; MAPPO's MLP on algo.critic_input) | set
+                               #   (DeepSets over neighbours and PoIs: any N and M; MAPPO's needs
+                               #   algo.critic_input=observations)
 env:
   observation: entities        # own part, neighbours within R (masked), every PoI (covered: masked)
