@@ -1,0 +1,65 @@
+"""Where in an episode policies gain or lose: connection and coverage step by step.
+
+Runs each policy (a ``policy.pt`` or a controller name such as ``team``) deterministically on
+the trainers' test episodes (``--episodes`` seeded layouts, ``--seed`` as ``eval.seed``) of
+the task the first policy file was trained on, and prints one row per policy: the share of
+episodes connected after each of the first ``--first`` steps, the connection rate over the
+steps after those, the coverage rate at a few steps, and the mean min-steps. From uniform
+starts the first steps show how fast a team gathers; the later columns how fast it covers.
+
+Usage::
+
+    python bench/episode_profile.py <run>/policy.pt team greedy+connectivity
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import torch
+
+from effcov.evaluation import evaluate_policy
+from trainers.evaluate import build_policy
+from trainers.models import policy_env_params
+
+COVERAGE_STEPS = (10, 20, 30, 40, 50)
+
+
+def profile(spec: str, env_params: dict, episodes: int, seed: int, first: int) -> dict:
+    """The row of one policy (module docstring)."""
+    policy, params = build_policy(spec, env_params, safety=False)
+    metrics, rollout = evaluate_policy(policy, params, episodes=episodes, seed=seed)
+    connected = rollout.get(("next", "connected")).float().squeeze(-1)  # [E, T]
+    coverage = rollout.get(("next", "coverage_rate")).squeeze(-1)
+    row = {f"connected at {t + 1}": float(connected[:, t].mean()) for t in range(first)}
+    row[f"connection after {first}"] = float(connected[:, first:].mean())
+    row.update({f"coverage at {t}": float(coverage[:, t - 1].mean()) for t in COVERAGE_STEPS})
+    row["min-steps"] = float(metrics["min_steps"].float().mean())
+    return row
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("policies", nargs="+", help="policy.pt files or controller names")
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=12345, help="the layouts (eval.seed)")
+    parser.add_argument("--first", type=int, default=6, help="steps shown one by one")
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    files = [p for p in args.policies if p.endswith(".pt")]
+    if not files:
+        parser.error("give at least one policy.pt: its task is the one every policy runs on")
+    env_params = policy_env_params(files[0])
+    columns = None
+    for spec in args.policies:
+        row = profile(spec, env_params, args.episodes, args.seed, args.first)
+        if columns is None:
+            columns = list(row)
+            print("| policy | " + " | ".join(columns) + " |")
+            print("|---" * (len(columns) + 1) + "|")
+        print(f"| {spec} | " + " | ".join(f"{v:.3f}" for v in row.values()) + " |")
+
+
+if __name__ == "__main__":
+    main()
