@@ -308,14 +308,15 @@ def test_graph_search_connected_equals_lambda2_test_and_networkx(n):
 
 
 @pytest.mark.parametrize("n", [2, 5, 16, 33])
-def test_fixed_round_search_of_compiled_code_equals_the_lambda2_test(n, monkeypatch):
-    # torch.compile takes the branch without a data-dependent exit; it runs eagerly too
+def test_compiled_code_branches_of_the_search_equal_the_lambda2_test(n, monkeypatch):
+    # the functional edges and fixed rounds torch.compile takes run eagerly too
     gen = torch.Generator().manual_seed(n)
     side = 2.0 * math.sqrt(n) * (0.85 if n < 10 else 0.62)
     positions = torch.rand(200, n, 2, generator=gen) * side
     expected = is_connected(lambda2_eig(adjacency(positions, 2.0)), n)
     edges = geometry.range_edges(positions.permute(2, 1, 0), 2.0)
     monkeypatch.setattr(torch.compiler, "is_compiling", lambda: True)
+    assert torch.equal(geometry.range_edges(positions.permute(2, 1, 0), 2.0), edges)
     fixed = geometry.edges_connected(edges, geometry.shift_pairs(n), n)
     assert torch.equal(fixed, expected)
     if n > 2:
