@@ -117,7 +117,7 @@ class EffectiveCoverageEnv(EnvBase):
         self._scratch: tuple[torch.Tensor, torch.Tensor] | None = None
         self._advance = self._advance_eager
         if compile_dynamics:
-            self._advance = torch.compile(self._advance_eager)
+            self._advance = torch.compile(self._advance_eager, dynamic=False)  # shapes are fixed
         self._make_specs()
         self._generator = torch.Generator(device=self.device)
         self.set_seed(
