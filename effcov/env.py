@@ -42,9 +42,9 @@ class EffectiveCoverageEnv(EnvBase):
         seed (int, optional): seed of the env's ``torch.Generator`` (same seed, same episodes).
         device (torch.device or str, optional): where every tensor lives. Defaults to ``"cpu"``.
         compile_dynamics (bool, optional): run the step's arithmetic through
-            ``torch.compile`` (about 1.7x faster at thousands of envs; the first step then
-            takes up to ~30 s to compile). Not TorchRL's ``compile=``, which compiles the
-            whole ``step_and_maybe_reset``.
+            ``torch.compile`` with static shapes (at 1024 envs on one CPU thread 1.8x faster
+            with 4 agents, 3.3x with 16; the first step then takes up to ~30 s to compile).
+            Not TorchRL's ``compile=``, which compiles the whole ``step_and_maybe_reset``.
             Defaults to ``False``.
         **parameters: any field of :class:`effcov.params.TaskParams` (the paper's values are
             the defaults), validated at construction (``ValueError`` names the parameter).
