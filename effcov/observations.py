@@ -18,13 +18,19 @@ which is what makes deficits a fair decentralised input.
 | ``pois_in_radius`` | every PoI, zeroed beyond ``perception_radius``, plus a flag | 4 M |
 | ``team_centroid`` | c - x_i, c = (1/N) sum_k x_k the team's centroid | 2 |
 | ``team_pois_nearest`` | the K PoIs nearest c, under-covered first; covered ones zeros | 3 K |
+| ``team_pois_nearer`` | per PoI of ``team_pois_nearest``: share of teammates nearer to it | K |
 | ``agent_id`` | one-hot of the agent's index i | N |
 | ``team_target`` | t_i - x_i, the agent's target in the ``team`` controller's plan | 2 |
 
 The ``team_*`` features are team-relative: every agent sees the same K PoIs (those nearest the
 team's centroid), so a shared target is one input away; that is the structure of the scripted
-``team`` controller. A connected team can share positions as it shares its coverage map; the
-features assume that sharing whether or not the team is connected (a design beyond the paper).
+``team`` controller. ``team_pois_nearer`` tells each agent, for each of those PoIs, how many
+of the other N - 1 agents are nearer to it than itself (ties go to the lower index), as a share
+of N - 1 (0 for a covered slot): a geometric fact of the positions, no plan, from which agents
+that all see the same PoIs can tell which of them is already being served.
+
+A connected team can share positions as it shares its coverage map; the features assume that
+sharing whether or not the team is connected (a design beyond the paper).
 
 ``team_target`` hands each agent its role in the plan of the model-based ``team`` controller
 (:func:`effcov.planning.team_targets`, spread 1.5 R): the under-covered PoI it is
@@ -76,6 +82,19 @@ class _Scene:
     def poi_def(self) -> torch.Tensor:
         """deficit_j seen by every agent [B, N, M, 1]."""
         return self.deficit.unsqueeze(1).expand(self.b, self.n, -1).unsqueeze(-1)
+
+    @cached_property
+    def team_pois(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """The K PoIs nearest the team's centroid, under-covered first: positions [B, K, 2] and
+        deficits [B, K]."""
+        centroid = self.agent_pos.mean(1, keepdim=True)  # [B, 1, 2]
+        order = _under_covered_nearest(
+            (self.poi_pos - centroid).square().sum(-1),
+            self.deficit <= 0,
+            self.params.n_nearest_pois,
+        )  # [B, K]
+        chosen = self.poi_pos.gather(1, order.unsqueeze(-1).expand(-1, -1, 2))
+        return chosen, self.deficit.gather(1, order)
 
     def flat(self, x: torch.Tensor) -> torch.Tensor:
         return x.reshape(self.b, self.n, -1)
@@ -132,15 +151,21 @@ def _pois_nearest(s: _Scene) -> torch.Tensor:
 
 
 def _team_pois_nearest(s: _Scene) -> torch.Tensor:
-    centroid = s.agent_pos.mean(1, keepdim=True)  # [B, 1, 2]
-    order = _under_covered_nearest(
-        (s.poi_pos - centroid).square().sum(-1), s.deficit <= 0, s.params.n_nearest_pois
-    )  # [B, K]
-    chosen = s.poi_pos.gather(1, order.unsqueeze(-1).expand(-1, -1, 2))  # [B, K, 2]
-    dfc = s.deficit.gather(1, order)[:, None, :, None]  # [B, 1, K, 1]
+    chosen, deficit = s.team_pois
+    dfc = deficit[:, None, :, None]  # [B, 1, K, 1]
     # a covered PoI's slot is all zeros: nothing left to do there
     rel = (chosen.unsqueeze(1) - s.agent_pos.unsqueeze(2)) * (dfc > 0)  # [B, N, K, 2]
     return s.flat(torch.cat([rel, dfc.expand(s.b, s.n, -1, 1)], -1))
+
+
+def _team_pois_nearer(s: _Scene) -> torch.Tensor:
+    chosen, deficit = s.team_pois
+    d2 = (chosen.unsqueeze(1) - s.agent_pos.unsqueeze(2)).square().sum(-1)  # [B, N, K]
+    mine, theirs = d2.unsqueeze(2), d2.unsqueeze(1)  # agent i [B, N, 1, K], agent l [B, 1, N, K]
+    lower = torch.ones(s.n, s.n, dtype=torch.bool, device=d2.device).tril(-1)  # l < i
+    nearer = (theirs < mine) | ((theirs == mine) & lower[:, :, None])  # [B, N, N, K]
+    share = nearer.sum(2).to(d2.dtype) / max(s.n - 1, 1)
+    return share * (deficit.unsqueeze(1) > 0)
 
 
 def _team_target(s: _Scene) -> torch.Tensor:
@@ -200,6 +225,11 @@ FEATURES: dict[str, Feature] = {
         size=lambda p: 3 * p.n_nearest_pois,
         scale=lambda p, w, o: [o, o, 1.0] * p.n_nearest_pois,
         compute=_team_pois_nearest,
+    ),
+    "team_pois_nearer": Feature(
+        size=lambda p: p.n_nearest_pois,
+        scale=lambda p, w, o: [1.0] * p.n_nearest_pois,
+        compute=_team_pois_nearer,
     ),
     "agent_id": Feature(
         size=lambda p: p.n_agents,

@@ -885,11 +885,15 @@ def _np_feature(name: str, i: int, k_nearest: int) -> np.ndarray:
     centroid = OBS_AGENTS.mean(0)
     if name == "team_centroid":
         return centroid - x
-    if name == "team_pois_nearest":
+    if name in ("team_pois_nearest", "team_pois_nearer"):
         dist = np.sum((OBS_POIS - centroid) ** 2, -1)
-        order = sorted(range(4), key=lambda j: (OBS_DEFICIT[j] <= 0, dist[j]))
+        order = sorted(range(4), key=lambda j: (OBS_DEFICIT[j] <= 0, dist[j]))[:k_nearest]
+        if name == "team_pois_nearer":
+            to = [[np.linalg.norm(OBS_POIS[j] - a) for a in OBS_AGENTS] for j in order]
+            share = [sum(d[k] < d[i] for k in others) / len(others) for d in to]
+            return np.array(share) * (OBS_DEFICIT[order] > 0)
         return np.concatenate(
-            [np.r_[rel_pois[j] * (OBS_DEFICIT[j] > 0), OBS_DEFICIT[j]] for j in order[:k_nearest]]
+            [np.r_[rel_pois[j] * (OBS_DEFICIT[j] > 0), OBS_DEFICIT[j]] for j in order]
         )
     assert name == "pois_nearest"
     order = sorted(range(4), key=lambda j: (OBS_DEFICIT[j] <= 0, np.sum(rel_pois[j] ** 2)))
@@ -928,6 +932,7 @@ def test_hand_layout_coverage_after_one_step_matches_eq_1():
         "pois_nearest",
         "team_centroid",
         "team_pois_nearest",
+        "team_pois_nearer",
         "agent_id",
     ],
 )
@@ -946,6 +951,20 @@ def test_team_pois_nearest_shows_every_agent_the_same_pois():
     obs = _hand_layout_env(["team_pois_nearest"], k_nearest=4)["agents", "observation"][0]
     # the covered PoI 0 comes last, as zeros
     torch.testing.assert_close(obs.view(3, 4, 3)[:, 3], torch.zeros(3, 3))
+
+
+def test_team_pois_nearer_ranks_stacked_agents_by_index():
+    env = make_env(n_agents=3, n_pois=2, observation=["team_pois_nearer"], n_nearest_pois=2)
+    # agents 0 and 1 stacked at (1, 1), agent 2 at (4, 1); PoIs at (1, 2) and (5, 1)
+    td = start(
+        env, np.array([[1.0, 1.0], [1.0, 1.0], [4.0, 1.0]]), np.array([[1.0, 2.0], [5.0, 1.0]])
+    )
+    obs = td["agents", "observation"][0]
+    # centroid (2, 1): PoI 0 (distance^2 2) before PoI 1 (9). Nearer to PoI 0: none of agent 0's
+    # teammates (agent 1 ties and has the higher index), agent 0 for agent 1, both for agent 2;
+    # nearer to PoI 1 (agents 0 and 1 tied 4 away, agent 2 1 away): agent 2 for agent 0, agents
+    # 2 and 0 for agent 1, none for agent 2.
+    torch.testing.assert_close(obs, torch.tensor([[0.0, 0.5], [0.5, 1.0], [1.0, 0.0]]))
 
 
 def test_team_target_is_the_team_plan_stacking_and_spreading_by_hand():
