@@ -6,6 +6,10 @@ the task the first policy file was trained on, and prints one row per policy: th
 episodes connected after each of the first ``--first`` steps, the connection rate over the
 steps after those, the coverage rate at a few steps, and the mean min-steps. From uniform
 starts the first steps show how fast a team gathers; the later columns how fast it covers.
+The last three explain the pace, per step while a PoI is under-covered: the mean move as a
+share of d_max, the coverage delivered that counts (towards E*_j of under-covered PoIs) and
+the overshoot (what a PoI receives beyond E*_j in the step that completes it, e.g. from more
+agents on it than it still needs).
 
 Usage::
 
@@ -18,6 +22,7 @@ import argparse
 
 import torch
 
+from effcov import TaskParams
 from effcov.evaluation import evaluate_policy
 from trainers.evaluate import build_policy
 from trainers.models import policy_env_params
@@ -35,7 +40,27 @@ def profile(spec: str, env_params: dict, episodes: int, seed: int, first: int) -
     row[f"connection after {first}"] = float(connected[:, first:].mean())
     row.update({f"coverage at {t}": float(coverage[:, t - 1].mean()) for t in COVERAGE_STEPS})
     row["min-steps"] = float(metrics["min_steps"].float().mean())
+    row.update(pace(rollout, params))
     return row
+
+
+def pace(rollout, params: dict) -> dict:
+    """Mean move / d_max, useful coverage and overshoot per step before completion."""
+    p = TaskParams(**params)
+    position = rollout.get(("agents", "position"))  # [E, T, N, 2]
+    moved = (rollout.get(("next", "agents", "position")) - position).norm(dim=-1).mean(-1)
+    before = rollout.get(("pois", "coverage"))  # [E, T, M]
+    after = rollout.get(("next", "pois", "coverage"))
+    target = torch.as_tensor(p.desired_coverage, dtype=before.dtype).expand_as(before)
+    useful = (torch.minimum(after, target) - torch.minimum(before, target)).sum(-1)
+    overshoot = ((after - target).clamp(min=0) * (before < target)).sum(-1)
+    active = (before < target).any(-1).float()  # [E, T]: some PoI still under-covered
+    steps = active.sum()
+    return {
+        "move / d_max": float((moved * active).sum() / steps) / p.max_distance,
+        "useful coverage / step": float((useful * active).sum() / steps),
+        "overshoot / step": float((overshoot * active).sum() / steps),
+    }
 
 
 def main() -> None:
