@@ -9,7 +9,8 @@ starts the first steps show how fast a team gathers; the later columns how fast 
 The last three explain the pace, per step while a PoI is under-covered: the mean move as a
 share of d_max, the coverage delivered that counts (towards E*_j of under-covered PoIs) and
 the overshoot (what a PoI receives beyond E*_j in the step that completes it, e.g. from more
-agents on it than it still needs).
+agents on it than it still needs); and the share of PoI completions with all N agents within
+r of the PoI (a team that moves as one stack from PoI to PoI scores 1).
 
 Usage::
 
@@ -56,10 +57,15 @@ def pace(rollout, params: dict) -> dict:
     overshoot = ((after - target).clamp(min=0) * (before < target)).sum(-1)
     active = (before < target).any(-1).float()  # [E, T]: some PoI still under-covered
     steps = active.sum()
+    after_move = rollout.get(("next", "agents", "position")).unsqueeze(-2)  # [E, T, N, 1, 2]
+    pois = rollout.get(("pois", "position")).unsqueeze(-3)  # [E, T, 1, M, 2]
+    sensing = ((after_move - pois).norm(dim=-1) < p.sensing_radius).sum(-2)  # [E, T, M]
+    completed = (before < target) & (after >= target)
     return {
         "move / d_max": float((moved * active).sum() / steps) / p.max_distance,
         "useful coverage / step": float((useful * active).sum() / steps),
         "overshoot / step": float((overshoot * active).sum() / steps),
+        "stacked completions": float((sensing[completed] == p.n_agents).float().mean()),
     }
 
 
