@@ -210,3 +210,27 @@ def test_constant_lr_schedule_keeps_lr_and_a_bad_one_is_named():
     cfg.algo.lr_schedule = "cosine"
     with pytest.raises(ValueError, match="algo.lr_schedule='cosine'; allowed: constant, linear"):
         MAPPOLearner(cfg, env)
+
+
+@pytest.mark.parametrize("schedule", ["linear", "exponential"])
+def test_scale_schedule_takes_sigma_from_init_to_min_scale_by_frames(tmp_path, schedule):
+    overrides = [f"algo.scale_schedule={schedule}", "algo.init_scale=0.2", "algo.min_scale=0.05"]
+    cfg = compose_cfg("+experiment=cca", *TINY, *overrides)
+    env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
+    learner = MAPPOLearner(cfg, env)
+    assert learner.exploration_scale(0) == pytest.approx(0.2)
+    # halfway (40 of 80 frames): the mean of 0.2 and 0.05, or their geometric mean
+    assert learner.exploration_scale(40) == pytest.approx(0.125 if schedule == "linear" else 0.1)
+    assert learner.exploration_scale(160) == pytest.approx(0.05)
+    assert not learner.spread.state_independent_scale.requires_grad
+    train(cfg, tmp_path)  # sigma set after each of the two updates: for 40 frames, then 80
+    logged = (tmp_path / "cca" / "scalars" / "train" / "sigma.csv").read_text().split()
+    expected = [0.125 if schedule == "linear" else 0.1, 0.05]
+    assert [float(row.split(",")[1]) for row in logged] == pytest.approx(expected)
+
+
+def test_a_bad_scale_schedule_is_named():
+    cfg = compose_cfg("+experiment=cca", *TINY, "algo.scale_schedule=cosine")
+    env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
+    with pytest.raises(ValueError, match="algo.scale_schedule='cosine'; allowed: learned, linear"):
+        MAPPOLearner(cfg, env)

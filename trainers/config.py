@@ -100,6 +100,7 @@ class MAPPOConfig(AlgoConfig):
     normalize_advantage: bool = MISSING
     init_scale: float = MISSING
     min_scale: float = MISSING
+    scale_schedule: str = MISSING
 
 
 @dataclass

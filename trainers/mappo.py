@@ -8,20 +8,24 @@ centralised team value ``V(S)`` (the agents share the reward), advantages by
 every env per batch), evaluation, checkpoints and ``summary.json`` as MADDPG
 (:mod:`trainers.loop`).
 
-The CCA default starts the actor from a behaviour clone of the ``team`` controller
-(``algo.pretrain``, :mod:`trainers.pretrain`) and observes ``team_plan``; NCA learns from
-scratch (README "Learning").
+Both experiments learn from scratch; ``+experiment=cca_warm`` starts the actor from a
+behaviour clone of the ``team`` controller (``algo.pretrain``, :mod:`trainers.pretrain`) and
+observes ``team_plan`` (README "Learning").
 
 Each batch: GAE on the whole batch, then ``epochs`` passes of minibatches drawn without
 replacement (a :class:`~torchrl.data.ReplayBuffer` with
 :class:`~torchrl.data.SamplerWithoutReplacement`), at Adam's ``lr`` (or, with
-``lr_schedule: linear``, at ``lr`` times the share of the frames still to come). Episodes
+``lr_schedule: linear``, at ``lr`` times the share of the frames still to come). The actor's
+spread sigma is learned (floored at ``min_scale``) or, with ``scale_schedule: linear`` or
+``exponential``, not learned: it goes from ``init_scale`` to ``min_scale`` at ``total_frames``
+as a function of the frames alone, set after each update for the next batch. Episodes
 ending at the virtual boundary are kept as terminal transitions (on-policy data cannot be
 dropped without biasing the gradient).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import hydra
@@ -50,6 +54,7 @@ from trainers.reward import learner_reward
 
 BATCH_KEYS = (*TRANSITION_KEYS, LOG_PROB_KEY)
 LR_SCHEDULES = ("constant", "linear")
+SCALE_SCHEDULES = ("learned", "linear", "exponential")
 
 register_configs()
 
@@ -96,6 +101,12 @@ class MAPPOLearner(Algorithm):
             terminated=TERMINATED_KEY,
         )
         self.loss.make_value_estimator(ValueEstimators.GAE, gamma=algo.gamma, lmbda=algo.gae_lambda)
+        if algo.scale_schedule not in SCALE_SCHEDULES:
+            raise ValueError(
+                f"algo.scale_schedule={algo.scale_schedule!r}; allowed: "
+                f"{', '.join(SCALE_SCHEDULES)}."
+            )
+        self.spread.state_independent_scale.requires_grad_(algo.scale_schedule == "learned")
         self.actor_params = list(self.actor.parameters())
         self.value_params = list(value.parameters())
         self.optimizer = torch.optim.Adam(self.actor_params + self.value_params, lr=algo.lr)
@@ -138,6 +149,16 @@ class MAPPOLearner(Algorithm):
             return algo.lr
         return algo.lr * max(1.0 - frames / algo.total_frames, 0.0)
 
+    def exploration_scale(self, frames: int) -> float:
+        """The actor's sigma for a batch collected after ``frames`` frames under
+        ``scale_schedule: linear`` or ``exponential``: ``init_scale`` at 0, ``min_scale`` from
+        ``total_frames`` on (linearly, or linearly in log sigma)."""
+        algo = self.algo
+        done = min(frames / algo.total_frames, 1.0)
+        if algo.scale_schedule == "linear":
+            return algo.init_scale + (algo.min_scale - algo.init_scale) * done
+        return algo.init_scale * (algo.min_scale / algo.init_scale) ** done
+
     def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
         """GAE on the batch, then ``epochs`` passes of clipped-PPO minibatch steps."""
         algo = self.algo
@@ -158,6 +179,9 @@ class MAPPOLearner(Algorithm):
                 totals += torch.stack([out[k].detach() for k in keys])
                 steps += 1
         totals /= steps
+        if algo.scale_schedule != "learned":
+            log_scale = math.log(self.exploration_scale(frames))
+            self.spread.state_independent_scale.data.fill_(log_scale)
         logs = {
             f"loss/{k.removeprefix('loss_')}": float(v) for k, v in zip(keys, totals, strict=True)
         }

@@ -23,5 +23,6 @@ critic_loss: l2                # value loss: l2 | smooth_l1 | l1
 reward_scale: 0.1              # the learner's reward is multiplied by this (returns near 1-20)
 normalize_advantage: true      # advantages normalised per minibatch
 init_scale: 0.15               # initial action spread sigma (pre-tanh; x waypoint_range 3 = 0.45)
-min_scale: 0.03                # floor on sigma: exploration never dies out
+min_scale: 0.03                # floor on sigma (learned), or its value at total_frames (scheduled)
+scale_schedule: learned        # learned (a parameter) | linear | exponential (init -> min_scale)
 boundary_penalty: -100.0       # p*/(1-gamma) of CCA, kept under NCA too (derived, NCA's is 0)
