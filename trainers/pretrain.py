@@ -6,7 +6,7 @@ The teacher runs on the physical state; the student sees only its own observatio
 can copy the teacher only as far as the observation allows (the ``team`` observation carries
 what the ``team`` controller with ``spread: 0`` uses: the under-covered PoIs nearest the team's
 centroid; ``team_plan`` adds each agent's target in the spreading controller's plan, which
-MAPPO's CCA default clones: ``teacher: team``).
+MAPPO's ``+experiment=cca_warm`` preset clones: ``teacher: team``).
 
 States come from the teacher's own episodes with Gaussian noise added to the executed
 actions (so the student also sees states slightly off the teacher's path); the labels are the
