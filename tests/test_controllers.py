@@ -14,6 +14,7 @@ from effcov.actions import clamp_norm
 from effcov.controllers import (
     CONTROLLERS,
     ConnectivityFilter,
+    ConnectivityRepair,
     EffectiveCoverageController,
     GreedyController,
     RandomController,
@@ -345,6 +346,30 @@ def test_layer_keeps_a_learned_actor_connected():
     td = env.rollout(60, policy)
     assert td["next", "connected"].all()
     assert ("agents", "proposed_action") in td.keys(True)
+
+
+def test_repair_transform_moves_as_the_layer_and_keeps_the_policys_action():
+    """The env behind ConnectivityRepair makes the moves of the policy behind the layer, while
+    its rollout holds the action the policy wrote (what an on-policy loss must see)."""
+    from torchrl.envs import TransformedEnv
+
+    def scatter(td):  # the same pseudo-random actions in both rollouts
+        step = int(td["step_count"][0])
+        gen = torch.Generator().manual_seed(step)
+        return td.set(("agents", "action"), torch.rand(16, 4, 2, generator=gen) * 2 - 1)
+
+    base = EffectiveCoverageEnv(16, seed=3)  # uniform starts: the layer regathers first
+    repaired = TransformedEnv(base, ConnectivityRepair(base.params)).rollout(30, scatter)
+    layered = EffectiveCoverageEnv(16, seed=3).rollout(30, with_connectivity(scatter, base.params))
+    torch.testing.assert_close(
+        repaired["next", "agents", "position"], layered["next", "agents", "position"]
+    )
+    assert repaired["next", "connected"][:, 10:].all()
+    proposed = torch.stack(
+        [scatter(td.clone())["agents", "action"] for td in repaired.unbind(1)], 1
+    )
+    torch.testing.assert_close(repaired["agents", "action"], proposed)
+    assert (repaired["agents", "action"] != layered["agents", "action"]).any()
 
 
 def test_layer_regathers_a_scattered_team_and_then_keeps_it_connected():

@@ -234,3 +234,15 @@ def test_a_bad_scale_schedule_is_named():
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
     with pytest.raises(ValueError, match="algo.scale_schedule='cosine'; allowed: learned, linear"):
         MAPPOLearner(cfg, env)
+
+
+def test_cca_safe_trains_and_tests_behind_the_connectivity_layer(tmp_path):
+    cfg = compose_cfg("+experiment=cca_safe", *TINY, "env.agent_init=connected")
+    summary = train(cfg, tmp_path)
+    assert summary["safety"] == "connectivity"
+    # from connected starts the layer keeps every training and test episode connected
+    assert summary["connection_rate"]["mean"] == 1.0
+    logged = (tmp_path / "cca_safe" / "scalars" / "train" / "connection_rate.csv").read_text()
+    assert [float(row.split(",")[1]) for row in logged.split()] == [1.0, 1.0]
+    bare = train(compose_cfg("+experiment=cca", *TINY, "env.agent_init=connected"), tmp_path / "b")
+    assert bare["safety"] is None

@@ -143,6 +143,15 @@ class CheckpointConfig:
 
 
 @dataclass
+class SafetyConfig:
+    """The connectivity layer (``+safety=connectivity``): on every policy ``trainers.evaluate``
+    runs; in a trainer, between the policy and the env in training and on the policy in every
+    evaluation."""
+
+    name: str = "connectivity"
+
+
+@dataclass
 class TrainConfig:
     """The whole run of ``python -m trainers.maddpg``."""
 
@@ -158,6 +167,7 @@ class TrainConfig:
     threads: int = MISSING
     resume: str | None = MISSING
     progress: bool = MISSING
+    safety: SafetyConfig | None = None
 
 
 @dataclass
@@ -165,13 +175,6 @@ class MAPPOTrainConfig(TrainConfig):
     """The whole run of ``python -m trainers.mappo``."""
 
     algo: MAPPOConfig = field(default_factory=MAPPOConfig)
-
-
-@dataclass
-class SafetyConfig:
-    """The connectivity layer added to every evaluated policy (``+safety=connectivity``)."""
-
-    name: str = "connectivity"
 
 
 @dataclass

@@ -31,6 +31,7 @@ from torchrl.collectors import Collector
 from torchrl.envs import Compose, DoneTransform, InitTracker, TransformedEnv
 
 from effcov import EffectiveCoverageEnv
+from effcov.controllers import ConnectivityRepair, with_connectivity
 from effcov.evaluation import evaluate_policy, summarize
 from effcov.files import write_json
 from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, TERMINATED_KEY
@@ -61,10 +62,12 @@ TRANSITION_KEYS = (
 """What a learner keeps of a collected transition (both critics read state or observations)."""
 
 
-def collection_env(base_env: EffectiveCoverageEnv) -> TransformedEnv:
+def collection_env(base_env: EffectiveCoverageEnv, safety: bool = False) -> TransformedEnv:
     """The env a learner collects from: ``base_env`` with the root done and reward keys its
     losses read (:class:`~torchrl.envs.DoneTransform`) and ``is_init``, where a policy's noise
-    process restarts (:class:`~torchrl.envs.InitTracker`, for OU exploration).
+    process restarts (:class:`~torchrl.envs.InitTracker`, for OU exploration); with ``safety``
+    the connectivity layer repairs every action before the env executes it
+    (:class:`~effcov.controllers.ConnectivityRepair`; the data keep the policy's action).
 
     Examples:
         >>> env = collection_env(EffectiveCoverageEnv(n_envs=2, seed=0))
@@ -72,7 +75,10 @@ def collection_env(base_env: EffectiveCoverageEnv) -> TransformedEnv:
         True
     """
     done = DoneTransform(reward_key=REWARD_KEY, done_keys=base_env.done_keys)
-    return TransformedEnv(base_env, Compose(done, InitTracker()))
+    transforms = [done, InitTracker()]
+    if safety:
+        transforms.append(ConnectivityRepair(base_env.params))
+    return TransformedEnv(base_env, Compose(*transforms))
 
 
 def resumed_config(cfg: DictConfig, schema: type) -> DictConfig:
@@ -102,7 +108,7 @@ def run(
     base_env = EffectiveCoverageEnv(
         n_envs=algo.n_envs, seed=cfg.seed, device=cfg.device, **env_params
     )
-    env = collection_env(base_env)
+    env = collection_env(base_env, safety=cfg.safety is not None)
     learner = build_learner(cfg, base_env)
     pretrain_log, pretrain_time_s = {}, 0.0
     if algo.pretrain.teacher is not None and cfg.resume is None:  # a resumed actor is trained
@@ -191,7 +197,7 @@ def run(
             }
             if state.frames >= next_eval or state.frames >= algo.total_frames:
                 next_eval += cfg.eval.every_frames
-                eval_log = _evaluate(learner.actor, env_params, cfg, run_dir, logger, state.frames)
+                eval_log = _evaluate(learner, env_params, cfg, run_dir, logger, state.frames)
                 train_log.update(eval_log)
                 train_log.update(learner.diagnostics(batch))
                 postfix["eval_cov"] = f"{eval_log['eval/coverage_rate']:.2f}"
@@ -211,9 +217,21 @@ def run(
     return _finish(learner, env_params, cfg, run_dir, state, logger)
 
 
-def _evaluate(actor, env_params, cfg, run_dir, logger, frames) -> dict:
+def _tested_policy(learner: Algorithm, cfg: DictConfig, env_params: dict):
+    """The learner's deterministic actor, behind the connectivity layer if it trained behind
+    it (``cfg.safety``)."""
+    if cfg.safety is None:
+        return learner.actor
+    return with_connectivity(learner.actor, env_params)
+
+
+def _evaluate(learner, env_params, cfg, run_dir, logger, frames) -> dict:
     metrics, rollout = evaluate_policy(
-        actor, env_params, episodes=cfg.eval.episodes, seed=cfg.eval.seed, device=cfg.device
+        _tested_policy(learner, cfg, env_params),
+        env_params,
+        episodes=cfg.eval.episodes,
+        seed=cfg.eval.seed,
+        device=cfg.device,
     )
     summary = summarize(metrics, seed=cfg.seed)
     out = {f"eval/{k}": summary[k]["mean"] for k in ("coverage_rate", "connection_rate")}
@@ -229,7 +247,7 @@ def _finish(learner, env_params, cfg, run_dir, state, logger) -> dict:
     """Save the policy, run the final test and write ``summary.json``."""
     save_policy(run_dir / "policy.pt", learner.actor, env_params, learner.model)
     metrics, _ = evaluate_policy(
-        learner.actor,
+        _tested_policy(learner, cfg, env_params),
         env_params,
         episodes=cfg.eval.final_episodes,
         seed=cfg.eval.seed,
@@ -247,6 +265,7 @@ def _finish(learner, env_params, cfg, run_dir, state, logger) -> dict:
         updates_per_s=state.updates / max(state.update_time_s, 1e-9),
         experiment=cfg.experiment_name,
         algorithm=learner.model["family"],
+        safety=None if cfg.safety is None else cfg.safety.name,
         seed=cfg.seed,
     )
     write_json(run_dir / "summary.json", summary)

@@ -42,6 +42,7 @@ from effcov.actions import (
 from effcov.controllers.base import Controller
 from effcov.controllers.connectivity import (
     ConnectivityFilter,
+    ConnectivityRepair,
     leash_displacement,
     with_connectivity,
 )
@@ -119,6 +120,7 @@ def make_controller(
 __all__ = [
     "CONTROLLERS",
     "ConnectivityFilter",
+    "ConnectivityRepair",
     "Controller",
     "EffectiveCoverageController",
     "GreedyController",

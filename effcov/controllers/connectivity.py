@@ -51,6 +51,7 @@ from collections.abc import Mapping
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
+from torchrl.envs import Transform
 
 from effcov import geometry
 from effcov.actions import (
@@ -363,6 +364,42 @@ class ConnectivityFilter(TensorDictModuleBase):
 
     def extra_repr(self) -> str:
         return f"root={self.root!r}, margin={self.margin}"
+
+
+class ConnectivityRepair(Transform):
+    """The connectivity layer as part of the env: the env executes the repaired action, the
+    rollout keeps the action the policy wrote.
+
+    An inverse transform of a :class:`~torchrl.envs.TransformedEnv` (TorchRL's inverse
+    transforms act on a copy, so the collected data hold the policy's own action). A learner
+    collecting from such an env learns on the task "any action, repaired": an on-policy loss
+    sees the log-probability of the action it sampled, an off-policy critic the action it
+    proposed. Evaluate its policy with :func:`with_connectivity`, which makes the same moves.
+
+    Args:
+        params (TaskParams or mapping): the task (``env.params``).
+        **kwargs: passed to :class:`ConnectivityFilter` (``root``, ``margin``).
+
+    Examples:
+        >>> import torch
+        >>> from torchrl.envs import TransformedEnv
+        >>> from effcov import EffectiveCoverageEnv
+        >>> base = EffectiveCoverageEnv(n_envs=8, seed=0, agent_init="connected")
+        >>> env = TransformedEnv(base, ConnectivityRepair(base.params))
+        >>> def scatter(td):  # uniformly random actions
+        ...     return td.set(("agents", "action"), torch.rand(8, 4, 2) * 2 - 1)
+        >>> td = env.rollout(20, scatter)
+        >>> bool(td["next", "connected"].all())
+        True
+    """
+
+    def __init__(self, params: TaskParams | Mapping | None, **kwargs) -> None:
+        super().__init__(in_keys_inv=[ACTION_KEY], out_keys_inv=[ACTION_KEY])
+        self.filter = ConnectivityFilter(params, **kwargs)
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        positions = tensordict.get(AGENT_POSITION_KEY)
+        return tensordict.set(ACTION_KEY, self.filter.repair(positions, tensordict.get(ACTION_KEY)))
 
 
 def with_connectivity(
