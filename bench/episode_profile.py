@@ -78,7 +78,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    files = [p for p in args.policies if p.endswith(".pt")]
+    files = [p.partition("+")[0] for p in args.policies if p.partition("+")[0].endswith(".pt")]
     if not files:
         parser.error("give at least one policy.pt: its task is the one every policy runs on")
     env_params = policy_env_params(files[0])

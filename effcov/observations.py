@@ -18,6 +18,7 @@ which is what makes deficits a fair decentralised input.
 | ``pois_in_radius`` | every PoI, zeroed beyond ``perception_radius``, plus a flag | 4 M |
 | ``team_centroid`` | c - x_i, c = (1/N) sum_k x_k the team's centroid | 2 |
 | ``team_pois_nearest`` | the K PoIs nearest c, under-covered first; covered ones zeros | 3 K |
+| ``team_pois_own_order`` | the PoIs of ``team_pois_nearest``, each agent's nearest first | 3 K |
 | ``team_pois_nearer`` | per PoI of ``team_pois_nearest``: share of teammates nearer to it | K |
 | ``agent_id`` | one-hot of the agent's index i | N |
 | ``team_target`` | t_i - x_i, the agent's target in the ``team`` controller's plan | 2 |
@@ -158,6 +159,16 @@ def _team_pois_nearest(s: _Scene) -> torch.Tensor:
     return s.flat(torch.cat([rel, dfc.expand(s.b, s.n, -1, 1)], -1))
 
 
+def _team_pois_own_order(s: _Scene) -> torch.Tensor:
+    chosen, deficit = s.team_pois
+    rel = chosen.unsqueeze(1) - s.agent_pos.unsqueeze(2)  # [B, N, K, 2]
+    covered = (deficit <= 0).unsqueeze(1).expand(s.b, s.n, -1)
+    order = _under_covered_nearest(rel.square().sum(-1), covered, s.params.n_nearest_pois)
+    dfc = deficit.unsqueeze(1).expand(s.b, s.n, -1).gather(2, order).unsqueeze(-1)
+    rel = rel.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2)) * (dfc > 0)
+    return s.flat(torch.cat([rel, dfc], -1))
+
+
 def _team_pois_nearer(s: _Scene) -> torch.Tensor:
     chosen, deficit = s.team_pois
     d2 = (chosen.unsqueeze(1) - s.agent_pos.unsqueeze(2)).square().sum(-1)  # [B, N, K]
@@ -225,6 +236,11 @@ FEATURES: dict[str, Feature] = {
         size=lambda p: 3 * p.n_nearest_pois,
         scale=lambda p, w, o: [o, o, 1.0] * p.n_nearest_pois,
         compute=_team_pois_nearest,
+    ),
+    "team_pois_own_order": Feature(
+        size=lambda p: 3 * p.n_nearest_pois,
+        scale=lambda p, w, o: [o, o, 1.0] * p.n_nearest_pois,
+        compute=_team_pois_own_order,
     ),
     "team_pois_nearer": Feature(
         size=lambda p: p.n_nearest_pois,

@@ -143,9 +143,12 @@ class TaskParams:
                 f"{tuple(OBSERVATION_PRESETS)} or a non-empty list of features "
                 f"{OBSERVATION_FEATURES}."
             )
-        nearest = {"pois_nearest", "team_pois_nearest", "team_pois_nearer"} & set(
-            self.observation_features
-        )
+        nearest = {
+            "pois_nearest",
+            "team_pois_nearest",
+            "team_pois_own_order",
+            "team_pois_nearer",
+        } & set(self.observation_features)
         if nearest and self.n_nearest_pois > self.n_pois:
             raise ValueError(
                 f"n_nearest_pois={self.n_nearest_pois} must be <= n_pois={self.n_pois} "

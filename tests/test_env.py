@@ -885,9 +885,12 @@ def _np_feature(name: str, i: int, k_nearest: int) -> np.ndarray:
     centroid = OBS_AGENTS.mean(0)
     if name == "team_centroid":
         return centroid - x
-    if name in ("team_pois_nearest", "team_pois_nearer"):
+    if name in ("team_pois_nearest", "team_pois_nearer", "team_pois_own_order"):
         dist = np.sum((OBS_POIS - centroid) ** 2, -1)
         order = sorted(range(4), key=lambda j: (OBS_DEFICIT[j] <= 0, dist[j]))[:k_nearest]
+        if name == "team_pois_own_order":
+            own = np.sum(rel_pois**2, -1)
+            order = sorted(order, key=lambda j: (OBS_DEFICIT[j] <= 0, own[j]))
         if name == "team_pois_nearer":
             to = [[np.linalg.norm(OBS_POIS[j] - a) for a in OBS_AGENTS] for j in order]
             share = [sum(d[k] < d[i] for k in others) / len(others) for d in to]
@@ -933,6 +936,7 @@ def test_hand_layout_coverage_after_one_step_matches_eq_1():
         "team_centroid",
         "team_pois_nearest",
         "team_pois_nearer",
+        "team_pois_own_order",
         "agent_id",
     ],
 )
@@ -951,6 +955,14 @@ def test_team_pois_nearest_shows_every_agent_the_same_pois():
     obs = _hand_layout_env(["team_pois_nearest"], k_nearest=4)["agents", "observation"][0]
     # the covered PoI 0 comes last, as zeros
     torch.testing.assert_close(obs.view(3, 4, 3)[:, 3], torch.zeros(3, 3))
+
+
+@pytest.mark.parametrize("feature", ["team_pois_own_order", "team_pois_nearer"])
+def test_team_features_of_three_of_four_pois_match_numpy(feature):
+    """K = 3 of M = 4: the team's three PoIs nearest its centroid, not each agent's own."""
+    obs = _hand_layout_env([feature], k_nearest=3)["agents", "observation"][0].numpy()
+    expected = np.stack([_np_feature(feature, i, 3) for i in range(3)])
+    np.testing.assert_allclose(obs, expected, rtol=1e-5, atol=1e-6)
 
 
 def test_team_pois_nearer_ranks_stacked_agents_by_index():
