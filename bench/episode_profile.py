@@ -19,14 +19,12 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
-
 import torch
+from policy_cli import policies_parser, policies_task
 
 from effcov import TaskParams
 from effcov.evaluation import evaluate_policy
 from trainers.evaluate import build_policy
-from trainers.models import policy_env_params
 
 COVERAGE_STEPS = (10, 20, 30, 40, 50)
 
@@ -70,18 +68,10 @@ def pace(rollout, params: dict) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("policies", nargs="+", help="policy.pt files or controller names")
-    parser.add_argument("--episodes", type=int, default=100)
-    parser.add_argument("--seed", type=int, default=12345, help="the layouts (eval.seed)")
+    parser = policies_parser(__doc__.splitlines()[0])
     parser.add_argument("--first", type=int, default=6, help="steps shown one by one")
-    parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
-    files = [p.partition("+")[0] for p in args.policies if p.partition("+")[0].endswith(".pt")]
-    if not files:
-        parser.error("give at least one policy.pt: its task is the one every policy runs on")
-    env_params = policy_env_params(files[0])
+    env_params = policies_task(parser, args)
     columns = None
     for spec in args.policies:
         row = profile(spec, env_params, args.episodes, args.seed, args.first)
