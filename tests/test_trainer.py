@@ -337,3 +337,12 @@ def test_one_agent_learns_to_cover_its_one_poi(tmp_path):
     assert summary["updates"] == 4 * 64
     assert summary["coverage_rate"]["mean"] >= 0.9  # an untrained actor: 0.00
     assert summary["min_steps"]["mean"] < 40  # reached and covered, not found by drifting
+
+
+def test_maddpg_behind_the_connectivity_layer_stays_connected_in_training_and_test(tmp_path):
+    cfg = compose_cfg("+experiment=cca", *TINY, "+safety=connectivity", "env.agent_init=connected")
+    summary = train(cfg, tmp_path)
+    assert summary["safety"] == "connectivity"
+    assert summary["connection_rate"]["mean"] == 1.0
+    logged = (tmp_path / "cca" / "scalars" / "train" / "connection_rate.csv").read_text()
+    assert {float(row.split(",")[1]) for row in logged.split()} == {1.0}
