@@ -16,7 +16,7 @@ from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, LOG_PROB_KEY, OBS_KEY, STATE_VALUE_KEY
 from trainers.mappo import MAPPOLearner, train
 from trainers.models import load_policy, make_stochastic_actor, make_team_value
-from trainers.reward import shaped_reward
+from trainers.reward import repair_distance, shaped_reward
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 TINY = [
@@ -246,3 +246,31 @@ def test_cca_safe_trains_and_tests_behind_the_connectivity_layer(tmp_path):
     assert [float(row.split(",")[1]) for row in logged.split()] == [1.0, 1.0]
     bare = train(compose_cfg("+experiment=cca", *TINY, "env.agent_init=connected"), tmp_path / "b")
     assert bare["safety"] is None
+
+
+def test_repair_distance_is_zero_without_repair_and_the_follower_shortfall_with_it():
+    params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=2, action_mode="cartesian").params
+    position = torch.tensor([[[0.0, 0.0], [1.0, 0.0]]])
+    # side by side, both one step east: no edge lengthens, the layer changes nothing
+    same = TensorDict({"agents": {"position": position, "action": torch.ones(1, 2, 2) * 0.5}}, [1])
+    torch.testing.assert_close(repair_distance(same, params), torch.zeros(1, 1, 1))
+    # apart to 3 > R: the root (agent 0, tie) moves 1 west, the follower stops at R (1 - 1e-3)
+    # from it, 1 + 1e-3 R short of its own goal; the mean over both agents
+    apart = TensorDict(
+        {"agents": {"position": position, "action": torch.tensor([[[-1.0, 0.0], [1.0, 0.0]]])}},
+        [1],
+    )
+    expected = torch.tensor([[[(1.0 + 2e-3) / 2]]])
+    torch.testing.assert_close(repair_distance(apart, params), expected, atol=1e-5, rtol=0)
+    apart["next", "agents", "reward"] = torch.full((1, 2, 1), 0.5)
+    shaped = shaped_reward(apart, params, {}, 0.99, repair_penalty=-2.0)
+    torch.testing.assert_close(shaped, 0.5 - 2.0 * expected.expand(1, 2, 1), atol=1e-5, rtol=0)
+
+
+def test_repair_penalty_needs_the_layer_and_trains_behind_it(tmp_path):
+    cfg = compose_cfg("+experiment=cca", *TINY, "algo.repair_penalty=-1")
+    with pytest.raises(ValueError, match="algo.repair_penalty=-1.0 needs \\+safety=connectivity"):
+        train(cfg, tmp_path / "bare")
+    assert not (tmp_path / "bare").exists()
+    summary = train(compose_cfg("+experiment=cca_safe", *TINY, "algo.repair_penalty=-1"), tmp_path)
+    assert summary["safety"] == "connectivity"

@@ -44,6 +44,7 @@ class AlgoConfig:
     reward_scale: float = MISSING
     boundary_penalty: float | None = MISSING
     incomplete_penalty: float = MISSING
+    repair_penalty: float = MISSING
     shaping: ShapingWeights = field(default_factory=ShapingWeights)
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)
 

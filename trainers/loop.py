@@ -97,9 +97,14 @@ def run(
 ) -> dict:
     """Train the learner of ``build_learner(cfg, env)`` as ``cfg`` says, writing everything under
     ``run_dir``; returns the summary (also written to ``run_dir/summary.json``)."""
+    algo = cfg.algo
+    if algo.repair_penalty and cfg.safety is None:
+        raise ValueError(
+            f"algo.repair_penalty={algo.repair_penalty} needs +safety=connectivity: it prices "
+            "the connectivity layer's repairs in training."
+        )
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    algo = cfg.algo
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)

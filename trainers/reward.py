@@ -3,7 +3,8 @@
 The env's reward (eq. 6) is what every run logs and reports. A learner may see more
 (``algo`` settings, conf/algo/shared.yaml): potential-based shaping (:mod:`effcov.shaping`,
 which leaves the optimal policy unchanged), a penalty at an exit through the virtual boundary,
-a penalty per step with a PoI still under-covered, and a scale.
+a penalty per step with a PoI still under-covered, a penalty on the connectivity layer's
+repairs (a learner behind the layer) and a scale.
 """
 
 from __future__ import annotations
@@ -12,7 +13,9 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 
-from effcov.keys import REWARD_KEY
+from effcov.actions import action_to_displacement
+from effcov.controllers import ConnectivityFilter
+from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, REWARD_KEY
 from effcov.params import TaskParams
 from effcov.shaping import ShapingWeights, shaping_term
 
@@ -38,8 +41,8 @@ def boundary_penalty(algo: DictConfig, params: TaskParams) -> float:
 
 def learner_reward(batch: TensorDictBase, params: TaskParams, algo: DictConfig) -> torch.Tensor:
     """The reward the learner sees [*B, N, 1], by ``algo``'s ``shaping``, ``boundary_penalty``,
-    ``incomplete_penalty`` and ``reward_scale`` (:func:`shaped_reward`). The logged and reported
-    reward stays eq. (6)."""
+    ``incomplete_penalty``, ``repair_penalty`` and ``reward_scale`` (:func:`shaped_reward`).
+    The logged and reported reward stays eq. (6)."""
     reward = shaped_reward(
         batch,
         params,
@@ -47,6 +50,7 @@ def learner_reward(batch: TensorDictBase, params: TaskParams, algo: DictConfig) 
         algo.gamma,
         boundary_penalty=boundary_penalty(algo, params),
         incomplete_penalty=algo.incomplete_penalty,
+        repair_penalty=algo.repair_penalty,
     )
     return algo.reward_scale * reward
 
@@ -58,6 +62,7 @@ def shaped_reward(
     gamma: float,
     boundary_penalty: float = 0.0,
     incomplete_penalty: float = 0.0,
+    repair_penalty: float = 0.0,
 ) -> torch.Tensor:
     """Eq. (6) [*B, N, 1], plus the potential-based shaping term of ``weights``
     (:mod:`effcov.shaping`), plus ``boundary_penalty`` at a step that leaves the virtual
@@ -68,7 +73,8 @@ def shaped_reward(
     staying disconnected for ever, makes an exit no escape from the connectivity penalty);
     ``incomplete_penalty`` makes every step before the last PoI is covered cost the same, so
     the learner hurries to complete (eq. 6 pays the last PoI only 1/M of the coverage reward,
-    min-steps counts it whole)."""
+    min-steps counts it whole). ``repair_penalty`` times :func:`repair_distance` is added at
+    every step: for a learner behind the connectivity layer, the cost of leaning on it."""
     reward = batch.get(("next", *REWARD_KEY))
     weights = ShapingWeights(**weights)
     if weights.any():
@@ -79,4 +85,29 @@ def shaped_reward(
     if incomplete_penalty:
         open_ = batch.get(("next", "coverage_rate")) < 1.0  # [*B, 1]
         reward = reward + incomplete_penalty * open_.to(reward.dtype).unsqueeze(-2)
+    if repair_penalty:
+        reward = reward + repair_penalty * repair_distance(batch, params)
     return reward
+
+
+def repair_distance(batch: TensorDictBase, params: TaskParams) -> torch.Tensor:
+    """How far the connectivity layer moves the agents' proposed moves [*B, 1, 1]: the mean over
+    agents of ``||d(repaired action) - d(action)|| / d_max`` (``d`` the env's displacement).
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from effcov.params import TaskParams
+        >>> params = TaskParams(n_agents=2, action_mode="cartesian")
+        >>> batch = TensorDict({"agents": {"position": torch.tensor([[[0.0, 0.0], [1.0, 0.0]]]),
+        ...     "action": torch.tensor([[[-1.0, 0.0], [1.0, 0.0]]])}}, batch_size=[1])
+        >>> # apart to 3 > R = 2: the root makes its move, the follower stops at R (1 - 1e-3)
+        >>> # from it, 1.002 short of its own: the mean over the two agents is 0.501
+        >>> round(float(repair_distance(batch, params)), 3)
+        0.501
+    """
+    position, action = batch.get(AGENT_POSITION_KEY), batch.get(ACTION_KEY)
+    with torch.no_grad():
+        repaired = ConnectivityFilter(params).repair(position, action)
+    moved = action_to_displacement(repaired, params) - action_to_displacement(action, params)
+    return (moved.norm(dim=-1).mean(-1, keepdim=True) / params.max_distance).unsqueeze(-1)
