@@ -4,9 +4,9 @@ defaults:
   - env: paper           # the task the policies are tested on (its eq. (6) return is reported)
   - _self_
 
-policy: greedy           # random | greedy | effective_coverage | team (arguments as 'team:spread=0')
-                         # | path/to/policy.pt, optional +connectivity
-compare: []              # several policies in one table, e.g. [team, greedy+connectivity]; overrides policy
+policy: greedy           # random | greedy | effective_coverage | team ('team:spread=0': arguments)
+                         #   | path/to/policy.pt; an optional +connectivity suffix
+compare: []              # several policies in one table ([team, greedy+connectivity]), not policy
 episodes: 100            # paired episodes (one env each)
 seed: 12345              # layouts: the same seed gives every policy the same episodes
 device: cpu

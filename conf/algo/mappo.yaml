@@ -10,7 +10,7 @@ gae_lambda: 0.95               # GAE lambda
 hidden_units: 128              # actor: units per hidden layer
 depth: 2                       # hidden layers of actor and value
 critic_hidden_units: 128       # value: units per hidden layer
-critic_input: state            # critic reads: state (S: positions, E_j[, PoIs]) | observations (all o_i)
+critic_input: state            # critic reads: state (S: positions, E_j[, PoIs]) | observations
 share_actor: true              # one actor for all agents (they are interchangeable)
 lr: 0.0003                     # Adam learning rate (actor and value)
 lr_schedule: constant          # constant | linear (lr decays to 0 at total_frames)

@@ -27,5 +27,5 @@ poi_layout: random             # random (paper, resampled each episode) | fixed
 poi_seed: 0                    # seed of the fixed PoI layout
 coverage_substeps: 1           # K points per move at which coverage accumulates
 terminate_on_full_coverage: false
-poi_speed: 0.0                 # moving PoIs: speed in a random direction, reflected off W (0: paper)
+poi_speed: 0.0                 # moving PoIs: speed in a random direction, reflected off W (0: none)
 report_lambda2: false          # lambda2 in the output for N > 6 too (eigvalsh; N <= 6: always)
