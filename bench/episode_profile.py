@@ -47,7 +47,8 @@ def pace(rollout, params: dict) -> dict:
     """Mean move / d_max, useful coverage and overshoot per step before completion."""
     p = TaskParams(**params)
     position = rollout.get(("agents", "position"))  # [E, T, N, 2]
-    moved = (rollout.get(("next", "agents", "position")) - position).norm(dim=-1).mean(-1)
+    after_move = rollout.get(("next", "agents", "position"))
+    moved = (after_move - position).norm(dim=-1).mean(-1)
     before = rollout.get(("pois", "coverage"))  # [E, T, M]
     after = rollout.get(("next", "pois", "coverage"))
     target = torch.as_tensor(p.desired_coverage, dtype=before.dtype).expand_as(before)
@@ -55,9 +56,8 @@ def pace(rollout, params: dict) -> dict:
     overshoot = ((after - target).clamp(min=0) * (before < target)).sum(-1)
     active = (before < target).any(-1).float()  # [E, T]: some PoI still under-covered
     steps = active.sum()
-    after_move = rollout.get(("next", "agents", "position")).unsqueeze(-2)  # [E, T, N, 1, 2]
     pois = rollout.get(("pois", "position")).unsqueeze(-3)  # [E, T, 1, M, 2]
-    sensing = ((after_move - pois).norm(dim=-1) < p.sensing_radius).sum(-2)  # [E, T, M]
+    sensing = ((after_move.unsqueeze(-2) - pois).norm(dim=-1) < p.sensing_radius).sum(-2)
     completed = (before < target) & (after >= target)
     return {
         "move / d_max": float((moved * active).sum() / steps) / p.max_distance,

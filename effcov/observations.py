@@ -260,6 +260,9 @@ FEATURES: dict[str, Feature] = {
 }
 """The observation features by name (module docstring's table)."""
 
+NEAREST_FEATURES = ("pois_nearest", "team_pois_nearest", "team_pois_own_order", "team_pois_nearer")
+"""The features that show ``n_nearest_pois`` PoIs (so need ``n_nearest_pois <= n_pois``)."""
+
 OBSERVATION_PRESETS = {
     "position": ("own_position",),
     "local": ("own_position", "agents_in_range", "pois_nearest"),

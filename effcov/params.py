@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-from effcov.observations import FEATURES, OBSERVATION_PRESETS
+from effcov.observations import FEATURES, NEAREST_FEATURES, OBSERVATION_PRESETS
 
 ACTION_MODES = ("polar", "cartesian", "waypoint")
 AGENT_INITS = ("uniform", "connected")
@@ -143,12 +143,7 @@ class TaskParams:
                 f"{tuple(OBSERVATION_PRESETS)} or a non-empty list of features "
                 f"{OBSERVATION_FEATURES}."
             )
-        nearest = {
-            "pois_nearest",
-            "team_pois_nearest",
-            "team_pois_own_order",
-            "team_pois_nearer",
-        } & set(self.observation_features)
+        nearest = set(NEAREST_FEATURES) & set(self.observation_features)
         if nearest and self.n_nearest_pois > self.n_pois:
             raise ValueError(
                 f"n_nearest_pois={self.n_nearest_pois} must be <= n_pois={self.n_pois} "
