@@ -50,8 +50,9 @@ class Algorithm:
         gradients never shrink the actor's."""
         raise NotImplementedError
 
-    def process_batch(self, batch: TensorDictBase) -> TensorDictBase:
-        """A collected batch [n_envs, T] as the loss reads it."""
+    def process_batch(self, batch: TensorDictBase, frames: int | None = None) -> TensorDictBase:
+        """A collected batch [n_envs, T] as the loss reads it (``frames``: collected before it,
+        for the learner's schedules; None: their end)."""
         raise NotImplementedError
 
     def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:

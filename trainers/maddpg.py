@@ -291,13 +291,13 @@ class MADDPGLearner(Algorithm):
             return completed_inside_mask(batch)
         return torch.ones(batch.shape, dtype=torch.bool, device=batch.device)
 
-    def process_batch(self, batch: TensorDictBase) -> TensorDictBase:
+    def process_batch(self, batch: TensorDictBase, frames: int | None = None) -> TensorDictBase:
         """What a collected batch [B, T] stores: its transitions with the learner's reward
         (n-step sums with ``algo.n_steps`` > 1, the next observation n steps on, and
         ``("agents", "steps_to_next_obs")``)."""
         algo = self.algo
         data = batch.select(*REPLAY_KEYS, "done", ("next", "done"))
-        data.set(("next", *REWARD_KEY), learner_reward(batch, self.params, algo))
+        data.set(("next", *REWARD_KEY), learner_reward(batch, self.params, algo, frames))
         if self.multistep is not None:
             data = self.multistep(data)
             steps = data.get("steps_to_next_obs")  # [B, T]
@@ -326,7 +326,7 @@ class MADDPGLearner(Algorithm):
         ``updates_per_batch`` gradient steps on replayed minibatches (eq. 7-8); the actor
         stays fixed until ``actor_warmup_frames`` frames were collected (critics first)."""
         algo = self.algo
-        data, keep = self.process_batch(batch), self.kept(batch)
+        data, keep = self.process_batch(batch, frames - batch.numel()), self.kept(batch)
         out = {"train/stored_fraction": float(keep.float().mean())}
         if keep.any():  # a batch whose every episode hit the boundary stores nothing
             self.buffer.extend(data[keep])

@@ -128,10 +128,10 @@ class MAPPOLearner(Algorithm):
     def parameter_groups(self) -> dict:
         return {"actor": self.actor_params, "value": self.value_params}
 
-    def process_batch(self, batch: TensorDictBase) -> TensorDictBase:
+    def process_batch(self, batch: TensorDictBase, frames: int | None = None) -> TensorDictBase:
         """The batch's transitions with the learner's reward and GAE advantages."""
         data = batch.select(*BATCH_KEYS)
-        data.set(("next", *REWARD_KEY), learner_reward(batch, self.params, self.algo))
+        data.set(("next", *REWARD_KEY), learner_reward(batch, self.params, self.algo, frames))
         with torch.no_grad():
             self.loss.value_estimator(
                 data,
@@ -165,7 +165,7 @@ class MAPPOLearner(Algorithm):
         lr = self.learning_rate(frames - batch.numel())
         for group in self.optimizer.param_groups:
             group["lr"] = lr
-        data = self.process_batch(batch)
+        data = self.process_batch(batch, frames - batch.numel())
         self.data.empty()
         self.data.extend(data.reshape(-1))
         keys = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx")

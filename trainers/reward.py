@@ -39,10 +39,36 @@ def boundary_penalty(algo: DictConfig, params: TaskParams) -> float:
     return params.connectivity_penalty / (1.0 - algo.gamma)
 
 
-def learner_reward(batch: TensorDictBase, params: TaskParams, algo: DictConfig) -> torch.Tensor:
+def ramped_connectivity_penalty(algo: DictConfig, params: TaskParams, frames: int) -> float:
+    """The p* the learner is charged at a batch collected after ``frames`` frames: with
+    ``algo.connectivity_ramp`` > 0 it grows linearly from 0 to the env's p* over that share of
+    ``total_frames`` (a curriculum: the team first learns to cover, then to stay connected),
+    the env's p* from there on and with a ramp of 0.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> from effcov.params import TaskParams
+        >>> algo = OmegaConf.create({"connectivity_ramp": 0.5, "total_frames": 1000})
+        >>> params = TaskParams(connectivity_penalty=-1.0)
+        >>> [ramped_connectivity_penalty(algo, params, f) for f in (0, 250, 500, 900)]
+        [-0.0, -0.5, -1.0, -1.0]
+    """
+    ramp_frames = algo.connectivity_ramp * algo.total_frames
+    if ramp_frames <= 0:
+        return params.connectivity_penalty
+    return params.connectivity_penalty * min(frames / ramp_frames, 1.0)
+
+
+def learner_reward(
+    batch: TensorDictBase, params: TaskParams, algo: DictConfig, frames: int | None = None
+) -> torch.Tensor:
     """The reward the learner sees [*B, N, 1], by ``algo``'s ``shaping``, ``boundary_penalty``,
-    ``incomplete_penalty``, ``repair_penalty`` and ``reward_scale`` (:func:`shaped_reward`).
-    The logged and reported reward stays eq. (6)."""
+    ``incomplete_penalty``, ``repair_penalty``, ``connectivity_ramp`` (for a batch collected
+    after ``frames`` frames; None: the ramp's end) and ``reward_scale``
+    (:func:`shaped_reward`). The logged and reported reward stays eq. (6)."""
+    eased = 0.0
+    if frames is not None:
+        eased = ramped_connectivity_penalty(algo, params, frames) - params.connectivity_penalty
     reward = shaped_reward(
         batch,
         params,
@@ -51,6 +77,7 @@ def learner_reward(batch: TensorDictBase, params: TaskParams, algo: DictConfig) 
         boundary_penalty=boundary_penalty(algo, params),
         incomplete_penalty=algo.incomplete_penalty,
         repair_penalty=algo.repair_penalty,
+        connectivity_offset=eased,
     )
     return algo.reward_scale * reward
 
@@ -63,6 +90,7 @@ def shaped_reward(
     boundary_penalty: float = 0.0,
     incomplete_penalty: float = 0.0,
     repair_penalty: float = 0.0,
+    connectivity_offset: float = 0.0,
 ) -> torch.Tensor:
     """Eq. (6) [*B, N, 1], plus the potential-based shaping term of ``weights``
     (:mod:`effcov.shaping`), plus ``boundary_penalty`` at a step that leaves the virtual
@@ -74,7 +102,9 @@ def shaped_reward(
     ``incomplete_penalty`` makes every step before the last PoI is covered cost the same, so
     the learner hurries to complete (eq. 6 pays the last PoI only 1/M of the coverage reward,
     min-steps counts it whole). ``repair_penalty`` times :func:`repair_distance` is added at
-    every step: for a learner behind the connectivity layer, the cost of leaning on it."""
+    every step: for a learner behind the connectivity layer, the cost of leaning on it.
+    ``connectivity_offset`` is added at every step that ends disconnected (a learner's p* other
+    than the env's: :func:`ramped_connectivity_penalty`)."""
     reward = batch.get(("next", *REWARD_KEY))
     weights = ShapingWeights(**weights)
     if weights.any():
@@ -87,6 +117,9 @@ def shaped_reward(
         reward = reward + incomplete_penalty * open_.to(reward.dtype).unsqueeze(-2)
     if repair_penalty:
         reward = reward + repair_penalty * repair_distance(batch, params)
+    if connectivity_offset:
+        apart = ~batch.get(("next", "connected"))  # [*B, 1]
+        reward = reward + connectivity_offset * apart.to(reward.dtype).unsqueeze(-2)
     return reward
 
 
