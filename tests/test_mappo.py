@@ -16,7 +16,7 @@ from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, LOG_PROB_KEY, OBS_KEY, STATE_VALUE_KEY
 from trainers.mappo import MAPPOLearner, train
 from trainers.models import load_policy, make_stochastic_actor, make_team_value
-from trainers.reward import repair_distance, shaped_reward
+from trainers.reward import learner_reward, repair_distance, shaped_reward
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 TINY = [
@@ -274,3 +274,45 @@ def test_repair_penalty_needs_the_layer_and_trains_behind_it(tmp_path):
     assert not (tmp_path / "bare").exists()
     summary = train(compose_cfg("+experiment=cca_safe", *TINY, "algo.repair_penalty=-1"), tmp_path)
     assert summary["safety"] == "connectivity"
+
+
+def test_the_connectivity_ramp_eases_p_star_on_disconnected_steps_only():
+    params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=2).params  # p* = -1
+    algo = OmegaConf.create(
+        {
+            "shaping": {},
+            "gamma": 0.99,
+            "boundary_penalty": 0.0,
+            "incomplete_penalty": 0.0,
+            "repair_penalty": 0.0,
+            "reward_scale": 0.1,
+            "connectivity_ramp": 0.5,
+            "total_frames": 1000,
+        }
+    )
+    # two steps: the first ends disconnected (eq. 6 paid 0.2 - 1), the second connected (0.3)
+    batch = TensorDict(
+        {
+            "next": {
+                "connected": torch.tensor([[False], [True]]),
+                "agents": {"reward": torch.tensor([-0.8, 0.3]).view(2, 1, 1).expand(2, 2, 1)},
+            }
+        },
+        [2],
+    )
+    # the learner's p* at 0 / 250 / 500+ frames of a 500-frame ramp: 0, -0.5, -1
+    for frames, apart in ((0, 0.2), (250, -0.3), (500, -0.8), (900, -0.8), (None, -0.8)):
+        reward = learner_reward(batch, params, algo, frames)
+        expected = 0.1 * torch.tensor([apart, 0.3]).view(2, 1, 1).expand(2, 2, 1)
+        torch.testing.assert_close(reward, expected)
+    algo.connectivity_ramp = 0.0  # no ramp: the env's p* from the first frame
+    torch.testing.assert_close(learner_reward(batch, params, algo, 0)[0], torch.full((2, 1), -0.08))
+
+
+def test_a_connectivity_ramp_outside_0_1_is_named_and_one_inside_trains(tmp_path):
+    cfg = compose_cfg("+experiment=cca", *TINY, "algo.connectivity_ramp=1.5")
+    with pytest.raises(ValueError, match="algo.connectivity_ramp=1.5 must be in \\[0, 1\\]"):
+        train(cfg, tmp_path / "bad")
+    assert not (tmp_path / "bad").exists()
+    summary = train(compose_cfg("+experiment=cca", *TINY, "algo.connectivity_ramp=0.5"), tmp_path)
+    assert summary["frames"] == 80

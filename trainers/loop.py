@@ -103,6 +103,11 @@ def run(
             f"algo.repair_penalty={algo.repair_penalty} needs +safety=connectivity: it prices "
             "the connectivity layer's repairs in training."
         )
+    if not 0.0 <= algo.connectivity_ramp <= 1.0:
+        raise ValueError(
+            f"algo.connectivity_ramp={algo.connectivity_ramp} must be in [0, 1]: the share of "
+            "algo.total_frames over which the learner's p* grows from 0 to the env's."
+        )
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     if cfg.threads:
