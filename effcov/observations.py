@@ -20,6 +20,7 @@ which is what makes deficits a fair decentralised input.
 | ``team_pois_nearest`` | the K PoIs nearest c, under-covered first; covered ones zeros | 3 K |
 | ``team_pois_own_order`` | the PoIs of ``team_pois_nearest``, each agent's nearest first | 3 K |
 | ``team_pois_nearer`` | per PoI of ``team_pois_nearest``: share of teammates nearer to it | K |
+| ``team_connected`` | 1 if the team's range graph is connected (eq. 5), else 0 | 1 |
 | ``agent_id`` | one-hot of the agent's index i | N |
 | ``team_target`` | t_i - x_i, the agent's target in the ``team`` controller's plan | 2 |
 
@@ -50,6 +51,7 @@ from typing import TYPE_CHECKING
 
 import torch
 
+from effcov import geometry
 from effcov.planning import DEFAULT_SPREAD, team_targets
 
 if TYPE_CHECKING:
@@ -191,6 +193,12 @@ def _team_target(s: _Scene) -> torch.Tensor:
     return target - s.agent_pos
 
 
+def _team_connected(s: _Scene) -> torch.Tensor:
+    adj = geometry.adjacency(s.agent_pos, s.params.comm_range)  # [B, N, N]
+    flag = geometry.graph_connected(adj).to(s.agent_pos.dtype)  # [B]
+    return flag[:, None, None].expand(s.b, s.n, 1)
+
+
 def _agent_id(s: _Scene) -> torch.Tensor:
     eye = torch.eye(s.n, dtype=s.agent_pos.dtype, device=s.agent_pos.device)
     return eye.expand(s.b, s.n, s.n)
@@ -246,6 +254,11 @@ FEATURES: dict[str, Feature] = {
         size=lambda p: p.n_nearest_pois,
         scale=lambda p, w, o: [1.0] * p.n_nearest_pois,
         compute=_team_pois_nearer,
+    ),
+    "team_connected": Feature(
+        size=lambda p: 1,
+        scale=lambda p, w, o: [1.0],
+        compute=_team_connected,
     ),
     "agent_id": Feature(
         size=lambda p: p.n_agents,
