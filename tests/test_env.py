@@ -281,6 +281,25 @@ def test_every_agent_gets_the_same_reward_on_random_rollouts():
 
 
 # ---------------------------------------------------------------- connectivity vs networkx
+@pytest.mark.parametrize("n_agents", [2, 4, 7])
+def test_team_connected_feature_matches_networkx_on_random_layouts(n_agents):
+    n_envs = 48
+    rng = np.random.default_rng(10 + n_agents)
+    scale = rng.uniform(1.0, 2.5 * math.sqrt(n_agents), (n_envs, 1, 1))
+    agents = (rng.uniform(0, 1, (n_envs, n_agents, 2)) * scale).astype(np.float32)
+    env = make_env(n_envs=n_envs, n_agents=n_agents, n_pois=2, observation=["team_connected"])
+    flag = start(env, agents, np.full((n_envs, 2, 2), 5.0))["agents", "observation"]
+    pos64, seen = agents.astype(np.float64), set()
+    for b in range(n_envs):
+        d = np.linalg.norm(pos64[b, :, None] - pos64[b, None], axis=-1)
+        if np.any(np.abs(d - 2.0) < 1e-4):
+            continue  # a pair at the range to float32 precision: skip the ambiguous layout
+        connected = np_lambda2(pos64[b], 2.0)[1]
+        assert flag[b].tolist() == [[float(connected)]] * n_agents  # every agent sees the same
+        seen.add(connected)
+    assert seen == {True, False}
+
+
 @pytest.mark.parametrize("n_agents", range(1, 9))
 def test_env_lambda2_and_connected_match_networkx_on_random_layouts(n_agents):
     n_envs = 48
@@ -866,6 +885,8 @@ def _np_feature(name: str, i: int, k_nearest: int) -> np.ndarray:
         return x
     if name == "agent_id":
         return np.eye(len(OBS_AGENTS))[i]
+    if name == "team_connected":  # agent 2 is beyond R of both others: 0
+        return np.array([float(np_lambda2(OBS_AGENTS, COMM_RANGE)[1])])
     if name == "agents_all":
         return np.concatenate([OBS_AGENTS[k] - x for k in others])
     if name == "agents_in_range":
@@ -937,6 +958,7 @@ def test_hand_layout_coverage_after_one_step_matches_eq_1():
         "team_pois_nearest",
         "team_pois_nearer",
         "team_pois_own_order",
+        "team_connected",
         "agent_id",
     ],
 )
