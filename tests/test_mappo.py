@@ -280,7 +280,7 @@ def test_the_connectivity_ramp_eases_p_star_on_disconnected_steps_only():
     params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=2).params  # p* = -1
     algo = OmegaConf.create(
         {
-            "shaping": {},
+            "shaping": {"connectivity": 0.0},
             "gamma": 0.99,
             "boundary_penalty": 0.0,
             "incomplete_penalty": 0.0,
@@ -307,6 +307,39 @@ def test_the_connectivity_ramp_eases_p_star_on_disconnected_steps_only():
         torch.testing.assert_close(reward, expected)
     algo.connectivity_ramp = 0.0  # no ramp: the env's p* from the first frame
     torch.testing.assert_close(learner_reward(batch, params, algo, 0)[0], torch.full((2, 1), -0.08))
+
+
+def test_the_connectivity_ramp_eases_the_mst_shaping_with_p_star():
+    params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=2, n_pois=1).params  # R = 2
+    algo = OmegaConf.create(
+        {
+            "shaping": {"connectivity": 2.0},
+            "gamma": 0.99,
+            "boundary_penalty": 0.0,
+            "incomplete_penalty": 0.0,
+            "repair_penalty": 0.0,
+            "reward_scale": 0.1,
+            "connectivity_ramp": 0.5,
+            "total_frames": 1000,
+        }
+    )
+
+    def state(gap: float) -> dict:
+        agents = torch.tensor([[[0.0, 0.0], [gap, 0.0]]])
+        pois = {"position": torch.zeros(1, 1, 2), "coverage": torch.zeros(1, 1)}
+        return {"agents": {"position": agents}, "pois": pois}
+
+    # agents 3 apart -> 2.5 apart, R = 2: the MST's excess over R falls from 0.5 R to 0.25 R, so
+    # with weight w, F = 0.99 (-0.25 w) + 0.5 w = 0.2525 w; the step ends disconnected, eq. 6 paid
+    # 0.2 - 1 = -0.8
+    batch = TensorDict(state(3.0), [1])
+    batch["next"] = TensorDict(state(2.5), [1])
+    batch["next", "connected"] = torch.tensor([[False]])
+    batch["next", "agents", "reward"] = torch.full((1, 2, 1), -0.8)
+    # share 0, 0.5, 1 of the connectivity terms: w = 0, 1, 2 and p* = 0, -0.5, -1
+    for frames, expected in ((0, 0.2), (250, -0.8 + 0.2525 + 0.5), (500, -0.8 + 0.505)):
+        reward = learner_reward(batch, params, algo, frames)
+        torch.testing.assert_close(reward, torch.full((1, 2, 1), 0.1 * expected))
 
 
 def test_a_connectivity_ramp_outside_0_1_is_named_and_one_inside_trains(tmp_path):

@@ -39,24 +39,23 @@ def boundary_penalty(algo: DictConfig, params: TaskParams) -> float:
     return params.connectivity_penalty / (1.0 - algo.gamma)
 
 
-def ramped_connectivity_penalty(algo: DictConfig, params: TaskParams, frames: int) -> float:
-    """The p* the learner is charged at a batch collected after ``frames`` frames: with
-    ``algo.connectivity_ramp`` > 0 it grows linearly from 0 to the env's p* over that share of
-    ``total_frames`` (a curriculum: the team first learns to cover, then to stay connected),
-    the env's p* from there on and with a ramp of 0.
+def connectivity_ramp(algo: DictConfig, frames: int | None) -> float:
+    """The share of the learner's connectivity terms (p* and ``shaping.connectivity``) that a
+    batch collected after ``frames`` frames is charged: with ``algo.connectivity_ramp`` > 0 it
+    grows linearly from 0 to 1 over that share of ``total_frames`` (a curriculum: the team
+    first learns to cover, then to stay connected); 1 from there on, with a ramp of 0 and
+    with ``frames`` None.
 
     Examples:
         >>> from omegaconf import OmegaConf
-        >>> from effcov.params import TaskParams
         >>> algo = OmegaConf.create({"connectivity_ramp": 0.5, "total_frames": 1000})
-        >>> params = TaskParams(connectivity_penalty=-1.0)
-        >>> [ramped_connectivity_penalty(algo, params, f) for f in (0, 250, 500, 900)]
-        [-0.0, -0.5, -1.0, -1.0]
+        >>> [connectivity_ramp(algo, f) for f in (0, 250, 500, 900, None)]
+        [0.0, 0.5, 1.0, 1.0, 1.0]
     """
     ramp_frames = algo.connectivity_ramp * algo.total_frames
-    if ramp_frames <= 0:
-        return params.connectivity_penalty
-    return params.connectivity_penalty * min(frames / ramp_frames, 1.0)
+    if ramp_frames <= 0 or frames is None:
+        return 1.0
+    return min(frames / ramp_frames, 1.0)
 
 
 def learner_reward(
@@ -64,20 +63,20 @@ def learner_reward(
 ) -> torch.Tensor:
     """The reward the learner sees [*B, N, 1], by ``algo``'s ``shaping``, ``boundary_penalty``,
     ``incomplete_penalty``, ``repair_penalty``, ``connectivity_ramp`` (for a batch collected
-    after ``frames`` frames; None: the ramp's end) and ``reward_scale``
+    after ``frames`` frames: :func:`connectivity_ramp`) and ``reward_scale``
     (:func:`shaped_reward`). The logged and reported reward stays eq. (6)."""
-    eased = 0.0
-    if frames is not None:
-        eased = ramped_connectivity_penalty(algo, params, frames) - params.connectivity_penalty
+    share = connectivity_ramp(algo, frames)
+    weights = OmegaConf.to_container(algo.shaping)
+    weights["connectivity"] *= share
     reward = shaped_reward(
         batch,
         params,
-        OmegaConf.to_container(algo.shaping),
+        weights,
         algo.gamma,
         boundary_penalty=boundary_penalty(algo, params),
         incomplete_penalty=algo.incomplete_penalty,
         repair_penalty=algo.repair_penalty,
-        connectivity_offset=eased,
+        connectivity_offset=(share - 1.0) * params.connectivity_penalty,
     )
     return algo.reward_scale * reward
 
@@ -104,7 +103,7 @@ def shaped_reward(
     min-steps counts it whole). ``repair_penalty`` times :func:`repair_distance` is added at
     every step: for a learner behind the connectivity layer, the cost of leaning on it.
     ``connectivity_offset`` is added at every step that ends disconnected (a learner's p* other
-    than the env's: :func:`ramped_connectivity_penalty`)."""
+    than the env's: :func:`connectivity_ramp`)."""
     reward = batch.get(("next", *REWARD_KEY))
     weights = ShapingWeights(**weights)
     if weights.any():
