@@ -4,7 +4,8 @@ Runs each policy (a ``policy.pt`` or a controller name such as ``team``) determi
 the trainers' test episodes (``--episodes`` seeded layouts, ``--seed`` as ``eval.seed``) of
 the task the first policy file was trained on, and prints one row per policy: the share of
 episodes connected after each of the first ``--first`` steps, the connection rate over the
-steps after those, the coverage rate at a few steps, and the mean min-steps. From uniform
+steps after those (and over those steps before and after every PoI is covered), the coverage
+rate at a few steps, and the mean min-steps. From uniform
 starts the first steps show how fast a team gathers; the later columns how fast it covers.
 The last three explain the pace, per step while a PoI is under-covered: the mean move as a
 share of d_max, the coverage delivered that counts (towards E*_j of under-covered PoIs) and
@@ -37,6 +38,11 @@ def profile(spec: str, env_params: dict, episodes: int, seed: int, first: int) -
     coverage = rollout.get(("next", "coverage_rate")).squeeze(-1)
     row = {f"connected at {t + 1}": float(connected[:, t].mean()) for t in range(first)}
     row[f"connection after {first}"] = float(connected[:, first:].mean())
+    done = torch.cat([coverage.new_zeros(coverage[:, :1].shape), coverage[:, :-1]], 1) >= 1.0
+    later = torch.zeros_like(done)
+    later[:, first:] = True  # steps after the first, split by whether every PoI was covered
+    row["connection while covering"] = float(connected[later & ~done].mean())
+    row["connection once covered"] = float(connected[later & done].mean())
     row.update({f"coverage at {t}": float(coverage[:, t - 1].mean()) for t in COVERAGE_STEPS})
     row["min-steps"] = float(metrics["min_steps"].float().mean())
     row.update(pace(rollout, params))
