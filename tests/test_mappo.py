@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf, open_dict
+from omegaconf import DictConfig, OmegaConf, open_dict
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
@@ -276,11 +276,12 @@ def test_repair_penalty_needs_the_layer_and_trains_behind_it(tmp_path):
     assert summary["safety"] == "connectivity"
 
 
-def test_the_connectivity_ramp_eases_p_star_on_disconnected_steps_only():
-    params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=2).params  # p* = -1
-    algo = OmegaConf.create(
+def ramp_algo(shaping_connectivity: float) -> DictConfig:
+    """The ``algo`` keys ``learner_reward`` reads: a 500-frame connectivity ramp of 1000 frames,
+    a reward scale of 0.1 and no other term."""
+    return OmegaConf.create(
         {
-            "shaping": {"connectivity": 0.0},
+            "shaping": {"connectivity": shaping_connectivity},
             "gamma": 0.99,
             "boundary_penalty": 0.0,
             "incomplete_penalty": 0.0,
@@ -290,6 +291,11 @@ def test_the_connectivity_ramp_eases_p_star_on_disconnected_steps_only():
             "total_frames": 1000,
         }
     )
+
+
+def test_the_connectivity_ramp_eases_p_star_on_disconnected_steps_only():
+    params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=2).params  # p* = -1
+    algo = ramp_algo(shaping_connectivity=0.0)
     # two steps: the first ends disconnected (eq. 6 paid 0.2 - 1), the second connected (0.3)
     batch = TensorDict(
         {
@@ -311,18 +317,7 @@ def test_the_connectivity_ramp_eases_p_star_on_disconnected_steps_only():
 
 def test_the_connectivity_ramp_eases_the_mst_shaping_with_p_star():
     params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=2, n_pois=1).params  # R = 2
-    algo = OmegaConf.create(
-        {
-            "shaping": {"connectivity": 2.0},
-            "gamma": 0.99,
-            "boundary_penalty": 0.0,
-            "incomplete_penalty": 0.0,
-            "repair_penalty": 0.0,
-            "reward_scale": 0.1,
-            "connectivity_ramp": 0.5,
-            "total_frames": 1000,
-        }
-    )
+    algo = ramp_algo(shaping_connectivity=2.0)
 
     def state(gap: float) -> dict:
         agents = torch.tensor([[[0.0, 0.0], [gap, 0.0]]])
