@@ -68,6 +68,24 @@ def adjacency(positions: torch.Tensor, comm_range: float) -> torch.Tensor:
     return within & ~torch.eye(n, dtype=torch.bool, device=positions.device)
 
 
+def component_sizes(adj: torch.Tensor) -> torch.Tensor:
+    """The size of each node's connected component in graphs ``adj`` (bool [..., N, N],
+    symmetric): long [..., N], by ceil(log2 N) squarings of the reachability matrix.
+
+    Examples:
+        >>> import torch
+        >>> adj = torch.zeros(4, 4, dtype=torch.bool)
+        >>> adj[0, 1] = adj[1, 0] = adj[1, 2] = adj[2, 1] = True  # a path 0-1-2; 3 alone
+        >>> component_sizes(adj).tolist()
+        [3, 3, 3, 1]
+    """
+    n = adj.shape[-1]
+    reach = (adj | torch.eye(n, dtype=torch.bool, device=adj.device)).float()
+    for _ in range(max(n - 1, 1).bit_length()):  # walks of up to 2^k >= N - 1 edges
+        reach = (reach @ reach).clamp_max(1.0)
+    return reach.sum(-1).long()
+
+
 def laplacian(adj: torch.Tensor, dtype: torch.dtype = torch.float64) -> torch.Tensor:
     """Graph Laplacian ``L = D - A`` of an adjacency [..., N, N]."""
     a = adj.to(dtype)

@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from effcov import geometry
 from effcov.geometry import (
     adjacency,
+    component_sizes,
     edge_code,
     is_connected,
     lambda2,
@@ -359,3 +360,15 @@ def test_range_edges_cover_every_pair_and_match_the_adjacency(n):
     assert torch.equal(edges.bool(), adj[:, pairs[0], pairs[1]].t())
     seen = {tuple(sorted(p)) for p in pairs.t().tolist()}
     assert seen == {(i, k) for i in range(n) for k in range(i + 1, n)}
+
+
+@pytest.mark.parametrize("n_agents", [1, 2, 4, 7, 9])
+def test_component_sizes_match_networkx_on_random_graphs(n_agents):
+    rng = np.random.default_rng(n_agents)
+    upper = np.triu(rng.uniform(size=(32, n_agents, n_agents)) < 0.25, 1)
+    adj = upper | upper.transpose(0, 2, 1)
+    sizes = component_sizes(torch.from_numpy(adj)).numpy()
+    for b in range(32):
+        graph = nx.from_numpy_array(adj[b].astype(int))
+        expected = [len(nx.node_connected_component(graph, i)) for i in range(n_agents)]
+        assert sizes[b].tolist() == expected

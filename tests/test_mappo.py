@@ -276,7 +276,7 @@ def test_repair_penalty_needs_the_layer_and_trains_behind_it(tmp_path):
     assert summary["safety"] == "connectivity"
 
 
-def ramp_algo(shaping_connectivity: float) -> DictConfig:
+def ramp_algo(shaping_connectivity: float, unreachable_penalty: float = 0.0) -> DictConfig:
     """The ``algo`` keys ``learner_reward`` reads: a 500-frame connectivity ramp of 1000 frames,
     a reward scale of 0.1 and no other term."""
     return OmegaConf.create(
@@ -286,6 +286,7 @@ def ramp_algo(shaping_connectivity: float) -> DictConfig:
             "boundary_penalty": 0.0,
             "incomplete_penalty": 0.0,
             "repair_penalty": 0.0,
+            "unreachable_penalty": unreachable_penalty,
             "reward_scale": 0.1,
             "connectivity_ramp": 0.5,
             "total_frames": 1000,
@@ -335,6 +336,26 @@ def test_the_connectivity_ramp_eases_the_mst_shaping_with_p_star():
     for frames, expected in ((0, 0.2), (250, -0.8 + 0.2525 + 0.5), (500, -0.8 + 0.505)):
         reward = learner_reward(batch, params, algo, frames)
         torch.testing.assert_close(reward, torch.full((1, 2, 1), 0.1 * expected))
+
+
+def test_the_unreachable_penalty_charges_the_agents_cut_off_and_ramps_with_p_star():
+    params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=4).params  # R = 2
+    algo = ramp_algo(shaping_connectivity=0.0, unreachable_penalty=-0.6)
+    # after the step: agents 0-1-2 a chain 1.5 apart, agent 3 alone 5 beyond; eq. 6 paid -1
+    after = torch.tensor([[[0.0, 0.0], [1.5, 0.0], [3.0, 0.0], [8.0, 0.0]]])
+    batch = TensorDict({"next": {"agents": {"position": after}}}, [1])
+    batch["next", "connected"] = torch.tensor([[False]])
+    batch["next", "agents", "reward"] = torch.full((1, 4, 1), -1.0)
+    # teammates out of reach: 1 of 3 for the chain, 3 of 3 for the lone agent; at 250 of a
+    # 500-frame ramp p* is -0.5 (+0.5 on eq. 6) and the penalty -0.3
+    cut_off = torch.tensor([1 / 3, 1 / 3, 1 / 3, 1.0]).view(1, 4, 1)
+    for frames, share in ((250, 0.5), (None, 1.0)):
+        expected = 0.1 * (-1.0 + (1.0 - share) - 0.6 * share * cut_off)
+        torch.testing.assert_close(learner_reward(batch, params, algo, frames), expected)
+    batch["next", "agents", "position"] = torch.tensor([[[0.0, 0.0], [1.5, 0], [3.0, 0], [4.5, 0]]])
+    batch["next", "connected"] = torch.tensor([[True]])
+    batch["next", "agents", "reward"] = torch.full((1, 4, 1), 0.5)  # connected: nobody charged
+    torch.testing.assert_close(learner_reward(batch, params, algo), torch.full((1, 4, 1), 0.05))
 
 
 def test_a_connectivity_ramp_outside_0_1_is_named_and_one_inside_trains(tmp_path):

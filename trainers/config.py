@@ -45,6 +45,7 @@ class AlgoConfig:
     boundary_penalty: float | None = MISSING
     incomplete_penalty: float = MISSING
     repair_penalty: float = MISSING
+    unreachable_penalty: float = MISSING
     connectivity_ramp: float = MISSING
     shaping: ShapingWeights = field(default_factory=ShapingWeights)
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)

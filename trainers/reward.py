@@ -4,7 +4,8 @@ The env's reward (eq. 6) is what every run logs and reports. A learner may see m
 (``algo`` settings, conf/algo/shared.yaml): potential-based shaping (:mod:`effcov.shaping`,
 which leaves the optimal policy unchanged), a penalty at an exit through the virtual boundary,
 a penalty per step with a PoI still under-covered, a penalty on the connectivity layer's
-repairs (a learner behind the layer) and a scale.
+repairs (a learner behind the layer), a penalty on each agent cut off from teammates and a
+scale.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from tensordict import TensorDictBase
 
 from effcov.actions import action_to_displacement
 from effcov.controllers import ConnectivityFilter
+from effcov.geometry import adjacency, component_sizes
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, REWARD_KEY
 from effcov.params import TaskParams
 from effcov.shaping import ShapingWeights, shaping_term
@@ -40,7 +42,8 @@ def boundary_penalty(algo: DictConfig, params: TaskParams) -> float:
 
 
 def connectivity_ramp(algo: DictConfig, frames: int | None) -> float:
-    """The share of the learner's connectivity terms (p* and ``shaping.connectivity``) that a
+    """The share of the learner's connectivity terms (p*, ``shaping.connectivity`` and
+    ``unreachable_penalty``) that a
     batch collected after ``frames`` frames is charged: with ``algo.connectivity_ramp`` > 0 it
     grows linearly from 0 to 1 over that share of ``total_frames`` (a curriculum: the team
     first learns to cover, then to stay connected); 1 from there on, with a ramp of 0 and
@@ -62,7 +65,8 @@ def learner_reward(
     batch: TensorDictBase, params: TaskParams, algo: DictConfig, frames: int | None = None
 ) -> torch.Tensor:
     """The reward the learner sees [*B, N, 1], by ``algo``'s ``shaping``, ``boundary_penalty``,
-    ``incomplete_penalty``, ``repair_penalty``, ``connectivity_ramp`` (for a batch collected
+    ``incomplete_penalty``, ``repair_penalty``, ``unreachable_penalty``, ``connectivity_ramp``
+    (for a batch collected
     after ``frames`` frames: :func:`connectivity_ramp`) and ``reward_scale``
     (:func:`shaped_reward`). The logged and reported reward stays eq. (6)."""
     share = connectivity_ramp(algo, frames)
@@ -76,6 +80,7 @@ def learner_reward(
         boundary_penalty=boundary_penalty(algo, params),
         incomplete_penalty=algo.incomplete_penalty,
         repair_penalty=algo.repair_penalty,
+        unreachable_penalty=share * algo.unreachable_penalty,
         connectivity_offset=(share - 1.0) * params.connectivity_penalty,
     )
     return algo.reward_scale * reward
@@ -89,6 +94,7 @@ def shaped_reward(
     boundary_penalty: float = 0.0,
     incomplete_penalty: float = 0.0,
     repair_penalty: float = 0.0,
+    unreachable_penalty: float = 0.0,
     connectivity_offset: float = 0.0,
 ) -> torch.Tensor:
     """Eq. (6) [*B, N, 1], plus the potential-based shaping term of ``weights``
@@ -102,6 +108,8 @@ def shaped_reward(
     the learner hurries to complete (eq. 6 pays the last PoI only 1/M of the coverage reward,
     min-steps counts it whole). ``repair_penalty`` times :func:`repair_distance` is added at
     every step: for a learner behind the connectivity layer, the cost of leaning on it.
+    ``unreachable_penalty`` times :func:`unreachable_share` is added to each agent's reward at
+    every step: the agents that part from the team are charged, not the whole team.
     ``connectivity_offset`` is added at every step that ends disconnected (a learner's p* other
     than the env's: :func:`connectivity_ramp`)."""
     reward = batch.get(("next", *REWARD_KEY))
@@ -116,10 +124,34 @@ def shaped_reward(
         reward = reward + incomplete_penalty * open_.to(reward.dtype).unsqueeze(-2)
     if repair_penalty:
         reward = reward + repair_penalty * repair_distance(batch, params)
+    if unreachable_penalty:
+        reward = reward + unreachable_penalty * unreachable_share(batch, params)
     if connectivity_offset:
         apart = ~batch.get(("next", "connected"))  # [*B, 1]
         reward = reward + connectivity_offset * apart.to(reward.dtype).unsqueeze(-2)
     return reward
+
+
+def unreachable_share(batch: TensorDictBase, params: TaskParams) -> torch.Tensor:
+    """The share of each agent's teammates outside its connected component of the range graph
+    after the step [*B, N, 1]: 0 in a connected team, 1 for an agent with no path to any.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from effcov.params import TaskParams
+        >>> params = TaskParams(n_agents=3)  # R = 2
+        >>> xy = torch.tensor([[[0.0, 0.0], [1.5, 0.0], [5.0, 0.0]]])  # 0-1 linked, 2 alone
+        >>> batch = TensorDict({"next": {"agents": {"position": xy}}}, batch_size=[1])
+        >>> unreachable_share(batch, params).flatten().tolist()
+        [0.5, 0.5, 1.0]
+    """
+    position = batch.get(("next", *AGENT_POSITION_KEY))
+    n = position.shape[-2]
+    if n == 1:
+        return position.new_zeros(*position.shape[:-1], 1)
+    sizes = component_sizes(adjacency(position, params.comm_range))
+    return ((n - sizes) / (n - 1)).to(position.dtype).unsqueeze(-1)
 
 
 def repair_distance(batch: TensorDictBase, params: TaskParams) -> torch.Tensor:

@@ -9,9 +9,12 @@ incomplete_penalty: 0.0        # added to the learner's reward at every step tha
 repair_penalty: 0.0            # with +safety=connectivity: added to the learner's reward times the
                                #   mean distance (/ d_max) the layer moved the agents' proposed
                                #   moves (< 0 teaches the actor to need the layer less; not eq. 6)
-connectivity_ramp: 0.0         # share of total_frames over which the learner's p* and
-                               #   shaping.connectivity grow from 0 to their values (a curriculum:
-                               #   cover first, then stay connected; 0: full from the start)
+unreachable_penalty: 0.0       # added to each agent's learner reward times the share of its
+                               #   teammates it has no path to (< 0 charges the agents that part
+                               #   from the team, not the whole team; not eq. 6)
+connectivity_ramp: 0.0         # share of total_frames over which the learner's p*,
+                               #   shaping.connectivity and unreachable_penalty grow from 0 (a
+                               #   curriculum: cover first, then stay connected; 0: full at once)
 shaping:                       # potential-based shaping of the learner's reward (effcov.shaping)
   connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
   coverage: 0.0                #   weight of -total deficit (in PoIs): pays sensing at once
