@@ -43,11 +43,10 @@ def boundary_penalty(algo: DictConfig, params: TaskParams) -> float:
 
 def connectivity_ramp(algo: DictConfig, frames: int | None) -> float:
     """The share of the learner's connectivity terms (p*, ``shaping.connectivity`` and
-    ``unreachable_penalty``) that a
-    batch collected after ``frames`` frames is charged: with ``algo.connectivity_ramp`` > 0 it
-    grows linearly from 0 to 1 over that share of ``total_frames`` (a curriculum: the team
-    first learns to cover, then to stay connected); 1 from there on, with a ramp of 0 and
-    with ``frames`` None.
+    ``unreachable_penalty``) that a batch collected after ``frames`` frames is charged: with
+    ``algo.connectivity_ramp`` > 0 it grows linearly from 0 to 1 over that share of
+    ``total_frames`` (a curriculum: the team first learns to cover, then to stay connected);
+    1 from there on, with a ramp of 0 and with ``frames`` None.
 
     Examples:
         >>> from omegaconf import OmegaConf
@@ -66,9 +65,8 @@ def learner_reward(
 ) -> torch.Tensor:
     """The reward the learner sees [*B, N, 1], by ``algo``'s ``shaping``, ``boundary_penalty``,
     ``incomplete_penalty``, ``repair_penalty``, ``unreachable_penalty``, ``connectivity_ramp``
-    (for a batch collected
-    after ``frames`` frames: :func:`connectivity_ramp`) and ``reward_scale``
-    (:func:`shaped_reward`). The logged and reported reward stays eq. (6)."""
+    (for a batch collected after ``frames`` frames: :func:`connectivity_ramp`) and
+    ``reward_scale`` (:func:`shaped_reward`). The logged and reported reward stays eq. (6)."""
     share = connectivity_ramp(algo, frames)
     weights = OmegaConf.to_container(algo.shaping)
     weights["connectivity"] *= share
