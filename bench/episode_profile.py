@@ -5,8 +5,8 @@ the trainers' test episodes (``--episodes`` seeded layouts, ``--seed`` as ``eval
 the task the first policy file was trained on, and prints one row per policy: the share of
 episodes connected after each of the first ``--first`` steps, the connection rate over the
 steps after those (and over those steps before and after every PoI is covered), the coverage
-rate at a few steps, and the mean min-steps. From uniform
-starts the first steps show how fast a team gathers; the later columns how fast it covers.
+rate at a few steps, and the mean min-steps. From uniform starts the first steps show how fast
+a team gathers; the later columns how fast it covers.
 The last three explain the pace, per step while a PoI is under-covered: the mean move as a
 share of d_max, the coverage delivered that counts (towards E*_j of under-covered PoIs) and
 the overshoot (what a PoI receives beyond E*_j in the step that completes it, e.g. from more

@@ -106,7 +106,7 @@ def run(
     if not 0.0 <= algo.connectivity_ramp <= 1.0:
         raise ValueError(
             f"algo.connectivity_ramp={algo.connectivity_ramp} must be in [0, 1]: the share of "
-            "algo.total_frames over which the learner's p* grows from 0 to the env's."
+            "algo.total_frames over which the learner's connectivity terms grow from 0."
         )
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
