@@ -29,6 +29,15 @@ class PretrainConfig:
 
 
 @dataclass
+class RangeCurriculumConfig:
+    """The training env's R eased early in training (trainers.curriculum); conf/algo/shared.yaml
+    documents it."""
+
+    start: float = MISSING
+    share: float = MISSING
+
+
+@dataclass
 class AlgoConfig:
     """What every algorithm has. The values live in YAML, each written once:
     conf/algo/shared.yaml for those all algorithms share, conf/algo/<algo>.yaml for the rest."""
@@ -47,6 +56,7 @@ class AlgoConfig:
     repair_penalty: float = MISSING
     unreachable_penalty: float = MISSING
     connectivity_ramp: float = MISSING
+    range_curriculum: RangeCurriculumConfig = field(default_factory=RangeCurriculumConfig)
     shaping: ShapingWeights = field(default_factory=ShapingWeights)
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)
 

@@ -37,6 +37,7 @@ from effcov.files import write_json
 from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, TERMINATED_KEY
 from effcov.metrics import episode_metrics
 from trainers.algorithm import Algorithm
+from trainers.curriculum import check_range_curriculum, comm_range_at
 from trainers.models import save_policy
 from trainers.pretrain import behaviour_clone
 from trainers.run_io import (
@@ -108,6 +109,7 @@ def run(
             f"algo.connectivity_ramp={algo.connectivity_ramp} must be in [0, 1]: the share of "
             "algo.total_frames over which the learner's connectivity terms grow from 0."
         )
+    check_range_curriculum(algo)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     if cfg.threads:
@@ -175,6 +177,8 @@ def run(
         start = time.perf_counter() - state.wall_time_s
         tick = time.perf_counter()
         next_eval = (state.frames // cfg.eval.every_frames + 1) * cfg.eval.every_frames
+        comm_range = base_env.params.comm_range
+        base_env.params.comm_range = comm_range_at(algo, comm_range, state.frames)
         for batch in collector:
             state.collect_time_s += time.perf_counter() - tick
             episodes = episode_metrics(batch, T)
@@ -197,6 +201,7 @@ def run(
                 {
                     "train/episodes": state.episodes,
                     "train/updates": state.updates,
+                    "train/comm_range": base_env.params.comm_range,
                     "time/wall_s": state.wall_time_s,
                 }
             )
@@ -218,10 +223,12 @@ def run(
                     logger.log_scalar(key, value, step=state.frames)
             bar.update(batch.numel())
             checkpointer.save(state.frames)
+            base_env.params.comm_range = comm_range_at(algo, comm_range, state.frames)
             tick = time.perf_counter()
             if state.frames >= algo.total_frames:
                 break
         bar.close()
+        base_env.params.comm_range = comm_range
         checkpointer.save(state.frames, force=True)
     collector.shutdown()
     return _finish(learner, env_params, cfg, run_dir, state, logger)

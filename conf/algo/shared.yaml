@@ -15,6 +15,10 @@ unreachable_penalty: 0.0       # added to each agent's learner reward times the 
 connectivity_ramp: 0.0         # share of total_frames over which the learner's p*,
                                #   shaping.connectivity and unreachable_penalty grow from 0 (a
                                #   curriculum: cover first, then stay connected; 0: full at once)
+range_curriculum:              # the training env's R, eased early (trainers.curriculum; every test
+                               #   runs on env.comm_range)
+  start: 1.0                   #   R at frame 0, in units of env.comm_range (1: no curriculum)
+  share: 0.5                   #   share of total_frames over which R shrinks linearly to it
 shaping:                       # potential-based shaping of the learner's reward (effcov.shaping)
   connectivity: 0.0            #   weight of -MST excess over R (dense connectivity cost)
   coverage: 0.0                #   weight of -total deficit (in PoIs): pays sensing at once

@@ -1,0 +1,47 @@
+"""Curricula on the training task: the env a learner collects from, eased early in training.
+
+Every evaluation and the final test run on the task of ``cfg.env`` itself; only the training
+env changes, once per batch, as a function of the frames collected so far (so a resumed run
+collects on the same task as an uninterrupted one).
+"""
+
+from __future__ import annotations
+
+from omegaconf import DictConfig
+
+
+def comm_range_at(algo: DictConfig, comm_range: float, frames: int) -> float:
+    """The training env's R for a batch collected after ``frames`` frames: ``start`` x R at
+    frame 0, shrinking linearly to ``comm_range`` (R) over ``share`` of ``total_frames``
+    (``algo.range_curriculum``), R from there on. A larger R keeps a spread team connected, so
+    the team can learn to cover spread out while every disconnection costs the full p*, and
+    then to keep its links as they shorten.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> algo = OmegaConf.create(
+        ...     {"range_curriculum": {"start": 2.0, "share": 0.5}, "total_frames": 1000})
+        >>> [comm_range_at(algo, 2.0, f) for f in (0, 250, 500, 900)]
+        [4.0, 3.0, 2.0, 2.0]
+    """
+    curriculum = algo.range_curriculum
+    ramp_frames = curriculum.share * algo.total_frames
+    if curriculum.start == 1.0 or ramp_frames <= 0:
+        return comm_range
+    remaining = max(1.0 - frames / ramp_frames, 0.0)
+    return comm_range * (1.0 + (curriculum.start - 1.0) * remaining)
+
+
+def check_range_curriculum(algo: DictConfig) -> None:
+    """Raise a ValueError naming the key when ``algo.range_curriculum`` is out of range."""
+    curriculum = algo.range_curriculum
+    if not curriculum.start >= 1.0:
+        raise ValueError(
+            f"algo.range_curriculum.start={curriculum.start} must be >= 1: the training env's R "
+            "at frame 0 in units of env.comm_range (1: no curriculum)."
+        )
+    if not 0.0 <= curriculum.share <= 1.0:
+        raise ValueError(
+            f"algo.range_curriculum.share={curriculum.share} must be in [0, 1]: the share of "
+            "algo.total_frames over which the training env's R shrinks to env.comm_range."
+        )
