@@ -13,7 +13,9 @@ from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from effcov import EffectiveCoverageEnv
+from effcov.evaluation import evaluate_policy, summarize
 from effcov.keys import ACTION_KEY, LOG_PROB_KEY, OBS_KEY, STATE_VALUE_KEY
+from trainers.loop import collection_env
 from trainers.mappo import MAPPOLearner, train
 from trainers.models import load_policy, make_stochastic_actor, make_team_value
 from trainers.reward import learner_reward, repair_distance, shaped_reward
@@ -365,3 +367,71 @@ def test_a_connectivity_ramp_outside_0_1_is_named_and_one_inside_trains(tmp_path
     assert not (tmp_path / "bad").exists()
     summary = train(compose_cfg("+experiment=cca", *TINY, "algo.connectivity_ramp=0.5"), tmp_path)
     assert summary["frames"] == 80
+
+
+def test_the_range_curriculum_collects_on_a_larger_r_and_tests_on_the_env_r(tmp_path):
+    # 2 batches of 40 frames, R = 2 eased from 3 R over all 80 frames: the batches are collected
+    # at R = 6 (frame 0) and R = 2 (1 + 2 x 0.5) = 4 (frame 40)
+    cfg = compose_cfg(
+        "+experiment=cca",
+        *TINY,
+        "algo.range_curriculum.start=3",
+        "algo.range_curriculum.share=1",
+    )
+    summary = train(cfg, tmp_path)
+    rows = (tmp_path / "cca" / "scalars" / "train" / "comm_range.csv").read_text().split()
+    assert [float(row.split(",")[1]) for row in rows] == [6.0, 4.0]
+    # the final test runs the saved policy on the task of cfg.env (R = 2)
+    env_params = OmegaConf.to_container(cfg.env, resolve=True)
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, **env_params)
+    metrics, _ = evaluate_policy(
+        load_policy(tmp_path / "policy.pt", env), env_params, episodes=4, seed=cfg.eval.seed
+    )
+    assert summarize(metrics)["connection_rate"]["mean"] == summary["connection_rate"]["mean"]
+
+
+@pytest.mark.parametrize(
+    "override,message",
+    [
+        ("algo.range_curriculum.start=0.5", "algo.range_curriculum.start=0.5 must be >= 1"),
+        ("algo.range_curriculum.share=1.5", "algo.range_curriculum.share=1.5 must be in"),
+    ],
+)
+def test_a_range_curriculum_out_of_range_is_named_and_leaves_no_run_dir(
+    tmp_path, override, message
+):
+    with pytest.raises(ValueError, match=message):
+        train(compose_cfg("+experiment=cca", *TINY, override), tmp_path / "bad")
+    assert not (tmp_path / "bad").exists()
+
+
+def test_the_collection_env_reads_r_at_every_step_as_the_curriculum_needs():
+    env = collection_env(EffectiveCoverageEnv(n_envs=8, seed=0, max_steps=5))
+    for comm_range, linked in ((100.0, True), (1e-3, False)):  # all within R / none
+        env.base_env.params.comm_range = comm_range
+        td = env.rollout(5, break_when_any_done=False)
+        assert bool((td["next", "connected"] == linked).all())
+
+
+def test_the_agent_value_gives_each_agent_the_value_of_the_state_and_its_own_observation():
+    env = EffectiveCoverageEnv(
+        n_envs=3, seed=0, observation="team", state="positions_coverage_pois"
+    )
+    value = make_team_value(env, 16, 2, value="agent")
+    td = value(env.reset())
+    out = td[STATE_VALUE_KEY]  # [3, 4, 1]
+    net = value.module
+    for i in range(env.params.n_agents):  # one MLP on [S, o_i] / scale, agent by agent
+        inputs = torch.cat([td["state"], td[OBS_KEY][:, i]], -1) * net.inv_scale
+        torch.testing.assert_close(out[:, i], net.mlp(inputs))
+    assert not torch.allclose(out[:, 0], out[:, 1])  # the agents' own observations differ
+    with pytest.raises(ValueError, match="algo.value='both' is not one of"):
+        make_team_value(env, 16, 2, value="both")
+    with pytest.raises(ValueError, match="algo.value=agent .* algo.critic_input=state"):
+        make_team_value(env, 16, 2, critic_input="observations", value="agent")
+
+
+def test_mappo_with_an_agent_value_and_the_unreachable_penalty_trains(tmp_path):
+    cfg = compose_cfg("+experiment=cca", *TINY, "algo.value=agent", "algo.unreachable_penalty=-0.5")
+    summary = train(cfg, tmp_path)
+    assert summary["frames"] == 80 and (tmp_path / "policy.pt").is_file()

@@ -101,6 +101,7 @@ class MAPPOConfig(AlgoConfig):
     conf/algo/mappo.yaml."""
 
     gae_lambda: float = MISSING
+    value: str = MISSING
     critic_hidden_units: int = MISSING
     lr: float = MISSING
     lr_schedule: str = MISSING

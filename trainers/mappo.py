@@ -81,6 +81,7 @@ class MAPPOLearner(Algorithm):
             algo.critic_input,
             architecture,
             cfg.model.critic,
+            algo.value,
         )
         self.loss = ClipPPOLoss(
             self.actor,

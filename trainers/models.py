@@ -252,6 +252,35 @@ class TeamValue(nn.Module):
         return value.unsqueeze(-2).expand(*value.shape[:-1], self.n_agents, 1)
 
 
+class AgentValue(nn.Module):
+    """One value per agent from the state and the agent's own observation:
+    ([..., X], [..., N, O]) -> [..., N, 1] (``V_i(S, o_i)``, one MLP shared by the agents)."""
+
+    def __init__(
+        self,
+        state_scale: torch.Tensor,
+        obs_scale: torch.Tensor,
+        hidden_units: int,
+        depth: int,
+    ) -> None:
+        super().__init__()
+        self.register_buffer("inv_scale", 1.0 / torch.cat([state_scale, obs_scale]).float())
+        self.mlp = MLP(
+            in_features=state_scale.numel() + obs_scale.numel(),
+            out_features=1,
+            depth=depth,
+            num_cells=hidden_units,
+            activation_class=nn.Tanh,
+        )
+
+    def forward(self, state: torch.Tensor, observation: torch.Tensor) -> torch.Tensor:
+        state = state.unsqueeze(-2).expand(*observation.shape[:-1], state.shape[-1])
+        return self.mlp(torch.cat([state, observation], -1) * self.inv_scale)
+
+
+VALUES = ("team", "agent")
+
+
 def make_team_value(
     env,
     hidden_units: int,
@@ -259,11 +288,15 @@ def make_team_value(
     critic_input: str = "state",
     architecture: str = "mlp",
     critic: str = "flat",
+    value: str = "team",
 ) -> TensorDictModule:
     """Centralised value ``V(x)`` writing ``("agents", "state_value")`` [B, N, 1], ``x`` the
     ``state`` or every agent's observation (``critic_input``): the agents share one reward,
     so they share one value. ``critic="set"`` (with ``architecture="set"``) makes it a set
     network on the observations (any N and M); ``flat`` is an MLP whatever the actor.
+    ``value="agent"`` gives each agent its own value ``V_i(S, o_i)`` (:class:`AgentValue`,
+    with ``critic_input="state"`` and a flat critic): a learner reward that differs between
+    the agents (``algo.unreachable_penalty``) is then credited to each agent's own value.
 
     Examples:
         >>> from effcov import EffectiveCoverageEnv
@@ -274,6 +307,21 @@ def make_team_value(
     """
     _check_architecture(architecture)
     _check_critic(critic, architecture)
+    if value not in VALUES:
+        raise ValueError(f"algo.value={value!r} is not one of {VALUES}.")
+    if value == "agent":
+        if critic_input != "state" or critic != "flat":
+            raise ValueError(
+                "algo.value=agent reads the state and the agent's observation: it needs "
+                "algo.critic_input=state and model.critic=flat (got "
+                f"{critic_input!r}, {critic!r})."
+            )
+        net = AgentValue(
+            state_scale(env.params), observation_scale(env.params), hidden_units, depth
+        )
+        return TensorDictModule(
+            net.to(env.device), in_keys=["state", OBS_KEY], out_keys=[STATE_VALUE_KEY]
+        )
     if critic == "set":
         net = _set_network(env, SetTeamValue, hidden_units, depth, None, critic_input)
         return TensorDictModule(net, in_keys=[OBS_KEY], out_keys=[STATE_VALUE_KEY])

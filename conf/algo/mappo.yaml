@@ -9,6 +9,8 @@ gamma: 0.99                    # discount
 gae_lambda: 0.95               # GAE lambda
 hidden_units: 128              # actor: units per hidden layer
 depth: 2                       # hidden layers of actor and value
+value: team                    # team (one V(S) copied to every agent) | agent (V_i(S, o_i), one net
+                               #   shared: per-agent credit of a per-agent learner reward)
 critic_hidden_units: 128       # value: units per hidden layer
 critic_input: state            # critic reads: state (S: positions, E_j[, PoIs]) | observations
 share_actor: true              # one actor for all agents (they are interchangeable)
