@@ -21,6 +21,7 @@ which is what makes deficits a fair decentralised input.
 | ``team_pois_own_order`` | the PoIs of ``team_pois_nearest``, each agent's nearest first | 3 K |
 | ``team_pois_nearer`` | per PoI of ``team_pois_nearest``: share of teammates nearer to it | K |
 | ``team_connected`` | 1 if the team's range graph is connected (eq. 5), else 0 | 1 |
+| ``agent_toward_goal`` | x_l - x_i, ``|x_l - x_i| / R`` and a root flag: l the nearest teammate nearer the team's goal | 4 |
 | ``agent_id`` | one-hot of the agent's index i | N |
 | ``team_target`` | t_i - x_i, the agent's target in the ``team`` controller's plan | 2 |
 
@@ -30,6 +31,13 @@ team's centroid), so a shared target is one input away; that is the structure of
 of the other N - 1 agents are nearer to it than itself (ties go to the lower index), as a share
 of N - 1 (0 for a covered slot): a geometric fact of the positions, no plan, from which agents
 that all see the same PoIs can tell which of them is already being served.
+
+``agent_toward_goal`` points each agent at its link toward the team's goal (the under-covered
+PoI nearest the centroid; the centroid once every PoI is covered): the nearest teammate nearer
+that goal than itself (ties to the lower index), or zeros and a root flag of 1 for the agent
+nearest the goal. Those links form a spanning tree whenever each is within R, so a team whose
+every agent keeps its own link within R is connected, and a disconnected team always has an
+agent whose link is longer than R: a geometric fact of the positions, no plan.
 
 A connected team can share positions as it shares its coverage map; the features assume that
 sharing whether or not the team is connected (a design beyond the paper).
@@ -199,6 +207,23 @@ def _team_connected(s: _Scene) -> torch.Tensor:
     return flag[:, None, None].expand(s.b, s.n, 1)
 
 
+def _agent_toward_goal(s: _Scene) -> torch.Tensor:
+    chosen, deficit = s.team_pois
+    centroid = s.agent_pos.mean(1)  # [B, 2]
+    goal = torch.where(deficit[:, :1] > 0, chosen[:, 0], centroid)  # [B, 2]
+    to_goal = (s.agent_pos - goal.unsqueeze(1)).square().sum(-1)  # [B, N]
+    mine, theirs = to_goal.unsqueeze(2), to_goal.unsqueeze(1)  # agent i [B, N, 1], l [B, 1, N]
+    lower = torch.ones(s.n, s.n, dtype=torch.bool, device=to_goal.device).tril(-1)  # l < i
+    nearer = (theirs < mine) | ((theirs == mine) & lower)  # [B, N, N]: l nearer the goal than i
+    d2 = geometry.pairwise_sq_distances(s.agent_pos, s.agent_pos)
+    parent = d2.masked_fill(~nearer, float("inf")).argmin(-1)  # [B, N]
+    root = ~nearer.any(-1, keepdim=True)  # [B, N, 1]: no teammate nearer the goal
+    offset = s.agent_pos.gather(1, parent.unsqueeze(-1).expand(-1, -1, 2)) - s.agent_pos
+    offset = offset.masked_fill(root, 0.0)
+    distance = offset.norm(dim=-1, keepdim=True) / s.params.comm_range
+    return torch.cat([offset, distance, root.to(offset.dtype)], -1)
+
+
 def _agent_id(s: _Scene) -> torch.Tensor:
     eye = torch.eye(s.n, dtype=s.agent_pos.dtype, device=s.agent_pos.device)
     return eye.expand(s.b, s.n, s.n)
@@ -259,6 +284,11 @@ FEATURES: dict[str, Feature] = {
         size=lambda p: 1,
         scale=lambda p, w, o: [1.0],
         compute=_team_connected,
+    ),
+    "agent_toward_goal": Feature(
+        size=lambda p: 4,
+        scale=lambda p, w, o: [o, o, 1.0, 1.0],
+        compute=_agent_toward_goal,
     ),
     "agent_id": Feature(
         size=lambda p: p.n_agents,

@@ -300,6 +300,32 @@ def test_team_connected_feature_matches_networkx_on_random_layouts(n_agents):
     assert seen == {True, False}
 
 
+@pytest.mark.parametrize("n_agents", [2, 4, 7])
+def test_links_toward_the_goal_within_r_iff_a_tree_networkx_calls_connected(n_agents):
+    # every link within R: the links form a spanning tree, so networkx finds the range graph
+    # connected; a disconnected range graph always has a link longer than R
+    n_envs = 64
+    rng = np.random.default_rng(20 + n_agents)
+    scale = rng.uniform(1.0, 2.5 * math.sqrt(n_agents), (n_envs, 1, 1))
+    agents = (rng.uniform(0, 1, (n_envs, n_agents, 2)) * scale).astype(np.float32)
+    env = make_env(n_envs=n_envs, n_agents=n_agents, n_pois=3, observation=["agent_toward_goal"])
+    obs = start(env, agents, rng.uniform(0, 10, (n_envs, 3, 2)))["agents", "observation"]
+    outcomes = set()
+    for b in range(n_envs):
+        links, root = obs[b, :, 2].numpy(), obs[b, :, 3].numpy()
+        assert root.sum() == 1  # one agent nearest the goal
+        d = np.linalg.norm(agents[b, :, None] - agents[b, None], axis=-1)
+        if np.any(np.abs(d - 2.0) < 1e-4) or np.any(np.abs(links - 1.0) < 1e-4):
+            continue  # a pair at the range to float32 precision: ambiguous
+        graph = nx.Graph()
+        graph.add_nodes_from(range(n_agents))
+        graph.add_edges_from((i, k) for i in range(n_agents) for k in range(i) if d[i, k] <= 2.0)
+        connected, within = nx.is_connected(graph), bool((links <= 1.0).all())
+        assert connected or not within
+        outcomes.add((connected, within))
+    assert {(True, True), (False, False)} <= outcomes
+
+
 @pytest.mark.parametrize("n_agents", range(1, 9))
 def test_env_lambda2_and_connected_match_networkx_on_random_layouts(n_agents):
     n_envs = 48
@@ -885,6 +911,20 @@ def _np_feature(name: str, i: int, k_nearest: int) -> np.ndarray:
         return x
     if name == "agent_id":
         return np.eye(len(OBS_AGENTS))[i]
+    if name == "agent_toward_goal":
+        # goal: the under-covered PoI nearest the centroid (PoI 2 at (3, 3)); agent 1 is nearest
+        # it (the root), agent 0's link is agent 1 at (1.5, 0), agent 2's is agent 1 (nearer
+        # than agent 0) at (-3.5, -5)
+        centroid = OBS_AGENTS.mean(0)
+        open_ = [j for j in range(4) if OBS_DEFICIT[j] > 0]
+        goal = OBS_POIS[min(open_, key=lambda j: np.linalg.norm(OBS_POIS[j] - centroid))]
+        to_goal = np.linalg.norm(OBS_AGENTS - goal, axis=1)
+        nearer = [k for k in others if to_goal[k] < to_goal[i]]
+        if not nearer:
+            return np.array([0.0, 0.0, 0.0, 1.0])
+        k = min(nearer, key=lambda k: np.linalg.norm(OBS_AGENTS[k] - x))
+        d = OBS_AGENTS[k] - x
+        return np.r_[d, np.linalg.norm(d) / COMM_RANGE, 0.0]
     if name == "team_connected":  # agent 2 is beyond R of both others: 0
         return np.array([float(np_lambda2(OBS_AGENTS, COMM_RANGE)[1])])
     if name == "agents_all":
@@ -959,6 +999,7 @@ def test_hand_layout_coverage_after_one_step_matches_eq_1():
         "team_pois_nearer",
         "team_pois_own_order",
         "team_connected",
+        "agent_toward_goal",
         "agent_id",
     ],
 )
