@@ -281,12 +281,18 @@ def test_every_agent_gets_the_same_reward_on_random_rollouts():
 
 
 # ---------------------------------------------------------------- connectivity vs networkx
+def random_layouts(rng: np.random.Generator, n_envs: int, n_agents: int) -> np.ndarray:
+    """Agent layouts [n_envs, n_agents, 2] (float32) in squares of random sides from 1 to
+    2.5 sqrt(N): from packed (connected) to sparse (disconnected) at R = 2."""
+    scale = rng.uniform(1.0, 2.5 * math.sqrt(n_agents), (n_envs, 1, 1))
+    return (rng.uniform(0, 1, (n_envs, n_agents, 2)) * scale).astype(np.float32)
+
+
 @pytest.mark.parametrize("n_agents", [2, 4, 7])
 def test_team_connected_feature_matches_networkx_on_random_layouts(n_agents):
     n_envs = 48
     rng = np.random.default_rng(10 + n_agents)
-    scale = rng.uniform(1.0, 2.5 * math.sqrt(n_agents), (n_envs, 1, 1))
-    agents = (rng.uniform(0, 1, (n_envs, n_agents, 2)) * scale).astype(np.float32)
+    agents = random_layouts(rng, n_envs, n_agents)
     env = make_env(n_envs=n_envs, n_agents=n_agents, n_pois=2, observation=["team_connected"])
     flag = start(env, agents, np.full((n_envs, 2, 2), 5.0))["agents", "observation"]
     pos64, seen = agents.astype(np.float64), set()
@@ -306,8 +312,7 @@ def test_links_toward_the_goal_within_r_iff_a_tree_networkx_calls_connected(n_ag
     # connected; a disconnected range graph always has a link longer than R
     n_envs = 64
     rng = np.random.default_rng(20 + n_agents)
-    scale = rng.uniform(1.0, 2.5 * math.sqrt(n_agents), (n_envs, 1, 1))
-    agents = (rng.uniform(0, 1, (n_envs, n_agents, 2)) * scale).astype(np.float32)
+    agents = random_layouts(rng, n_envs, n_agents)
     env = make_env(n_envs=n_envs, n_agents=n_agents, n_pois=3, observation=["agent_toward_goal"])
     obs = start(env, agents, rng.uniform(0, 10, (n_envs, 3, 2)))["agents", "observation"]
     outcomes = set()
@@ -330,8 +335,7 @@ def test_links_toward_the_goal_within_r_iff_a_tree_networkx_calls_connected(n_ag
 def test_env_lambda2_and_connected_match_networkx_on_random_layouts(n_agents):
     n_envs = 48
     rng = np.random.default_rng(n_agents)
-    scale = rng.uniform(1.0, 2.5 * math.sqrt(n_agents), (n_envs, 1, 1))
-    agents = (rng.uniform(0, 1, (n_envs, n_agents, 2)) * scale).astype(np.float32)
+    agents = random_layouts(rng, n_envs, n_agents)
     env = make_env(n_envs=n_envs, n_agents=n_agents, n_pois=2, report_lambda2=True)
     td = start(env, agents, np.full((n_envs, 2, 2), 5.0))
     nxt = act(env, td, HOVER)["next"]
