@@ -61,8 +61,12 @@ def test_mappo_trains_end_to_end_and_writes_what_maddpg_writes(tmp_path, experim
         assert policy(env.reset())[ACTION_KEY].abs().max() <= 1.0
 
 
-def test_mappo_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
-    cfg = compose_cfg("+experiment=cca", *TINY)
+@pytest.mark.parametrize(
+    "extra", [[], ["algo.range_curriculum.start=3", "algo.range_curriculum.share=1"]]
+)
+def test_mappo_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path, extra):
+    # with the range curriculum the resumed run collects its second batch at the same R (4)
+    cfg = compose_cfg("+experiment=cca", *TINY, *extra)
     full = train(cfg, tmp_path / "full")
     first_ckpt = sorted((tmp_path / "full" / "checkpoints").glob("checkpoint-*"))[0]
     with open_dict(cfg):
