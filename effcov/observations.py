@@ -21,7 +21,7 @@ which is what makes deficits a fair decentralised input.
 | ``team_pois_own_order`` | the PoIs of ``team_pois_nearest``, each agent's nearest first | 3 K |
 | ``team_pois_nearer`` | per PoI of ``team_pois_nearest``: share of teammates nearer to it | K |
 | ``team_connected`` | 1 if the team's range graph is connected (eq. 5), else 0 | 1 |
-| ``agent_toward_goal`` | x_l - x_i, ``|x_l - x_i| / R`` and a root flag: l the nearest teammate nearer the team's goal | 4 |
+| ``agent_toward_goal`` | x_l - x_i, ``|x_l - x_i| / R``, root flag; l: link to the goal | 4 |
 | ``agent_id`` | one-hot of the agent's index i | N |
 | ``team_target`` | t_i - x_i, the agent's target in the ``team`` controller's plan | 2 |
 

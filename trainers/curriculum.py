@@ -10,6 +10,21 @@ from __future__ import annotations
 from omegaconf import DictConfig
 
 
+def schedule_progress(share: float, total_frames: int, frames: int | None) -> float:
+    """How far a linear schedule over ``share`` of ``total_frames`` is at ``frames`` frames:
+    0 at frame 0, 1 at ``share x total_frames`` and after; 1 throughout with a share of 0 and
+    with ``frames`` None.
+
+    Examples:
+        >>> [schedule_progress(0.5, 1000, f) for f in (0, 250, 500, 900, None)]
+        [0.0, 0.5, 1.0, 1.0, 1.0]
+    """
+    ramp_frames = share * total_frames
+    if ramp_frames <= 0 or frames is None:
+        return 1.0
+    return min(frames / ramp_frames, 1.0)
+
+
 def comm_range_at(algo: DictConfig, comm_range: float, frames: int) -> float:
     """The training env's R for a batch collected after ``frames`` frames: ``start`` x R at
     frame 0, shrinking linearly to ``comm_range`` (R) over ``share`` of ``total_frames``
@@ -25,10 +40,7 @@ def comm_range_at(algo: DictConfig, comm_range: float, frames: int) -> float:
         [4.0, 3.0, 2.0, 2.0]
     """
     curriculum = algo.range_curriculum
-    ramp_frames = curriculum.share * algo.total_frames
-    if curriculum.start == 1.0 or ramp_frames <= 0:
-        return comm_range
-    remaining = max(1.0 - frames / ramp_frames, 0.0)
+    remaining = 1.0 - schedule_progress(curriculum.share, algo.total_frames, frames)
     return comm_range * (1.0 + (curriculum.start - 1.0) * remaining)
 
 

@@ -20,6 +20,7 @@ from effcov.geometry import adjacency, component_sizes
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, REWARD_KEY
 from effcov.params import TaskParams
 from effcov.shaping import ShapingWeights, shaping_term
+from trainers.curriculum import schedule_progress
 
 
 def boundary_penalty(algo: DictConfig, params: TaskParams) -> float:
@@ -54,10 +55,7 @@ def connectivity_ramp(algo: DictConfig, frames: int | None) -> float:
         >>> [connectivity_ramp(algo, f) for f in (0, 250, 500, 900, None)]
         [0.0, 0.5, 1.0, 1.0, 1.0]
     """
-    ramp_frames = algo.connectivity_ramp * algo.total_frames
-    if ramp_frames <= 0 or frames is None:
-        return 1.0
-    return min(frames / ramp_frames, 1.0)
+    return schedule_progress(algo.connectivity_ramp, algo.total_frames, frames)
 
 
 def learner_reward(
