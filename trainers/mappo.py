@@ -67,7 +67,9 @@ class MAPPOLearner(Algorithm):
         super().__init__(cfg, env)
         algo = self.algo
         architecture = cfg.model.architecture
-        actor_args = actor_kwargs(algo, architecture, "init_scale", "min_scale")
+        actor_args = actor_kwargs(
+            algo, architecture, "init_scale", "min_scale", "noise_correlation"
+        )
         self.model = {"family": "mappo", **actor_args}
         self.actor = make_stochastic_actor(env, **actor_args)
         self.explore = self.actor  # samples in the collector, tanh(loc) in evaluation
@@ -195,6 +197,12 @@ class MAPPOLearner(Algorithm):
 
 def train(cfg: DictConfig, run_dir: Path) -> dict:
     """Train MAPPO as ``cfg`` says, writing everything under ``run_dir``; returns the summary."""
+    rho = cfg.algo.noise_correlation
+    if not 0.0 <= rho < 1.0:
+        raise ValueError(
+            f"algo.noise_correlation={rho}; allowed: 0 <= rho < 1 (the correlation of the "
+            "agents' exploration noise within a team)."
+        )
     return run(cfg, run_dir, MAPPOLearner)
 
 

@@ -27,6 +27,7 @@ import math
 from pathlib import Path
 
 import torch
+import torch.distributions as D
 from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
 from tensordict.nn.distributions import AddStateIndependentNormalScale
 from torch import nn
@@ -167,6 +168,89 @@ def _actor_net(
     return nn.Sequential(InputScale(scale), mlp).to(env.device)
 
 
+class TeamTanhNormal(D.Distribution):
+    """A team's actions ``tanh(loc + scale * (L e))`` mapped to ``[low, high]``, with ``L`` the
+    Cholesky factor of the N x N correlation ``(1 - rho) I + rho 11^T`` between the agents
+    (the second-last dimension of ``loc``), ``e ~ N(0, I)``, each action dimension alone.
+
+    ``log_prob`` is the team's joint log-density, given to every agent (``[..., N]``), so a
+    PPO ratio built from it is the team's joint ratio; ``entropy`` is an agent's share of the
+    team's entropy (a one-sample estimate). With ``rho = 0`` both equal the sums of
+    :class:`~torchrl.modules.TanhNormal`'s per-agent values over the team.
+
+    Examples:
+        >>> loc = torch.zeros(3, 4, 2)
+        >>> dist = TeamTanhNormal(loc, torch.full_like(loc, 0.1), correlation=0.9)
+        >>> action = dist.sample()
+        >>> action.shape, dist.log_prob(action).shape
+        (torch.Size([3, 4, 2]), torch.Size([3, 4]))
+        >>> dist.deterministic_sample.abs().max().item()
+        0.0
+    """
+
+    arg_constraints: dict = {}
+    has_rsample = True
+    _EDGE = 1.0 - 1e-6  # tanh outputs stay inside the box, so atanh stays finite
+
+    def __init__(
+        self,
+        loc: torch.Tensor,
+        scale: torch.Tensor,
+        low: torch.Tensor | float = -1.0,
+        high: torch.Tensor | float = 1.0,
+        correlation: float = 0.5,
+    ) -> None:
+        n = loc.shape[-2]
+        self.loc, self.scale = loc, scale.expand_as(loc)
+        self.mid = torch.as_tensor((high + low) / 2, device=loc.device, dtype=loc.dtype)
+        self.half = torch.as_tensor((high - low) / 2, device=loc.device, dtype=loc.dtype)
+        eye = torch.eye(n, device=loc.device, dtype=loc.dtype)
+        self.chol = torch.linalg.cholesky((1.0 - correlation) * eye + correlation)
+        self.chol_inv = torch.linalg.inv(self.chol)
+        super().__init__(loc.shape[:-1], loc.shape[-1:], validate_args=False)
+
+    @property
+    def deterministic_sample(self) -> torch.Tensor:
+        return self.mid + self.half * torch.tanh(self.loc)
+
+    mode = deterministic_sample
+
+    def _team_log_prob(self, pre: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        """Joint log-density of the actions whose pre-tanh values are ``pre`` (whitened
+        ``noise``), the same for every agent: ``[..., N]``."""
+        n, d = self.loc.shape[-2:]
+        gauss = -0.5 * noise.pow(2) - self.scale.log() - 0.5 * math.log(2 * math.pi)
+        squash = 2.0 * (math.log(2.0) - pre - nn.functional.softplus(-2.0 * pre))
+        team = (gauss - squash - self.half.log()).sum((-2, -1))
+        team = team - d * self.chol.diagonal().log().sum()
+        return team.unsqueeze(-1).expand(*team.shape, n)
+
+    def rsample_and_log_prob(self, sample_shape=()) -> tuple:
+        noise = torch.randn(
+            torch.Size(sample_shape) + self.loc.shape, device=self.loc.device, dtype=self.loc.dtype
+        )
+        pre = self.loc + self.scale * (self.chol @ noise)
+        action = self.mid + self.half * torch.tanh(pre).clamp(-self._EDGE, self._EDGE)
+        return action, self._team_log_prob(pre, noise)
+
+    def sample_and_log_prob(self, sample_shape=()) -> tuple:
+        with torch.no_grad():
+            return self.rsample_and_log_prob(sample_shape)
+
+    def rsample(self, sample_shape=()) -> torch.Tensor:
+        return self.rsample_and_log_prob(sample_shape)[0]
+
+    def sample(self, sample_shape=()) -> torch.Tensor:
+        return self.sample_and_log_prob(sample_shape)[0]
+
+    def log_prob(self, value: torch.Tensor) -> torch.Tensor:
+        pre = torch.atanh(((value - self.mid) / self.half).clamp(-self._EDGE, self._EDGE))
+        return self._team_log_prob(pre, self.chol_inv @ ((pre - self.loc) / self.scale))
+
+    def entropy(self) -> torch.Tensor:
+        return -self.rsample_and_log_prob()[1] / self.loc.shape[-2]
+
+
 def make_stochastic_actor(
     env,
     hidden_units: int,
@@ -177,6 +261,7 @@ def make_stochastic_actor(
     architecture: str = "mlp",
     offset_scale: float | None = None,
     state_dependent_scale: bool = False,
+    noise_correlation: float = 0.0,
 ) -> ProbabilisticActor:
     """Decentralised stochastic actor: ``TanhNormal(loc_i(o_i), sigma)`` in [-1, 1]^2.
 
@@ -185,7 +270,10 @@ def make_stochastic_actor(
     ``state_dependent_scale`` it is ``sigma_i(o_i)``, a second output of the same network
     (a softplus that gives ``init_scale`` at first and stays above ``min_scale < init_scale``).
     ``offset_scale`` divides the observation's relative positions as in :func:`make_actor`.
-    It writes ``("agents", "action")`` and ``("agents", "action_log_prob")`` [B, N] (one per
+    ``noise_correlation`` rho > 0 correlates the agents' exploration noise within each env
+    (:class:`TeamTanhNormal`: one joint log-probability for the team); the deterministic
+    action, ``tanh(loc_i(o_i))``, stays each agent's own. It writes ``("agents", "action")``
+    and ``("agents", "action_log_prob")`` [B, N] (one per
     agent); in deterministic mode the action is ``tanh(loc)``.
 
     Examples:
@@ -214,14 +302,21 @@ def make_stochastic_actor(
                 2, scale_lb=min_scale, init_value=math.log(init_scale), device=env.device
             ),
         )
+    if not 0.0 <= noise_correlation < 1.0:
+        raise ValueError(f"noise_correlation={noise_correlation}; allowed: 0 <= rho < 1.")
     spec = env.full_action_spec_unbatched[ACTION_KEY]
+    bounds = {"low": spec.space.low, "high": spec.space.high}
+    if noise_correlation > 0:
+        distribution, kwargs = TeamTanhNormal, {**bounds, "correlation": noise_correlation}
+    else:
+        distribution, kwargs = TanhNormal, bounds
     return ProbabilisticActor(
         TensorDictModule(net, in_keys=[OBS_KEY], out_keys=[LOC_KEY, SCALE_KEY]),
         in_keys={"loc": LOC_KEY, "scale": SCALE_KEY},
         out_keys=[ACTION_KEY],
         spec=spec,
-        distribution_class=TanhNormal,
-        distribution_kwargs={"low": spec.space.low, "high": spec.space.high},
+        distribution_class=distribution,
+        distribution_kwargs=kwargs,
         return_log_prob=True,
         log_prob_key=LOG_PROB_KEY,
     )
