@@ -5,19 +5,26 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf, open_dict
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import TanhNormal
 
 from effcov import EffectiveCoverageEnv
 from effcov.evaluation import evaluate_policy, summarize
 from effcov.keys import ACTION_KEY, LOG_PROB_KEY, OBS_KEY, STATE_VALUE_KEY
 from trainers.loop import collection_env
 from trainers.mappo import MAPPOLearner, train
-from trainers.models import load_policy, make_stochastic_actor, make_team_value
+from trainers.models import (
+    TeamTanhNormal,
+    load_policy,
+    make_stochastic_actor,
+    make_team_value,
+)
 from trainers.reward import learner_reward, repair_distance, shaped_reward
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -62,7 +69,12 @@ def test_mappo_trains_end_to_end_and_writes_what_maddpg_writes(tmp_path, experim
 
 
 @pytest.mark.parametrize(
-    "extra", [[], ["algo.range_curriculum.start=3", "algo.range_curriculum.share=1"]]
+    "extra",
+    [
+        [],
+        ["algo.range_curriculum.start=3", "algo.range_curriculum.share=1"],
+        ["algo.noise_correlation=0.9"],
+    ],
 )
 def test_mappo_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path, extra):
     # with the range curriculum the resumed run collects its second batch at the same R (4)
@@ -139,6 +151,71 @@ def test_stochastic_actor_samples_in_the_box_and_is_tanh_loc_when_deterministic(
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         det = actor(td.clone())
     torch.testing.assert_close(det[ACTION_KEY], torch.tanh(det["agents", "loc"]))
+
+
+def _team_normal_log_density(loc, scale, rho, action):
+    """numpy: the joint log-density of tanh-squashed actions whose pre-tanh values are
+    Gaussian with covariance sigma_i sigma_k ((1 - rho) [i = k] + rho) per action dimension."""
+    n = loc.shape[0]
+    pre = np.arctanh(action)
+    total = -np.log(1.0 - np.tanh(pre) ** 2).sum()
+    for dim in range(loc.shape[1]):
+        sigma = scale[:, dim]
+        cov = np.outer(sigma, sigma) * ((1.0 - rho) * np.eye(n) + rho)
+        diff = pre[:, dim] - loc[:, dim]
+        _, logdet = np.linalg.slogdet(cov)
+        total += -0.5 * (diff @ np.linalg.solve(cov, diff) + logdet + n * np.log(2 * np.pi))
+    return total
+
+
+def test_team_tanh_normal_is_the_joint_density_of_correlated_agents():
+    torch.manual_seed(0)
+    loc = torch.randn(6, 4, 2, dtype=torch.float64)
+    scale = torch.rand(6, 4, 2, dtype=torch.float64) * 0.3 + 0.05
+    dist = TeamTanhNormal(loc, scale, correlation=0.7)
+    action, log_prob = dist.sample_and_log_prob()
+    assert log_prob.shape == (6, 4) and (log_prob == log_prob[:, :1]).all()  # a share each
+    torch.testing.assert_close(dist.log_prob(action), log_prob)
+    for b in range(6):
+        expected = _team_normal_log_density(loc[b].numpy(), scale[b].numpy(), 0.7, action[b])
+        assert float(log_prob[b, 0]) == pytest.approx(expected / 4, rel=1e-9)
+    pre = torch.atanh(dist.sample((20000,)))
+    whitened = ((pre - loc) / scale)[:, 0, :, 0].numpy()  # env 0, first action dimension
+    corr = np.corrcoef(whitened.T)
+    off_diagonal = corr[~np.eye(4, dtype=bool)]
+    assert np.abs(off_diagonal - 0.7).max() < 0.03
+
+
+def test_team_tanh_normal_without_correlation_averages_the_agents_tanh_normals():
+    loc, scale = torch.randn(5, 4, 2), torch.full((5, 4, 2), 0.2)
+    independent = TanhNormal(loc, scale)
+    action = independent.sample()
+    team = TeamTanhNormal(loc, scale, correlation=0.0).log_prob(action)
+    torch.testing.assert_close(team[:, 0], independent.log_prob(action).mean(-1))
+
+
+def test_correlated_noise_keeps_each_agents_deterministic_action():
+    env = _env()
+    torch.manual_seed(0)
+    independent = make_stochastic_actor(env, 16, 2, share_params=True)
+    correlated = make_stochastic_actor(env, 16, 2, share_params=True, noise_correlation=0.9)
+    correlated.load_state_dict(independent.state_dict())
+    td = env.reset()
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        a, b = independent(td.clone())[ACTION_KEY], correlated(td.clone())[ACTION_KEY]
+    torch.testing.assert_close(a, b)
+    with set_exploration_type(ExplorationType.RANDOM):
+        sampled = correlated(td.clone())
+    assert sampled[ACTION_KEY].abs().max() <= 1.0
+    assert (sampled[LOG_PROB_KEY] == sampled[LOG_PROB_KEY][:, :1]).all()
+
+
+@pytest.mark.parametrize("rho", [-0.1, 1.0])
+def test_a_noise_correlation_out_of_range_is_named_and_leaves_no_run_dir(tmp_path, rho):
+    with pytest.raises(ValueError, match=rf"algo.noise_correlation={rho}; allowed: 0 <= rho < 1"):
+        cfg = compose_cfg("+experiment=cca", *TINY, f"algo.noise_correlation={rho}")
+        train(cfg, tmp_path / "bad")
+    assert not (tmp_path / "bad").exists()
 
 
 def test_action_spread_never_goes_below_its_floor():

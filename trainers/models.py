@@ -173,10 +173,11 @@ class TeamTanhNormal(D.Distribution):
     Cholesky factor of the N x N correlation ``(1 - rho) I + rho 11^T`` between the agents
     (the second-last dimension of ``loc``), ``e ~ N(0, I)``, each action dimension alone.
 
-    ``log_prob`` is the team's joint log-density, given to every agent (``[..., N]``), so a
-    PPO ratio built from it is the team's joint ratio; ``entropy`` is an agent's share of the
-    team's entropy (a one-sample estimate). With ``rho = 0`` both equal the sums of
-    :class:`~torchrl.modules.TanhNormal`'s per-agent values over the team.
+    ``log_prob`` is an agent's share of the team's joint log-density (the joint divided by N,
+    the same for every agent: ``[..., N]``), so a PPO ratio built from it is the N-th root of
+    the team's joint ratio, whose clip bounds the team's mean change per agent; ``entropy`` is
+    an agent's share of the team's entropy (a one-sample estimate). With ``rho = 0`` both are
+    the means over the team of :class:`~torchrl.modules.TanhNormal`'s per-agent values.
 
     Examples:
         >>> loc = torch.zeros(3, 4, 2)
@@ -216,14 +217,14 @@ class TeamTanhNormal(D.Distribution):
     mode = deterministic_sample
 
     def _team_log_prob(self, pre: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
-        """Joint log-density of the actions whose pre-tanh values are ``pre`` (whitened
-        ``noise``), the same for every agent: ``[..., N]``."""
+        """An agent's share (1/N) of the joint log-density of the actions whose pre-tanh values
+        are ``pre`` (whitened ``noise``), the same for every agent: ``[..., N]``."""
         n, d = self.loc.shape[-2:]
         gauss = -0.5 * noise.pow(2) - self.scale.log() - 0.5 * math.log(2 * math.pi)
         squash = 2.0 * (math.log(2.0) - pre - nn.functional.softplus(-2.0 * pre))
         team = (gauss - squash - self.half.log()).sum((-2, -1))
         team = team - d * self.chol.diagonal().log().sum()
-        return team.unsqueeze(-1).expand(*team.shape, n)
+        return (team / n).unsqueeze(-1).expand(*team.shape, n)
 
     def rsample_and_log_prob(self, sample_shape=()) -> tuple:
         noise = torch.randn(
@@ -248,7 +249,7 @@ class TeamTanhNormal(D.Distribution):
         return self._team_log_prob(pre, self.chol_inv @ ((pre - self.loc) / self.scale))
 
     def entropy(self) -> torch.Tensor:
-        return -self.rsample_and_log_prob()[1] / self.loc.shape[-2]
+        return -self.rsample_and_log_prob()[1]
 
 
 def make_stochastic_actor(
@@ -271,7 +272,7 @@ def make_stochastic_actor(
     (a softplus that gives ``init_scale`` at first and stays above ``min_scale < init_scale``).
     ``offset_scale`` divides the observation's relative positions as in :func:`make_actor`.
     ``noise_correlation`` rho > 0 correlates the agents' exploration noise within each env
-    (:class:`TeamTanhNormal`: one joint log-probability for the team); the deterministic
+    (:class:`TeamTanhNormal`: one joint log-probability per team); the deterministic
     action, ``tanh(loc_i(o_i))``, stays each agent's own. It writes ``("agents", "action")``
     and ``("agents", "action_log_prob")`` [B, N] (one per
     agent); in deterministic mode the action is ``tanh(loc)``.

@@ -28,5 +28,5 @@ init_scale: 0.15               # initial action spread sigma (pre-tanh; x waypoi
 min_scale: 0.03                # floor on sigma (learned), or its value at total_frames (scheduled)
 scale_schedule: learned        # learned (a parameter) | linear | exponential (init -> min_scale)
 noise_correlation: 0.0         # correlation of the agents' exploration noise in a team, 0 <= rho < 1
-                               #   (> 0: one joint log-prob, the PPO ratio is the team's)
+                               #   (> 0: the PPO ratio is the team's joint ratio, per agent)
 boundary_penalty: -100.0       # p*/(1-gamma) of CCA, kept under NCA too (derived, NCA's is 0)
