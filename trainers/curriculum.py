@@ -1,8 +1,9 @@
-"""Curricula on the training task: the env a learner collects from, eased early in training.
+"""Curricula eased early in training: the env a learner collects from (``range_curriculum``)
+and the learner's connectivity terms (``connectivity_ramp``, :mod:`trainers.reward`).
 
 Every evaluation and the final test run on the task of ``cfg.env`` itself; only the training
-env changes, once per batch, as a function of the frames collected so far (so a resumed run
-collects on the same task as an uninterrupted one).
+env and the learner's reward change, once per batch, as a function of the frames collected so
+far (so a resumed run collects on the same task as an uninterrupted one).
 """
 
 from __future__ import annotations
@@ -44,8 +45,14 @@ def comm_range_at(algo: DictConfig, comm_range: float, frames: int) -> float:
     return comm_range * (1.0 + (curriculum.start - 1.0) * remaining)
 
 
-def check_range_curriculum(algo: DictConfig) -> None:
-    """Raise a ValueError naming the key when ``algo.range_curriculum`` is out of range."""
+def check_curricula(algo: DictConfig) -> None:
+    """Raise a ValueError naming the key when ``algo.connectivity_ramp`` or
+    ``algo.range_curriculum`` is out of range."""
+    if not 0.0 <= algo.connectivity_ramp <= 1.0:
+        raise ValueError(
+            f"algo.connectivity_ramp={algo.connectivity_ramp} must be in [0, 1]: the share of "
+            "algo.total_frames over which the learner's connectivity terms grow from 0."
+        )
     curriculum = algo.range_curriculum
     if not curriculum.start >= 1.0:
         raise ValueError(

@@ -37,7 +37,7 @@ from effcov.files import write_json
 from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, TERMINATED_KEY
 from effcov.metrics import episode_metrics
 from trainers.algorithm import Algorithm
-from trainers.curriculum import check_range_curriculum, comm_range_at
+from trainers.curriculum import check_curricula, comm_range_at
 from trainers.models import save_policy
 from trainers.pretrain import behaviour_clone
 from trainers.run_io import (
@@ -104,12 +104,7 @@ def run(
             f"algo.repair_penalty={algo.repair_penalty} needs +safety=connectivity: it prices "
             "the connectivity layer's repairs in training."
         )
-    if not 0.0 <= algo.connectivity_ramp <= 1.0:
-        raise ValueError(
-            f"algo.connectivity_ramp={algo.connectivity_ramp} must be in [0, 1]: the share of "
-            "algo.total_frames over which the learner's connectivity terms grow from 0."
-        )
-    check_range_curriculum(algo)
+    check_curricula(algo)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     if cfg.threads:
