@@ -73,7 +73,7 @@ def test_mappo_trains_end_to_end_and_writes_what_maddpg_writes(tmp_path, experim
     [
         [],
         ["algo.range_curriculum.start=3", "algo.range_curriculum.share=1"],
-        ["algo.noise_correlation=0.9"],
+        ["algo.ratio=team", "algo.noise_correlation=0.9"],
     ],
 )
 def test_mappo_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path, extra):
@@ -198,7 +198,9 @@ def test_correlated_noise_keeps_each_agents_deterministic_action():
     env = _env()
     torch.manual_seed(0)
     independent = make_stochastic_actor(env, 16, 2, share_params=True)
-    correlated = make_stochastic_actor(env, 16, 2, share_params=True, noise_correlation=0.9)
+    correlated = make_stochastic_actor(
+        env, 16, 2, share_params=True, team_log_prob=True, noise_correlation=0.9
+    )
     correlated.load_state_dict(independent.state_dict())
     td = env.reset()
     with set_exploration_type(ExplorationType.DETERMINISTIC):
@@ -210,11 +212,23 @@ def test_correlated_noise_keeps_each_agents_deterministic_action():
     assert (sampled[LOG_PROB_KEY] == sampled[LOG_PROB_KEY][:, :1]).all()
 
 
-@pytest.mark.parametrize("rho", [-0.1, 1.0])
-def test_a_noise_correlation_out_of_range_is_named_and_leaves_no_run_dir(tmp_path, rho):
-    with pytest.raises(ValueError, match=rf"algo.noise_correlation={rho}; allowed: 0 <= rho < 1"):
-        cfg = compose_cfg("+experiment=cca", *TINY, f"algo.noise_correlation={rho}")
-        train(cfg, tmp_path / "bad")
+@pytest.mark.parametrize(
+    "overrides,message",
+    [
+        (
+            ["algo.ratio=team", "algo.noise_correlation=-0.1"],
+            "algo.noise_correlation=-0.1; allowed",
+        ),
+        (["algo.ratio=team", "algo.noise_correlation=1.0"], "algo.noise_correlation=1.0; allowed"),
+        (["algo.noise_correlation=0.5"], "rho > 0 only with algo.ratio=team"),
+        (["algo.ratio=joint"], "algo.ratio='joint'; allowed: agent, team"),
+    ],
+)
+def test_a_bad_ratio_or_noise_correlation_is_named_and_leaves_no_run_dir(
+    tmp_path, overrides, message
+):
+    with pytest.raises(ValueError, match=message):
+        train(compose_cfg("+experiment=cca", *TINY, *overrides), tmp_path / "bad")
     assert not (tmp_path / "bad").exists()
 
 

@@ -115,6 +115,7 @@ class MAPPOConfig(AlgoConfig):
     init_scale: float = MISSING
     min_scale: float = MISSING
     scale_schedule: str = MISSING
+    ratio: str = MISSING
     noise_correlation: float = MISSING
 
 

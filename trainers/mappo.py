@@ -55,6 +55,7 @@ from trainers.reward import learner_reward
 BATCH_KEYS = (*TRANSITION_KEYS, LOG_PROB_KEY)
 LR_SCHEDULES = ("constant", "linear")
 SCALE_SCHEDULES = ("learned", "linear", "exponential")
+RATIOS = ("agent", "team")
 
 register_configs()
 
@@ -70,6 +71,7 @@ class MAPPOLearner(Algorithm):
         actor_args = actor_kwargs(
             algo, architecture, "init_scale", "min_scale", "noise_correlation"
         )
+        actor_args["team_log_prob"] = algo.ratio == "team"
         self.model = {"family": "mappo", **actor_args}
         self.actor = make_stochastic_actor(env, **actor_args)
         self.explore = self.actor  # samples in the collector, tanh(loc) in evaluation
@@ -197,11 +199,14 @@ class MAPPOLearner(Algorithm):
 
 def train(cfg: DictConfig, run_dir: Path) -> dict:
     """Train MAPPO as ``cfg`` says, writing everything under ``run_dir``; returns the summary."""
-    rho = cfg.algo.noise_correlation
-    if not 0.0 <= rho < 1.0:
+    algo = cfg.algo
+    if algo.ratio not in RATIOS:
+        raise ValueError(f"algo.ratio={algo.ratio!r}; allowed: {', '.join(RATIOS)}.")
+    rho = algo.noise_correlation
+    if not 0.0 <= rho < 1.0 or (rho > 0 and algo.ratio != "team"):
         raise ValueError(
             f"algo.noise_correlation={rho}; allowed: 0 <= rho < 1 (the correlation of the "
-            "agents' exploration noise within a team)."
+            "agents' exploration noise within a team), and rho > 0 only with algo.ratio=team."
         )
     return run(cfg, run_dir, MAPPOLearner)
 

@@ -262,6 +262,7 @@ def make_stochastic_actor(
     architecture: str = "mlp",
     offset_scale: float | None = None,
     state_dependent_scale: bool = False,
+    team_log_prob: bool = False,
     noise_correlation: float = 0.0,
 ) -> ProbabilisticActor:
     """Decentralised stochastic actor: ``TanhNormal(loc_i(o_i), sigma)`` in [-1, 1]^2.
@@ -271,9 +272,10 @@ def make_stochastic_actor(
     ``state_dependent_scale`` it is ``sigma_i(o_i)``, a second output of the same network
     (a softplus that gives ``init_scale`` at first and stays above ``min_scale < init_scale``).
     ``offset_scale`` divides the observation's relative positions as in :func:`make_actor`.
-    ``noise_correlation`` rho > 0 correlates the agents' exploration noise within each env
-    (:class:`TeamTanhNormal`: one joint log-probability per team); the deterministic
-    action, ``tanh(loc_i(o_i))``, stays each agent's own. It writes ``("agents", "action")``
+    ``team_log_prob`` gives each agent its share of the team's joint log-probability
+    (:class:`TeamTanhNormal`), under which ``noise_correlation`` rho > 0 correlates the agents'
+    exploration noise within each env; the deterministic action, ``tanh(loc_i(o_i))``, stays
+    each agent's own. It writes ``("agents", "action")``
     and ``("agents", "action_log_prob")`` [B, N] (one per
     agent); in deterministic mode the action is ``tanh(loc)``.
 
@@ -303,11 +305,14 @@ def make_stochastic_actor(
                 2, scale_lb=min_scale, init_value=math.log(init_scale), device=env.device
             ),
         )
-    if not 0.0 <= noise_correlation < 1.0:
-        raise ValueError(f"noise_correlation={noise_correlation}; allowed: 0 <= rho < 1.")
+    if not 0.0 <= noise_correlation < 1.0 or (noise_correlation > 0 and not team_log_prob):
+        raise ValueError(
+            f"noise_correlation={noise_correlation}; allowed: 0 <= rho < 1, and rho > 0 only "
+            "with team_log_prob (correlated agents have one joint density)."
+        )
     spec = env.full_action_spec_unbatched[ACTION_KEY]
     bounds = {"low": spec.space.low, "high": spec.space.high}
-    if noise_correlation > 0:
+    if team_log_prob:
         distribution, kwargs = TeamTanhNormal, {**bounds, "correlation": noise_correlation}
     else:
         distribution, kwargs = TanhNormal, bounds
