@@ -18,7 +18,10 @@ replacement (a :class:`~torchrl.data.ReplayBuffer` with
 ``lr_schedule: linear``, at ``lr`` times the share of the frames still to come). The actor's
 spread sigma is learned (floored at ``min_scale``) or, with ``scale_schedule: linear`` or
 ``exponential``, not learned: it goes from ``init_scale`` to ``min_scale`` at ``total_frames``
-as a function of the frames alone, set after each update for the next batch. Episodes
+as a function of the frames alone, set after each update for the next batch. With
+``ratio: team`` every agent's PPO ratio is the N-th root of the team's joint ratio, and
+``noise_correlation`` correlates the agents' exploration noise within a team
+(:class:`~trainers.models.TeamTanhNormal`). Episodes
 ending at the virtual boundary are kept as terminal transitions (on-policy data cannot be
 dropped without biasing the gradient).
 """
