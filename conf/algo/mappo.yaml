@@ -29,6 +29,6 @@ min_scale: 0.03                # floor on sigma (learned), or its value at total
 scale_schedule: learned        # learned (a parameter) | linear | exponential (init -> min_scale)
 ratio: agent                   # PPO ratio: agent (each agent's own) | team (the N-th root of the
                                #   team's joint ratio, the same for every agent)
-noise_correlation: 0.0         # correlation of the agents' exploration noise in a team, 0 <= rho < 1
-                               #   (> 0 needs ratio: team)
+noise_correlation: 0.0         # correlation of the agents' exploration noise in a team,
+                               #   0 <= rho < 1 (> 0 needs ratio: team)
 boundary_penalty: -100.0       # p*/(1-gamma) of CCA, kept under NCA too (derived, NCA's is 0)
