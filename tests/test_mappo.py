@@ -177,7 +177,8 @@ def test_team_tanh_normal_is_the_joint_density_of_correlated_agents():
     assert log_prob.shape == (6, 4) and (log_prob == log_prob[:, :1]).all()  # a share each
     torch.testing.assert_close(dist.log_prob(action), log_prob)
     for b in range(6):
-        expected = _team_normal_log_density(loc[b].numpy(), scale[b].numpy(), 0.7, action[b])
+        arrays = (loc[b].numpy(), scale[b].numpy(), 0.7, action[b].numpy())
+        expected = float(_team_normal_log_density(*arrays))
         assert float(log_prob[b, 0]) == pytest.approx(expected / 4, rel=1e-9)
     pre = torch.atanh(dist.sample((20000,)))
     whitened = ((pre - loc) / scale)[:, 0, :, 0].numpy()  # env 0, first action dimension
