@@ -23,6 +23,7 @@ depends on the observation (``state_dependent_scale``) and MADDPG's critics.
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -168,6 +169,15 @@ def _actor_net(
     return nn.Sequential(InputScale(scale), mlp).to(env.device)
 
 
+@functools.lru_cache(maxsize=8)
+def _correlation_factor(n: int, rho: float, device, dtype) -> tuple[torch.Tensor, torch.Tensor]:
+    """The Cholesky factor of ``(1 - rho) I + rho 11^T`` (N x N) and its inverse, computed once
+    per team size and correlation (every step's distribution reuses them)."""
+    eye = torch.eye(n, device=device, dtype=dtype)
+    chol = torch.linalg.cholesky((1.0 - rho) * eye + rho)
+    return chol, torch.linalg.inv(chol)
+
+
 class TeamTanhNormal(D.Distribution):
     """A team's actions ``tanh(loc + scale * (L e))`` mapped to ``[low, high]``, with ``L`` the
     Cholesky factor of the N x N correlation ``(1 - rho) I + rho 11^T`` between the agents
@@ -205,9 +215,7 @@ class TeamTanhNormal(D.Distribution):
         self.loc, self.scale = loc, scale.expand_as(loc)
         self.mid = torch.as_tensor((high + low) / 2, device=loc.device, dtype=loc.dtype)
         self.half = torch.as_tensor((high - low) / 2, device=loc.device, dtype=loc.dtype)
-        eye = torch.eye(n, device=loc.device, dtype=loc.dtype)
-        self.chol = torch.linalg.cholesky((1.0 - correlation) * eye + correlation)
-        self.chol_inv = torch.linalg.inv(self.chol)
+        self.chol, self.chol_inv = _correlation_factor(n, correlation, loc.device, loc.dtype)
         super().__init__(loc.shape[:-1], loc.shape[-1:], validate_args=False)
 
     @property
@@ -275,9 +283,8 @@ def make_stochastic_actor(
     ``team_log_prob`` gives each agent its share of the team's joint log-probability
     (:class:`TeamTanhNormal`), under which ``noise_correlation`` rho > 0 correlates the agents'
     exploration noise within each env; the deterministic action, ``tanh(loc_i(o_i))``, stays
-    each agent's own. It writes ``("agents", "action")``
-    and ``("agents", "action_log_prob")`` [B, N] (one per
-    agent); in deterministic mode the action is ``tanh(loc)``.
+    each agent's own. It writes ``("agents", "action")`` and ``("agents", "action_log_prob")``
+    [B, N] (one per agent); in deterministic mode the action is ``tanh(loc)``.
 
     Examples:
         >>> from effcov import EffectiveCoverageEnv
