@@ -33,8 +33,11 @@ class TaskParams:
     displacement; ``waypoint``: a target point ``x + waypoint_range * a`` approached at most
     d_max per step, so a zero action hovers), ``observation`` (a preset name of
     :data:`OBSERVATION_PRESETS` or a list of :data:`OBSERVATION_FEATURES`), ``n_nearest_pois``
-    (K of ``pois_nearest``), ``perception_radius`` (of ``pois_in_radius``), ``state``,
-    ``agent_init``, ``poi_layout`` (``fixed``: one layout drawn from ``poi_seed``),
+    (K of ``pois_nearest``), ``perception_radius`` (of ``pois_in_radius``),
+    ``team_pois_radius`` (the ``team_pois_*`` features show a PoI as covered when it lies
+    farther than this from the team's goal, the under-covered PoI nearest the centroid; 0: no
+    limit), ``state``, ``agent_init``, ``poi_layout`` (``fixed``: one layout drawn from
+    ``poi_seed``),
     ``coverage_substeps`` K, ``terminate_on_full_coverage``, ``report_lambda2`` (lambda2 in the
     output above 6 agents, by ``eigvalsh``: slow; ``connected`` is always exact), ``poi_speed``
     (moving PoIs: each moves at that speed in a direction drawn at reset, reflecting off W's
@@ -59,6 +62,7 @@ class TaskParams:
     observation: Any = "position"
     n_nearest_pois: int = 5
     perception_radius: float = 3.0
+    team_pois_radius: float = 0.0
     state: str = "positions_coverage"
     agent_init: str = "uniform"
     poi_layout: str = "random"
@@ -105,6 +109,11 @@ class TaskParams:
             raise ValueError(
                 f"boundary_size={self.boundary_size} is smaller than workspace_size="
                 f"{self.workspace_size}: the virtual boundary must contain the workspace."
+            )
+        _check_real("team_pois_radius", self.team_pois_radius)
+        if self.team_pois_radius < 0:
+            raise ValueError(
+                f"team_pois_radius={self.team_pois_radius} must be >= 0 (0: no limit)."
             )
         _check_real("coverage_reward", self.coverage_reward)
         _check_real("connectivity_penalty", self.connectivity_penalty)
@@ -168,6 +177,7 @@ POLICY_INTERFACE = (
     "observation",
     "n_nearest_pois",
     "perception_radius",
+    "team_pois_radius",
     "action_mode",
     "waypoint_range",
     "state",

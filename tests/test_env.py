@@ -968,8 +968,9 @@ def _np_feature(name: str, i: int, k_nearest: int) -> np.ndarray:
     return np.concatenate([np.r_[rel_pois[j], OBS_DEFICIT[j]] for j in order[:k_nearest]])
 
 
-def _hand_layout_env(observation, k_nearest: int = 4, state: str = "positions_coverage"):
+def _hand_layout_env(observation, k_nearest: int = 4, state: str = "positions_coverage", **params):
     env = make_env(
+        **params,
         n_agents=3,
         n_pois=4,
         observation=observation,
@@ -1030,6 +1031,28 @@ def test_team_features_of_three_of_four_pois_match_numpy(feature):
     obs = _hand_layout_env([feature], k_nearest=3)["agents", "observation"][0].numpy()
     expected = np.stack([_np_feature(feature, i, 3) for i in range(3)])
     np.testing.assert_allclose(obs, expected, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("radius, hidden", [(3.0, [3]), (2.0, [1, 3]), (0.0, [])])
+def test_team_pois_radius_shows_pois_far_from_the_goal_as_covered(radius, hidden):
+    """The goal is PoI 2 at (3, 3); PoI 1 lies 2.56 from it, PoI 3 5.83 (PoI 0 is covered)."""
+    features = ["team_pois_nearest", "team_pois_own_order"]
+    obs = _hand_layout_env(features, team_pois_radius=radius)["agents", "observation"][0]
+    deficit = OBS_DEFICIT.copy()
+    deficit[hidden] = 0.0
+    centroid = OBS_AGENTS.mean(0)
+    dist = np.sum((OBS_POIS - centroid) ** 2, -1)
+    team_order = sorted(range(4), key=lambda j: (OBS_DEFICIT[j] <= 0, dist[j]))  # 2, 1, 3, 0
+    for i, x in enumerate(OBS_AGENTS):
+        own = np.sum((OBS_POIS - x) ** 2, -1)
+        own_order = sorted(team_order, key=lambda j: (deficit[j] <= 0, own[j]))
+        expected = np.concatenate(
+            [
+                np.r_[(OBS_POIS[j] - x) * (deficit[j] > 0), deficit[j]]
+                for j in team_order + own_order
+            ]
+        )
+        np.testing.assert_allclose(obs[i].numpy(), expected, rtol=1e-5, atol=1e-6)
 
 
 def test_team_pois_nearer_ranks_stacked_agents_by_index():

@@ -34,6 +34,8 @@ BAD_PARAMETERS = [
     ({"max_distance": 0.0}, "max_distance"),
     ({"waypoint_range": -1.0}, "waypoint_range"),
     ({"perception_radius": 0.0}, "perception_radius"),
+    ({"team_pois_radius": -1.0}, "team_pois_radius"),
+    ({"team_pois_radius": math.nan}, "team_pois_radius"),
     ({"action_mode": "force"}, "action_mode"),
     ({"action_mode": "Polar"}, "action_mode"),
     ({"observation": "paper"}, "observation"),

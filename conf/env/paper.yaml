@@ -21,6 +21,7 @@ waypoint_range: 3.0            # waypoint mode: target = x + waypoint_range * a
 observation: position          # position (paper) | local | full | team | a list of feature names
 n_nearest_pois: 5              # K of the pois_nearest feature
 perception_radius: 3.0         # radius of the pois_in_radius feature
+team_pois_radius: 0.0          # team_pois_*: PoIs beyond this from the goal shown covered (0: off)
 state: positions_coverage      # critic state: positions_coverage (paper) | positions_coverage_pois
 agent_init: uniform            # uniform (paper) | connected
 poi_layout: random             # random (paper, resampled each episode) | fixed
