@@ -28,12 +28,12 @@ which is what makes deficits a fair decentralised input.
 The ``team_*`` features are team-relative: every agent sees the same K PoIs (those nearest the
 team's centroid), so a shared target is one input away; that is the structure of the scripted
 ``team`` controller. With ``team_pois_radius`` > 0 they show the PoIs of those K that lie
-farther than it from the team's goal (the first of them) as covered: a work list around the
-goal, as the ``team`` controller keeps one. ``team_pois_nearer`` tells each agent, for each of
-those PoIs, how many of the other N - 1 agents are nearer to it than itself (ties go to the
-lower index), as a share of N - 1 (0 for a covered slot): a geometric fact of the positions, no
-plan, from which agents that all see the same PoIs can tell which of them is already being
-served.
+farther than it from the team's goal (the first of them) as covered, after the others: a work
+list around the goal, as the ``team`` controller keeps one. ``team_pois_nearer`` tells each
+agent, for each of those PoIs, how many of the other N - 1 agents are nearer to it than itself
+(ties go to the lower index), as a share of N - 1 (0 for a covered slot): a geometric fact of
+the positions, no plan, from which agents that all see the same PoIs can tell which of them is
+already being served.
 
 ``agent_toward_goal`` points each agent at its link toward the team's goal (the under-covered
 PoI nearest the centroid; the centroid once every PoI is covered): the nearest teammate nearer
@@ -101,7 +101,7 @@ class _Scene:
     def team_pois(self) -> tuple[torch.Tensor, torch.Tensor]:
         """The K PoIs nearest the team's centroid, under-covered first: positions [B, K, 2] and
         deficits [B, K]; with ``team_pois_radius`` > 0 those farther than it from the first (the
-        team's goal) get deficit 0, shown as covered."""
+        team's goal) get deficit 0 and move after the others, shown as covered."""
         centroid = self.agent_pos.mean(1, keepdim=True)  # [B, 1, 2]
         order = _under_covered_nearest(
             (self.poi_pos - centroid).square().sum(-1),
@@ -114,6 +114,9 @@ class _Scene:
         if radius > 0:
             far = (chosen - chosen[:, :1]).square().sum(-1) > radius**2  # [B, K]
             deficit = deficit.masked_fill(far, 0.0)
+            rank = (deficit <= 0).to(torch.uint8).argsort(dim=-1, stable=True)
+            chosen = chosen.gather(1, rank.unsqueeze(-1).expand(-1, -1, 2))
+            deficit = deficit.gather(1, rank)
         return chosen, deficit
 
     def flat(self, x: torch.Tensor) -> torch.Tensor:

@@ -33,11 +33,10 @@ class TaskParams:
     displacement; ``waypoint``: a target point ``x + waypoint_range * a`` approached at most
     d_max per step, so a zero action hovers), ``observation`` (a preset name of
     :data:`OBSERVATION_PRESETS` or a list of :data:`OBSERVATION_FEATURES`), ``n_nearest_pois``
-    (K of ``pois_nearest``), ``perception_radius`` (of ``pois_in_radius``),
-    ``team_pois_radius`` (the ``team_pois_*`` features show a PoI as covered when it lies
-    farther than this from the team's goal, the under-covered PoI nearest the centroid; 0: no
-    limit), ``state``, ``agent_init``, ``poi_layout`` (``fixed``: one layout drawn from
-    ``poi_seed``),
+    (K of ``pois_nearest``), ``perception_radius`` (of ``pois_in_radius``), ``team_pois_radius``
+    (the ``team_pois_*`` features show a PoI as covered when it lies farther than this from the
+    team's goal, the under-covered PoI nearest the centroid; 0: no limit), ``state``,
+    ``agent_init``, ``poi_layout`` (``fixed``: one layout drawn from ``poi_seed``),
     ``coverage_substeps`` K, ``terminate_on_full_coverage``, ``report_lambda2`` (lambda2 in the
     output above 6 agents, by ``eigvalsh``: slow; ``connected`` is always exact), ``poi_speed``
     (moving PoIs: each moves at that speed in a direction drawn at reset, reflecting off W's

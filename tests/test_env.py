@@ -1042,7 +1042,9 @@ def test_team_pois_radius_shows_pois_far_from_the_goal_as_covered(radius, hidden
     deficit[hidden] = 0.0
     centroid = OBS_AGENTS.mean(0)
     dist = np.sum((OBS_POIS - centroid) ** 2, -1)
-    team_order = sorted(range(4), key=lambda j: (OBS_DEFICIT[j] <= 0, dist[j]))  # 2, 1, 3, 0
+    # nearest the centroid, under-covered first (2, 1, 3, 0), then the hidden ones after the rest
+    team_order = sorted(range(4), key=lambda j: (OBS_DEFICIT[j] <= 0, dist[j]))
+    team_order = sorted(team_order, key=lambda j: deficit[j] <= 0)
     for i, x in enumerate(OBS_AGENTS):
         own = np.sum((OBS_POIS - x) ** 2, -1)
         own_order = sorted(team_order, key=lambda j: (deficit[j] <= 0, own[j]))
@@ -1053,6 +1055,23 @@ def test_team_pois_radius_shows_pois_far_from_the_goal_as_covered(radius, hidden
             ]
         )
         np.testing.assert_allclose(obs[i].numpy(), expected, rtol=1e-5, atol=1e-6)
+
+
+def test_team_pois_radius_moves_a_hidden_poi_after_the_visible_ones():
+    env = make_env(
+        n_agents=3,
+        n_pois=3,
+        observation=["team_pois_nearest"],
+        n_nearest_pois=3,
+        team_pois_radius=1.5,
+    )
+    # centroid (5, 5): PoI 0 (0.5 away, the goal), PoI 1 (1.5), PoI 2 (1.6); PoI 1 lies 2.0 from
+    # the goal (hidden), PoI 2 1.1 (shown): the slots read PoI 0, PoI 2, then PoI 1 as covered
+    agents = np.array([[5.0, 5.0], [5.0, 5.5], [5.0, 4.5]])
+    pois = np.array([[5.5, 5.0], [3.5, 5.0], [6.6, 5.0]])
+    obs = start(env, agents, pois)["agents", "observation"][0].view(3, 3, 3)
+    expected = np.stack([np.r_[pois[0] - x, 1.0, pois[2] - x, 1.0, 0.0, 0.0, 0.0] for x in agents])
+    np.testing.assert_allclose(obs.reshape(3, 9).numpy(), expected, rtol=1e-5, atol=1e-6)
 
 
 def test_team_pois_nearer_ranks_stacked_agents_by_index():
