@@ -2,27 +2,18 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException, MissingConfigException
 from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torch import nn
 
 from effcov.params import TaskParams
+from tests.tiny_runs import CONF, compose_cfg
 from trainers.algorithm import Algorithm
 from trainers.maddpg import MADDPGLearner  # noqa: F401  (registers the schemas)
 from trainers.reward import boundary_penalty, learner_reward
-
-CONF = Path(__file__).resolve().parents[1] / "conf"
-
-
-def compose_cfg(app: str, *overrides: str):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose(app, overrides=list(overrides))
 
 
 class _TwoGroups(Algorithm):

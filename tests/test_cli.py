@@ -8,19 +8,13 @@ from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 
 from effcov.evaluation import compare, evaluate_policy
+from tests.tiny_runs import CONF, compose_cfg
 from trainers.evaluate import build_policy, evaluate
 from trainers.report import load_run, report
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
 TINY_EVAL = ["episodes=6", "env.max_steps=15", "gif_episodes=1"]
-
-
-def compose_cfg(name: str, *overrides: str, hydra_cfg: bool = False):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose(name, overrides=list(overrides), return_hydra_config=hydra_cfg)
 
 
 def test_same_seed_gives_every_policy_the_same_layouts():

@@ -3,39 +3,32 @@ warm-up actions and the critic diagnostics."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY, STEPS_KEY, VALUE_KEY
+from tests.tiny_runs import MADDPG_TINY, compose_cfg
 from trainers.maddpg import MADDPGLearner, RandomActions, critic_diagnostics
 from trainers.models import make_critic
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
-
 
 def _learner(*overrides: str, n_agents: int = 2, learner=MADDPGLearner, n_envs: int = 1):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        cfg = compose(
-            "maddpg",
-            overrides=[
-                "+experiment=nca",
-                f"env.n_agents={n_agents}",
-                "env.n_pois=3",
-                "env.n_nearest_pois=2",
-                "algo.hidden_units=8",
-                "algo.boundary_penalty=0",
-                "algo.shaping.distance=0",
-                "algo.shaping.coverage=0",
-                *overrides,
-            ],
-        )
+    cfg = compose_cfg(
+        "maddpg",
+        "+experiment=nca",
+        f"env.n_agents={n_agents}",
+        "env.n_pois=3",
+        "env.n_nearest_pois=2",
+        "algo.hidden_units=8",
+        "algo.boundary_penalty=0",
+        "algo.shaping.distance=0",
+        "algo.shaping.coverage=0",
+        *overrides,
+    )
     env = EffectiveCoverageEnv(n_envs=n_envs, seed=0, **dict(cfg.env))
     return learner(cfg, env), env
 
@@ -253,10 +246,11 @@ def test_each_algo_trains_two_batches_and_resumes_to_the_same_numbers(tmp_path, 
 
     from omegaconf import open_dict
 
-    from tests.test_trainer import TINY, compose_cfg
     from trainers.maddpg import train
 
-    cfg = compose_cfg("+experiment=cca", f"algo={algo}", *TINY, "algo.random_frames=40", *extra)
+    cfg = compose_cfg(
+        "maddpg", "+experiment=cca", f"algo={algo}", *MADDPG_TINY, "algo.random_frames=40", *extra
+    )
     full = train(cfg, tmp_path / "full")
     assert (tmp_path / "full" / "policy.pt").is_file()
     assert json.loads((tmp_path / "full" / "summary.json").read_text())["frames"] == 80
@@ -270,10 +264,8 @@ def test_each_algo_trains_two_batches_and_resumes_to_the_same_numbers(tmp_path, 
 def test_unknown_algo_loss_or_delay_fails_naming_the_key():
     from hydra.errors import ConfigCompositionException
 
-    from tests.test_trainer import compose_cfg
-
     with pytest.raises(ConfigCompositionException, match="algo"):
-        compose_cfg("algo=maddpgg")
+        compose_cfg("maddpg", "algo=maddpgg")
     with pytest.raises(ValueError, match=r"algo.loss='ppo' is not one of \('ddpg', 'td3', 'sac'\)"):
         _learner("algo.loss=ppo")
     with pytest.raises(ValueError, match="algo.loss='sac' is trained by trainers.masac"):

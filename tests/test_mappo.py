@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf, open_dict
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -17,6 +15,7 @@ from torchrl.modules import TanhNormal
 from effcov import EffectiveCoverageEnv
 from effcov.evaluation import evaluate_policy, summarize
 from effcov.keys import ACTION_KEY, LOG_PROB_KEY, OBS_KEY, STATE_VALUE_KEY
+from tests.tiny_runs import CONF, MAPPO_TINY, compose_cfg
 from trainers.loop import collection_env
 from trainers.mappo import MAPPOLearner, train
 from trainers.models import (
@@ -27,33 +26,10 @@ from trainers.models import (
 )
 from trainers.reward import learner_reward, repair_distance, shaped_reward
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
-TINY = [
-    "algo.n_envs=4",
-    "env.max_steps=10",
-    "algo.total_frames=80",
-    "algo.epochs=2",
-    "algo.minibatch_size=20",
-    "algo.hidden_units=16",
-    "algo.critic_hidden_units=16",
-    "eval.episodes=4",
-    "eval.final_episodes=4",
-    "eval.every_frames=40",
-    "checkpoint.every_frames=40",
-    "logger=csv",
-    "logger.video=false",
-    "progress=false",
-]
-
-
-def compose_cfg(*overrides: str):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose("mappo", overrides=list(overrides))
-
 
 @pytest.mark.parametrize("experiment,penalty", [("cca", -1.0), ("nca", 0.0)])
 def test_mappo_trains_end_to_end_and_writes_what_maddpg_writes(tmp_path, experiment, penalty):
-    cfg = compose_cfg(f"+experiment={experiment}", *TINY, "env.observation=team")
+    cfg = compose_cfg("mappo", f"+experiment={experiment}", *MAPPO_TINY, "env.observation=team")
     assert cfg.env.connectivity_penalty == penalty
     summary = train(cfg, tmp_path)
     on_disk = json.loads((tmp_path / "summary.json").read_text())
@@ -78,7 +54,7 @@ def test_mappo_trains_end_to_end_and_writes_what_maddpg_writes(tmp_path, experim
 )
 def test_mappo_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path, extra):
     # with the range curriculum the resumed run collects its second batch at the same R (4)
-    cfg = compose_cfg("+experiment=cca", *TINY, *extra)
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, *extra)
     full = train(cfg, tmp_path / "full")
     first_ckpt = sorted((tmp_path / "full" / "checkpoints").glob("checkpoint-*"))[0]
     with open_dict(cfg):
@@ -93,16 +69,16 @@ def test_mappo_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_pa
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in (CONF / "experiment").glob("*.yaml")))
 def test_every_experiment_composes_for_mappo(name):
-    cfg = compose_cfg(f"+experiment={name}")
+    cfg = compose_cfg("mappo", f"+experiment={name}")
     assert cfg.experiment_name == name and cfg.algo.epochs >= 1
     OmegaConf.to_container(cfg, resolve=True)
 
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in (CONF / "ablation").glob("*.yaml")))
 def test_each_ablation_switches_off_exactly_one_choice_of_the_warm_preset(name):
-    default = OmegaConf.to_container(compose_cfg("+experiment=cca_warm"), resolve=True)
+    default = OmegaConf.to_container(compose_cfg("mappo", "+experiment=cca_warm"), resolve=True)
     cfg = OmegaConf.to_container(
-        compose_cfg("+experiment=cca_warm", f"+ablation={name}"), resolve=True
+        compose_cfg("mappo", "+experiment=cca_warm", f"+ablation={name}"), resolve=True
     )
     changed = {
         f"{group}.{key}"
@@ -229,7 +205,7 @@ def test_a_bad_ratio_or_noise_correlation_is_named_and_leaves_no_run_dir(
     tmp_path, overrides, message
 ):
     with pytest.raises(ValueError, match=message):
-        train(compose_cfg("+experiment=cca", *TINY, *overrides), tmp_path / "bad")
+        train(compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, *overrides), tmp_path / "bad")
     assert not (tmp_path / "bad").exists()
 
 
@@ -290,7 +266,9 @@ def test_incomplete_penalty_is_added_at_every_step_that_ends_with_a_poi_under_co
 
 
 def test_linear_lr_schedule_decays_from_lr_to_zero_by_frames(tmp_path):
-    cfg = compose_cfg("+experiment=cca", *TINY, "algo.lr_schedule=linear", "algo.lr=0.001")
+    cfg = compose_cfg(
+        "mappo", "+experiment=cca", *MAPPO_TINY, "algo.lr_schedule=linear", "algo.lr=0.001"
+    )
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
     learner = MAPPOLearner(cfg, env)
     assert learner.learning_rate(0) == pytest.approx(1e-3)
@@ -302,7 +280,7 @@ def test_linear_lr_schedule_decays_from_lr_to_zero_by_frames(tmp_path):
 
 
 def test_constant_lr_schedule_keeps_lr_and_a_bad_one_is_named():
-    cfg = compose_cfg("+experiment=cca", *TINY)
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY)
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
     assert MAPPOLearner(cfg, env).learning_rate(79) == cfg.algo.lr
     cfg.algo.lr_schedule = "cosine"
@@ -313,7 +291,7 @@ def test_constant_lr_schedule_keeps_lr_and_a_bad_one_is_named():
 @pytest.mark.parametrize("schedule", ["linear", "exponential"])
 def test_scale_schedule_takes_sigma_from_init_to_min_scale_by_frames(tmp_path, schedule):
     overrides = [f"algo.scale_schedule={schedule}", "algo.init_scale=0.2", "algo.min_scale=0.05"]
-    cfg = compose_cfg("+experiment=cca", *TINY, *overrides)
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, *overrides)
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
     learner = MAPPOLearner(cfg, env)
     assert learner.exploration_scale(0) == pytest.approx(0.2)
@@ -328,21 +306,24 @@ def test_scale_schedule_takes_sigma_from_init_to_min_scale_by_frames(tmp_path, s
 
 
 def test_a_bad_scale_schedule_is_named():
-    cfg = compose_cfg("+experiment=cca", *TINY, "algo.scale_schedule=cosine")
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.scale_schedule=cosine")
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
     with pytest.raises(ValueError, match="algo.scale_schedule='cosine'; allowed: learned, linear"):
         MAPPOLearner(cfg, env)
 
 
 def test_cca_safe_trains_and_tests_behind_the_connectivity_layer(tmp_path):
-    cfg = compose_cfg("+experiment=cca_safe", *TINY, "env.agent_init=connected")
+    cfg = compose_cfg("mappo", "+experiment=cca_safe", *MAPPO_TINY, "env.agent_init=connected")
     summary = train(cfg, tmp_path)
     assert summary["safety"] == "connectivity"
     # from connected starts the layer keeps every training and test episode connected
     assert summary["connection_rate"]["mean"] == 1.0
     logged = (tmp_path / "cca_safe" / "scalars" / "train" / "connection_rate.csv").read_text()
     assert [float(row.split(",")[1]) for row in logged.split()] == [1.0, 1.0]
-    bare = train(compose_cfg("+experiment=cca", *TINY, "env.agent_init=connected"), tmp_path / "b")
+    bare = train(
+        compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "env.agent_init=connected"),
+        tmp_path / "b",
+    )
     assert bare["safety"] is None
 
 
@@ -366,11 +347,14 @@ def test_repair_distance_is_zero_without_repair_and_the_follower_shortfall_with_
 
 
 def test_repair_penalty_needs_the_layer_and_trains_behind_it(tmp_path):
-    cfg = compose_cfg("+experiment=cca", *TINY, "algo.repair_penalty=-1")
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.repair_penalty=-1")
     with pytest.raises(ValueError, match="algo.repair_penalty=-1.0 needs \\+safety=connectivity"):
         train(cfg, tmp_path / "bare")
     assert not (tmp_path / "bare").exists()
-    summary = train(compose_cfg("+experiment=cca_safe", *TINY, "algo.repair_penalty=-1"), tmp_path)
+    summary = train(
+        compose_cfg("mappo", "+experiment=cca_safe", *MAPPO_TINY, "algo.repair_penalty=-1"),
+        tmp_path,
+    )
     assert summary["safety"] == "connectivity"
 
 
@@ -457,11 +441,13 @@ def test_the_unreachable_penalty_charges_the_agents_cut_off_and_ramps_with_p_sta
 
 
 def test_a_connectivity_ramp_outside_0_1_is_named_and_one_inside_trains(tmp_path):
-    cfg = compose_cfg("+experiment=cca", *TINY, "algo.connectivity_ramp=1.5")
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.connectivity_ramp=1.5")
     with pytest.raises(ValueError, match="algo.connectivity_ramp=1.5 must be in \\[0, 1\\]"):
         train(cfg, tmp_path / "bad")
     assert not (tmp_path / "bad").exists()
-    summary = train(compose_cfg("+experiment=cca", *TINY, "algo.connectivity_ramp=0.5"), tmp_path)
+    summary = train(
+        compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.connectivity_ramp=0.5"), tmp_path
+    )
     assert summary["frames"] == 80
 
 
@@ -469,8 +455,9 @@ def test_the_range_curriculum_collects_on_a_larger_r_and_tests_on_the_env_r(tmp_
     # 2 batches of 40 frames, R = 2 eased from 3 R over all 80 frames: the batches are collected
     # at R = 6 (frame 0) and R = 2 (1 + 2 x 0.5) = 4 (frame 40)
     cfg = compose_cfg(
+        "mappo",
         "+experiment=cca",
-        *TINY,
+        *MAPPO_TINY,
         "algo.range_curriculum.start=3",
         "algo.range_curriculum.share=1",
     )
@@ -497,7 +484,7 @@ def test_a_range_curriculum_out_of_range_is_named_and_leaves_no_run_dir(
     tmp_path, override, message
 ):
     with pytest.raises(ValueError, match=message):
-        train(compose_cfg("+experiment=cca", *TINY, override), tmp_path / "bad")
+        train(compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, override), tmp_path / "bad")
     assert not (tmp_path / "bad").exists()
 
 
@@ -528,6 +515,8 @@ def test_the_agent_value_gives_each_agent_the_value_of_the_state_and_its_own_obs
 
 
 def test_mappo_with_an_agent_value_and_the_unreachable_penalty_trains(tmp_path):
-    cfg = compose_cfg("+experiment=cca", *TINY, "algo.value=agent", "algo.unreachable_penalty=-0.5")
+    cfg = compose_cfg(
+        "mappo", "+experiment=cca", *MAPPO_TINY, "algo.value=agent", "algo.unreachable_penalty=-0.5"
+    )
     summary = train(cfg, tmp_path)
     assert summary["frames"] == 80 and (tmp_path / "policy.pt").is_file()

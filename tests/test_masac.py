@@ -13,10 +13,9 @@ from torchrl.modules.distributions.utils import rsample_and_log_prob
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY, VALUE_KEY
-from tests.test_cli import compose_cfg as compose_cfg_of
 from tests.test_maddpg_parts import _episode
 from tests.test_maddpg_parts import _learner as _maddpg_learner
-from tests.test_trainer import TINY, compose_cfg
+from tests.tiny_runs import MADDPG_TINY, compose_cfg
 from trainers.evaluate import evaluate
 from trainers.maddpg import learner_class, train
 from trainers.masac import MASACLearner
@@ -34,7 +33,9 @@ def _one_thread():
 
 
 def test_a_tiny_masac_run_writes_a_policy_that_acts_deterministically_in_the_box(tmp_path):
-    cfg = compose_cfg("+experiment=cca", "algo=masac", *TINY, "algo.actor_warmup_frames=40")
+    cfg = compose_cfg(
+        "maddpg", "+experiment=cca", "algo=masac", *MADDPG_TINY, "algo.actor_warmup_frames=40"
+    )
     assert learner_class(cfg.algo.loss) is MASACLearner
     summary = train(cfg, tmp_path)
     on_disk = json.loads((tmp_path / "summary.json").read_text())
@@ -52,7 +53,7 @@ def test_a_tiny_masac_run_writes_a_policy_that_acts_deterministically_in_the_box
         sampled = policy(td.clone())[ACTION_KEY]
     assert sampled.abs().max() <= 1.0 and not torch.equal(sampled, first)
     # python -m trainers.evaluate policy=<policy.pt>: the same numbers twice (no sampling)
-    eval_cfg = compose_cfg_of(
+    eval_cfg = compose_cfg(
         "evaluate", f"policy={tmp_path / 'policy.pt'}", "episodes=4", "gif_episodes=0"
     )
     runs = [evaluate(eval_cfg, tmp_path / name)["results"] for name in ("a", "b")]

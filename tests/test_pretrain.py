@@ -2,23 +2,20 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import make_controller
 from effcov.keys import ACTION_KEY
+from tests.tiny_runs import compose_cfg
 from trainers.maddpg import MADDPGLearner
 from trainers.maddpg import train as train_maddpg
 from trainers.mappo import train as train_mappo
 from trainers.models import make_actor, make_stochastic_actor
 from trainers.pretrain import behaviour_clone
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
 TASK = {
     "n_agents": 2,
     "n_pois": 3,
@@ -61,11 +58,6 @@ def test_bad_pretrain_settings_fail_with_their_names():
         behaviour_clone(actor, env, "tem", episodes=2)
 
 
-def _compose(app: str, *overrides: str):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose(app, overrides=list(overrides))
-
-
 TINY = [
     "algo.n_envs=4",
     "env.max_steps=10",
@@ -93,7 +85,7 @@ TINY = [
     ],
 )
 def test_both_trainers_warm_start_and_log_the_cloning_loss(tmp_path, app, train, extra):
-    cfg = _compose(app, "+experiment=cca", *TINY, *extra)
+    cfg = compose_cfg(app, "+experiment=cca", *TINY, *extra)
     summary = train(cfg, tmp_path)
     loss_csv = next(tmp_path.rglob("pretrain/loss.csv"))
     assert float(loss_csv.read_text().split(",")[-1]) > 0.0
@@ -101,18 +93,18 @@ def test_both_trainers_warm_start_and_log_the_cloning_loss(tmp_path, app, train,
 
 
 def test_mappo_cca_warm_starts_from_the_spreading_team_and_nca_learns_from_scratch():
-    cca = _compose("mappo", "+experiment=cca_warm")
+    cca = compose_cfg("mappo", "+experiment=cca_warm")
     assert cca.algo.pretrain.teacher == "team"  # the spreading controller of team_target
     assert cca.env.observation == "team_plan"  # the student sees the plan it clones
-    assert _compose("mappo", "+experiment=nca").algo.pretrain.teacher is None
-    assert _compose("maddpg", "+experiment=cca").algo.pretrain.teacher is None
-    assert _compose("mappo", "+experiment=cca").algo.pretrain.teacher is None
+    assert compose_cfg("mappo", "+experiment=nca").algo.pretrain.teacher is None
+    assert compose_cfg("maddpg", "+experiment=cca").algo.pretrain.teacher is None
+    assert compose_cfg("mappo", "+experiment=cca").algo.pretrain.teacher is None
 
 
 def test_any_teacher_spec_warm_starts_the_mappo_default(tmp_path):
     tiny = [o for o in TINY if not o.startswith("algo.pretrain.teacher=")]
     for teacher in ("greedy", "team:spread=0"):
-        cfg = _compose(
+        cfg = compose_cfg(
             "mappo",
             "+experiment=cca",
             *tiny,
@@ -120,19 +112,19 @@ def test_any_teacher_spec_warm_starts_the_mappo_default(tmp_path):
             f"algo.pretrain.teacher='{teacher}'",  # Hydra needs the quotes around '='
         )
         assert train_mappo(cfg, tmp_path / teacher.replace(":", "_"))["pretrain_time_s"] > 0
-    cfg = _compose("mappo", "+experiment=cca", *tiny, "algo.pretrain.teacher='team:sprad=1'")
+    cfg = compose_cfg("mappo", "+experiment=cca", *tiny, "algo.pretrain.teacher='team:sprad=1'")
     with pytest.raises(TypeError, match="sprad"):
         train_mappo(cfg, tmp_path / "bad")
 
 
 def test_without_a_teacher_no_pretrain_time_is_reported(tmp_path):
     tiny = [o for o in TINY if not o.startswith("algo.pretrain.teacher=")]
-    cfg = _compose("mappo", "+experiment=nca", *tiny, "algo.minibatch_size=20")
+    cfg = compose_cfg("mappo", "+experiment=nca", *tiny, "algo.minibatch_size=20")
     assert train_mappo(cfg, tmp_path)["pretrain_time_s"] == 0.0
 
 
 def test_maddpg_target_actor_starts_from_the_warm_started_actor():
-    cfg = _compose("maddpg", *TINY)
+    cfg = compose_cfg("maddpg", *TINY)
     env = EffectiveCoverageEnv(n_envs=2, seed=0, observation="team", action_mode="waypoint")
     learner = MADDPGLearner(cfg, env)
     behaviour_clone(learner.actor, env, "team", episodes=4, epochs=1)

@@ -17,28 +17,16 @@ from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import make_controller, with_connectivity
 from effcov.evaluation import evaluate_policy, summarize
+from tests.tiny_runs import TINY_RUN, compose_cfg
 
-ROOT = Path(__file__).resolve().parents[1]
 RECORD = Path(__file__).with_name("data") / "fingerprints.json"
 TIMINGS = ("_time_s", "_per_s")
-TINY = [
-    "algo.n_envs=4",
-    "env.max_steps=10",
-    "algo.total_frames=80",
-    "algo.hidden_units=16",
-    "eval.episodes=4",
-    "eval.final_episodes=4",
-    "eval.every_frames=40",
-    "checkpoint.every_frames=40",
-    "logger=none",
-    "progress=false",
-]
+TINY = [*TINY_RUN, "logger=none"]
 TRAINERS = {
     "maddpg_cca": (
         "maddpg",
@@ -93,8 +81,7 @@ def _training_fingerprint(trainer: str, overrides: list[str], run_dir: Path) -> 
     module = __import__(f"trainers.{trainer}", fromlist=["train"])
     from trainers.models import ACTION_KEY, load_policy
 
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(trainer, overrides=[*TINY, *overrides])
+    cfg = compose_cfg(trainer, *TINY, *overrides)
     summary = module.train(cfg, run_dir)
     env = EffectiveCoverageEnv(n_envs=3, seed=7, **OmegaConf.to_container(cfg.env))
     policy = load_policy(run_dir / "policy.pt", env)

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY
+from tests.tiny_runs import TINY_RUN, compose_cfg
 from trainers.evaluate import evaluate
 from trainers.maddpg import train as train_maddpg
 from trainers.mappo import train as train_mappo
@@ -23,24 +23,7 @@ from trainers.set_models import (
     own_width,
 )
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
-TINY = [
-    "algo.n_envs=4",
-    "env.max_steps=10",
-    "algo.total_frames=80",
-    "algo.hidden_units=16",
-    "eval.episodes=4",
-    "eval.final_episodes=4",
-    "eval.every_frames=40",
-    "checkpoint.every_frames=40",
-    "logger=none",
-    "progress=false",
-]
-
-
-def compose_cfg(app: str, *overrides: str):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose(app, overrides=list(overrides))
+TINY = [*TINY_RUN, "logger=none"]
 
 
 K = 2  # n_nearest_pois of these tests

@@ -11,6 +11,7 @@ import torch
 
 from effcov import EffectiveCoverageEnv
 from effcov.shaping import ShapingWeights, mst_excess, potential, shaping_term
+from tests.tiny_runs import MADDPG_TINY, compose_cfg
 
 
 def _networkx_excess(points: np.ndarray, comm_range: float) -> float:
@@ -109,7 +110,6 @@ def test_shaping_is_zero_when_no_weight_is_set():
 
 
 def test_trainer_stores_the_shaped_reward_and_logs_the_paper_one(tmp_path, monkeypatch):
-    from test_trainer import TINY, compose_cfg
     from torchrl.data import TensorDictReplayBuffer
 
     from trainers.maddpg import train
@@ -122,8 +122,8 @@ def test_trainer_stores_the_shaped_reward_and_logs_the_paper_one(tmp_path, monke
         return original(self, data, *args, **kwargs)
 
     monkeypatch.setattr(TensorDictReplayBuffer, "extend", spy)
-    overrides = [*TINY, "algo.drop_boundary_episodes=false", "env.connectivity_penalty=0"]
-    cfg = compose_cfg("+experiment=nca", *overrides, "algo.shaping.distance=5.0")
+    overrides = [*MADDPG_TINY, "algo.drop_boundary_episodes=false", "env.connectivity_penalty=0"]
+    cfg = compose_cfg("maddpg", "+experiment=nca", *overrides, "algo.shaping.distance=5.0")
     train(cfg, tmp_path)
     rewards = torch.cat(stored).flatten()
     # eq. (6) with p* = 0 gives multiples of c* = 0.1; the shaped reward does not

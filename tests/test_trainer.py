@@ -3,47 +3,22 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf, open_dict
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY, VALUE_KEY
+from tests.tiny_runs import CONF, MADDPG_TINY, compose_cfg
 from trainers.maddpg import REPLAY_KEYS, train  # noqa: F401  (registers the schemas)
 from trainers.models import load_policy, make_actor, make_critic
-
-CONF = Path(__file__).resolve().parents[1] / "conf"
-TINY = [
-    "algo.n_envs=4",
-    "env.max_steps=10",
-    "algo.total_frames=80",
-    "algo.updates_per_batch=2",
-    "algo.batch_size=16",
-    "algo.buffer_size=1000",
-    "algo.hidden_units=16",
-    "algo.noise_annealing_frames=200",
-    "eval.episodes=4",
-    "eval.final_episodes=4",
-    "eval.every_frames=40",
-    "checkpoint.every_frames=40",
-    "logger=csv",
-    "logger.video=false",
-    "progress=false",
-]
-
-
-def compose_cfg(*overrides: str):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose("maddpg", overrides=list(overrides))
 
 
 @pytest.mark.parametrize("experiment,penalty", [("cca", -1.0), ("nca", 0.0)])
 def test_experiment_trains_end_to_end_and_writes_summary(tmp_path, experiment, penalty):
-    cfg = compose_cfg(f"+experiment={experiment}", *TINY)
+    cfg = compose_cfg("maddpg", f"+experiment={experiment}", *MADDPG_TINY)
     assert cfg.env.connectivity_penalty == penalty
     summary = train(cfg, tmp_path)
     on_disk = json.loads((tmp_path / "summary.json").read_text())
@@ -115,7 +90,11 @@ def test_actor_stays_fixed_during_the_warm_up_while_the_critic_learns():
     from trainers.maddpg import MADDPGLearner
 
     cfg = compose_cfg(
-        *TINY, "algo.actor_warmup_frames=100", "algo.batch_size=8", "algo.updates_per_batch=3"
+        "maddpg",
+        *MADDPG_TINY,
+        "algo.actor_warmup_frames=100",
+        "algo.batch_size=8",
+        "algo.updates_per_batch=3",
     )
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
     learner = MADDPGLearner(cfg, env)
@@ -138,6 +117,7 @@ def test_learner_reward_scales_eq_6_after_the_boundary_penalty():
     from trainers.reward import learner_reward
 
     cfg = compose_cfg(
+        "maddpg",
         "algo.reward_scale=0.1",
         "algo.boundary_penalty=-20",
         "algo.shaping.distance=0",
@@ -180,7 +160,7 @@ def test_critic_loss_decreases_on_a_fixed_batch():
 
 
 def test_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
-    cfg = compose_cfg("+experiment=cca", *TINY)
+    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY)
     full = train(cfg, tmp_path / "full")
     first_ckpt = sorted((tmp_path / "full" / "checkpoints").glob("checkpoint-*"))[0]
     assert first_ckpt.name.endswith("40")
@@ -199,7 +179,11 @@ def test_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
 def test_boundary_episodes_reach_the_buffer_only_when_kept(tmp_path, drop, monkeypatch):
     # a boundary barely larger than the workspace: exploring agents leave it often
     cfg = compose_cfg(
-        "+experiment=cca", *TINY, "env.boundary_size=10.5", f"algo.drop_boundary_episodes={drop}"
+        "maddpg",
+        "+experiment=cca",
+        *MADDPG_TINY,
+        "env.boundary_size=10.5",
+        f"algo.drop_boundary_episodes={drop}",
     )
     stored = []
     from torchrl.data import TensorDictReplayBuffer
@@ -223,7 +207,7 @@ def test_boundary_episodes_reach_the_buffer_only_when_kept(tmp_path, drop, monke
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in (CONF / "experiment").glob("*.yaml")))
 def test_every_experiment_composes(name):
-    cfg = compose_cfg(f"+experiment={name}")
+    cfg = compose_cfg("maddpg", f"+experiment={name}")
     assert cfg.experiment_name == name
     OmegaConf.to_container(cfg, resolve=True)
 
@@ -234,36 +218,36 @@ def test_every_experiment_composes(name):
 )
 def test_nca_sees_locally_with_the_action_interface_of_the_env(env_group, action_mode):
     overrides = ["+experiment=nca"] + ([f"env={env_group}"] if env_group else [])
-    cfg = compose_cfg(*overrides)
+    cfg = compose_cfg("maddpg", *overrides)
     assert cfg.env.connectivity_penalty == 0.0
     assert (cfg.env.observation, cfg.env.action_mode) == ("local", action_mode)
-    cca = compose_cfg("+experiment=cca")
+    cca = compose_cfg("maddpg", "+experiment=cca")
     assert (cca.env.observation, cca.env.action_mode) == ("team_local", "cartesian")
     assert cca.env.connectivity_penalty == -1.0
     # beside p* and the observation, the NCA task and interface are the CCA ones
-    nca = OmegaConf.to_container(compose_cfg("+experiment=nca").env)
+    nca = OmegaConf.to_container(compose_cfg("maddpg", "+experiment=nca").env)
     expected = {**OmegaConf.to_container(cca.env), "connectivity_penalty": 0.0}
     assert nca == {**expected, "observation": "local"}
 
 
 def test_the_maddpg_defaults_learn_from_the_task_alone():
     for experiment in ("cca", "nca"):
-        cfg = compose_cfg(f"+experiment={experiment}")
+        cfg = compose_cfg("maddpg", f"+experiment={experiment}")
         assert "team_target" not in cfg.env.observation and cfg.env.observation != "team_plan"
         assert cfg.algo.pretrain.teacher is None
-    warm = compose_cfg("+experiment=cca_warm")
+    warm = compose_cfg("maddpg", "+experiment=cca_warm")
     assert (warm.env.observation, warm.algo.pretrain.teacher) == ("team_plan", "team")
 
 
 def test_misspelt_override_fails_at_start():
     with pytest.raises(ConfigCompositionException):
-        compose_cfg("algo.batch_sizee=3")
+        compose_cfg("maddpg", "algo.batch_sizee=3")
     with pytest.raises(ConfigCompositionException):
-        compose_cfg("algo.batch_size=many")
+        compose_cfg("maddpg", "algo.batch_size=many")
 
 
 def test_bad_env_value_fails_with_the_parameter_name(tmp_path):
-    cfg = compose_cfg("+experiment=cca", *TINY, "env.comm_range=-1")
+    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY, "env.comm_range=-1")
     with pytest.raises(ValueError, match="comm_range"):
         train(cfg, tmp_path)
 
@@ -272,7 +256,9 @@ def test_bad_env_value_fails_with_the_parameter_name(tmp_path):
 def test_other_logger_backends_train(tmp_path, backend, monkeypatch):
     monkeypatch.setenv("WANDB_MODE", "offline")
     monkeypatch.setenv("WANDB_SILENT", "true")
-    cfg = compose_cfg("+experiment=nca", *TINY, f"logger={backend}", "logger.video=true")
+    cfg = compose_cfg(
+        "maddpg", "+experiment=nca", *MADDPG_TINY, f"logger={backend}", "logger.video=true"
+    )
     train(cfg, tmp_path)
     assert (tmp_path / "summary.json").is_file()
     assert list((tmp_path / "videos").glob("eval_*.gif"))
@@ -283,7 +269,9 @@ def test_other_logger_backends_train(tmp_path, backend, monkeypatch):
 def test_training_survives_batches_whose_every_episode_hits_the_boundary(tmp_path):
     # boundary = workspace: nearly every exploring episode leaves it within a few steps
     # polar actions: a fresh actor (a ~ 0) moves every agent d_max / 2 east each step
-    cfg = compose_cfg("+experiment=cca", *TINY, "env=paper", "env.boundary_size=10.0")
+    cfg = compose_cfg(
+        "maddpg", "+experiment=cca", *MADDPG_TINY, "env=paper", "env.boundary_size=10.0"
+    )
     summary = train(cfg, tmp_path)
     assert summary["frames"] == 80
     assert summary["boundary_hit_rate"] > 0.5
@@ -316,6 +304,7 @@ def test_one_agent_learns_to_cover_its_one_poi(tmp_path):
     """The task ladder's first rung (docs/maddpg.md): one agent that sees its one PoI learns,
     from the reward alone, to reach it and dwell until it is covered, within 4 batches."""
     cfg = compose_cfg(
+        "maddpg",
         "+experiment=nca",
         "env.n_agents=1",
         "env.n_pois=1",
@@ -340,7 +329,13 @@ def test_one_agent_learns_to_cover_its_one_poi(tmp_path):
 
 
 def test_maddpg_behind_the_connectivity_layer_stays_connected_in_training_and_test(tmp_path):
-    cfg = compose_cfg("+experiment=cca", *TINY, "+safety=connectivity", "env.agent_init=connected")
+    cfg = compose_cfg(
+        "maddpg",
+        "+experiment=cca",
+        *MADDPG_TINY,
+        "+safety=connectivity",
+        "env.agent_init=connected",
+    )
     summary = train(cfg, tmp_path)
     assert summary["safety"] == "connectivity"
     assert summary["connection_rate"]["mean"] == 1.0
