@@ -1,6 +1,7 @@
 """The trainers' Hydra configs composed in-process, and the smallest budgets the tests train on.
 
 Examples:
+    >>> import trainers.maddpg  # registers the config schemas
     >>> from tests.tiny_runs import MADDPG_TINY, compose_cfg
     >>> cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY)
     >>> cfg.algo.total_frames, cfg.env.max_steps
