@@ -38,6 +38,16 @@ class RangeCurriculumConfig:
 
 
 @dataclass
+class SelfImitationConfig:
+    """MAPPO's self-imitation of its own best transitions; conf/algo/mappo.yaml documents it."""
+
+    weight: float = MISSING
+    value_weight: float = MISSING
+    buffer_size: int = MISSING
+    steps: int = MISSING
+
+
+@dataclass
 class AlgoConfig:
     """What every algorithm has. The values live in YAML, each written once:
     conf/algo/shared.yaml for those all algorithms share, conf/algo/<algo>.yaml for the rest."""
@@ -117,6 +127,7 @@ class MAPPOConfig(AlgoConfig):
     scale_schedule: str = MISSING
     ratio: str = MISSING
     noise_correlation: float = MISSING
+    self_imitation: SelfImitationConfig = field(default_factory=SelfImitationConfig)
 
 
 @dataclass

@@ -37,15 +37,18 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn.distributions import AddStateIndependentNormalScale
-from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+from torchrl.data import LazyTensorStorage, RandomSampler, ReplayBuffer, SamplerWithoutReplacement
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
+from torchrl.objectives.value import GAE
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import (
     ACTION_KEY,
     DONE_KEY,
     LOG_PROB_KEY,
+    OBS_KEY,
     REWARD_KEY,
+    STATE_KEY,
     STATE_VALUE_KEY,
     TERMINATED_KEY,
 )
@@ -59,6 +62,7 @@ BATCH_KEYS = (*TRANSITION_KEYS, LOG_PROB_KEY)
 LR_SCHEDULES = ("constant", "linear")
 SCALE_SCHEDULES = ("learned", "linear", "exponential")
 RATIOS = ("agent", "team")
+RETURN_KEY = ("agents", "return")  # self-imitation's R: the lambda = 1 return of the learner
 
 register_configs()
 
@@ -129,9 +133,37 @@ class MAPPOLearner(Algorithm):
             batch_size=min(algo.minibatch_size, frames),
         )
         self.steps_per_epoch = max(frames // self.data.batch_size, 1)
+        self.value = value
+        self.imitated = self._self_imitation_buffer(algo.self_imitation, algo, env)
+
+    def _self_imitation_buffer(self, sil: DictConfig, algo: DictConfig, env) -> ReplayBuffer | None:
+        """The buffer of past transitions to imitate (None with ``self_imitation.weight`` 0),
+        and the lambda = 1 estimator of their returns (bootstrapped where an episode is cut)."""
+        for key, low in (("weight", 0), ("value_weight", 0), ("buffer_size", 1), ("steps", 0)):
+            if sil[key] < low:
+                raise ValueError(f"algo.self_imitation.{key}={sil[key]}; allowed: >= {low}.")
+        if sil.weight == 0:
+            return None
+        self.returns = GAE(gamma=algo.gamma, lmbda=1.0, value_network=self.value)
+        self.returns.set_keys(
+            advantage=("agents", "return_advantage"),
+            value_target=RETURN_KEY,
+            value=STATE_VALUE_KEY,
+            reward=REWARD_KEY,
+            done=DONE_KEY,
+            terminated=TERMINATED_KEY,
+        )
+        return ReplayBuffer(
+            storage=LazyTensorStorage(sil.buffer_size, device=env.device),
+            sampler=RandomSampler(),
+            batch_size=min(algo.minibatch_size, sil.buffer_size),
+        )
 
     def checkpoint_parts(self) -> dict:
-        return {"loss": self.loss, "optimizer": self.optimizer}
+        parts = {"loss": self.loss, "optimizer": self.optimizer}
+        if self.imitated is not None:
+            parts["self_imitation_buffer"] = self.imitated
+        return parts
 
     def parameter_groups(self) -> dict:
         return {"actor": self.actor_params, "value": self.value_params}
@@ -187,17 +219,47 @@ class MAPPOLearner(Algorithm):
                 totals += torch.stack([out[k].detach() for k in keys])
                 steps += 1
         totals /= steps
-        if algo.scale_schedule != "learned":
-            log_scale = math.log(self.exploration_scale(frames))
-            self.spread.state_independent_scale.data.fill_(log_scale)
         logs = {
             f"loss/{k.removeprefix('loss_')}": float(v) for k, v in zip(keys, totals, strict=True)
         }
+        if self.imitated is not None:
+            logs.update(self.imitate(data))
+            steps += algo.self_imitation.steps
+        if algo.scale_schedule != "learned":
+            log_scale = math.log(self.exploration_scale(frames))
+            self.spread.state_independent_scale.data.fill_(log_scale)
         scale = self.spread.state_independent_scale.detach().exp().clamp_min(algo.min_scale)
         logs["train/sigma"] = float(scale.mean())
         logs["updates"] = steps
         logs["train/lr"] = lr
         return logs
+
+    def imitate(self, data: TensorDictBase) -> dict:
+        """Self-imitation after the PPO epochs: the batch's transitions and their returns join
+        the buffer, then ``self_imitation.steps`` minibatch steps on ``weight * (-log pi(a|o)
+        (R - V)_+ + value_weight * 0.5 (R - V)_+^2)`` over it, with the current V (so only the
+        transitions whose return still beats the value count)."""
+        sil = self.algo.self_imitation
+        with torch.no_grad():
+            estimated = self.returns(data.select(*TRANSITION_KEYS))
+        self.imitated.extend(
+            estimated.select(OBS_KEY, ACTION_KEY, STATE_KEY, RETURN_KEY).reshape(-1)
+        )
+        loss_sum, active = 0.0, 0.0
+        for _ in range(sil.steps):
+            sample = self.imitated.sample()
+            gap = (sample[RETURN_KEY] - self.value(sample)[STATE_VALUE_KEY]).clamp_min(0)
+            log_prob = self.actor.get_dist(sample).log_prob(sample[ACTION_KEY])  # [B, N]
+            policy = -(log_prob * gap.detach().squeeze(-1)).mean()
+            loss = sil.weight * (policy + sil.value_weight * 0.5 * gap.square().mean())
+            self.optimiser_step(loss, [self.optimizer])
+            loss_sum += float(loss.detach())
+            active += float((gap > 0).float().mean())
+        steps = max(sil.steps, 1)
+        return {
+            "loss/self_imitation": loss_sum / steps,
+            "train/self_imitation_active": active / steps,
+        }
 
 
 def train(cfg: DictConfig, run_dir: Path) -> dict:

@@ -31,4 +31,10 @@ ratio: agent                   # PPO ratio: agent (each agent's own) | team (the
                                #   team's joint ratio, the same for every agent)
 noise_correlation: 0.0         # correlation of the agents' exploration noise in a team,
                                #   0 <= rho < 1 (> 0 needs ratio: team)
+self_imitation:                # SIL (Oh et al. 2018): the actor also imitates its past transitions
+                               #   whose return R (lambda = 1) beat the value: -log pi(a|o) (R - V)_+
+  weight: 0.0                  #   weight of that loss (0: off)
+  value_weight: 0.01           #   weight of its value loss 0.5 (R - V)_+^2
+  buffer_size: 245760          #   past transitions kept, oldest out first (4 batches of 512 envs)
+  steps: 15                    #   its minibatch steps after each batch's PPO epochs
 boundary_penalty: -100.0       # p*/(1-gamma) of CCA, kept under NCA too (derived, NCA's is 0)
