@@ -11,57 +11,23 @@ from tensordict.nn import TensorDictModule
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY, STEPS_KEY, VALUE_KEY
-from tests.tiny_runs import MADDPG_TINY, compose_cfg
-from trainers.maddpg import MADDPGLearner, RandomActions, critic_diagnostics
+from tests.tiny_runs import (
+    MADDPG_TINY,
+    ZeroActor,
+    compose_cfg,
+    small_learner,
+    zero_action_episode,
+)
+from trainers.maddpg import RandomActions, critic_diagnostics
 from trainers.models import make_critic
-
-
-def _learner(*overrides: str, n_agents: int = 2, learner=MADDPGLearner, n_envs: int = 1):
-    cfg = compose_cfg(
-        "maddpg",
-        "+experiment=nca",
-        f"env.n_agents={n_agents}",
-        "env.n_pois=3",
-        "env.n_nearest_pois=2",
-        "algo.hidden_units=8",
-        "algo.boundary_penalty=0",
-        "algo.shaping.distance=0",
-        "algo.shaping.coverage=0",
-        *overrides,
-    )
-    env = EffectiveCoverageEnv(n_envs=n_envs, seed=0, **dict(cfg.env))
-    return learner(cfg, env), env
-
-
-class _ZeroActor(torch.nn.Module):
-    def forward(self, td):
-        return td.set(ACTION_KEY, torch.zeros(*td.get(OBS_KEY).shape[:-1], 2))
-
-
-def _episode(env, rewards, terminated):
-    """One env's batch [1, T] of zero actions, with the given per-step rewards and
-    terminations written in (the step after a termination begins the next episode)."""
-    t_len, n = len(rewards), env.n_agents
-    batch = env.rollout(t_len, _ZeroActor(), break_when_any_done=False)
-    term = torch.tensor(terminated).view(1, t_len, 1)
-    done = term.clone()
-    done[:, -1] = True
-    nxt = batch.get("next")
-    nxt.set(("agents", "reward"), torch.tensor(rewards).view(1, t_len, 1, 1).expand(1, t_len, n, 1))
-    for key, value in (("terminated", term), ("done", done)):
-        nxt.set(key, value)
-        nxt.set(("agents", key), value.unsqueeze(-2).expand(1, t_len, n, 1))
-    nxt.set("boundary_hit", torch.zeros_like(term))
-    batch.set("done", torch.cat([torch.zeros(1, 1, 1, dtype=torch.bool), term[:, :-1]], 1))
-    return batch
 
 
 def test_n_step_targets_match_a_hand_computation_across_a_termination():
     gamma = 0.9
-    learner, env = _learner("algo.n_steps=3", f"algo.gamma={gamma}")
+    learner, env = small_learner("algo.n_steps=3", f"algo.gamma={gamma}")
     rewards = [1.0, 2.0, 4.0, 8.0, 16.0]
     terminated = [False, False, True, False, False]  # a 3-step episode, then a 2-step one
-    batch = _episode(env, rewards, terminated)
+    batch = zero_action_episode(env, rewards, terminated)
     data, keep = learner.process_batch(batch), learner.kept(batch)
     assert keep.all()
     r = data.get(("next", "agents", "reward"))[0, :, 0, 0]
@@ -91,8 +57,8 @@ def test_n_step_targets_match_a_hand_computation_across_a_termination():
 
 
 def test_one_step_stores_the_batch_unchanged():
-    learner, env = _learner("algo.n_steps=1")
-    batch = _episode(env, [1.0, 2.0, 3.0], [False, False, False])
+    learner, env = small_learner("algo.n_steps=1")
+    batch = zero_action_episode(env, [1.0, 2.0, 3.0], [False, False, False])
     data, _ = learner.process_batch(batch), learner.kept(batch)
     torch.testing.assert_close(
         data.get(("next", "agents", "reward")), batch.get(("next", "agents", "reward"))
@@ -129,9 +95,9 @@ def test_random_actions_cover_the_box_while_active_and_keep_their_state():
 
 
 def test_the_learner_explores_uniformly_for_the_first_random_frames():
-    learner, env = _learner("algo.random_frames=100")
+    learner, env = small_learner("algo.random_frames=100")
     assert learner.warmup.active
-    batch = _episode(env, [0.0] * 3, [False] * 3)
+    batch = zero_action_episode(env, [0.0] * 3, [False] * 3)
     learner.update(batch, None, frames=50)
     assert learner.warmup.active
     learner.update(batch, None, frames=100)
@@ -165,12 +131,12 @@ def test_diagnostics_read_a_critic_that_points_at_the_poi_and_one_that_is_biased
     )
     batch = env.rollout(10, break_when_any_done=False)
     reward = torch.full((8, 10, 2, 1), 0.5)
-    diag = critic_diagnostics(_ZeroActor(), _pull_critic(), batch, reward, 0.9, env.params)
+    diag = critic_diagnostics(ZeroActor(), _pull_critic(), batch, reward, 0.9, env.params)
     assert diag["diag/grad_cosine"] == pytest.approx(1.0, abs=1e-5)
     assert diag["diag/aim_cosine"] == 0.0  # a hovering actor aims nowhere
     assert diag["diag/saturation"] == 0.0 and diag["diag/action_norm"] == 0.0
     # a constant Q of 3 against Monte-Carlo returns of 0.5 sum_k 0.9^k (first half, t < 5)
-    biased = critic_diagnostics(_ZeroActor(), _pull_critic(3.0), batch, reward, 0.9, env.params)
+    biased = critic_diagnostics(ZeroActor(), _pull_critic(3.0), batch, reward, 0.9, env.params)
     mc = np.mean([0.5 * sum(0.9**k for k in range(10 - t)) for t in range(5)])
     assert biased["diag/mc_return"] == pytest.approx(mc, rel=1e-5)
     assert biased["diag/q_bias"] == pytest.approx(3.0 - mc, rel=1e-5)
@@ -178,7 +144,7 @@ def test_diagnostics_read_a_critic_that_points_at_the_poi_and_one_that_is_biased
 
 def test_n_steps_below_one_fails_naming_the_key():
     with pytest.raises(ValueError, match="n_steps"):
-        _learner("algo.n_steps=0")
+        small_learner("algo.n_steps=0")
 
 
 @pytest.mark.parametrize("critic_input", ["agent_sum", "agent_sum_joint"])
@@ -208,13 +174,13 @@ def test_additive_critic_ignores_the_agents_order(critic_input):
     ],
 )
 def test_auto_critic_adds_the_joint_term_under_a_connectivity_penalty(overrides, joint):
-    critic = _learner(*overrides)[0].critic
+    critic = small_learner(*overrides)[0].critic
     assert (critic.module.joint is not None) == joint
 
 
 def test_unknown_critic_input_fails_naming_the_key():
     with pytest.raises(ValueError, match=r"algo.critic_input='joint' is not one of"):
-        _learner("algo.critic_input=joint")
+        small_learner("algo.critic_input=joint")
 
 
 def test_additive_critic_gives_each_agent_the_gradient_of_its_own_term():
@@ -267,30 +233,30 @@ def test_unknown_algo_loss_or_delay_fails_naming_the_key():
     with pytest.raises(ConfigCompositionException, match="algo"):
         compose_cfg("maddpg", "algo=maddpgg")
     with pytest.raises(ValueError, match=r"algo.loss='ppo' is not one of \('ddpg', 'td3', 'sac'\)"):
-        _learner("algo.loss=ppo")
+        small_learner("algo.loss=ppo")
     with pytest.raises(ValueError, match="algo.loss='sac' is trained by trainers.masac"):
-        _learner("algo.loss=sac")  # MADDPGLearner itself; train() builds MASACLearner
+        small_learner("algo.loss=sac")  # MADDPGLearner itself; train() builds MASACLearner
     with pytest.raises(ValueError, match="algo.policy_delay"):
-        _learner("algo.policy_delay=0")
+        small_learner("algo.policy_delay=0")
     with pytest.raises(ValueError, match="algo.loss=td3"):
-        _learner("algo=matd3", "algo.critic_input=state")
+        small_learner("algo=matd3", "algo.critic_input=state")
 
 
 def test_unknown_noise_type_or_theta_fails_naming_the_key():
     with pytest.raises(
         ValueError, match=r"algo.noise_type='pink' is not one of \('gaussian', 'ou'\)"
     ):
-        _learner("algo.noise_type=pink")
+        small_learner("algo.noise_type=pink")
     with pytest.raises(ValueError, match="algo.noise_theta=0.0 must lie in"):
-        _learner("algo.noise_type=ou", "algo.noise_theta=0.0")
+        small_learner("algo.noise_type=ou", "algo.noise_theta=0.0")
     with pytest.raises(ValueError, match="algo.noise_annealing_frames=0 must be >= 1"):
-        _learner("algo.noise_annealing_frames=0")
+        small_learner("algo.noise_annealing_frames=0")
 
 
 @pytest.mark.parametrize("noise_type", ["gaussian", "ou"])
 def test_noise_anneals_linearly_in_frames_one_batch_at_a_time(noise_type):
     # 4 envs x 10 steps = 40 frames a batch; 0.8 -> 0.1 over 100 frames: 0.8 - 0.7 * 40k / 100
-    learner, _ = _learner(
+    learner, _ = small_learner(
         f"algo.noise_type={noise_type}",
         "algo.n_envs=4",
         "env.max_steps=10",
@@ -311,7 +277,7 @@ def test_ou_noise_is_correlated_in_time_and_restarts_in_each_episode():
 
     torch.manual_seed(0)
     sigma, theta, n_envs, steps = 0.05, 0.2, 400, 40
-    learner, base = _learner(
+    learner, base = small_learner(
         "algo.noise_type=ou",
         f"algo.noise_theta={theta}",
         f"algo.noise_sigma_init={sigma}",

@@ -13,9 +13,7 @@ from torchrl.modules.distributions.utils import rsample_and_log_prob
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY, VALUE_KEY
-from tests.test_maddpg_parts import _episode
-from tests.test_maddpg_parts import _learner as _maddpg_learner
-from tests.tiny_runs import MADDPG_TINY, compose_cfg
+from tests.tiny_runs import MADDPG_TINY, compose_cfg, small_learner, zero_action_episode
 from trainers.evaluate import evaluate
 from trainers.maddpg import learner_class, train
 from trainers.masac import MASACLearner
@@ -61,11 +59,11 @@ def test_a_tiny_masac_run_writes_a_policy_that_acts_deterministically_in_the_box
 
 
 def _learner(*overrides: str):
-    return _maddpg_learner(*overrides, learner=MASACLearner)
+    return small_learner(*overrides, learner=MASACLearner)
 
 
 def _sample(learner, env, steps: int = 6):
-    batch = _episode(env, [1.0] * steps, [False] * steps)
+    batch = zero_action_episode(env, [1.0] * steps, [False] * steps)
     return learner.process_batch(batch).reshape(-1), batch
 
 

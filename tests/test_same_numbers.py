@@ -22,11 +22,10 @@ from omegaconf import OmegaConf
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import make_controller, with_connectivity
 from effcov.evaluation import evaluate_policy, summarize
-from tests.tiny_runs import TINY_RUN, compose_cfg
+from tests.tiny_runs import QUIET_RUN, compose_cfg
 
 RECORD = Path(__file__).with_name("data") / "fingerprints.json"
 TIMINGS = ("_time_s", "_per_s")
-TINY = [*TINY_RUN, "logger=none"]
 TRAINERS = {
     "maddpg_cca": (
         "maddpg",
@@ -81,7 +80,7 @@ def _training_fingerprint(trainer: str, overrides: list[str], run_dir: Path) -> 
     module = __import__(f"trainers.{trainer}", fromlist=["train"])
     from trainers.models import ACTION_KEY, load_policy
 
-    cfg = compose_cfg(trainer, *TINY, *overrides)
+    cfg = compose_cfg(trainer, *QUIET_RUN, *overrides)
     summary = module.train(cfg, run_dir)
     env = EffectiveCoverageEnv(n_envs=3, seed=7, **OmegaConf.to_container(cfg.env))
     policy = load_policy(run_dir / "policy.pt", env)

@@ -9,7 +9,7 @@ import torch
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY
-from tests.tiny_runs import TINY_RUN, compose_cfg
+from tests.tiny_runs import QUIET_RUN, compose_cfg
 from trainers.evaluate import evaluate
 from trainers.maddpg import train as train_maddpg
 from trainers.mappo import train as train_mappo
@@ -22,9 +22,6 @@ from trainers.set_models import (
     agent_columns,
     own_width,
 )
-
-TINY = [*TINY_RUN, "logger=none"]
-
 
 K = 2  # n_nearest_pois of these tests
 OWN = own_width(K)
@@ -97,7 +94,7 @@ def test_a_set_policy_saved_at_n4_acts_at_n6_and_m40(tmp_path):
         "maddpg",
         "+experiment=cca",
         "model=set",
-        *TINY,
+        *QUIET_RUN,
         "algo.updates_per_batch=2",
         "algo.batch_size=16",
     )
@@ -137,7 +134,7 @@ def test_mappo_trains_a_set_policy(tmp_path, value):
         "+experiment=cca",
         "model=set",
         *value,
-        *TINY,
+        *QUIET_RUN,
         "algo.epochs=1",
         "algo.minibatch_size=20",
         "algo.critic_hidden_units=16",
@@ -152,7 +149,7 @@ def test_model_set_without_the_entities_observation_fails_naming_it():
         make_actor(env, 8, 1, True, architecture="set")
     with pytest.raises(ValueError, match="model.architecture"):
         make_actor(env, 8, 1, True, architecture="graph")
-    cfg = compose_cfg("mappo", "+experiment=cca", "model=set", "model.critic=set", *TINY)
+    cfg = compose_cfg("mappo", "+experiment=cca", "model=set", "model.critic=set", *QUIET_RUN)
     with pytest.raises(ValueError, match="algo.critic_input=observations"):
         train_mappo(cfg, Path("/nonexistent/never-written"))
 
