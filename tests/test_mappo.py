@@ -14,10 +14,18 @@ from torchrl.modules import TanhNormal
 
 from effcov import EffectiveCoverageEnv
 from effcov.evaluation import evaluate_policy, summarize
-from effcov.keys import ACTION_KEY, LOG_PROB_KEY, OBS_KEY, STATE_VALUE_KEY
+from effcov.keys import (
+    ACTION_KEY,
+    DONE_KEY,
+    LOG_PROB_KEY,
+    OBS_KEY,
+    REWARD_KEY,
+    STATE_VALUE_KEY,
+    TERMINATED_KEY,
+)
 from tests.tiny_runs import CONF, MAPPO_TINY, compose_cfg
 from trainers.loop import collection_env
-from trainers.mappo import MAPPOLearner, train
+from trainers.mappo import RETURN_KEY, MAPPOLearner, train
 from trainers.models import (
     TeamTanhNormal,
     load_policy,
@@ -50,6 +58,7 @@ def test_mappo_trains_end_to_end_and_writes_what_maddpg_writes(tmp_path, experim
         [],
         ["algo.range_curriculum.start=3", "algo.range_curriculum.share=1"],
         ["algo.ratio=team", "algo.noise_correlation=0.9"],
+        ["algo.self_imitation.weight=1", "algo.self_imitation.buffer_size=60"],
     ],
 )
 def test_mappo_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path, extra):
@@ -520,3 +529,73 @@ def test_mappo_with_an_agent_value_and_the_unreachable_penalty_trains(tmp_path):
     )
     summary = train(cfg, tmp_path)
     assert summary["frames"] == 80 and (tmp_path / "policy.pt").is_file()
+
+
+def _sil_learner(*overrides: str) -> tuple[MAPPOLearner, EffectiveCoverageEnv]:
+    cfg = compose_cfg(
+        "mappo", "+experiment=cca", *MAPPO_TINY, "algo.self_imitation.weight=1", *overrides
+    )
+    env = EffectiveCoverageEnv(n_envs=4, seed=0, **cfg.env)
+    return MAPPOLearner(cfg, env), env
+
+
+def _constant_value(learner: MAPPOLearner, value: float) -> None:
+    with torch.no_grad():
+        params = list(learner.value.named_parameters())
+        for _, p in params:
+            p.zero_()
+        [p for name, p in params if "bias" in name][-1].fill_(value)
+
+
+@pytest.mark.parametrize("terminated", [True, False])
+def test_self_imitation_returns_are_the_discounted_rewards_bootstrapped_where_cut(terminated):
+    learner, env = _sil_learner("algo.gamma=0.5")
+    _constant_value(learner, 2.0)
+    n, obs = env.params.n_agents, env.observation_spec[OBS_KEY].shape[-1]
+    state = env.observation_spec["state"].shape[-1]
+    rewards = torch.tensor([1.0, -1.0, 4.0])
+    done = torch.tensor([False, False, True])
+    step = {OBS_KEY: torch.zeros(1, 3, n, obs), "state": torch.zeros(1, 3, state)}
+    flags = done.view(1, 3, 1, 1).expand(1, 3, n, 1)
+    td = TensorDict(
+        {
+            **step,
+            ACTION_KEY: torch.zeros(1, 3, n, 2),
+            "next": {
+                **step,
+                REWARD_KEY: rewards.view(1, 3, 1, 1).expand(1, 3, n, 1).clone(),
+                DONE_KEY: flags.clone(),
+                TERMINATED_KEY: flags.clone() & terminated,
+            },
+        },
+        [1, 3],
+    )
+    returns = learner.returns(td)[RETURN_KEY][0, :, 0, 0]
+    tail = 0.0 if terminated else 2.0  # V = 2 after the cut, 0 after a termination
+    expected = [1 - 0.5 * 1 + 0.25 * 4 + 0.125 * tail, -1 + 0.5 * 4 + 0.25 * tail, 4 + 0.5 * tail]
+    assert returns.tolist() == pytest.approx(expected)
+
+
+def test_self_imitation_raises_the_log_prob_of_actions_whose_return_beats_the_value():
+    learner, env = _sil_learner("algo.self_imitation.steps=20", "algo.self_imitation.buffer_size=8")
+    _constant_value(learner, 0.0)
+    td = env.reset()
+    good = torch.tensor([0.6, -0.4]).expand(4, env.params.n_agents, 2).clone()
+    sample = td.select(OBS_KEY, "state").set(ACTION_KEY, good)
+    before = learner.actor.get_dist(sample).log_prob(good).mean()
+    learner.imitated.extend(sample.set(RETURN_KEY, torch.ones(4, env.params.n_agents, 1)))
+    data = sample.unsqueeze(1).set("next", sample.unsqueeze(1).clone())
+    data.set(("next", *REWARD_KEY), torch.full((4, 1, env.params.n_agents, 1), -1.0))
+    data.set(("next", *DONE_KEY), torch.ones(4, 1, env.params.n_agents, 1, dtype=torch.bool))
+    data.set(("next", *TERMINATED_KEY), torch.ones(4, 1, env.params.n_agents, 1, dtype=torch.bool))
+    logs = learner.imitate(data)  # the batch's returns (-1) never beat V = 0: weight 0
+    assert len(learner.imitated) == 8
+    assert 0.0 < logs["train/self_imitation_active"] <= 0.5 + 1e-6
+    after = learner.actor.get_dist(sample).log_prob(good).mean()
+    assert after > before + 1.0
+
+
+@pytest.mark.parametrize("key,value", [("weight", -1.0), ("buffer_size", 0), ("steps", -2)])
+def test_a_bad_self_imitation_setting_is_named(key, value):
+    with pytest.raises(ValueError, match=rf"algo.self_imitation.{key}={value}; allowed: >= "):
+        _sil_learner(f"algo.self_imitation.{key}={value}")

@@ -21,7 +21,9 @@ spread sigma is learned (floored at ``min_scale``) or, with ``scale_schedule: li
 as a function of the frames alone, set after each update for the next batch. With
 ``ratio: team`` every agent's PPO ratio is the N-th root of the team's joint ratio, and
 ``noise_correlation`` correlates the agents' exploration noise within a team
-(:class:`~trainers.models.TeamTanhNormal`). Episodes
+(:class:`~trainers.models.TeamTanhNormal`). With ``self_imitation.weight`` > 0 the
+actor also imitates its own past transitions whose return beats the value (:meth:`imitate`,
+docs/design.md "Self-imitation"). Episodes
 ending at the virtual boundary are kept as terminal transitions (on-policy data cannot be
 dropped without biasing the gradient).
 """
