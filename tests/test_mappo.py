@@ -32,7 +32,12 @@ from trainers.models import (
     make_stochastic_actor,
     make_team_value,
 )
-from trainers.reward import learner_reward, repair_distance, shaped_reward
+from trainers.reward import (
+    learner_reward,
+    marginal_coverage_credit,
+    repair_distance,
+    shaped_reward,
+)
 
 
 @pytest.mark.parametrize("experiment,penalty", [("cca", -1.0), ("nca", 0.0)])
@@ -367,7 +372,9 @@ def test_repair_penalty_needs_the_layer_and_trains_behind_it(tmp_path):
     assert summary["safety"] == "connectivity"
 
 
-def ramp_algo(shaping_connectivity: float, unreachable_penalty: float = 0.0) -> DictConfig:
+def ramp_algo(
+    shaping_connectivity: float, unreachable_penalty: float = 0.0, coverage_credit: float = 0.0
+) -> DictConfig:
     """The ``algo`` keys ``learner_reward`` reads: a 500-frame connectivity ramp of 1000 frames,
     a reward scale of 0.1 and no other term."""
     return OmegaConf.create(
@@ -378,6 +385,7 @@ def ramp_algo(shaping_connectivity: float, unreachable_penalty: float = 0.0) -> 
             "incomplete_penalty": 0.0,
             "repair_penalty": 0.0,
             "unreachable_penalty": unreachable_penalty,
+            "coverage_credit": coverage_credit,
             "reward_scale": 0.1,
             "connectivity_ramp": 0.5,
             "total_frames": 1000,
@@ -447,6 +455,56 @@ def test_the_unreachable_penalty_charges_the_agents_cut_off_and_ramps_with_p_sta
     batch["next", "connected"] = torch.tensor([[True]])
     batch["next", "agents", "reward"] = torch.full((1, 4, 1), 0.5)  # connected: nobody charged
     torch.testing.assert_close(learner_reward(batch, params, algo), torch.full((1, 4, 1), 0.05))
+
+
+def _useful_coverage(positions, pois, coverage, params, without=None) -> float:
+    """The team's coverage in PoIs (each PoI's increment capped at its need, over E*), by
+    eq. (1) agent by agent and PoI by PoI, leaving out agent ``without``."""
+    r2, e_star = params.sensing_radius**2, params.desired_coverage
+    total = 0.0
+    for j, poi in enumerate(pois):
+        sensed = sum(
+            params.peak_sensing / r2**2 * max(r2 - float(np.sum((x - poi) ** 2)), 0.0) ** 2
+            for i, x in enumerate(positions)
+            if i != without
+        )
+        total += min(sensed * params.dt, max(e_star - coverage[j], 0.0)) / e_star
+    return total
+
+
+def test_the_coverage_credit_is_each_agents_marginal_coverage_less_the_teams_mean():
+    params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=4, n_pois=6).params
+    gen = np.random.default_rng(0)
+    pois = gen.uniform(0, 3, (6, 2))
+    before = gen.uniform(0, 3, (4, 2))
+    after = pois[[0, 0, 0, 2]] + gen.normal(0, 0.2, (4, 2))  # three near PoI 0, one near 2
+    coverage = np.array([3.5, 0.0, 1.0, 4.0, 0.0, 2.0])
+    batch = TensorDict(
+        {
+            "agents": {"position": torch.tensor(before[None], dtype=torch.float32)},
+            "pois": {"coverage": torch.tensor(coverage[None], dtype=torch.float32)},
+            "next": {
+                "agents": {"position": torch.tensor(after[None], dtype=torch.float32)},
+                "pois": {"position": torch.tensor(pois[None], dtype=torch.float32)},
+                "connected": torch.tensor([[True]]),
+            },
+        },
+        [1],
+    )
+    batch["next", "agents", "reward"] = torch.full((1, 4, 1), 0.5)
+    team = _useful_coverage(after, pois, coverage, params)
+    marginal = np.array(
+        [team - _useful_coverage(after, pois, coverage, params, without=i) for i in range(4)]
+    )
+    expected = marginal - marginal.mean()
+    credit = marginal_coverage_credit(batch, params).flatten().numpy()
+    np.testing.assert_allclose(credit, expected, atol=1e-5)
+    assert abs(credit.sum()) < 1e-5 and credit[3] > 0 > credit[0]  # the lone agent is credited
+    algo = ramp_algo(shaping_connectivity=0.0, coverage_credit=2.0)
+    torch.testing.assert_close(
+        learner_reward(batch, params, algo).flatten(),
+        0.1 * (0.5 + 2.0 * torch.tensor(expected, dtype=torch.float32)),
+    )
 
 
 def test_a_connectivity_ramp_outside_0_1_is_named_and_one_inside_trains(tmp_path):

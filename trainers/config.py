@@ -65,6 +65,7 @@ class AlgoConfig:
     incomplete_penalty: float = MISSING
     repair_penalty: float = MISSING
     unreachable_penalty: float = MISSING
+    coverage_credit: float = MISSING
     connectivity_ramp: float = MISSING
     range_curriculum: RangeCurriculumConfig = field(default_factory=RangeCurriculumConfig)
     shaping: ShapingWeights = field(default_factory=ShapingWeights)

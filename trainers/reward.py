@@ -4,8 +4,8 @@ The env's reward (eq. 6) is what every run logs and reports. A learner may see m
 (``algo`` settings, conf/algo/shared.yaml): potential-based shaping (:mod:`effcov.shaping`,
 which leaves the optimal policy unchanged), a penalty at an exit through the virtual boundary,
 a penalty per step with a PoI still under-covered, a penalty on the connectivity layer's
-repairs (a learner behind the layer), a penalty on each agent cut off from teammates and a
-scale.
+repairs (a learner behind the layer), a penalty on each agent cut off from teammates, a
+credit to each agent for the coverage only it gave, and a scale.
 """
 
 from __future__ import annotations
@@ -16,8 +16,14 @@ from tensordict import TensorDictBase
 
 from effcov.actions import action_to_displacement
 from effcov.controllers import ConnectivityFilter
-from effcov.geometry import adjacency, component_sizes
-from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, REWARD_KEY
+from effcov.geometry import adjacency, component_sizes, pairwise_sq_distances, sensing_quality
+from effcov.keys import (
+    ACTION_KEY,
+    AGENT_POSITION_KEY,
+    COVERAGE_KEY,
+    POI_POSITION_KEY,
+    REWARD_KEY,
+)
 from effcov.params import TaskParams
 from effcov.shaping import ShapingWeights, shaping_term
 from trainers.curriculum import schedule_progress
@@ -64,7 +70,8 @@ def learner_reward(
     """The reward the learner sees [*B, N, 1], by ``algo``'s ``shaping``, ``boundary_penalty``,
     ``incomplete_penalty``, ``repair_penalty``, ``unreachable_penalty``, ``connectivity_ramp``
     (for a batch collected after ``frames`` frames: :func:`connectivity_ramp`) and
-    ``reward_scale`` (:func:`shaped_reward`). The logged and reported reward stays eq. (6)."""
+    ``coverage_credit`` and ``reward_scale`` (:func:`shaped_reward`). The logged and reported
+    reward stays eq. (6)."""
     share = connectivity_ramp(algo, frames)
     weights = OmegaConf.to_container(algo.shaping)
     weights["connectivity"] *= share
@@ -78,6 +85,7 @@ def learner_reward(
         repair_penalty=algo.repair_penalty,
         unreachable_penalty=share * algo.unreachable_penalty,
         connectivity_offset=(share - 1.0) * params.connectivity_penalty,
+        coverage_credit=algo.coverage_credit,
     )
     return algo.reward_scale * reward
 
@@ -92,6 +100,7 @@ def shaped_reward(
     repair_penalty: float = 0.0,
     unreachable_penalty: float = 0.0,
     connectivity_offset: float = 0.0,
+    coverage_credit: float = 0.0,
 ) -> torch.Tensor:
     """Eq. (6) [*B, N, 1], plus the potential-based shaping term of ``weights``
     (:mod:`effcov.shaping`), plus ``boundary_penalty`` at a step that leaves the virtual
@@ -106,6 +115,8 @@ def shaped_reward(
     every step: for a learner behind the connectivity layer, the cost of leaning on it.
     ``unreachable_penalty`` times :func:`unreachable_share` is added to each agent's reward at
     every step: the agents that part from the team are charged, not the whole team.
+    ``coverage_credit`` times :func:`marginal_coverage_credit` is added to each agent's reward:
+    the team's sum is unchanged, each agent's share follows the coverage only it gave.
     ``connectivity_offset`` is added at every step that ends disconnected (a learner's p* other
     than the env's: :func:`connectivity_ramp`)."""
     reward = batch.get(("next", *REWARD_KEY))
@@ -122,10 +133,53 @@ def shaped_reward(
         reward = reward + repair_penalty * repair_distance(batch, params)
     if unreachable_penalty:
         reward = reward + unreachable_penalty * unreachable_share(batch, params)
+    if coverage_credit:
+        reward = reward + coverage_credit * marginal_coverage_credit(batch, params)
     if connectivity_offset:
         apart = ~batch.get(("next", "connected"))  # [*B, 1]
         reward = reward + connectivity_offset * apart.to(reward.dtype).unsqueeze(-2)
     return reward
+
+
+def marginal_coverage_credit(batch: TensorDictBase, params: TaskParams) -> torch.Tensor:
+    """Each agent's marginal useful coverage in the step, minus the team's mean [*B, N, 1].
+
+    Agent i's marginal coverage is what the team's useful coverage (each PoI's increment,
+    capped at what it still needed, in units of its E*) loses without agent i's sensing in
+    the step (eq. 1 at the env's substeps): 0 for an agent on a PoI its teammates complete
+    anyway, its whole increment on a PoI only it covers (a difference reward). Minus the mean
+    over the team, the credits sum to 0: they move the reward between agents, not its total.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from effcov.params import TaskParams
+        >>> params = TaskParams(n_agents=3, n_pois=2)  # E* = 4, M_p dt = 1 on a PoI
+        >>> # agents 0 and 1 sit on PoI 0, which needs 1 more; agent 2 on PoI 1, which needs 4
+        >>> xy = torch.tensor([[[1.0, 1.0], [1.0, 1.0], [5.0, 5.0]]])
+        >>> pois = {"position": torch.tensor([[[1.0, 1.0], [5.0, 5.0]]]),
+        ...         "coverage": torch.tensor([[3.0, 0.0]])}
+        >>> batch = TensorDict({"agents": {"position": xy}, "pois": pois,
+        ...     "next": {"agents": {"position": xy}, "pois": pois}}, batch_size=[1])
+        >>> # marginal coverage 0, 0 and 1/4 of a PoI; the mean 1/12 taken off each
+        >>> [round(v, 4) for v in marginal_coverage_credit(batch, params).flatten().tolist()]
+        [-0.0833, -0.0833, 0.1667]
+    """
+    before = batch.get(AGENT_POSITION_KEY)  # [*B, N, 2]
+    after = batch.get(("next", *AGENT_POSITION_KEY))
+    pois = batch.get(("next", *POI_POSITION_KEY))  # where the agents sense them
+    k = params.coverage_substeps
+    fractions = torch.arange(1, k + 1, dtype=before.dtype, device=before.device) / k
+    path = before.unsqueeze(-2) + fractions.unsqueeze(-1) * (after - before).unsqueeze(-2)
+    sq = pairwise_sq_distances(path.flatten(-3, -2), pois)  # [*B, N K, M]
+    sensed = sensing_quality(sq, params.sensing_radius, params.peak_sensing)
+    sensed = sensed.unflatten(-2, (before.shape[-2], k)).sum(-2) * (params.dt / k)  # [*B, N, M]
+    desired = torch.tensor(params.desired_coverage_list, dtype=sensed.dtype, device=sensed.device)
+    needed = (desired - batch.get(COVERAGE_KEY)).clamp_min(0.0).unsqueeze(-2)  # [*B, 1, M]
+    total = sensed.sum(-2, keepdim=True)
+    lost = total.minimum(needed) - (total - sensed).minimum(needed)  # [*B, N, M]
+    marginal = (lost / desired).sum(-1)  # [*B, N], in PoIs
+    return (marginal - marginal.mean(-1, keepdim=True)).unsqueeze(-1)
 
 
 def unreachable_share(batch: TensorDictBase, params: TaskParams) -> torch.Tensor:

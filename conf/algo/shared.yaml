@@ -12,6 +12,9 @@ repair_penalty: 0.0            # with +safety=connectivity: added to the learner
 unreachable_penalty: 0.0       # added to each agent's learner reward times the share of its
                                #   teammates it has no path to (< 0 charges the agents that part
                                #   from the team, not the whole team; not eq. 6)
+coverage_credit: 0.0           # added to each agent's learner reward times its marginal useful
+                               #   coverage in PoIs (what the team loses without its sensing) less
+                               #   the team's mean (sums to 0 over the team; not eq. 6)
 connectivity_ramp: 0.0         # share of total_frames over which the learner's p*,
                                #   shaping.connectivity and unreachable_penalty grow from 0 (a
                                #   curriculum: cover first, then stay connected; 0: full at once)
