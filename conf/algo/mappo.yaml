@@ -32,7 +32,8 @@ ratio: agent                   # PPO ratio: agent (each agent's own) | team (the
 noise_correlation: 0.0         # correlation of the agents' exploration noise in a team,
                                #   0 <= rho < 1 (> 0 needs ratio: team)
 self_imitation:                # SIL (Oh et al. 2018): the actor also imitates its past transitions
-                               #   whose return R (lambda = 1) beat the value: -log pi(a|o) (R - V)_+
+                               #   whose return R (lambda = 1) beats the value V:
+                               #   a loss of -log pi(a|o) (R - V)_+
   weight: 0.0                  #   weight of that loss (0: off)
   value_weight: 0.01           #   weight of its value loss 0.5 (R - V)_+^2
   buffer_size: 245760          #   past transitions kept, oldest out first (4 batches of 512 envs)
