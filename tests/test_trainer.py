@@ -14,6 +14,7 @@ from effcov.keys import ACTION_KEY, OBS_KEY, VALUE_KEY
 from tests.tiny_runs import CONF, MADDPG_TINY, compose_cfg
 from trainers.maddpg import REPLAY_KEYS, train  # noqa: F401  (registers the schemas)
 from trainers.models import load_policy, make_actor, make_critic
+from trainers.reward import learner_reward
 
 
 @pytest.mark.parametrize("experiment,penalty", [("cca", -1.0), ("nca", 0.0)])
@@ -38,6 +39,20 @@ def test_experiment_trains_end_to_end_and_writes_summary(tmp_path, experiment, p
 
 def _tiny_env(**kw):
     return EffectiveCoverageEnv(n_envs=3, seed=0, observation="local", **kw)
+
+
+@pytest.mark.parametrize("algo", ["maddpg", "matd3", "masac"])
+def test_the_coverage_credit_trains_and_moves_reward_between_agents_only(tmp_path, algo):
+    overrides = ("+experiment=cca", f"algo={algo}", *MADDPG_TINY)
+    credited = compose_cfg("maddpg", *overrides, "algo.coverage_credit=2")
+    assert train(credited, tmp_path)["updates"] == 4
+    env = EffectiveCoverageEnv(n_envs=64, seed=0, **OmegaConf.to_container(credited.env))
+    batch = env.rollout(10, break_when_any_done=False)  # random actions
+    plain = compose_cfg("maddpg", *overrides)
+    with_credit = learner_reward(batch, env.params, credited.algo)
+    without = learner_reward(batch, env.params, plain.algo)
+    torch.testing.assert_close(with_credit.sum(-2), without.sum(-2))  # the team's sum kept
+    assert (with_credit - without).abs().max() > 1e-3  # some agents sensed what others did not
 
 
 @pytest.mark.parametrize("share", [False, True])
