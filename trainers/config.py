@@ -39,7 +39,8 @@ class RangeCurriculumConfig:
 
 @dataclass
 class SelfImitationConfig:
-    """MAPPO's self-imitation of its own best transitions; conf/algo/mappo.yaml documents it."""
+    """MAPPO's self-imitation of its past transitions whose return beat the value;
+    conf/algo/mappo.yaml documents it."""
 
     weight: float = MISSING
     value_weight: float = MISSING

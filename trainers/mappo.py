@@ -136,18 +136,22 @@ class MAPPOLearner(Algorithm):
         )
         self.steps_per_epoch = max(frames // self.data.batch_size, 1)
         self.value = value
-        self.imitated = self._self_imitation_buffer(algo.self_imitation, algo, env)
+        self.imitated, self.returns = self._self_imitation_parts(algo, env)
 
-    def _self_imitation_buffer(self, sil: DictConfig, algo: DictConfig, env) -> ReplayBuffer | None:
-        """The buffer of past transitions to imitate (None with ``self_imitation.weight`` 0),
-        and the lambda = 1 estimator of their returns (bootstrapped where an episode is cut)."""
+    def _self_imitation_parts(
+        self, algo: DictConfig, env
+    ) -> tuple[ReplayBuffer | None, GAE | None]:
+        """The buffer of past transitions to imitate and the lambda = 1 estimator of their
+        returns (bootstrapped where an episode is cut); ``(None, None)`` with
+        ``self_imitation.weight`` 0."""
+        sil = algo.self_imitation
         for key, low in (("weight", 0), ("value_weight", 0), ("buffer_size", 1), ("steps", 0)):
             if sil[key] < low:
                 raise ValueError(f"algo.self_imitation.{key}={sil[key]}; allowed: >= {low}.")
         if sil.weight == 0:
-            return None
-        self.returns = GAE(gamma=algo.gamma, lmbda=1.0, value_network=self.value)
-        self.returns.set_keys(
+            return None, None
+        returns = GAE(gamma=algo.gamma, lmbda=1.0, value_network=self.value)
+        returns.set_keys(
             advantage=("agents", "return_advantage"),
             value_target=RETURN_KEY,
             value=STATE_VALUE_KEY,
@@ -155,11 +159,12 @@ class MAPPOLearner(Algorithm):
             done=DONE_KEY,
             terminated=TERMINATED_KEY,
         )
-        return ReplayBuffer(
+        buffer = ReplayBuffer(
             storage=LazyTensorStorage(sil.buffer_size, device=env.device),
             sampler=RandomSampler(),
             batch_size=min(algo.minibatch_size, sil.buffer_size),
         )
+        return buffer, returns
 
     def checkpoint_parts(self) -> dict:
         parts = {"loss": self.loss, "optimizer": self.optimizer}
