@@ -54,9 +54,10 @@ from trainers.set_models import (
     check_entities,
 )
 
-ARCHITECTURES = ("mlp", "set")
-"""``model.architecture``: flat MLPs on the whole observation, or entity (set) networks
-(:mod:`trainers.set_models`) whose weights run on any N and M."""
+ARCHITECTURES = ("mlp", "set", "teammates")
+"""``model.architecture``: flat MLPs on the whole observation, entity (set) networks
+(:mod:`trainers.set_models`) whose weights run on any N and M, or flat MLP actors that read
+every teammate's observation too (:class:`TeammateView`)."""
 
 
 CRITICS = ("flat", "set")
@@ -153,10 +154,13 @@ def _actor_net(
     _check_architecture(architecture)
     if architecture == "set":
         return _set_network(env, SetActorNet, hidden_units, depth, offset_scale, outputs=outputs)
+    n_agents = env.params.n_agents
+    width = env.observation_spec[OBS_KEY].shape[-1]
+    view = [TeammateView(n_agents)] if architecture == "teammates" else []
     mlp = MultiAgentMLP(
-        n_agent_inputs=env.observation_spec[OBS_KEY].shape[-1],
+        n_agent_inputs=width * (n_agents if view else 1),
         n_agent_outputs=outputs,
-        n_agents=env.params.n_agents,
+        n_agents=n_agents,
         centralized=False,
         share_params=share_params,
         depth=depth,
@@ -166,7 +170,30 @@ def _actor_net(
     )
     _shrink_output_layer(mlp)
     scale = observation_scale(env.params, offset_scale)
-    return nn.Sequential(InputScale(scale), mlp).to(env.device)
+    return nn.Sequential(InputScale(scale), *view, mlp).to(env.device)
+
+
+class TeammateView(nn.Module):
+    """Every agent's input made of the team's observations, its own first and then its
+    teammates' in index order from its own (``[..., N, O] -> [..., N, N O]``, row i is
+    ``o_i, o_{i+1}, ..., o_{i-1}``, indices mod N): what a team shares over its links, so
+    that one shared actor can compute a joint plan and play its own part of it.
+
+    Examples:
+        >>> obs = torch.tensor([[[0.0], [1.0], [2.0]]])
+        >>> TeammateView(3)(obs)
+        tensor([[[0., 1., 2.],
+                 [1., 2., 0.],
+                 [2., 0., 1.]]])
+    """
+
+    def __init__(self, n_agents: int) -> None:
+        super().__init__()
+        order = (torch.arange(n_agents)[:, None] + torch.arange(n_agents)[None, :]) % n_agents
+        self.register_buffer("order", order, persistent=False)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return obs[..., self.order, :].flatten(-2)
 
 
 @functools.lru_cache(maxsize=8)
