@@ -130,6 +130,38 @@ def test_stochastic_actor_reads_only_its_own_observation(share):
     assert not torch.allclose(moved[:, 1], loc[:, 1])
 
 
+def test_the_teammates_actor_reads_every_teammate_and_follows_a_relabelling_of_the_team():
+    env = _env()
+    torch.manual_seed(0)
+    actor = make_stochastic_actor(env, 16, 2, share_params=True, architecture="teammates")
+    with torch.no_grad():  # weights away from the small initial output layer
+        for p in actor.parameters():
+            p.normal_(0, 0.5)
+    td = env.reset()
+    loc = actor(td.clone())["agents", "loc"]
+    moved_td = td.clone()
+    moved_td[OBS_KEY][:, 1] += 5.0  # agent 1's observation only: every agent's action moves
+    moved = actor(moved_td)["agents", "loc"]
+    assert all(not torch.allclose(moved[:, i], loc[:, i]) for i in range(4))
+    # relabel the agents i -> i + 1 (mod 4): the actions are relabelled the same way, since
+    # each agent reads its teammates in index order from its own
+    rolled = td.clone()
+    rolled[OBS_KEY] = td[OBS_KEY].roll(1, dims=1)
+    torch.testing.assert_close(actor(rolled)["agents", "loc"], loc.roll(1, dims=1))
+
+
+def test_mappo_trains_the_teammates_actor_and_its_policy_file_loads(tmp_path):
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "model=teammates")
+    train(cfg, tmp_path)
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, **OmegaConf.to_container(cfg.env))
+    policy = load_policy(tmp_path / "policy.pt", env)
+    state = torch.load(tmp_path / "policy.pt", weights_only=False)["state_dict"]
+    assert all(torch.equal(policy.state_dict()[k], v) for k, v in state.items())
+    width = env.observation_spec[OBS_KEY].shape[-1]  # the first layer reads N observations
+    first = next(p for p in policy.parameters() if p.dim() == 2)
+    assert first.shape[-1] == 4 * width
+
+
 def test_stochastic_actor_samples_in_the_box_and_is_tanh_loc_when_deterministic():
     env = _env()
     actor = make_stochastic_actor(env, 16, 2, share_params=True, init_scale=2.0)

@@ -17,9 +17,12 @@ from trainers.models import load_policy, make_actor, make_critic
 from trainers.reward import learner_reward
 
 
-@pytest.mark.parametrize("experiment,penalty", [("cca", -1.0), ("nca", 0.0)])
-def test_experiment_trains_end_to_end_and_writes_summary(tmp_path, experiment, penalty):
-    cfg = compose_cfg("maddpg", f"+experiment={experiment}", *MADDPG_TINY)
+@pytest.mark.parametrize(
+    "experiment,penalty,model",
+    [("cca", -1.0, "mlp"), ("nca", 0.0, "mlp"), ("cca", -1.0, "teammates")],
+)
+def test_experiment_trains_end_to_end_and_writes_summary(tmp_path, experiment, penalty, model):
+    cfg = compose_cfg("maddpg", f"+experiment={experiment}", *MADDPG_TINY, f"model={model}")
     assert cfg.env.connectivity_penalty == penalty
     summary = train(cfg, tmp_path)
     on_disk = json.loads((tmp_path / "summary.json").read_text())
