@@ -405,7 +405,10 @@ def test_repair_penalty_needs_the_layer_and_trains_behind_it(tmp_path):
 
 
 def ramp_algo(
-    shaping_connectivity: float, unreachable_penalty: float = 0.0, coverage_credit: float = 0.0
+    shaping_connectivity: float,
+    unreachable_penalty: float = 0.0,
+    coverage_credit: float = 0.0,
+    credit_zero_sum: bool = True,
 ) -> DictConfig:
     """The ``algo`` keys ``learner_reward`` reads: a 500-frame connectivity ramp of 1000 frames,
     a reward scale of 0.1 and no other term."""
@@ -418,6 +421,7 @@ def ramp_algo(
             "repair_penalty": 0.0,
             "unreachable_penalty": unreachable_penalty,
             "coverage_credit": coverage_credit,
+            "coverage_credit_zero_sum": credit_zero_sum,
             "reward_scale": 0.1,
             "connectivity_ramp": 0.5,
             "total_frames": 1000,
@@ -536,6 +540,13 @@ def test_the_coverage_credit_is_each_agents_marginal_coverage_less_the_teams_mea
     torch.testing.assert_close(
         learner_reward(batch, params, algo).flatten(),
         0.1 * (0.5 + 2.0 * torch.tensor(expected, dtype=torch.float32)),
+    )
+    own = marginal_coverage_credit(batch, params, zero_sum=False).flatten().numpy()
+    np.testing.assert_allclose(own, marginal, atol=1e-5)  # without the mean: each one's own
+    algo = ramp_algo(shaping_connectivity=0.0, coverage_credit=2.0, credit_zero_sum=False)
+    torch.testing.assert_close(
+        learner_reward(batch, params, algo).flatten(),
+        0.1 * (0.5 + 2.0 * torch.tensor(marginal, dtype=torch.float32)),
     )
 
 

@@ -67,6 +67,7 @@ class AlgoConfig:
     repair_penalty: float = MISSING
     unreachable_penalty: float = MISSING
     coverage_credit: float = MISSING
+    coverage_credit_zero_sum: bool = MISSING
     connectivity_ramp: float = MISSING
     range_curriculum: RangeCurriculumConfig = field(default_factory=RangeCurriculumConfig)
     shaping: ShapingWeights = field(default_factory=ShapingWeights)

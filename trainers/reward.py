@@ -86,6 +86,7 @@ def learner_reward(
         unreachable_penalty=share * algo.unreachable_penalty,
         connectivity_offset=(share - 1.0) * params.connectivity_penalty,
         coverage_credit=algo.coverage_credit,
+        credit_zero_sum=algo.coverage_credit_zero_sum,
     )
     return algo.reward_scale * reward
 
@@ -101,6 +102,7 @@ def shaped_reward(
     unreachable_penalty: float = 0.0,
     connectivity_offset: float = 0.0,
     coverage_credit: float = 0.0,
+    credit_zero_sum: bool = True,
 ) -> torch.Tensor:
     """Eq. (6) [*B, N, 1], plus the potential-based shaping term of ``weights``
     (:mod:`effcov.shaping`), plus ``boundary_penalty`` at a step that leaves the virtual
@@ -116,7 +118,8 @@ def shaped_reward(
     ``unreachable_penalty`` times :func:`unreachable_share` is added to each agent's reward at
     every step: the agents that part from the team are charged, not the whole team.
     ``coverage_credit`` times :func:`marginal_coverage_credit` is added to each agent's reward:
-    the team's sum is unchanged, each agent's share follows the coverage only it gave.
+    with ``credit_zero_sum`` the team's sum is unchanged and each agent's share follows the
+    coverage only it gave; without, the team also earns more for sensing no teammate repeats.
     ``connectivity_offset`` is added at every step that ends disconnected (a learner's p* other
     than the env's: :func:`connectivity_ramp`)."""
     reward = batch.get(("next", *REWARD_KEY))
@@ -134,21 +137,25 @@ def shaped_reward(
     if unreachable_penalty:
         reward = reward + unreachable_penalty * unreachable_share(batch, params)
     if coverage_credit:
-        reward = reward + coverage_credit * marginal_coverage_credit(batch, params)
+        credit = marginal_coverage_credit(batch, params, credit_zero_sum)
+        reward = reward + coverage_credit * credit
     if connectivity_offset:
         apart = ~batch.get(("next", "connected"))  # [*B, 1]
         reward = reward + connectivity_offset * apart.to(reward.dtype).unsqueeze(-2)
     return reward
 
 
-def marginal_coverage_credit(batch: TensorDictBase, params: TaskParams) -> torch.Tensor:
+def marginal_coverage_credit(
+    batch: TensorDictBase, params: TaskParams, zero_sum: bool = True
+) -> torch.Tensor:
     """Each agent's marginal useful coverage in the step, minus the team's mean [*B, N, 1].
 
     Agent i's marginal coverage is what the team's useful coverage (each PoI's increment,
     capped at what it still needed, in units of its E*) loses without agent i's sensing in
     the step (eq. 1 at the env's substeps): 0 for an agent on a PoI its teammates complete
     anyway, its whole increment on a PoI only it covers (a difference reward). Minus the mean
-    over the team, the credits sum to 0: they move the reward between agents, not its total.
+    over the team (``zero_sum``), the credits sum to 0: they move the reward between agents,
+    not its total; without it each agent gets its marginal coverage itself.
 
     Examples:
         >>> import torch
@@ -164,6 +171,8 @@ def marginal_coverage_credit(batch: TensorDictBase, params: TaskParams) -> torch
         >>> # marginal coverage 0, 0 and 1/4 of a PoI; the mean 1/12 taken off each
         >>> [round(v, 4) for v in marginal_coverage_credit(batch, params).flatten().tolist()]
         [-0.0833, -0.0833, 0.1667]
+        >>> marginal_coverage_credit(batch, params, zero_sum=False).flatten().tolist()
+        [0.0, 0.0, 0.25]
     """
     before = batch.get(AGENT_POSITION_KEY)  # [*B, N, 2]
     after = batch.get(("next", *AGENT_POSITION_KEY))
@@ -179,7 +188,9 @@ def marginal_coverage_credit(batch: TensorDictBase, params: TaskParams) -> torch
     total = sensed.sum(-2, keepdim=True)
     lost = total.minimum(needed) - (total - sensed).minimum(needed)  # [*B, N, M]
     marginal = (lost / desired).sum(-1)  # [*B, N], in PoIs
-    return (marginal - marginal.mean(-1, keepdim=True)).unsqueeze(-1)
+    if zero_sum:
+        marginal = marginal - marginal.mean(-1, keepdim=True)
+    return marginal.unsqueeze(-1)
 
 
 def unreachable_share(batch: TensorDictBase, params: TaskParams) -> torch.Tensor:

@@ -15,6 +15,8 @@ unreachable_penalty: 0.0       # added to each agent's learner reward times the 
 coverage_credit: 0.0           # added to each agent's learner reward times its marginal useful
                                #   coverage in PoIs (what the team loses without its sensing) less
                                #   the team's mean (sums to 0 over the team; not eq. 6)
+coverage_credit_zero_sum: true # true: the credit less the team's mean; false: each agent's own
+                               #   marginal coverage (pays a team more for sensing none repeats)
 connectivity_ramp: 0.0         # share of total_frames over which the learner's p*,
                                #   shaping.connectivity and unreachable_penalty grow from 0 (a
                                #   curriculum: cover first, then stay connected; 0: full at once)
