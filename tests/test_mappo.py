@@ -311,6 +311,24 @@ def test_incomplete_penalty_is_added_at_every_step_that_ends_with_a_poi_under_co
     torch.testing.assert_close(shaped, expected)
 
 
+def test_overshoot_penalty_charges_what_the_pois_completed_in_the_step_got_beyond_e_star(
+    tmp_path,
+):
+    env = EffectiveCoverageEnv(n_envs=64, seed=0, n_agents=4, n_pois=6, workspace_size=4.0)
+    batch = env.rollout(30, break_when_any_done=False)  # random actions in a small field
+    before = batch["pois", "coverage"].numpy()
+    after = batch["next", "pois", "coverage"].numpy()
+    desired = np.array(env.params.desired_coverage_list)
+    completed = (before < desired) & (after >= desired)
+    assert completed.any()  # the case the penalty is for occurs
+    expected = ((after - desired) / desired * completed).sum(-1)
+    plain = shaped_reward(batch, env.params, {}, 0.99)
+    shaped = shaped_reward(batch, env.params, {}, 0.99, overshoot_penalty=-2.0)
+    np.testing.assert_allclose((shaped - plain)[..., 0, 0].numpy(), -2.0 * expected, atol=1e-5)
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.overshoot_penalty=-1")
+    assert train(cfg, tmp_path)["frames"] == 80
+
+
 def test_linear_lr_schedule_decays_from_lr_to_zero_by_frames(tmp_path):
     cfg = compose_cfg(
         "mappo", "+experiment=cca", *MAPPO_TINY, "algo.lr_schedule=linear", "algo.lr=0.001"
@@ -418,6 +436,7 @@ def ramp_algo(
             "gamma": 0.99,
             "boundary_penalty": 0.0,
             "incomplete_penalty": 0.0,
+            "overshoot_penalty": 0.0,
             "repair_penalty": 0.0,
             "unreachable_penalty": unreachable_penalty,
             "coverage_credit": coverage_credit,

@@ -64,6 +64,7 @@ class AlgoConfig:
     reward_scale: float = MISSING
     boundary_penalty: float | None = MISSING
     incomplete_penalty: float = MISSING
+    overshoot_penalty: float = MISSING
     repair_penalty: float = MISSING
     unreachable_penalty: float = MISSING
     coverage_credit: float = MISSING

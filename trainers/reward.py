@@ -5,7 +5,8 @@ The env's reward (eq. 6) is what every run logs and reports. A learner may see m
 which leaves the optimal policy unchanged), a penalty at an exit through the virtual boundary,
 a penalty per step with a PoI still under-covered, a penalty on the connectivity layer's
 repairs (a learner behind the layer), a penalty on each agent cut off from teammates, a
-credit to each agent for the coverage only it gave, and a scale.
+penalty on the coverage a PoI receives beyond its E*, a credit to each agent for the coverage
+only it gave, and a scale.
 """
 
 from __future__ import annotations
@@ -82,6 +83,7 @@ def learner_reward(
         algo.gamma,
         boundary_penalty=boundary_penalty(algo, params),
         incomplete_penalty=algo.incomplete_penalty,
+        overshoot_penalty=algo.overshoot_penalty,
         repair_penalty=algo.repair_penalty,
         unreachable_penalty=share * algo.unreachable_penalty,
         connectivity_offset=(share - 1.0) * params.connectivity_penalty,
@@ -98,6 +100,7 @@ def shaped_reward(
     gamma: float,
     boundary_penalty: float = 0.0,
     incomplete_penalty: float = 0.0,
+    overshoot_penalty: float = 0.0,
     repair_penalty: float = 0.0,
     unreachable_penalty: float = 0.0,
     connectivity_offset: float = 0.0,
@@ -113,8 +116,11 @@ def shaped_reward(
     staying disconnected for ever, makes an exit no escape from the connectivity penalty);
     ``incomplete_penalty`` makes every step before the last PoI is covered cost the same, so
     the learner hurries to complete (eq. 6 pays the last PoI only 1/M of the coverage reward,
-    min-steps counts it whole). ``repair_penalty`` times :func:`repair_distance` is added at
-    every step: for a learner behind the connectivity layer, the cost of leaning on it.
+    min-steps counts it whole). ``overshoot_penalty`` times :func:`overshoot` is added at every
+    step: sensing that completes a PoI with more than it needed is wasted (a team that covers
+    each PoI with all its agents at once wastes the most). ``repair_penalty`` times
+    :func:`repair_distance` is added at every step: for a learner behind the connectivity
+    layer, the cost of leaning on it.
     ``unreachable_penalty`` times :func:`unreachable_share` is added to each agent's reward at
     every step: the agents that part from the team are charged, not the whole team.
     ``coverage_credit`` times :func:`marginal_coverage_credit` is added to each agent's reward:
@@ -132,6 +138,8 @@ def shaped_reward(
     if incomplete_penalty:
         open_ = batch.get(("next", "coverage_rate")) < 1.0  # [*B, 1]
         reward = reward + incomplete_penalty * open_.to(reward.dtype).unsqueeze(-2)
+    if overshoot_penalty:
+        reward = reward + overshoot_penalty * overshoot(batch, params)
     if repair_penalty:
         reward = reward + repair_penalty * repair_distance(batch, params)
     if unreachable_penalty:
@@ -191,6 +199,29 @@ def marginal_coverage_credit(
     if zero_sum:
         marginal = marginal - marginal.mean(-1, keepdim=True)
     return marginal.unsqueeze(-1)
+
+
+def overshoot(batch: TensorDictBase, params: TaskParams) -> torch.Tensor:
+    """The coverage the PoIs completed in the step received beyond their E*, in PoIs (each
+    PoI's excess over its E*) [*B, 1, 1]: 0 when every completed PoI got just what it needed.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from effcov.params import TaskParams
+        >>> params = TaskParams(n_agents=2, n_pois=3)  # E* = 4
+        >>> before = torch.tensor([[3.0, 2.0, 5.0]])  # PoI 2 was complete already
+        >>> after = torch.tensor([[5.0, 3.0, 6.0]])  # PoI 0 completes with 1 to spare
+        >>> batch = TensorDict({"pois": {"coverage": before},
+        ...     "next": {"pois": {"coverage": after}}}, batch_size=[1])
+        >>> overshoot(batch, params).flatten().tolist()
+        [0.25]
+    """
+    before = batch.get(COVERAGE_KEY)  # [*B, M]
+    after = batch.get(("next", *COVERAGE_KEY))
+    desired = torch.tensor(params.desired_coverage_list, dtype=after.dtype, device=after.device)
+    excess = (after - desired).clamp_min(0.0) * (before < desired)
+    return (excess / desired).sum(-1, keepdim=True).unsqueeze(-1)
 
 
 def unreachable_share(batch: TensorDictBase, params: TaskParams) -> torch.Tensor:
