@@ -130,6 +130,7 @@ def run(
             lr=algo.pretrain.lr,
             noise=algo.pretrain.noise,
             seed=cfg.seed,
+            progress=cfg.progress,
         )
         learner.after_pretrain()
         pretrain_time_s = time.perf_counter() - pretrain_start

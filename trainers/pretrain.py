@@ -32,6 +32,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
+from tqdm.auto import tqdm
 
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import make_controller
@@ -70,6 +71,7 @@ def behaviour_clone(
     lr: float = 1e-3,
     noise: float = 0.3,
     seed: int = 0,
+    progress: bool = False,
 ) -> dict[str, float]:
     """Fit ``actor`` (in deterministic mode) to the teacher controller ``teacher``.
 
@@ -86,6 +88,7 @@ def behaviour_clone(
         lr (float): Adam's learning rate.
         noise (float): sigma of the noise added to executed actions.
         seed (int): seeds the episodes, the noise and the shuffling.
+        progress (bool): show a progress bar over the epochs, with ETA.
 
     Returns:
         ``{"pretrain/initial_loss", "pretrain/loss", "pretrain/transitions"}``.
@@ -110,7 +113,7 @@ def behaviour_clone(
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         with torch.no_grad():
             initial = float(mse(data[: min(len(data), 65536)]))
-        for _ in range(epochs):
+        for _ in tqdm(range(epochs), desc="pretrain", unit="epoch", disable=not progress):
             order = torch.randperm(len(data), generator=shuffle).to(env.device)
             for idx in order.split(batch_size):
                 loss = mse(data[idx])
