@@ -26,6 +26,7 @@ from policy_cli import policies_parser, policies_task
 from effcov import TaskParams
 from effcov.evaluation import evaluate_policy
 from trainers.evaluate import build_policy
+from trainers.reward import excess_coverage
 
 COVERAGE_STEPS = (10, 20, 30, 40, 50)
 
@@ -59,7 +60,7 @@ def pace(rollout, params: dict) -> dict:
     after = rollout.get(("next", "pois", "coverage"))
     target = torch.as_tensor(p.desired_coverage, dtype=before.dtype).expand_as(before)
     useful = (torch.minimum(after, target) - torch.minimum(before, target)).sum(-1)
-    overshoot = ((after - target).clamp(min=0) * (before < target)).sum(-1)
+    overshoot = excess_coverage(rollout, p).sum(-1)
     active = (before < target).any(-1).float()  # [E, T]: some PoI still under-covered
     steps = active.sum()
     pois = rollout.get(("pois", "position")).unsqueeze(-3)  # [E, T, 1, M, 2]

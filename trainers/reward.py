@@ -217,11 +217,18 @@ def overshoot(batch: TensorDictBase, params: TaskParams) -> torch.Tensor:
         >>> overshoot(batch, params).flatten().tolist()
         [0.25]
     """
+    excess = excess_coverage(batch, params)
+    desired = torch.tensor(params.desired_coverage_list, dtype=excess.dtype, device=excess.device)
+    return (excess / desired).sum(-1, keepdim=True).unsqueeze(-1)
+
+
+def excess_coverage(batch: TensorDictBase, params: TaskParams) -> torch.Tensor:
+    """What each PoI completed in the step received beyond its E* [*B, M] (0 for the others);
+    :func:`overshoot` is its sum in PoIs."""
     before = batch.get(COVERAGE_KEY)  # [*B, M]
     after = batch.get(("next", *COVERAGE_KEY))
     desired = torch.tensor(params.desired_coverage_list, dtype=after.dtype, device=after.device)
-    excess = (after - desired).clamp_min(0.0) * (before < desired)
-    return (excess / desired).sum(-1, keepdim=True).unsqueeze(-1)
+    return (after - desired).clamp_min(0.0) * (before < desired)
 
 
 def unreachable_share(batch: TensorDictBase, params: TaskParams) -> torch.Tensor:
