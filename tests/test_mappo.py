@@ -162,6 +162,57 @@ def test_mappo_trains_the_teammates_actor_and_its_policy_file_loads(tmp_path):
     assert first.shape[-1] == 4 * width
 
 
+def _point_at(actor, slot: int) -> None:
+    """Make a pointer actor's MLP output a large logit for ``slot`` and nothing else."""
+    *_, weight, bias = (p for name, p in actor.named_parameters() if ".mlp." in name)
+    with torch.no_grad():
+        weight.zero_()
+        bias.zero_()
+        bias[slot] = 20.0
+
+
+def test_the_pointer_actor_heads_for_the_poi_it_points_at():
+    obs = ["own_position", "agents_in_range", "team_centroid", "team_pois_own_order"]
+    env = EffectiveCoverageEnv(
+        n_envs=1, seed=0, observation=obs, action_mode="waypoint", n_pois=3, n_nearest_pois=2
+    )
+    agents = torch.tensor([[[1.0, 1.0], [2.6, 1.0], [1.0, 2.5], [2.0, 2.0]]])
+    pois = torch.tensor([[[1.5, 1.5], [3.0, 1.0], [9.0, 9.0]]])
+    td = env.reset(TensorDict({"agents": {"position": agents}, "pois": {"position": pois}}, [1]))
+    # by hand: the team's two PoIs nearest the centroid (1.65, 1.625) are PoIs 0 and 1; agent 1
+    # (at (2.6, 1)) has PoI 1 nearest, the others PoI 0
+    nearest = torch.tensor([[0, 1], [1, 0], [0, 1], [0, 1]])
+    actor = make_stochastic_actor(env, 16, 2, share_params=True, architecture="pointer")
+    for slot in (0, 1):
+        _point_at(actor, slot)
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            action = actor(td.clone())[ACTION_KEY]
+        target = agents + env.params.waypoint_range * action  # the waypoint
+        torch.testing.assert_close(target, pois[:, nearest[:, slot]], atol=1e-4, rtol=0)
+
+
+def test_the_pointer_actor_needs_a_poi_list_and_a_reach():
+    full = EffectiveCoverageEnv(n_envs=1, seed=0, observation="full", action_mode="waypoint")
+    with pytest.raises(ValueError, match="model=pointer needs one of"):
+        make_stochastic_actor(full, 16, 2, True, architecture="pointer")
+    with pytest.raises(ValueError, match="model=pointer needs env.action_mode"):
+        make_stochastic_actor(_env(action_mode="polar"), 16, 2, True, architecture="pointer")
+
+
+def test_mappo_trains_the_pointer_actor_and_its_policy_file_loads(tmp_path):
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "model=pointer")
+    summary = train(cfg, tmp_path)
+    env_params = OmegaConf.to_container(cfg.env, resolve=True)
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, **env_params)
+    metrics, _ = evaluate_policy(
+        load_policy(tmp_path / "policy.pt", env),
+        env_params,
+        episodes=cfg.eval.episodes,
+        seed=cfg.eval.seed,
+    )  # the saved pointer actor is the one the final test ran
+    assert summarize(metrics)["min_steps"]["mean"] == summary["min_steps"]["mean"]
+
+
 def test_stochastic_actor_samples_in_the_box_and_is_tanh_loc_when_deterministic():
     env = _env()
     actor = make_stochastic_actor(env, 16, 2, share_params=True, init_scale=2.0)

@@ -8,13 +8,13 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import make_controller
-from effcov.keys import ACTION_KEY
+from effcov.keys import ACTION_KEY, TEACHER_ACTION_KEY
 from tests.tiny_runs import compose_cfg
 from trainers.maddpg import MADDPGLearner
 from trainers.maddpg import train as train_maddpg
 from trainers.mappo import train as train_mappo
 from trainers.models import make_actor, make_stochastic_actor
-from trainers.pretrain import behaviour_clone
+from trainers.pretrain import LabelledActing, behaviour_clone
 
 TASK = {
     "n_agents": 2,
@@ -47,6 +47,41 @@ def test_cloned_actor_imitates_the_teacher_on_fresh_states(build):
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         fresh = untrained(td.clone())[ACTION_KEY]
     assert (student - label).square().mean() < 0.5 * (fresh - label).square().mean()
+
+
+class _Hover(torch.nn.Module):
+    """A student that always writes the zero action (a hover in waypoint mode)."""
+
+    def forward(self, td):
+        return td.set(ACTION_KEY, torch.zeros(td.batch_size + (TASK["n_agents"], 2)))
+
+
+def test_dagger_labels_the_states_the_student_visits_with_the_teachers_action():
+    env = EffectiveCoverageEnv(n_envs=8, seed=0, **TASK)
+    teacher = make_controller("team", env.params)
+    gen = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        rollout = env.rollout(5, LabelledActing(teacher, 0.0, gen, acting=_Hover()))
+    position = rollout["agents", "position"]
+    # the student acted: a hovering team never moves
+    torch.testing.assert_close(position, position[:, :1].expand_as(position))
+    # each label is the teacher's answer in the state the student's own actions reached
+    states = rollout.exclude(ACTION_KEY, TEACHER_ACTION_KEY, "next").reshape(-1)
+    label = teacher(states.clone())[ACTION_KEY].reshape(rollout[TEACHER_ACTION_KEY].shape)
+    torch.testing.assert_close(rollout[TEACHER_ACTION_KEY], label)
+    assert label.abs().sum() > 0
+
+
+def test_dagger_rounds_add_the_students_episodes_to_the_data():
+    torch.manual_seed(0)
+    env = EffectiveCoverageEnv(n_envs=4, seed=0, **TASK)
+    actor = make_stochastic_actor(env, 32, 2, True)
+    stats = behaviour_clone(
+        actor, env, "team", episodes=16, epochs=2, batch_size=64, dagger_rounds=2
+    )
+    assert stats["pretrain/transitions"] == 3 * 16 * 20  # (rounds + 1) x episodes x steps
+    with pytest.raises(ValueError, match="dagger_rounds=-1 must be an integer >= 0"):
+        behaviour_clone(actor, env, "team", episodes=2, dagger_rounds=-1)
 
 
 def test_bad_pretrain_settings_fail_with_their_names():

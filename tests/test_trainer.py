@@ -19,7 +19,12 @@ from trainers.reward import learner_reward
 
 @pytest.mark.parametrize(
     "experiment,penalty,model",
-    [("cca", -1.0, "mlp"), ("nca", 0.0, "mlp"), ("cca", -1.0, "teammates")],
+    [
+        ("cca", -1.0, "mlp"),
+        ("nca", 0.0, "mlp"),
+        ("cca", -1.0, "teammates"),
+        ("cca", -1.0, "pointer"),
+    ],
 )
 def test_experiment_trains_end_to_end_and_writes_summary(tmp_path, experiment, penalty, model):
     cfg = compose_cfg("maddpg", f"+experiment={experiment}", *MADDPG_TINY, f"model={model}")

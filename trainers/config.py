@@ -26,6 +26,7 @@ class PretrainConfig:
     batch_size: int = MISSING
     lr: float = MISSING
     noise: float = MISSING
+    dagger_rounds: int = MISSING
 
 
 @dataclass

@@ -129,6 +129,7 @@ def run(
             batch_size=algo.pretrain.batch_size,
             lr=algo.pretrain.lr,
             noise=algo.pretrain.noise,
+            dagger_rounds=algo.pretrain.dagger_rounds,
             seed=cfg.seed,
             progress=cfg.progress,
         )

@@ -45,7 +45,7 @@ from effcov.keys import (
     STATE_VALUE_KEY,
     VALUE_KEY,
 )
-from effcov.observations import observation_scale, state_scale
+from effcov.observations import feature_size, observation_scale, state_scale
 from trainers.set_models import (
     SetActorNet,
     SetSumQ,
@@ -54,10 +54,11 @@ from trainers.set_models import (
     check_entities,
 )
 
-ARCHITECTURES = ("mlp", "set", "teammates")
+ARCHITECTURES = ("mlp", "set", "teammates", "pointer")
 """``model.architecture``: flat MLPs on the whole observation, entity (set) networks
-(:mod:`trainers.set_models`) whose weights run on any N and M, or flat MLP actors that read
-every teammate's observation too (:class:`TeammateView`)."""
+(:mod:`trainers.set_models`) whose weights run on any N and M, flat MLP actors that read
+every teammate's observation too (:class:`TeammateView`), or flat MLP actors that point at the
+PoIs in view (:class:`PointerActorNet`)."""
 
 
 CRITICS = ("flat", "set")
@@ -157,9 +158,10 @@ def _actor_net(
     n_agents = env.params.n_agents
     width = env.observation_spec[OBS_KEY].shape[-1]
     view = [TeammateView(n_agents)] if architecture == "teammates" else []
+    slots = pointer_slots(env.params) if architecture == "pointer" else None
     mlp = MultiAgentMLP(
         n_agent_inputs=width * (n_agents if view else 1),
-        n_agent_outputs=outputs,
+        n_agent_outputs=outputs + (slots[1] if slots else 0),
         n_agents=n_agents,
         centralized=False,
         share_params=share_params,
@@ -170,7 +172,77 @@ def _actor_net(
     )
     _shrink_output_layer(mlp)
     scale = observation_scale(env.params, offset_scale)
+    if slots:
+        return PointerActorNet(mlp, scale, *slots, action_reach(env.params)).to(env.device)
     return nn.Sequential(InputScale(scale), *view, mlp).to(env.device)
+
+
+POINTER_FEATURES = ("team_pois_own_order", "team_pois_nearest", "pois_nearest")
+"""The PoI lists a pointer actor can point into, in order of preference."""
+
+
+def pointer_slots(params) -> tuple[int, int]:
+    """The first column and the number K of the PoI slots (``p_j - x_i``, deficit) that
+    :class:`PointerActorNet` points into: the first feature of :data:`POINTER_FEATURES` in the
+    observation."""
+    features = params.observation_features
+    for name in POINTER_FEATURES:
+        if name in features:
+            before = features[: features.index(name)]
+            return sum(feature_size(f, params) for f in before), params.n_nearest_pois
+    raise ValueError(
+        f"model=pointer needs one of {POINTER_FEATURES} in env.observation (got {features})."
+    )
+
+
+def action_reach(params) -> float:
+    """How far an action of 1 reaches along an axis: ``waypoint_range`` (a waypoint) or
+    ``max_distance`` (a cartesian step); a ``polar`` action has no such reach."""
+    reach = {"waypoint": params.waypoint_range, "cartesian": params.max_distance}
+    if params.action_mode not in reach:
+        raise ValueError(
+            f"model=pointer needs env.action_mode in {tuple(reach)} (got {params.action_mode!r})."
+        )
+    return reach[params.action_mode]
+
+
+class PointerActorNet(nn.Module):
+    """An actor that points at the PoIs in view: its MLP gives K logits and the usual
+    pre-activations; the pre-activation of the action is ``atanh(sum_k w_k d_k / reach)`` plus
+    those, with ``w = softmax(logits)`` and ``d_k = p_k - x_i`` the offsets of the K PoI slots
+    (a covered slot is zeros: pointing at it hovers), ``reach`` what an action of 1 moves
+    (:func:`action_reach`). Reaching a PoI and dwelling on it is one choice among K, the same
+    for every PoI, instead of a map from the slot's offset the MLP has to learn; what to point
+    at is learned. Outputs beyond the action's 2 (a spread) pass through.
+
+    Examples:
+        >>> mlp = nn.Linear(7, 2 + 2)  # K = 2 logits, then the 2 pre-activations
+        >>> with torch.no_grad():
+        ...     _ = mlp.weight.zero_(), mlp.bias.copy_(torch.tensor([9.0, -9.0, 0.0, 0.0]))
+        >>> net = PointerActorNet(mlp, torch.ones(7), start=1, n_slots=2, reach=3.0)
+        >>> obs = torch.tensor([[0.0, 1.5, 0.0, 1.0, -1.5, 0.0, 0.5]])  # two slots
+        >>> (torch.tanh(net(obs)) * 3.0).detach()  # the waypoint offset: at the first slot
+        tensor([[1.5000, 0.0000]])
+    """
+
+    LIMIT = 0.97
+    """The largest |offset| / reach pointed at (atanh stays finite)."""
+
+    def __init__(
+        self, mlp: nn.Module, scale: torch.Tensor, start: int, n_slots: int, reach: float
+    ) -> None:
+        super().__init__()
+        self.scale, self.mlp = InputScale(scale), mlp
+        self.start, self.n_slots, self.reach = start, n_slots, float(reach)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        out = self.mlp(self.scale(obs))
+        logits, pre = out[..., : self.n_slots], out[..., self.n_slots :]
+        end = self.start + 3 * self.n_slots
+        offsets = obs[..., self.start : end].unflatten(-1, (self.n_slots, 3))[..., :2]
+        offset = (logits.softmax(-1).unsqueeze(-1) * offsets).sum(-2)
+        pointed = torch.atanh((offset / self.reach).clamp(-self.LIMIT, self.LIMIT))
+        return torch.cat([pre[..., :2] + pointed, pre[..., 2:]], -1)
 
 
 class TeammateView(nn.Module):

@@ -12,6 +12,10 @@ States come from the teacher's own episodes with Gaussian noise added to the exe
 actions (so the student also sees states slightly off the teacher's path); the labels are the
 teacher's clean actions at those states. The loss is the mean squared error between the
 student's deterministic action and the label, minimised by Adam on shuffled minibatches.
+With ``dagger_rounds`` > 0 (DAgger, Ross et al. 2011) each round then collects as many
+episodes again with the student acting (its deterministic action plus the same noise), labels
+every state it visits with the teacher's action there, adds them to the data and refits on all
+of it: the student learns the teacher's answer in the states its own mistakes lead to.
 
 Examples:
     >>> from effcov import EffectiveCoverageEnv
@@ -39,25 +43,33 @@ from effcov.controllers import make_controller
 from effcov.keys import ACTION_KEY, OBS_KEY, TEACHER_ACTION_KEY
 
 
-class NoisyTeacher(TensorDictModuleBase):
-    """Writes the teacher's action as the label and executes it plus N(0, sigma^2) noise."""
+class LabelledActing(TensorDictModuleBase):
+    """Writes the teacher's action as the label and executes the action of ``acting`` (the
+    teacher itself when ``None``) plus N(0, sigma^2) noise."""
 
     in_keys = []
     out_keys = [ACTION_KEY, TEACHER_ACTION_KEY]
 
-    def __init__(self, teacher: TensorDictModuleBase, sigma: float, generator: torch.Generator):
+    def __init__(
+        self,
+        teacher: TensorDictModuleBase,
+        sigma: float,
+        generator: torch.Generator,
+        acting: torch.nn.Module | None = None,
+    ):
         super().__init__()
-        self.teacher = teacher
+        self.teacher, self.acting = teacher, acting
         self.sigma = sigma
         self.generator = generator
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        label = self.teacher(tensordict).get(ACTION_KEY)
+        label = self.teacher(tensordict).get(ACTION_KEY).clone()
+        tensordict.set(TEACHER_ACTION_KEY, label)
+        action = label if self.acting is None else self.acting(tensordict).get(ACTION_KEY)
         noise = torch.randn(
             label.shape, generator=self.generator, device=label.device, dtype=label.dtype
         )
-        tensordict.set(TEACHER_ACTION_KEY, label.clone())
-        return tensordict.set(ACTION_KEY, (label + self.sigma * noise).clamp(-1.0, 1.0))
+        return tensordict.set(ACTION_KEY, (action + self.sigma * noise).clamp(-1.0, 1.0))
 
 
 def behaviour_clone(
@@ -70,6 +82,7 @@ def behaviour_clone(
     batch_size: int = 4096,
     lr: float = 1e-3,
     noise: float = 0.3,
+    dagger_rounds: int = 0,
     seed: int = 0,
     progress: bool = False,
 ) -> dict[str, float]:
@@ -87,6 +100,9 @@ def behaviour_clone(
         batch_size (int): transitions per Adam step.
         lr (float): Adam's learning rate.
         noise (float): sigma of the noise added to executed actions.
+        dagger_rounds (int): DAgger rounds after the first fit, each ``episodes`` more
+            episodes with the student acting, labelled by the teacher, then ``epochs`` passes
+            over all the data.
         seed (int): seeds the episodes, the noise and the shuffling.
         progress (bool): show a progress bar over the epochs, with ETA.
 
@@ -96,30 +112,47 @@ def behaviour_clone(
     for name, value in (("episodes", episodes), ("epochs", epochs), ("batch_size", batch_size)):
         if not (isinstance(value, int) and value >= 1):
             raise ValueError(f"pretrain {name}={value!r} must be an integer >= 1.")
+    if not (isinstance(dagger_rounds, int) and dagger_rounds >= 0):
+        raise ValueError(f"pretrain dagger_rounds={dagger_rounds!r} must be an integer >= 0.")
     params = env.params
     data_env = EffectiveCoverageEnv(n_envs=episodes, seed=seed, device=env.device, **asdict(params))
     gen = torch.Generator(device=env.device).manual_seed(seed)
-    policy = NoisyTeacher(make_controller(teacher, params), noise, gen)
-    with torch.no_grad():
-        rollout = data_env.rollout(params.max_steps, policy, break_when_any_done=False)
-    data = rollout.select(OBS_KEY, TEACHER_ACTION_KEY).reshape(-1)
+    expert = make_controller(teacher, params)
     optimizer = torch.optim.Adam(actor.parameters(), lr=lr)
     shuffle = torch.Generator().manual_seed(seed)
+
+    def collect(acting: torch.nn.Module | None) -> TensorDictBase:
+        with torch.no_grad():
+            rollout = data_env.rollout(
+                params.max_steps,
+                LabelledActing(expert, noise, gen, acting),
+                break_when_any_done=False,
+            )
+        return rollout.select(OBS_KEY, TEACHER_ACTION_KEY).reshape(-1)
 
     def mse(batch: TensorDictBase) -> torch.Tensor:
         out = actor(batch.select(OBS_KEY).clone()).get(ACTION_KEY)
         return (out - batch.get(TEACHER_ACTION_KEY)).square().sum(-1).mean()
 
     with set_exploration_type(ExplorationType.DETERMINISTIC):
+        data = collect(None)
         with torch.no_grad():
             initial = float(mse(data[: min(len(data), 65536)]))
-        for _ in tqdm(range(epochs), desc="pretrain", unit="epoch", disable=not progress):
-            order = torch.randperm(len(data), generator=shuffle).to(env.device)
-            for idx in order.split(batch_size):
-                loss = mse(data[idx])
-                optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                optimizer.step()
+        bar = tqdm(
+            total=epochs * (dagger_rounds + 1), desc="pretrain", unit="epoch", disable=not progress
+        )
+        for round_ in range(dagger_rounds + 1):
+            if round_ > 0:
+                data = torch.cat([data, collect(actor)])
+            for _ in range(epochs):
+                order = torch.randperm(len(data), generator=shuffle).to(env.device)
+                for idx in order.split(batch_size):
+                    loss = mse(data[idx])
+                    optimizer.zero_grad(set_to_none=True)
+                    loss.backward()
+                    optimizer.step()
+                bar.update()
+        bar.close()
         with torch.no_grad():
             final = float(mse(data[: min(len(data), 65536)]))
     return {

@@ -43,4 +43,7 @@ pretrain:                      # behaviour-cloning warm start from a controller 
   epochs: 30                   #   passes over them
   batch_size: 2048             #   transitions per cloning step
   lr: 0.003                    #   Adam learning rate of the cloning
-  noise: 0.3                   #   sigma of the noise on executed teacher actions
+  noise: 0.3                   #   sigma of the noise on executed actions
+  dagger_rounds: 0             #   DAgger rounds after the first fit: each collects as many
+                               #   episodes with the actor acting, labelled by the teacher, and
+                               #   refits on all the data (0: plain cloning)
