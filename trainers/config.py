@@ -137,8 +137,8 @@ class MAPPOConfig(AlgoConfig):
 
 @dataclass
 class ModelConfig:
-    """The networks' architecture (conf/model): ``mlp`` or ``set``, and the critic or value
-    used in training (``flat`` or, with ``set``, ``set``)."""
+    """The networks' architecture (conf/model): one of :data:`trainers.models.ARCHITECTURES`,
+    and the critic or value used in training (``flat`` or, with ``set``, ``set``)."""
 
     architecture: str = MISSING
     critic: str = MISSING

@@ -104,7 +104,7 @@ def behaviour_clone(
             episodes with the student acting, labelled by the teacher, then ``epochs`` passes
             over all the data.
         seed (int): seeds the episodes, the noise and the shuffling.
-        progress (bool): show a progress bar over the epochs, with ETA.
+        progress (bool): show a progress bar over the transitions fitted, with ETA.
 
     Returns:
         ``{"pretrain/initial_loss", "pretrain/loss", "pretrain/transitions"}``.
@@ -138,10 +138,15 @@ def behaviour_clone(
         data = collect(None)
         with torch.no_grad():
             initial = float(mse(data[: min(len(data), 65536)]))
+        rounds = dagger_rounds + 1  # round r fits (r + 1) times the first round's data
         bar = tqdm(
-            total=epochs * (dagger_rounds + 1), desc="pretrain", unit="epoch", disable=not progress
+            total=epochs * len(data) * rounds * (rounds + 1) // 2,
+            desc="pretrain",
+            unit="transition",
+            unit_scale=True,
+            disable=not progress,
         )
-        for round_ in range(dagger_rounds + 1):
+        for round_ in range(rounds):
             if round_ > 0:
                 data = torch.cat([data, collect(actor)])
             for _ in range(epochs):
@@ -151,7 +156,7 @@ def behaviour_clone(
                     optimizer.zero_grad(set_to_none=True)
                     loss.backward()
                     optimizer.step()
-                bar.update()
+                bar.update(len(data))
         bar.close()
         with torch.no_grad():
             final = float(mse(data[: min(len(data), 65536)]))
