@@ -158,8 +158,9 @@ def behaviour_clone(
                     optimizer.step()
                 bar.update(len(data))
         bar.close()
-        with torch.no_grad():
-            final = float(mse(data[: min(len(data), 65536)]))
+        with torch.no_grad():  # on a sample of all the data, every round's episodes
+            sample = torch.randperm(len(data), generator=shuffle)[:65536].to(env.device)
+            final = float(mse(data[sample]))
     return {
         "pretrain/initial_loss": initial,
         "pretrain/loss": final,
