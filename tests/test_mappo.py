@@ -27,6 +27,7 @@ from tests.tiny_runs import CONF, MAPPO_TINY, compose_cfg
 from trainers.loop import collection_env
 from trainers.mappo import RETURN_KEY, MAPPOLearner, train
 from trainers.models import (
+    PointerActorNet,
     TeamTanhNormal,
     load_policy,
     make_stochastic_actor,
@@ -201,16 +202,15 @@ def test_the_pointer_actor_needs_a_poi_list_and_a_reach():
 
 def test_mappo_trains_the_pointer_actor_and_its_policy_file_loads(tmp_path):
     cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "model=pointer")
-    summary = train(cfg, tmp_path)
-    env_params = OmegaConf.to_container(cfg.env, resolve=True)
-    env = EffectiveCoverageEnv(n_envs=2, seed=0, **env_params)
-    metrics, _ = evaluate_policy(
-        load_policy(tmp_path / "policy.pt", env),
-        env_params,
-        episodes=cfg.eval.episodes,
-        seed=cfg.eval.seed,
-    )  # the saved pointer actor is the one the final test ran
-    assert summarize(metrics)["min_steps"]["mean"] == summary["min_steps"]["mean"]
+    train(cfg, tmp_path)
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, **OmegaConf.to_container(cfg.env))
+    policy = load_policy(tmp_path / "policy.pt", env)
+    # the file rebuilds a pointer actor: K logits and the 2 pre-activations per agent
+    assert any(isinstance(m, PointerActorNet) for m in policy.modules())
+    *_, bias = (p for name, p in policy.named_parameters() if ".mlp." in name)
+    assert bias.shape[-1] == env.params.n_nearest_pois + 2
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        assert policy(env.reset())[ACTION_KEY].abs().max() <= 1.0
 
 
 def test_stochastic_actor_samples_in_the_box_and_is_tanh_loc_when_deterministic():

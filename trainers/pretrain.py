@@ -137,7 +137,7 @@ def behaviour_clone(
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         data = collect(None)
         with torch.no_grad():
-            initial = float(mse(data[: min(len(data), 65536)]))
+            initial = float(mse(data[:65536]))
         rounds = dagger_rounds + 1  # round r fits (r + 1) times the first round's data
         bar = tqdm(
             total=epochs * len(data) * rounds * (rounds + 1) // 2,
