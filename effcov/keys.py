@@ -35,6 +35,7 @@ PARAM_KEY = ("agents", "param")
 """A deterministic actor's pre-tanh output [B, N, 2]."""
 LOC_KEY = ("agents", "loc")
 SCALE_KEY = ("agents", "scale")
+CHOICE_LOGITS_KEY = ("agents", "choice_logits")
 LOG_PROB_KEY = ("agents", "action_log_prob")
 """A stochastic actor's log-probability of its action [B, N]."""
 VALUE_KEY = ("agents", "state_action_value")

@@ -20,6 +20,7 @@ which is what makes deficits a fair decentralised input.
 | ``team_pois_nearest`` | the K PoIs nearest c, under-covered first; covered ones zeros | 3 K |
 | ``team_pois_own_order`` | the PoIs of ``team_pois_nearest``, each agent's nearest first | 3 K |
 | ``team_pois_nearer`` | per PoI of ``team_pois_nearest``: share of teammates nearer to it | K |
+| ``team_pois_open`` | per PoI of ``team_pois_own_order``: 1 if more agents still help it | K |
 | ``team_connected`` | 1 if the team's range graph is connected (eq. 5), else 0 | 1 |
 | ``agent_toward_goal`` | x_l - x_i, ``|x_l - x_i| / R``, root flag; l: link to the goal | 4 |
 | ``agent_id`` | one-hot of the agent's index i | N |
@@ -33,7 +34,10 @@ list around the goal, as the ``team`` controller keeps one. ``team_pois_nearer``
 agent, for each of those PoIs, how many of the other N - 1 agents are nearer to it than itself
 (ties go to the lower index), as a share of N - 1 (0 for a covered slot): a geometric fact of
 the positions, no plan, from which agents that all see the same PoIs can tell which of them is
-already being served.
+already being served. ``team_pois_open`` reads the same count against what each PoI of
+``team_pois_own_order`` still takes: 1 where the PoI is under-covered and fewer teammates are
+nearer to it than the agents it still needs, ``ceil((E*_j - E_j) / (M_p dt))`` (an agent on a
+PoI adds at most ``M_p dt`` per step), else 0: whether one more agent there still helps.
 
 ``agent_toward_goal`` points each agent at its link toward the team's goal (the under-covered
 PoI nearest the centroid; the centroid once every PoI is covered): the nearest teammate nearer
@@ -98,10 +102,11 @@ class _Scene:
         return self.deficit.unsqueeze(1).expand(self.b, self.n, -1).unsqueeze(-1)
 
     @cached_property
-    def team_pois(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """The K PoIs nearest the team's centroid, under-covered first: positions [B, K, 2] and
-        deficits [B, K]; with ``team_pois_radius`` > 0 those farther than it from the first (the
-        team's goal) get deficit 0 and move after the others, shown as covered."""
+    def team_pois(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The K PoIs nearest the team's centroid, under-covered first: positions [B, K, 2],
+        deficits [B, K] and remaining coverage [B, K]; with ``team_pois_radius`` > 0 those
+        farther than it from the first (the team's goal) get deficit and remaining 0 and move
+        after the others, shown as covered."""
         centroid = self.agent_pos.mean(1, keepdim=True)  # [B, 1, 2]
         order = _under_covered_nearest(
             (self.poi_pos - centroid).square().sum(-1),
@@ -109,15 +114,33 @@ class _Scene:
             self.params.n_nearest_pois,
         )  # [B, K]
         chosen = self.poi_pos.gather(1, order.unsqueeze(-1).expand(-1, -1, 2))
-        deficit = self.deficit.gather(1, order)
+        deficit, remaining = self.deficit.gather(1, order), self.remaining.gather(1, order)
         radius = self.params.team_pois_radius
         if radius > 0:
             far = (chosen - chosen[:, :1]).square().sum(-1) > radius**2  # [B, K]
-            deficit = deficit.masked_fill(far, 0.0)
+            deficit, remaining = deficit.masked_fill(far, 0.0), remaining.masked_fill(far, 0.0)
             rank = (deficit <= 0).to(torch.uint8).argsort(dim=-1, stable=True)
             chosen = chosen.gather(1, rank.unsqueeze(-1).expand(-1, -1, 2))
-            deficit = deficit.gather(1, rank)
-        return chosen, deficit
+            deficit, remaining = deficit.gather(1, rank), remaining.gather(1, rank)
+        return chosen, deficit, remaining
+
+    @cached_property
+    def team_own_order(self) -> torch.Tensor:
+        """Each agent's order of the team's PoIs, its nearest under-covered one first [B, N, K]."""
+        chosen, deficit, _ = self.team_pois
+        d2 = (chosen.unsqueeze(1) - self.agent_pos.unsqueeze(2)).square().sum(-1)  # [B, N, K]
+        covered = (deficit <= 0).unsqueeze(1).expand(self.b, self.n, -1)
+        return _under_covered_nearest(d2, covered, self.params.n_nearest_pois)
+
+    @cached_property
+    def team_pois_nearer_count(self) -> torch.Tensor:
+        """How many teammates are nearer than agent i to each of the team's PoIs (ties go to
+        the lower index) [B, N, K]."""
+        chosen = self.team_pois[0]
+        d2 = (chosen.unsqueeze(1) - self.agent_pos.unsqueeze(2)).square().sum(-1)  # [B, N, K]
+        mine, theirs = d2.unsqueeze(2), d2.unsqueeze(1)  # agent i [B, N, 1, K], l [B, 1, N, K]
+        lower = torch.ones(self.n, self.n, dtype=torch.bool, device=d2.device).tril(-1)  # l < i
+        return ((theirs < mine) | ((theirs == mine) & lower[:, :, None])).sum(2)
 
     def flat(self, x: torch.Tensor) -> torch.Tensor:
         return x.reshape(self.b, self.n, -1)
@@ -174,7 +197,7 @@ def _pois_nearest(s: _Scene) -> torch.Tensor:
 
 
 def _team_pois_nearest(s: _Scene) -> torch.Tensor:
-    chosen, deficit = s.team_pois
+    chosen, deficit, _ = s.team_pois
     dfc = deficit[:, None, :, None]  # [B, 1, K, 1]
     # a covered PoI's slot is all zeros: nothing left to do there
     rel = (chosen.unsqueeze(1) - s.agent_pos.unsqueeze(2)) * (dfc > 0)  # [B, N, K, 2]
@@ -182,23 +205,25 @@ def _team_pois_nearest(s: _Scene) -> torch.Tensor:
 
 
 def _team_pois_own_order(s: _Scene) -> torch.Tensor:
-    chosen, deficit = s.team_pois
+    chosen, deficit, _ = s.team_pois
     rel = chosen.unsqueeze(1) - s.agent_pos.unsqueeze(2)  # [B, N, K, 2]
-    covered = (deficit <= 0).unsqueeze(1).expand(s.b, s.n, -1)
-    order = _under_covered_nearest(rel.square().sum(-1), covered, s.params.n_nearest_pois)
+    order = s.team_own_order
     dfc = deficit.unsqueeze(1).expand(s.b, s.n, -1).gather(2, order).unsqueeze(-1)
     rel = rel.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2)) * (dfc > 0)
     return s.flat(torch.cat([rel, dfc], -1))
 
 
 def _team_pois_nearer(s: _Scene) -> torch.Tensor:
-    chosen, deficit = s.team_pois
-    d2 = (chosen.unsqueeze(1) - s.agent_pos.unsqueeze(2)).square().sum(-1)  # [B, N, K]
-    mine, theirs = d2.unsqueeze(2), d2.unsqueeze(1)  # agent i [B, N, 1, K], agent l [B, 1, N, K]
-    lower = torch.ones(s.n, s.n, dtype=torch.bool, device=d2.device).tril(-1)  # l < i
-    nearer = (theirs < mine) | ((theirs == mine) & lower[:, :, None])  # [B, N, N, K]
-    share = nearer.sum(2).to(d2.dtype) / max(s.n - 1, 1)
+    deficit = s.team_pois[1]
+    share = s.team_pois_nearer_count.to(deficit.dtype) / max(s.n - 1, 1)
     return share * (deficit.unsqueeze(1) > 0)
+
+
+def _team_pois_open(s: _Scene) -> torch.Tensor:
+    _, deficit, remaining = s.team_pois
+    needed = torch.ceil(remaining / (s.params.peak_sensing * s.params.dt))  # [B, K]
+    open_ = (deficit.unsqueeze(1) > 0) & (s.team_pois_nearer_count < needed.unsqueeze(1))
+    return open_.gather(2, s.team_own_order).to(deficit.dtype)
 
 
 def _team_target(s: _Scene) -> torch.Tensor:
@@ -220,7 +245,7 @@ def _team_connected(s: _Scene) -> torch.Tensor:
 
 
 def _agent_toward_goal(s: _Scene) -> torch.Tensor:
-    chosen, deficit = s.team_pois
+    chosen, deficit, _ = s.team_pois
     centroid = s.agent_pos.mean(1)  # [B, 2]
     goal = torch.where(deficit[:, :1] > 0, chosen[:, 0], centroid)  # [B, 2]
     to_goal = (s.agent_pos - goal.unsqueeze(1)).square().sum(-1)  # [B, N]
@@ -292,6 +317,11 @@ FEATURES: dict[str, Feature] = {
         scale=lambda p, w, o: [1.0] * p.n_nearest_pois,
         compute=_team_pois_nearer,
     ),
+    "team_pois_open": Feature(
+        size=lambda p: p.n_nearest_pois,
+        scale=lambda p, w, o: [1.0] * p.n_nearest_pois,
+        compute=_team_pois_open,
+    ),
     "team_connected": Feature(
         size=lambda p: 1,
         scale=lambda p, w, o: [1.0],
@@ -315,7 +345,13 @@ FEATURES: dict[str, Feature] = {
 }
 """The observation features by name (module docstring's table)."""
 
-NEAREST_FEATURES = ("pois_nearest", "team_pois_nearest", "team_pois_own_order", "team_pois_nearer")
+NEAREST_FEATURES = (
+    "pois_nearest",
+    "team_pois_nearest",
+    "team_pois_own_order",
+    "team_pois_nearer",
+    "team_pois_open",
+)
 """The features that show ``n_nearest_pois`` PoIs (so need ``n_nearest_pois <= n_pois``)."""
 
 OBSERVATION_PRESETS = {

@@ -950,16 +950,22 @@ def _np_feature(name: str, i: int, k_nearest: int) -> np.ndarray:
     centroid = OBS_AGENTS.mean(0)
     if name == "team_centroid":
         return centroid - x
-    if name in ("team_pois_nearest", "team_pois_nearer", "team_pois_own_order"):
+    if name in ("team_pois_nearest", "team_pois_nearer", "team_pois_own_order", "team_pois_open"):
         dist = np.sum((OBS_POIS - centroid) ** 2, -1)
         order = sorted(range(4), key=lambda j: (OBS_DEFICIT[j] <= 0, dist[j]))[:k_nearest]
-        if name == "team_pois_own_order":
+        if name in ("team_pois_own_order", "team_pois_open"):
             own = np.sum(rel_pois**2, -1)
             order = sorted(order, key=lambda j: (OBS_DEFICIT[j] <= 0, own[j]))
         if name == "team_pois_nearer":
             to = [[np.linalg.norm(OBS_POIS[j] - a) for a in OBS_AGENTS] for j in order]
             share = [sum(d[k] < d[i] for k in others) / len(others) for d in to]
             return np.array(share) * (OBS_DEFICIT[order] > 0)
+        if name == "team_pois_open":  # fewer teammates nearer than the agents it still needs
+            needed = np.ceil(np.maximum(OBS_E_STAR - OBS_COVERAGE, 0.0))  # M_p dt = 1
+            to = [[np.linalg.norm(OBS_POIS[j] - a) for a in OBS_AGENTS] for j in order]
+            nearer = [sum(d[k] < d[i] for k in others) for d in to]
+            pairs = zip(order, nearer, strict=True)
+            return np.array([OBS_DEFICIT[j] > 0 and c < needed[j] for j, c in pairs])
         return np.concatenate(
             [np.r_[rel_pois[j] * (OBS_DEFICIT[j] > 0), OBS_DEFICIT[j]] for j in order]
         )
@@ -1003,6 +1009,7 @@ def test_hand_layout_coverage_after_one_step_matches_eq_1():
         "team_pois_nearest",
         "team_pois_nearer",
         "team_pois_own_order",
+        "team_pois_open",
         "team_connected",
         "agent_toward_goal",
         "agent_id",
@@ -1025,7 +1032,7 @@ def test_team_pois_nearest_shows_every_agent_the_same_pois():
     torch.testing.assert_close(obs.view(3, 4, 3)[:, 3], torch.zeros(3, 3))
 
 
-@pytest.mark.parametrize("feature", ["team_pois_own_order", "team_pois_nearer"])
+@pytest.mark.parametrize("feature", ["team_pois_own_order", "team_pois_nearer", "team_pois_open"])
 def test_team_features_of_three_of_four_pois_match_numpy(feature):
     """K = 3 of M = 4: the team's three PoIs nearest its centroid, not each agent's own."""
     obs = _hand_layout_env([feature], k_nearest=3)["agents", "observation"][0].numpy()
@@ -1086,6 +1093,24 @@ def test_team_pois_nearer_ranks_stacked_agents_by_index():
     # nearer to PoI 1 (agents 0 and 1 tied 4 away, agent 2 1 away): agent 2 for agent 0, agents
     # 2 and 0 for agent 1, none for agent 2.
     torch.testing.assert_close(obs, torch.tensor([[0.0, 0.5], [0.5, 1.0], [1.0, 0.0]]))
+
+
+def test_team_pois_open_closes_a_poi_to_agents_beyond_the_ones_it_still_needs():
+    env = make_env(
+        n_agents=3,
+        n_pois=2,
+        observation=["team_pois_open"],
+        n_nearest_pois=2,
+        desired_coverage=[1.5, 4.0],
+    )
+    # PoI 0 at (0.5, 1) still needs ceil(1.5 / (M_p dt)) = 2 agents: agents 0 and 1 (0.5 and 1.0
+    # away), not agent 2 (10.3 away, two teammates nearer); PoI 1 at (9, 9) needs 4, open to all.
+    # PoI 0 is nearest the centroid (3.5, 3.33); agent 2's own order puts PoI 1 first.
+    td = start(
+        env, np.array([[1.0, 1.0], [1.5, 1.0], [8.0, 8.0]]), np.array([[0.5, 1.0], [9.0, 9.0]])
+    )
+    obs = td["agents", "observation"][0]
+    torch.testing.assert_close(obs, torch.tensor([[1.0, 1.0], [1.0, 1.0], [1.0, 0.0]]))
 
 
 def test_team_target_is_the_team_plan_stacking_and_spreading_by_hand():

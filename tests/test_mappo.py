@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 import torch
+import torch.distributions as D
 from omegaconf import DictConfig, OmegaConf, open_dict
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -28,8 +29,10 @@ from trainers.loop import collection_env
 from trainers.mappo import RETURN_KEY, MAPPOLearner, train
 from trainers.models import (
     PointerActorNet,
+    PointerChoice,
     TeamTanhNormal,
     load_policy,
+    make_actor,
     make_stochastic_actor,
     make_team_value,
 )
@@ -200,13 +203,80 @@ def test_the_pointer_actor_needs_a_poi_list_and_a_reach():
         make_stochastic_actor(_env(action_mode="polar"), 16, 2, True, architecture="pointer")
 
 
-def test_mappo_trains_the_pointer_actor_and_its_policy_file_loads(tmp_path):
-    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "model=pointer")
+def test_the_choice_actor_heads_for_the_poi_it_chooses():
+    obs = ["own_position", "agents_in_range", "team_centroid", "team_pois_own_order"]
+    env = EffectiveCoverageEnv(
+        n_envs=1, seed=0, observation=obs, action_mode="waypoint", n_pois=3, n_nearest_pois=2
+    )
+    agents = torch.tensor([[[1.0, 1.0], [2.6, 1.0], [1.0, 2.5], [2.0, 2.0]]])
+    pois = torch.tensor([[[1.5, 1.5], [3.0, 1.0], [9.0, 9.0]]])
+    td = env.reset(TensorDict({"agents": {"position": agents}, "pois": {"position": pois}}, [1]))
+    nearest = torch.tensor([[0, 1], [1, 0], [0, 1], [0, 1]])  # as in the pointer's case above
+    actor = make_stochastic_actor(
+        env, 16, 2, share_params=True, architecture="pointer_choice", init_scale=0.05
+    )
+    for slot in (0, 1):
+        _point_at(actor, slot)
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            action = actor(td.clone())[ACTION_KEY]
+        target = agents + env.params.waypoint_range * action
+        torch.testing.assert_close(target, pois[:, nearest[:, slot]], atol=1e-4, rtol=0)
+        with set_exploration_type(ExplorationType.RANDOM):  # logit 20: always that slot
+            action = actor(td.clone())[ACTION_KEY]
+        target = agents + env.params.waypoint_range * action
+        assert (target - pois[:, nearest[:, slot]]).norm(dim=-1).max() < 0.6
+
+
+def test_pointer_choice_log_prob_is_the_squashed_mixture_density():
+    gen = torch.Generator().manual_seed(0)
+    loc = torch.randn(5, 3, 2, generator=gen, dtype=torch.float64)  # 5 agents, K = 3 slots
+    scale = torch.rand(2, generator=gen, dtype=torch.float64) + 0.2
+    logits = torch.randn(5, 3, generator=gen, dtype=torch.float64)
+    dist = PointerChoice(loc, scale.expand(5, 3, 2), logits)
+    reference = D.TransformedDistribution(
+        D.MixtureSameFamily(
+            D.Categorical(logits=logits), D.Independent(D.Normal(loc, scale.expand(5, 3, 2)), 1)
+        ),
+        [D.TanhTransform()],
+    )
+    action = torch.rand(5, 2, generator=gen, dtype=torch.float64) * 1.8 - 0.9
+    torch.testing.assert_close(dist.log_prob(action), reference.log_prob(action))
+    # the deterministic action is the likeliest slot's tanh(loc)
+    best = logits.argmax(-1)
+    torch.testing.assert_close(dist.deterministic_sample, torch.tanh(loc[torch.arange(5), best]))
+
+
+def test_pointer_choice_samples_each_slot_as_often_as_its_probability():
+    loc = torch.tensor([[[2.0, 0.0], [-2.0, 0.0]]])  # slot 0 to the right, slot 1 to the left
+    logits = torch.log(torch.tensor([[0.8, 0.2]]))
+    torch.manual_seed(0)
+    action = PointerChoice(loc, torch.full_like(loc, 0.05), logits).sample((20000,))
+    assert abs(float((action[..., 0] > 0).double().mean()) - 0.8) < 0.01
+
+
+def test_pointer_choice_is_mappo_only_with_its_own_log_probability():
+    env = EffectiveCoverageEnv(
+        n_envs=1, seed=0, observation="team", action_mode="waypoint", n_nearest_pois=3
+    )
+    with pytest.raises(ValueError, match="MAPPO only"):
+        make_actor(env, 16, 2, True, architecture="pointer_choice")
+    with pytest.raises(ValueError, match="model=pointer_choice needs a state-independent"):
+        make_stochastic_actor(env, 16, 2, True, architecture="pointer_choice", team_log_prob=True)
+    with pytest.raises(ValueError, match="model=pointer_choice needs a state-independent"):
+        make_stochastic_actor(
+            env, 16, 2, True, architecture="pointer_choice", state_dependent_scale=True
+        )
+
+
+@pytest.mark.parametrize("model", ["pointer", "pointer_choice"])
+def test_mappo_trains_the_pointer_actor_and_its_policy_file_loads(tmp_path, model):
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, f"model={model}")
     train(cfg, tmp_path)
     env = EffectiveCoverageEnv(n_envs=2, seed=0, **OmegaConf.to_container(cfg.env))
     policy = load_policy(tmp_path / "policy.pt", env)
     # the file rebuilds a pointer actor: K logits and the 2 pre-activations per agent
-    assert any(isinstance(m, PointerActorNet) for m in policy.modules())
+    nets = [m for m in policy.modules() if isinstance(m, PointerActorNet)]
+    assert len(nets) == 1 and nets[0].choice == (model == "pointer_choice")
     *_, bias = (p for name, p in policy.named_parameters() if ".mlp." in name)
     assert bias.shape[-1] == env.params.n_nearest_pois + 2
     with set_exploration_type(ExplorationType.DETERMINISTIC):

@@ -37,6 +37,7 @@ from torchrl.modules import MLP, MultiAgentMLP, ProbabilisticActor, TanhModule, 
 from effcov.files import atomic_path
 from effcov.keys import (
     ACTION_KEY,
+    CHOICE_LOGITS_KEY,
     LOC_KEY,
     LOG_PROB_KEY,
     OBS_KEY,
@@ -54,11 +55,12 @@ from trainers.set_models import (
     check_entities,
 )
 
-ARCHITECTURES = ("mlp", "set", "teammates", "pointer")
+ARCHITECTURES = ("mlp", "set", "teammates", "pointer", "pointer_choice")
 """``model.architecture``: flat MLPs on the whole observation, entity (set) networks
 (:mod:`trainers.set_models`) whose weights run on any N and M, flat MLP actors that read
-every teammate's observation too (:class:`TeammateView`), or flat MLP actors that point at the
-PoIs in view (:class:`PointerActorNet`)."""
+every teammate's observation too (:class:`TeammateView`), flat MLP actors that point at the
+PoIs in view (:class:`PointerActorNet`), or, for MAPPO, stochastic actors that choose one of
+them (:class:`PointerChoice`)."""
 
 
 CRITICS = ("flat", "set")
@@ -126,6 +128,11 @@ def make_actor(
         >>> actor(env.reset())["agents", "action"].shape
         torch.Size([2, 4, 2])
     """
+    if architecture == "pointer_choice":
+        raise ValueError(
+            "model=pointer_choice is a stochastic choice among the PoIs: MAPPO only "
+            "(a deterministic actor points with model=pointer)."
+        )
     return TensorDictSequential(
         TensorDictModule(
             _actor_net(env, hidden_units, depth, share_params, offset_scale, architecture),
@@ -158,7 +165,7 @@ def _actor_net(
     n_agents = env.params.n_agents
     width = env.observation_spec[OBS_KEY].shape[-1]
     view = [TeammateView(n_agents)] if architecture == "teammates" else []
-    slots = pointer_slots(env.params) if architecture == "pointer" else None
+    slots = pointer_slots(env.params) if architecture.startswith("pointer") else None
     mlp = MultiAgentMLP(
         n_agent_inputs=width * (n_agents if view else 1),
         n_agent_outputs=outputs + (slots[1] if slots else 0),
@@ -173,7 +180,9 @@ def _actor_net(
     _shrink_output_layer(mlp)
     scale = observation_scale(env.params, offset_scale)
     if slots:
-        return PointerActorNet(mlp, scale, *slots, action_reach(env.params)).to(env.device)
+        choice = architecture == "pointer_choice"
+        net = PointerActorNet(mlp, scale, *slots, action_reach(env.params), choice=choice)
+        return net.to(env.device)
     return nn.Sequential(InputScale(scale), *view, mlp).to(env.device)
 
 
@@ -213,7 +222,9 @@ class PointerActorNet(nn.Module):
     (a covered slot is zeros: pointing at it hovers), ``reach`` what an action of 1 moves
     (:func:`action_reach`). Reaching a PoI and dwelling on it is one choice among K, the same
     for every PoI, instead of a map from the slot's offset the MLP has to learn; what to point
-    at is learned. Outputs beyond the action's 2 (a spread) pass through.
+    at is learned. Outputs beyond the action's 2 (a spread) pass through. With ``choice`` it
+    returns each slot's pre-activation ``atanh(d_k / reach)`` plus the MLP's ``[..., K, 2]``
+    and the logits ``[..., K]`` instead, for :class:`PointerChoice` to pick one slot.
 
     Examples:
         >>> mlp = nn.Linear(7, 2 + 2)  # K = 2 logits, then the 2 pre-activations
@@ -223,26 +234,123 @@ class PointerActorNet(nn.Module):
         >>> obs = torch.tensor([[0.0, 1.5, 0.0, 1.0, -1.5, 0.0, 0.5]])  # two slots
         >>> (torch.tanh(net(obs)) * 3.0).detach()  # the waypoint offset: at the first slot
         tensor([[1.5000, 0.0000]])
+        >>> net.choice = True
+        >>> pre, logits = net(obs)
+        >>> (torch.tanh(pre) * 3.0).detach(), logits.detach()  # each slot's waypoint
+        (tensor([[[ 1.5000,  0.0000],
+                 [-1.5000,  0.0000]]]), tensor([[ 9., -9.]]))
     """
 
     LIMIT = 0.97
     """The largest |offset| / reach pointed at (atanh stays finite)."""
 
     def __init__(
-        self, mlp: nn.Module, scale: torch.Tensor, start: int, n_slots: int, reach: float
+        self,
+        mlp: nn.Module,
+        scale: torch.Tensor,
+        start: int,
+        n_slots: int,
+        reach: float,
+        choice: bool = False,
     ) -> None:
         super().__init__()
         self.scale, self.mlp = InputScale(scale), mlp
-        self.start, self.n_slots, self.reach = start, n_slots, float(reach)
+        self.start, self.n_slots, self.reach, self.choice = start, n_slots, float(reach), choice
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+    def forward(self, obs: torch.Tensor) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         out = self.mlp(self.scale(obs))
         logits, pre = out[..., : self.n_slots], out[..., self.n_slots :]
         end = self.start + 3 * self.n_slots
         offsets = obs[..., self.start : end].unflatten(-1, (self.n_slots, 3))[..., :2]
+        if self.choice:
+            pointed = torch.atanh((offsets / self.reach).clamp(-self.LIMIT, self.LIMIT))
+            return pre[..., None, :2] + pointed, logits
         offset = (logits.softmax(-1).unsqueeze(-1) * offsets).sum(-2)
         pointed = torch.atanh((offset / self.reach).clamp(-self.LIMIT, self.LIMIT))
         return torch.cat([pre[..., :2] + pointed, pre[..., 2:]], -1)
+
+
+class PointerChoice(D.Distribution):
+    """A choice among K PoI slots, then a squashed Gaussian around it: the slot ``k ~
+    Categorical(logits)``, the action ``tanh(loc_k + scale e)`` mapped to ``[low, high]``
+    (``loc`` ``[..., K, 2]``, ``e ~ N(0, I)``), so exploring tries other PoIs, not only jitter
+    around one. ``log_prob`` is the mixture's (``logsumexp_k log w_k + log N_k``, with the
+    squash's Jacobian) ``[...]``; the deterministic action is the likeliest slot's
+    ``tanh(loc_k)`` (a hard choice, as a matching makes); ``entropy`` is the choice's entropy
+    plus the Gaussian's, the mixture's upper bound before the squash.
+
+    Examples:
+        >>> loc = torch.tensor([[[0.5, 0.0], [-0.5, 0.0]]])  # one agent, two slots
+        >>> dist = PointerChoice(loc, torch.full_like(loc, 0.1), torch.tensor([[2.0, 0.0]]))
+        >>> dist.deterministic_sample
+        tensor([[0.4621, 0.0000]])
+        >>> dist.sample().shape, dist.log_prob(dist.sample()).shape
+        (torch.Size([1, 2]), torch.Size([1]))
+    """
+
+    arg_constraints: dict = {}
+    has_rsample = False
+    _EDGE = 1.0 - 1e-6  # tanh outputs stay inside the box, so atanh stays finite
+
+    def __init__(
+        self,
+        loc: torch.Tensor,
+        scale: torch.Tensor,
+        logits: torch.Tensor,
+        low: torch.Tensor | float = -1.0,
+        high: torch.Tensor | float = 1.0,
+    ) -> None:
+        self.loc, self.scale = loc, scale.expand_as(loc)
+        self.logits = logits.log_softmax(-1)
+        self.mid = torch.as_tensor((high + low) / 2, device=loc.device, dtype=loc.dtype)
+        self.half = torch.as_tensor((high - low) / 2, device=loc.device, dtype=loc.dtype)
+        super().__init__(loc.shape[:-2], loc.shape[-1:], validate_args=False)
+
+    def _slot(self, x: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+        """``x`` ``[..., K, 2]`` at slot ``k`` ``[...]``: ``[..., 2]``."""
+        index = k[..., None, None].expand(*k.shape, 1, x.shape[-1])
+        return x.gather(-2, index).squeeze(-2)
+
+    @property
+    def deterministic_sample(self) -> torch.Tensor:
+        pre = self._slot(self.loc, self.logits.argmax(-1))
+        return self.mid + self.half * torch.tanh(pre)
+
+    mode = deterministic_sample
+
+    @torch.no_grad()
+    def sample(self, sample_shape=()) -> torch.Tensor:
+        shape = torch.Size(sample_shape)
+        k = D.Categorical(logits=self.logits).sample(shape)
+        loc = self._slot(self.loc.expand(*shape, *self.loc.shape), k)
+        scale = self._slot(self.scale.expand(*shape, *self.scale.shape), k)
+        pre = loc + scale * torch.randn_like(loc)
+        return self.mid + self.half * torch.tanh(pre).clamp(-self._EDGE, self._EDGE)
+
+    def log_prob(self, value: torch.Tensor) -> torch.Tensor:
+        pre = torch.atanh(((value - self.mid) / self.half).clamp(-self._EDGE, self._EDGE))
+        z = (pre.unsqueeze(-2) - self.loc) / self.scale  # [..., K, 2]
+        gauss = (-0.5 * z.pow(2) - self.scale.log() - 0.5 * math.log(2 * math.pi)).sum(-1)
+        mixture = torch.logsumexp(self.logits + gauss, -1)
+        squash = 2.0 * (math.log(2.0) - pre - nn.functional.softplus(-2.0 * pre))
+        return mixture - (squash + self.half.log()).sum(-1)
+
+    def entropy(self) -> torch.Tensor:
+        choice = -(self.logits.exp() * self.logits).sum(-1)
+        gauss = (0.5 * math.log(2 * math.pi * math.e) + self.scale[..., 0, :].log()).sum(-1)
+        return choice + gauss
+
+
+class _Spread(nn.Module):
+    """``(loc, logits) -> (loc, scale, logits)`` with the scale of ``spread``
+    (an :class:`~tensordict.nn.distributions.AddStateIndependentNormalScale`)."""
+
+    def __init__(self, spread: AddStateIndependentNormalScale) -> None:
+        super().__init__()
+        self.spread = spread
+
+    def forward(self, inputs: tuple[torch.Tensor, torch.Tensor]) -> tuple[torch.Tensor, ...]:
+        return self.spread(*inputs)
 
 
 class TeammateView(nn.Module):
@@ -399,6 +507,12 @@ def make_stochastic_actor(
             f"min_scale={min_scale} and init_scale={init_scale} must satisfy "
             f"0 < min_scale {below} init_scale."
         )
+    choice = architecture == "pointer_choice"
+    if choice and (state_dependent_scale or team_log_prob):
+        raise ValueError(
+            "model=pointer_choice needs a state-independent spread and each agent's own "
+            "log-probability (MAPPO with algo.ratio=agent)."
+        )
     if state_dependent_scale:
         net = nn.Sequential(
             _actor_net(env, hidden_units, depth, share_params, offset_scale, architecture, 4),
@@ -418,6 +532,20 @@ def make_stochastic_actor(
         )
     spec = env.full_action_spec_unbatched[ACTION_KEY]
     bounds = {"low": spec.space.low, "high": spec.space.high}
+    if choice:
+        net[-1] = _Spread(net[-1])
+        return ProbabilisticActor(
+            TensorDictModule(
+                net, in_keys=[OBS_KEY], out_keys=[LOC_KEY, SCALE_KEY, CHOICE_LOGITS_KEY]
+            ),
+            in_keys={"loc": LOC_KEY, "scale": SCALE_KEY, "logits": CHOICE_LOGITS_KEY},
+            out_keys=[ACTION_KEY],
+            spec=spec,
+            distribution_class=PointerChoice,
+            distribution_kwargs=bounds,
+            return_log_prob=True,
+            log_prob_key=LOG_PROB_KEY,
+        )
     if team_log_prob:
         distribution, kwargs = TeamTanhNormal, {**bounds, "correlation": noise_correlation}
     else:
