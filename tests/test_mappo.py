@@ -840,3 +840,25 @@ def test_self_imitation_raises_the_log_prob_of_actions_whose_return_beats_the_va
 def test_a_bad_self_imitation_setting_is_named(key, value):
     with pytest.raises(ValueError, match=rf"algo.self_imitation.{key}={value}; allowed: >= "):
         _sil_learner(f"algo.self_imitation.{key}={value}")
+
+
+@pytest.mark.parametrize("warmup, actor_moves", [(40, False), (39, True)])
+def test_actor_warmup_trains_only_the_value_until_its_frames(warmup, actor_moves):
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, f"algo.actor_warmup_frames={warmup}")
+    env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
+    learner = MAPPOLearner(cfg, env)
+    with torch.no_grad():  # 40 frames, with the keys the losses read
+        batch = collection_env(env).rollout(10, learner.actor, break_when_any_done=False)
+    actor = [p.detach().clone() for p in learner.actor_params]
+    value = [p.detach().clone() for p in learner.value_params]
+    learner.update(batch, batch, frames=40)
+    moved = [not torch.equal(a, p) for a, p in zip(actor, learner.actor_params, strict=True)]
+    assert any(moved) == actor_moves
+    assert any(not torch.equal(v, p) for v, p in zip(value, learner.value_params, strict=True))
+
+
+def test_a_negative_actor_warmup_is_named():
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.actor_warmup_frames=-1")
+    env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
+    with pytest.raises(ValueError, match="algo.actor_warmup_frames=-1"):
+        MAPPOLearner(cfg, env)

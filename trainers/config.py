@@ -132,6 +132,7 @@ class MAPPOConfig(AlgoConfig):
     scale_schedule: str = MISSING
     ratio: str = MISSING
     noise_correlation: float = MISSING
+    actor_warmup_frames: int = MISSING
     self_imitation: SelfImitationConfig = field(default_factory=SelfImitationConfig)
 
 

@@ -115,6 +115,10 @@ class MAPPOLearner(Algorithm):
             terminated=TERMINATED_KEY,
         )
         self.loss.make_value_estimator(ValueEstimators.GAE, gamma=algo.gamma, lmbda=algo.gae_lambda)
+        if not (isinstance(algo.actor_warmup_frames, int) and algo.actor_warmup_frames >= 0):
+            raise ValueError(
+                f"algo.actor_warmup_frames={algo.actor_warmup_frames!r} must be an integer >= 0."
+            )
         if algo.scale_schedule not in SCALE_SCHEDULES:
             raise ValueError(
                 f"algo.scale_schedule={algo.scale_schedule!r}; allowed: "
@@ -207,8 +211,11 @@ class MAPPOLearner(Algorithm):
         return algo.init_scale * (algo.min_scale / algo.init_scale) ** done
 
     def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
-        """GAE on the batch, then ``epochs`` passes of clipped-PPO minibatch steps."""
+        """GAE on the batch, then ``epochs`` passes of clipped-PPO minibatch steps; until
+        ``actor_warmup_frames`` frames were collected only the value learns (the actor's
+        PPO and self-imitation losses are left out)."""
         algo = self.algo
+        actor_learns = frames > algo.actor_warmup_frames
         lr = self.learning_rate(frames - batch.numel())
         for group in self.optimizer.param_groups:
             group["lr"] = lr
@@ -221,7 +228,9 @@ class MAPPOLearner(Algorithm):
         for _ in range(algo.epochs):
             for _ in range(self.steps_per_epoch):
                 out = self.loss(self.data.sample())
-                total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                total = out["loss_critic"]
+                if actor_learns:
+                    total = total + out["loss_objective"] + out["loss_entropy"]
                 self.optimiser_step(total, [self.optimizer])
                 totals += torch.stack([out[k].detach() for k in keys])
                 steps += 1
@@ -229,7 +238,7 @@ class MAPPOLearner(Algorithm):
         logs = {
             f"loss/{k.removeprefix('loss_')}": float(v) for k, v in zip(keys, totals, strict=True)
         }
-        if self.imitated is not None:
+        if self.imitated is not None and actor_learns:
             logs.update(self.imitate(data))
             steps += algo.self_imitation.steps
         if algo.scale_schedule != "learned":

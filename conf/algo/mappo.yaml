@@ -31,6 +31,8 @@ ratio: agent                   # PPO ratio: agent (each agent's own) | team (the
                                #   team's joint ratio, the same for every agent)
 noise_correlation: 0.0         # correlation of the agents' exploration noise in a team,
                                #   0 <= rho < 1 (> 0 needs ratio: team)
+actor_warmup_frames: 0         # only the value learns until that many frames (a warm start's
+                               #   value catches up before PPO moves the actor)
 self_imitation:                # SIL (Oh et al. 2018): the actor also imitates its past transitions
                                #   whose return R (lambda = 1) beats the value V:
                                #   a loss of -log pi(a|o) (R - V)_+

@@ -1,0 +1,93 @@
+"""A policy of the observation alone behind the connectivity layer, beside learned ones.
+
+The rule ``open_slot`` reads two features of an agent's own observation,
+``team_pois_own_order`` and ``team_pois_open`` (the team's work list in its own order, and
+whether one more agent still helps each of those PoIs), and heads at full speed for the
+first slot that is open, else for its nearest PoI of the list; the connectivity layer
+repairs every move. It shows what the inputs of a learned actor allow: no plan and no
+teammate's answer, only the agent's own observation.
+
+Every policy (``open_slot`` or a ``policy.pt`` trained behind the layer) runs behind the
+layer on the test episodes of the first policy file's task (``--radius`` sets the rule's
+``env.team_pois_radius``; 0 keeps the file's), with ``N(0, sigma^2)`` added to its action
+before the layer for each ``--sigmas``, as in training. Columns: connection rate /
+min-steps / return at each sigma.
+
+Usage::
+
+    python bench/open_slot_rule.py <run>/policy.pt open_slot --sigmas 0 0.1
+
+(The ``team`` controller has the layer built in: ``python -m trainers.evaluate`` measures it.)
+"""
+
+from __future__ import annotations
+
+import torch
+from action_noise import NoisyActions
+from policy_cli import policies_parser, policies_task
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from effcov.actions import clamp_norm, displacement_to_action, max_step
+from effcov.controllers import with_connectivity
+from effcov.evaluation import evaluate_policy
+from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, OBS_KEY
+from effcov.params import TaskParams, make_params
+from trainers.evaluate import build_policy
+
+RULE_FEATURES = ["team_pois_own_order", "team_pois_open"]
+
+
+class OpenSlotRule(TensorDictModuleBase):
+    """Each agent heads for the first open slot of its own order (else its first slot) at
+    full speed, from its observation ``[team_pois_own_order, team_pois_open]`` alone."""
+
+    def __init__(self, params: TaskParams) -> None:
+        super().__init__()
+        self.params, self.k = params, params.n_nearest_pois
+        self.in_keys, self.out_keys = [OBS_KEY, AGENT_POSITION_KEY], [ACTION_KEY]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        obs = tensordict.get(OBS_KEY)
+        slots = obs[..., : 3 * self.k].unflatten(-1, (self.k, 3))  # offset, deficit
+        is_open = obs[..., 3 * self.k : 4 * self.k] > 0
+        first = torch.where(is_open.any(-1), is_open.to(torch.uint8).argmax(-1), 0)
+        offset = slots[..., :2].gather(-2, first[..., None, None].expand(*first.shape, 1, 2))
+        move = clamp_norm(offset.squeeze(-2), max_step(self.params))
+        return tensordict.set(ACTION_KEY, displacement_to_action(move, self.params))
+
+
+def main() -> None:
+    parser = policies_parser(__doc__.splitlines()[0])
+    parser.add_argument("--sigmas", type=float, nargs="+", default=[0.0, 0.1])
+    parser.add_argument("--radius", type=float, default=0.0)
+    args = parser.parse_args()
+    env_params = policies_task(parser, args)
+    header = [f"sigma {s}: connection / min-steps / return" for s in args.sigmas]
+    print("| policy | " + " | ".join(header) + " |")
+    print("|---" * (len(header) + 1) + "|")
+    for spec in args.policies:
+        if spec == "open_slot":
+            rule_params = {**env_params, "observation": RULE_FEATURES}
+            if args.radius > 0:
+                rule_params["team_pois_radius"] = args.radius
+            task = make_params(**rule_params)
+            policy, params = OpenSlotRule(task), rule_params
+        elif spec.partition("+")[0].endswith(".pt"):
+            policy, params = build_policy(spec.partition("+")[0], env_params, safety=False)
+            task = make_params(**params)
+        else:
+            parser.error(f"policy {spec!r}: allowed are open_slot and policy.pt files")
+        cells = []
+        for sigma in args.sigmas:
+            noisy = with_connectivity(NoisyActions(policy, sigma, seed=0), task)
+            metrics, _ = evaluate_policy(noisy, params, episodes=args.episodes, seed=args.seed)
+            cells.append(
+                f"{float(metrics['connection_rate'].mean()):.3f} / "
+                f"{float(metrics['min_steps'].mean()):.2f} / {float(metrics['return'].mean()):.1f}"
+            )
+        print(f"| {spec} | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
