@@ -175,7 +175,9 @@ def _point_at(actor, slot: int) -> None:
         bias[slot] = 20.0
 
 
-def test_the_pointer_actor_heads_for_the_poi_it_points_at():
+def _two_poi_layout():
+    """Four agents, the team's two PoIs in each agent's own order: the env, its reset, the
+    agents, the PoIs and each agent's PoI index per slot."""
     obs = ["own_position", "agents_in_range", "team_centroid", "team_pois_own_order"]
     env = EffectiveCoverageEnv(
         n_envs=1, seed=0, observation=obs, action_mode="waypoint", n_pois=3, n_nearest_pois=2
@@ -186,6 +188,11 @@ def test_the_pointer_actor_heads_for_the_poi_it_points_at():
     # by hand: the team's two PoIs nearest the centroid (1.65, 1.625) are PoIs 0 and 1; agent 1
     # (at (2.6, 1)) has PoI 1 nearest, the others PoI 0
     nearest = torch.tensor([[0, 1], [1, 0], [0, 1], [0, 1]])
+    return env, td, agents, pois, nearest
+
+
+def test_the_pointer_actor_heads_for_the_poi_it_points_at():
+    env, td, agents, pois, nearest = _two_poi_layout()
     actor = make_stochastic_actor(env, 16, 2, share_params=True, architecture="pointer")
     for slot in (0, 1):
         _point_at(actor, slot)
@@ -204,14 +211,7 @@ def test_the_pointer_actor_needs_a_poi_list_and_a_reach():
 
 
 def test_the_choice_actor_heads_for_the_poi_it_chooses():
-    obs = ["own_position", "agents_in_range", "team_centroid", "team_pois_own_order"]
-    env = EffectiveCoverageEnv(
-        n_envs=1, seed=0, observation=obs, action_mode="waypoint", n_pois=3, n_nearest_pois=2
-    )
-    agents = torch.tensor([[[1.0, 1.0], [2.6, 1.0], [1.0, 2.5], [2.0, 2.0]]])
-    pois = torch.tensor([[[1.5, 1.5], [3.0, 1.0], [9.0, 9.0]]])
-    td = env.reset(TensorDict({"agents": {"position": agents}, "pois": {"position": pois}}, [1]))
-    nearest = torch.tensor([[0, 1], [1, 0], [0, 1], [0, 1]])  # as in the pointer's case above
+    env, td, agents, pois, nearest = _two_poi_layout()
     actor = make_stochastic_actor(
         env, 16, 2, share_params=True, architecture="pointer_choice", init_scale=0.05
     )

@@ -270,7 +270,26 @@ class PointerActorNet(nn.Module):
         return torch.cat([pre[..., :2] + pointed, pre[..., 2:]], -1)
 
 
-class PointerChoice(D.Distribution):
+class _SquashedInBox(D.Distribution):
+    """What the squashed distributions share: ``tanh`` outputs mapped to ``[low, high]``."""
+
+    arg_constraints: dict = {}
+    _EDGE = 1.0 - 1e-6  # tanh outputs stay inside the box, so atanh stays finite
+
+    def _set_box(self, low, high, like: torch.Tensor) -> None:
+        self.mid = torch.as_tensor((high + low) / 2, device=like.device, dtype=like.dtype)
+        self.half = torch.as_tensor((high - low) / 2, device=like.device, dtype=like.dtype)
+
+    def _pre_tanh(self, value: torch.Tensor) -> torch.Tensor:
+        """The pre-activation of an action ``value`` in the box."""
+        return torch.atanh(((value - self.mid) / self.half).clamp(-self._EDGE, self._EDGE))
+
+    def _log_squash(self, pre: torch.Tensor) -> torch.Tensor:
+        """log |d action / d pre| per action dimension."""
+        return 2.0 * (math.log(2.0) - pre - nn.functional.softplus(-2.0 * pre)) + self.half.log()
+
+
+class PointerChoice(_SquashedInBox):
     """A choice among K PoI slots, then a squashed Gaussian around it: the slot ``k ~
     Categorical(logits)``, the action ``tanh(loc_k + scale e)`` mapped to ``[low, high]``
     (``loc`` ``[..., K, 2]``, ``e ~ N(0, I)``), so exploring tries other PoIs, not only jitter
@@ -288,9 +307,7 @@ class PointerChoice(D.Distribution):
         (torch.Size([1, 2]), torch.Size([1]))
     """
 
-    arg_constraints: dict = {}
     has_rsample = False
-    _EDGE = 1.0 - 1e-6  # tanh outputs stay inside the box, so atanh stays finite
 
     def __init__(
         self,
@@ -302,8 +319,7 @@ class PointerChoice(D.Distribution):
     ) -> None:
         self.loc, self.scale = loc, scale.expand_as(loc)
         self.logits = logits.log_softmax(-1)
-        self.mid = torch.as_tensor((high + low) / 2, device=loc.device, dtype=loc.dtype)
-        self.half = torch.as_tensor((high - low) / 2, device=loc.device, dtype=loc.dtype)
+        self._set_box(low, high, loc)
         super().__init__(loc.shape[:-2], loc.shape[-1:], validate_args=False)
 
     def _slot(self, x: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
@@ -328,12 +344,10 @@ class PointerChoice(D.Distribution):
         return self.mid + self.half * torch.tanh(pre).clamp(-self._EDGE, self._EDGE)
 
     def log_prob(self, value: torch.Tensor) -> torch.Tensor:
-        pre = torch.atanh(((value - self.mid) / self.half).clamp(-self._EDGE, self._EDGE))
+        pre = self._pre_tanh(value)
         z = (pre.unsqueeze(-2) - self.loc) / self.scale  # [..., K, 2]
         gauss = (-0.5 * z.pow(2) - self.scale.log() - 0.5 * math.log(2 * math.pi)).sum(-1)
-        mixture = torch.logsumexp(self.logits + gauss, -1)
-        squash = 2.0 * (math.log(2.0) - pre - nn.functional.softplus(-2.0 * pre))
-        return mixture - (squash + self.half.log()).sum(-1)
+        return torch.logsumexp(self.logits + gauss, -1) - self._log_squash(pre).sum(-1)
 
     def entropy(self) -> torch.Tensor:
         choice = -(self.logits.exp() * self.logits).sum(-1)
@@ -385,7 +399,7 @@ def _correlation_factor(n: int, rho: float, device, dtype) -> tuple[torch.Tensor
     return chol, torch.linalg.inv(chol)
 
 
-class TeamTanhNormal(D.Distribution):
+class TeamTanhNormal(_SquashedInBox):
     """A team's actions ``tanh(loc + scale * (L e))`` mapped to ``[low, high]``, with ``L`` the
     Cholesky factor of the N x N correlation ``(1 - rho) I + rho 11^T`` between the agents
     (the second-last dimension of ``loc``), ``e ~ N(0, I)``, each action dimension alone.
@@ -406,9 +420,7 @@ class TeamTanhNormal(D.Distribution):
         0.0
     """
 
-    arg_constraints: dict = {}
     has_rsample = True
-    _EDGE = 1.0 - 1e-6  # tanh outputs stay inside the box, so atanh stays finite
 
     def __init__(
         self,
@@ -420,8 +432,7 @@ class TeamTanhNormal(D.Distribution):
     ) -> None:
         n = loc.shape[-2]
         self.loc, self.scale = loc, scale.expand_as(loc)
-        self.mid = torch.as_tensor((high + low) / 2, device=loc.device, dtype=loc.dtype)
-        self.half = torch.as_tensor((high - low) / 2, device=loc.device, dtype=loc.dtype)
+        self._set_box(low, high, loc)
         self.chol, self.chol_inv = _correlation_factor(n, correlation, loc.device, loc.dtype)
         super().__init__(loc.shape[:-1], loc.shape[-1:], validate_args=False)
 
@@ -436,8 +447,7 @@ class TeamTanhNormal(D.Distribution):
         are ``pre`` (whitened ``noise``), the same for every agent: ``[..., N]``."""
         n, d = self.loc.shape[-2:]
         gauss = -0.5 * noise.pow(2) - self.scale.log() - 0.5 * math.log(2 * math.pi)
-        squash = 2.0 * (math.log(2.0) - pre - nn.functional.softplus(-2.0 * pre))
-        team = (gauss - squash - self.half.log()).sum((-2, -1))
+        team = (gauss - self._log_squash(pre)).sum((-2, -1))
         team = team - d * self.chol.diagonal().log().sum()
         return (team / n).unsqueeze(-1).expand(*team.shape, n)
 
@@ -460,7 +470,7 @@ class TeamTanhNormal(D.Distribution):
         return self.sample_and_log_prob(sample_shape)[0]
 
     def log_prob(self, value: torch.Tensor) -> torch.Tensor:
-        pre = torch.atanh(((value - self.mid) / self.half).clamp(-self._EDGE, self._EDGE))
+        pre = self._pre_tanh(value)
         return self._team_log_prob(pre, self.chol_inv @ ((pre - self.loc) / self.scale))
 
     def entropy(self) -> torch.Tensor:
@@ -532,27 +542,18 @@ def make_stochastic_actor(
         )
     spec = env.full_action_spec_unbatched[ACTION_KEY]
     bounds = {"low": spec.space.low, "high": spec.space.high}
+    params = {"loc": LOC_KEY, "scale": SCALE_KEY}
     if choice:
         net[-1] = _Spread(net[-1])
-        return ProbabilisticActor(
-            TensorDictModule(
-                net, in_keys=[OBS_KEY], out_keys=[LOC_KEY, SCALE_KEY, CHOICE_LOGITS_KEY]
-            ),
-            in_keys={"loc": LOC_KEY, "scale": SCALE_KEY, "logits": CHOICE_LOGITS_KEY},
-            out_keys=[ACTION_KEY],
-            spec=spec,
-            distribution_class=PointerChoice,
-            distribution_kwargs=bounds,
-            return_log_prob=True,
-            log_prob_key=LOG_PROB_KEY,
-        )
-    if team_log_prob:
+        params["logits"] = CHOICE_LOGITS_KEY
+        distribution, kwargs = PointerChoice, bounds
+    elif team_log_prob:
         distribution, kwargs = TeamTanhNormal, {**bounds, "correlation": noise_correlation}
     else:
         distribution, kwargs = TanhNormal, bounds
     return ProbabilisticActor(
-        TensorDictModule(net, in_keys=[OBS_KEY], out_keys=[LOC_KEY, SCALE_KEY]),
-        in_keys={"loc": LOC_KEY, "scale": SCALE_KEY},
+        TensorDictModule(net, in_keys=[OBS_KEY], out_keys=list(params.values())),
+        in_keys=params,
         out_keys=[ACTION_KEY],
         spec=spec,
         distribution_class=distribution,
