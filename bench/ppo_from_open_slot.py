@@ -71,7 +71,11 @@ def main() -> None:
     build = mappo.make_stochastic_actor
     mappo.make_stochastic_actor = lambda env, **kw: open_slot_weights(build(env, **kw), env.params)
     summary = mappo.train(cfg, args.run_dir)
-    print({k: summary[k]["mean"] for k in ("coverage_rate", "connection_rate", "min_steps")})
+    keys = ("coverage_rate", "connection_rate", "min_steps")
+    print("| run | frames | " + " | ".join(keys) + " |")
+    print("|---" * (len(keys) + 2) + "|")
+    cells = " | ".join(f"{summary[k]['mean']:.3f}" for k in keys)
+    print(f"| {args.run_dir} | {summary['frames']} | {cells} |")
 
 
 if __name__ == "__main__":
