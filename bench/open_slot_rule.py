@@ -31,7 +31,8 @@ from tensordict.nn import TensorDictModuleBase
 from effcov.actions import clamp_norm, displacement_to_action, max_step
 from effcov.controllers import with_connectivity
 from effcov.evaluation import evaluate_policy
-from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, OBS_KEY
+from effcov.keys import ACTION_KEY, OBS_KEY
+from effcov.observations import feature_start
 from effcov.params import TaskParams, make_params
 from trainers.evaluate import build_policy
 
@@ -45,12 +46,15 @@ class OpenSlotRule(TensorDictModuleBase):
     def __init__(self, params: TaskParams) -> None:
         super().__init__()
         self.params, self.k = params, params.n_nearest_pois
-        self.in_keys, self.out_keys = [OBS_KEY, AGENT_POSITION_KEY], [ACTION_KEY]
+        self.slots = feature_start("team_pois_own_order", params)
+        self.flags = feature_start("team_pois_open", params)
+        self.in_keys, self.out_keys = [OBS_KEY], [ACTION_KEY]
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         obs = tensordict.get(OBS_KEY)
-        slots = obs[..., : 3 * self.k].unflatten(-1, (self.k, 3))  # offset, deficit
-        is_open = obs[..., 3 * self.k : 4 * self.k] > 0
+        k = self.k
+        slots = obs[..., self.slots : self.slots + 3 * k].unflatten(-1, (k, 3))  # offset, deficit
+        is_open = obs[..., self.flags : self.flags + k] > 0
         first = torch.where(is_open.any(-1), is_open.to(torch.uint8).argmax(-1), 0)
         offset = slots[..., :2].gather(-2, first[..., None, None].expand(*first.shape, 1, 2))
         move = clamp_norm(offset.squeeze(-2), max_step(self.params))

@@ -26,7 +26,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 import trainers.mappo as mappo
-from effcov.observations import feature_size
+from effcov.observations import feature_start
 from trainers.models import PointerActorNet
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -40,9 +40,7 @@ def open_slot_weights(actor: torch.nn.Module, params) -> torch.nn.Module:
     net = next(m for m in actor.modules() if isinstance(m, PointerActorNet))
     if not net.choice or "team_pois_open" not in params.observation_features:
         raise ValueError("open_slot_weights needs model=pointer_choice and team_pois_open.")
-    k = net.n_slots
-    features = params.observation_features
-    start = sum(feature_size(f, params) for f in features[: features.index("team_pois_open")])
+    k, start = net.n_slots, feature_start("team_pois_open", params)
     layers = dict(net.mlp.named_parameters())
     w1, b1 = layers["params.0.weight"], layers["params.0.bias"]
     w2, b2 = layers["params.2.weight"], layers["params.2.bias"]

@@ -67,7 +67,7 @@ from typing import TYPE_CHECKING
 import torch
 
 from effcov import geometry
-from effcov.planning import DEFAULT_SPREAD, team_targets
+from effcov.planning import DEFAULT_SPREAD, agents_needed, team_targets
 
 if TYPE_CHECKING:
     from effcov.params import TaskParams
@@ -221,7 +221,7 @@ def _team_pois_nearer(s: _Scene) -> torch.Tensor:
 
 def _team_pois_open(s: _Scene) -> torch.Tensor:
     _, deficit, remaining = s.team_pois
-    needed = torch.ceil(remaining / (s.params.peak_sensing * s.params.dt))  # [B, K]
+    needed = agents_needed(remaining, s.params.peak_sensing * s.params.dt)  # [B, K]
     open_ = (deficit.unsqueeze(1) > 0) & (s.team_pois_nearer_count < needed.unsqueeze(1))
     return open_.gather(2, s.team_own_order).to(deficit.dtype)
 
@@ -388,6 +388,12 @@ OBSERVATION_PRESETS = {
 def feature_size(name: str, params: TaskParams) -> int:
     """Width of feature ``name`` for the task ``params``."""
     return FEATURES[name].size(params)
+
+
+def feature_start(name: str, params: TaskParams) -> int:
+    """The first column of feature ``name`` in the observation of the task ``params``."""
+    features = params.observation_features
+    return sum(feature_size(f, params) for f in features[: features.index(name)])
 
 
 def observation_size(params: TaskParams) -> int:

@@ -134,6 +134,19 @@ def assigned_targets(
     return torch.where(matched.unsqueeze(-1), target, nearest), found
 
 
+def agents_needed(remaining: torch.Tensor, per_agent_coverage: float) -> torch.Tensor:
+    """How many agents still help each PoI: ``ceil(remaining / per_agent_coverage)`` (an
+    agent adds at most ``per_agent_coverage``, ``M_p dt``, per step), the PoI's capacity in a
+    matching.
+
+    Examples:
+        >>> import torch
+        >>> agents_needed(torch.tensor([0.0, 1.0, 2.5]), 1.0)
+        tensor([0., 1., 3.])
+    """
+    return torch.ceil(remaining / per_agent_coverage)
+
+
 def team_targets(
     agents: torch.Tensor,
     pois: torch.Tensor,
@@ -173,7 +186,7 @@ def team_targets(
     anchor = torch.gather(pois, -2, anchor_index[..., None, None].expand(*anchor_index.shape, 1, 2))
     near = pairwise_sq_distances(anchor, pois).squeeze(-2) <= radius * radius
     work = open_mask & near
-    capacity = torch.ceil(remaining / per_agent_coverage).long().masked_fill(~work, 0)
+    capacity = agents_needed(remaining, per_agent_coverage).long().masked_fill(~work, 0)
     index, matched = greedy_matching(
         pairwise_sq_distances(agents, pois), work.unsqueeze(-2), capacity
     )

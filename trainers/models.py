@@ -46,7 +46,7 @@ from effcov.keys import (
     STATE_VALUE_KEY,
     VALUE_KEY,
 )
-from effcov.observations import feature_size, observation_scale, state_scale
+from effcov.observations import feature_start, observation_scale, state_scale
 from trainers.set_models import (
     SetActorNet,
     SetSumQ,
@@ -197,8 +197,7 @@ def pointer_slots(params) -> tuple[int, int]:
     features = params.observation_features
     for name in POINTER_FEATURES:
         if name in features:
-            before = features[: features.index(name)]
-            return sum(feature_size(f, params) for f in before), params.n_nearest_pois
+            return feature_start(name, params), params.n_nearest_pois
     raise ValueError(
         f"model=pointer needs one of {POINTER_FEATURES} in env.observation (got {features})."
     )
