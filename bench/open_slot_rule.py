@@ -39,6 +39,13 @@ from trainers.evaluate import build_policy
 RULE_FEATURES = ["team_pois_own_order", "team_pois_open"]
 
 
+def first_open_slot(obs: torch.Tensor, params: TaskParams) -> torch.Tensor:
+    """The rule's slot per agent ``[...]``: the first slot ``team_pois_open`` marks, else 0."""
+    start, k = feature_start("team_pois_open", params), params.n_nearest_pois
+    is_open = obs[..., start : start + k] > 0
+    return torch.where(is_open.any(-1), is_open.to(torch.uint8).argmax(-1), 0)
+
+
 class OpenSlotRule(TensorDictModuleBase):
     """Each agent heads for the first open slot of its own order (else its first slot) at
     full speed, from its observation ``[team_pois_own_order, team_pois_open]`` alone."""
@@ -47,15 +54,13 @@ class OpenSlotRule(TensorDictModuleBase):
         super().__init__()
         self.params, self.k = params, params.n_nearest_pois
         self.slots = feature_start("team_pois_own_order", params)
-        self.flags = feature_start("team_pois_open", params)
         self.in_keys, self.out_keys = [OBS_KEY], [ACTION_KEY]
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         obs = tensordict.get(OBS_KEY)
         k = self.k
         slots = obs[..., self.slots : self.slots + 3 * k].unflatten(-1, (k, 3))  # offset, deficit
-        is_open = obs[..., self.flags : self.flags + k] > 0
-        first = torch.where(is_open.any(-1), is_open.to(torch.uint8).argmax(-1), 0)
+        first = first_open_slot(obs, self.params)
         offset = slots[..., :2].gather(-2, first[..., None, None].expand(*first.shape, 1, 2))
         move = clamp_norm(offset.squeeze(-2), max_step(self.params))
         return tensordict.set(ACTION_KEY, displacement_to_action(move, self.params))

@@ -29,11 +29,13 @@ def evaluate_policy(
     episodes: int = 100,
     seed: int = 0,
     device: torch.device | str = "cpu",
+    deterministic: bool = True,
 ) -> tuple[TensorDict, TensorDictBase]:
     """Run ``episodes`` episodes in one batched env and measure each.
 
     Args:
-        policy: a module writing ``("agents", "action")`` (run in deterministic mode), or
+        policy: a module writing ``("agents", "action")`` (run in deterministic mode unless
+            ``deterministic=False``), or
             ``None`` for uniformly random actions
             (:class:`~effcov.controllers.RandomController` seeded with ``seed``).
         env_params (dict): the task's parameters (:class:`effcov.TaskParams` fields).
@@ -42,6 +44,9 @@ def evaluate_policy(
         episodes (int): number of episodes (one env each). Defaults to 100.
         seed (int): the env seed; the same seed gives the same layouts. Defaults to 0.
         device: where to run. Defaults to ``"cpu"``.
+        deterministic (bool): the policy's deterministic action (``True``) or a sample of its
+            distribution, as in training (``False``; seeded by the global torch seed).
+            Defaults to ``True``.
 
     Returns:
         the per-episode metrics [episodes] (see :func:`effcov.metrics.episode_metrics`) and
@@ -55,7 +60,8 @@ def evaluate_policy(
     env = EffectiveCoverageEnv(n_envs=episodes, seed=seed, device=device, **env_params)
     if policy is None:
         policy = RandomController(env.params, seed=seed)
-    with set_exploration_type(ExplorationType.DETERMINISTIC):
+    mode = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
+    with set_exploration_type(mode):
         rollout = env.rollout(
             env.params.max_steps, policy, break_when_any_done=False, auto_cast_to_device=True
         )

@@ -296,6 +296,23 @@ def test_stochastic_actor_samples_in_the_box_and_is_tanh_loc_when_deterministic(
     torch.testing.assert_close(det[ACTION_KEY], torch.tanh(det["agents", "loc"]))
 
 
+def test_evaluate_policy_samples_the_actor_only_when_asked():
+    env = _env()
+    actor = make_stochastic_actor(env, 16, 2, share_params=True, init_scale=2.0)
+    params = {"observation": "team"}
+    _, det = evaluate_policy(actor, params, episodes=2, seed=0)
+    runs = []
+    for seed in (0, 0, 1):
+        torch.manual_seed(seed)
+        runs.append(evaluate_policy(actor, params, episodes=2, seed=0, deterministic=False)[1])
+    # the deterministic rollout is tanh(loc); a sampled one is not, and repeats with the seed
+    loc = ("agents", "loc")
+    torch.testing.assert_close(det[ACTION_KEY], torch.tanh(det[loc]))
+    assert not torch.allclose(runs[0][ACTION_KEY], torch.tanh(runs[0][loc]))
+    torch.testing.assert_close(runs[0][ACTION_KEY], runs[1][ACTION_KEY])
+    assert not torch.allclose(runs[0][ACTION_KEY], runs[2][ACTION_KEY])
+
+
 def _team_normal_log_density(loc, scale, rho, action):
     """numpy: the joint log-density of tanh-squashed actions whose pre-tanh values are
     Gaussian with covariance sigma_i sigma_k ((1 - rho) [i = k] + rho) per action dimension."""

@@ -198,6 +198,23 @@ def test_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
+
+def test_a_checkpoint_saved_before_a_key_existed_resumes_with_that_keys_default(tmp_path):
+    from torchrl.checkpoint import Checkpoint
+
+    from trainers.config import TrainConfig
+    from trainers.loop import resumed_config
+
+    saved = OmegaConf.to_container(compose_cfg("maddpg", "+experiment=cca"), resolve=False)
+    saved["algo"]["lr_actor"] = 0.123
+    del saved["algo"]["updates_per_batch"]  # a key the saved run's version did not have
+    path = Checkpoint(config=saved).save(tmp_path / "checkpoint-000000000040")
+    cfg = compose_cfg("maddpg", "+experiment=cca", f"resume={path}")
+    resumed = resumed_config(cfg, TrainConfig)
+    assert resumed.algo.lr_actor == 0.123  # the saved run's value
+    assert resumed.algo.updates_per_batch == cfg.algo.updates_per_batch  # the YAML default
+    assert resumed.resume == str(path)
+
 @pytest.mark.parametrize("drop", [True, False])
 def test_boundary_episodes_reach_the_buffer_only_when_kept(tmp_path, drop, monkeypatch):
     # a boundary barely larger than the workspace: exploring agents leave it often

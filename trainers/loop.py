@@ -84,11 +84,14 @@ def collection_env(base_env: EffectiveCoverageEnv, safety: bool = False) -> Tran
 
 def resumed_config(cfg: DictConfig, schema: type) -> DictConfig:
     """``cfg`` itself, or with ``cfg.resume`` set, the config saved in that checkpoint merged
-    onto ``schema`` (keys added since the checkpoint get their defaults, types are checked)."""
+    onto ``cfg`` and ``schema`` (keys added since the checkpoint get ``cfg``'s values, the
+    defaults of the YAML files; types are checked)."""
     if not cfg.resume:
         return cfg
     saved = resume_config(cfg, resolve_checkpoint_path(cfg.resume))
-    return OmegaConf.merge(OmegaConf.structured(schema), saved)
+    merged = OmegaConf.merge(OmegaConf.structured(schema), cfg, saved)
+    merged.resume = cfg.resume  # the checkpoint this run continues from, not the saved run's
+    return merged
 
 
 def run(
