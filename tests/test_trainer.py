@@ -198,7 +198,6 @@ def test_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
-
 def test_a_checkpoint_saved_before_a_key_existed_resumes_with_that_keys_default(tmp_path):
     from torchrl.checkpoint import Checkpoint
 
@@ -214,6 +213,7 @@ def test_a_checkpoint_saved_before_a_key_existed_resumes_with_that_keys_default(
     assert resumed.algo.lr_actor == 0.123  # the saved run's value
     assert resumed.algo.updates_per_batch == cfg.algo.updates_per_batch  # the YAML default
     assert resumed.resume == str(path)
+
 
 @pytest.mark.parametrize("drop", [True, False])
 def test_boundary_episodes_reach_the_buffer_only_when_kept(tmp_path, drop, monkeypatch):
