@@ -227,6 +227,24 @@ def test_the_choice_actor_heads_for_the_poi_it_chooses():
         assert (target - pois[:, nearest[:, slot]]).norm(dim=-1).max() < 0.6
 
 
+def test_the_choice_actor_without_correction_heads_for_the_chosen_poi_itself():
+    env, td, agents, pois, nearest = _two_poi_layout()
+    kw = dict(share_params=True, architecture="pointer_choice", correction=False)
+    actor = make_stochastic_actor(env, 16, 2, **kw)
+    *_, bias = (p for name, p in actor.named_parameters() if ".mlp." in name)
+    assert bias.shape[-1] == env.params.n_nearest_pois  # the logits alone
+    for slot in (0, 1):
+        _point_at(actor, slot)
+        with torch.no_grad():
+            bias[2:] = 0.5  # beyond the logits: nothing is left to move the waypoint
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            action = actor(td.clone())[ACTION_KEY]
+        target = agents + env.params.waypoint_range * action
+        torch.testing.assert_close(target, pois[:, nearest[:, slot]], atol=1e-4, rtol=0)
+    with pytest.raises(ValueError, match="model.correction=false is for model=pointer_choice"):
+        make_stochastic_actor(env, 16, 2, True, architecture="pointer", correction=False)
+
+
 def test_pointer_choice_log_prob_is_the_squashed_mixture_density():
     gen = torch.Generator().manual_seed(0)
     loc = torch.randn(5, 3, 2, generator=gen, dtype=torch.float64)  # 5 agents, K = 3 slots
@@ -254,6 +272,13 @@ def test_pointer_choice_samples_each_slot_as_often_as_its_probability():
     assert abs(float((action[..., 0] > 0).double().mean()) - 0.8) < 0.01
 
 
+def test_a_correction_setting_without_the_choice_actor_is_named_and_leaves_no_run_dir(tmp_path):
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "model.correction=false")
+    with pytest.raises(ValueError, match="model.correction=False is for model=pointer_choice"):
+        train(cfg, tmp_path / "bad")
+    assert not (tmp_path / "bad").exists()
+
+
 def test_pointer_choice_is_mappo_only_with_its_own_log_probability():
     env = EffectiveCoverageEnv(
         n_envs=1, seed=0, observation="team", action_mode="waypoint", n_nearest_pois=3
@@ -268,17 +293,21 @@ def test_pointer_choice_is_mappo_only_with_its_own_log_probability():
         )
 
 
-@pytest.mark.parametrize("model", ["pointer", "pointer_choice"])
-def test_mappo_trains_the_pointer_actor_and_its_policy_file_loads(tmp_path, model):
-    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, f"model={model}")
+@pytest.mark.parametrize(
+    "model,correction", [("pointer", None), ("pointer_choice", True), ("pointer_choice", False)]
+)
+def test_mappo_trains_the_pointer_actor_and_its_policy_file_loads(tmp_path, model, correction):
+    extra = [] if correction is None else [f"model.correction={str(correction).lower()}"]
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, f"model={model}", *extra)
     train(cfg, tmp_path)
     env = EffectiveCoverageEnv(n_envs=2, seed=0, **OmegaConf.to_container(cfg.env))
     policy = load_policy(tmp_path / "policy.pt", env)
-    # the file rebuilds a pointer actor: K logits and the 2 pre-activations per agent
+    # the file rebuilds a pointer actor: K logits and the 2 pre-activations of the correction
     nets = [m for m in policy.modules() if isinstance(m, PointerActorNet)]
     assert len(nets) == 1 and nets[0].choice == (model == "pointer_choice")
+    assert nets[0].correction == (correction is not False)
     *_, bias = (p for name, p in policy.named_parameters() if ".mlp." in name)
-    assert bias.shape[-1] == env.params.n_nearest_pois + 2
+    assert bias.shape[-1] == env.params.n_nearest_pois + (0 if correction is False else 2)
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         assert policy(env.reset())[ACTION_KEY].abs().max() <= 1.0
 

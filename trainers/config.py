@@ -139,10 +139,12 @@ class MAPPOConfig(AlgoConfig):
 @dataclass
 class ModelConfig:
     """The networks' architecture (conf/model): one of :data:`trainers.models.ARCHITECTURES`,
-    and the critic or value used in training (``flat`` or, with ``set``, ``set``)."""
+    and the critic or value used in training (``flat`` or, with ``set``, ``set``);
+    ``correction`` is set by ``pointer_choice`` alone (``None``: the architecture has none)."""
 
     architecture: str = MISSING
     critic: str = MISSING
+    correction: bool | None = None
 
 
 @dataclass

@@ -107,6 +107,12 @@ def run(
             f"algo.repair_penalty={algo.repair_penalty} needs +safety=connectivity: it prices "
             "the connectivity layer's repairs in training."
         )
+    model = cfg.model
+    if (model.correction is None) != (model.architecture != "pointer_choice"):
+        raise ValueError(
+            f"model.correction={model.correction} is for model=pointer_choice alone "
+            f"(got model={model.architecture})."
+        )
     check_curricula(algo)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)

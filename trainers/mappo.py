@@ -81,6 +81,8 @@ class MAPPOLearner(Algorithm):
             algo, architecture, "init_scale", "min_scale", "noise_correlation"
         )
         actor_args["team_log_prob"] = algo.ratio == "team"
+        if cfg.model.correction is not None:
+            actor_args["correction"] = cfg.model.correction
         self.model = {"family": "mappo", **actor_args}
         self.actor = make_stochastic_actor(env, **actor_args)
         self.explore = self.actor  # samples in the collector, tanh(loc) in evaluation

@@ -155,10 +155,12 @@ def _actor_net(
     offset_scale: float | None = None,
     architecture: str = "mlp",
     outputs: int = 2,
+    correction: bool = True,
 ) -> nn.Module:
     """Scaled own observation -> per-agent pre-activations (``outputs``, 2: the action's),
     small at initialisation (a set network, shared by the agents whatever ``share_params``,
-    with ``architecture="set"``)."""
+    with ``architecture="set"``); ``correction=False``: a choice actor's MLP gives only the
+    logits."""
     _check_architecture(architecture)
     if architecture == "set":
         return _set_network(env, SetActorNet, hidden_units, depth, offset_scale, outputs=outputs)
@@ -166,6 +168,8 @@ def _actor_net(
     width = env.observation_spec[OBS_KEY].shape[-1]
     view = [TeammateView(n_agents)] if architecture == "teammates" else []
     slots = pointer_slots(env.params) if architecture.startswith("pointer") else None
+    if not correction:
+        outputs = 0
     mlp = MultiAgentMLP(
         n_agent_inputs=width * (n_agents if view else 1),
         n_agent_outputs=outputs + (slots[1] if slots else 0),
@@ -181,7 +185,8 @@ def _actor_net(
     scale = observation_scale(env.params, offset_scale)
     if slots:
         choice = architecture == "pointer_choice"
-        net = PointerActorNet(mlp, scale, *slots, action_reach(env.params), choice=choice)
+        reach = action_reach(env.params)
+        net = PointerActorNet(mlp, scale, *slots, reach, choice=choice, correction=correction)
         return net.to(env.device)
     return nn.Sequential(InputScale(scale), *view, mlp).to(env.device)
 
@@ -223,7 +228,9 @@ class PointerActorNet(nn.Module):
     for every PoI, instead of a map from the slot's offset the MLP has to learn; what to point
     at is learned. Outputs beyond the action's 2 (a spread) pass through. With ``choice`` it
     returns each slot's pre-activation ``atanh(d_k / reach)`` plus the MLP's ``[..., K, 2]``
-    and the logits ``[..., K]`` instead, for :class:`PointerChoice` to pick one slot.
+    and the logits ``[..., K]`` instead, for :class:`PointerChoice` to pick one slot; without
+    ``correction`` each slot's pre-activation is ``atanh(d_k / reach)`` alone (the waypoint is
+    the PoI, and the MLP gives only the logits).
 
     Examples:
         >>> mlp = nn.Linear(7, 2 + 2)  # K = 2 logits, then the 2 pre-activations
@@ -251,10 +258,12 @@ class PointerActorNet(nn.Module):
         n_slots: int,
         reach: float,
         choice: bool = False,
+        correction: bool = True,
     ) -> None:
         super().__init__()
         self.scale, self.mlp = InputScale(scale), mlp
         self.start, self.n_slots, self.reach, self.choice = start, n_slots, float(reach), choice
+        self.correction = correction
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         out = self.mlp(self.scale(obs))
@@ -263,7 +272,7 @@ class PointerActorNet(nn.Module):
         offsets = obs[..., self.start : end].unflatten(-1, (self.n_slots, 3))[..., :2]
         if self.choice:
             pointed = torch.atanh((offsets / self.reach).clamp(-self.LIMIT, self.LIMIT))
-            return pre[..., None, :2] + pointed, logits
+            return (pre[..., None, :2] + pointed if self.correction else pointed), logits
         offset = (logits.softmax(-1).unsqueeze(-1) * offsets).sum(-2)
         pointed = torch.atanh((offset / self.reach).clamp(-self.LIMIT, self.LIMIT))
         return torch.cat([pre[..., :2] + pointed, pre[..., 2:]], -1)
@@ -488,6 +497,7 @@ def make_stochastic_actor(
     state_dependent_scale: bool = False,
     team_log_prob: bool = False,
     noise_correlation: float = 0.0,
+    correction: bool = True,
 ) -> ProbabilisticActor:
     """Decentralised stochastic actor: ``TanhNormal(loc_i(o_i), sigma)`` in [-1, 1]^2.
 
@@ -499,8 +509,10 @@ def make_stochastic_actor(
     ``team_log_prob`` gives each agent its share of the team's joint log-probability
     (:class:`TeamTanhNormal`), under which ``noise_correlation`` rho > 0 correlates the agents'
     exploration noise within each env; the deterministic action, ``tanh(loc_i(o_i))``, stays
-    each agent's own. It writes ``("agents", "action")`` and ``("agents", "action_log_prob")``
-    [B, N] (one per agent); in deterministic mode the action is ``tanh(loc)``.
+    each agent's own. ``correction=False`` (``architecture="pointer_choice"`` only) heads for
+    the chosen PoI itself, without the MLP's correction. It writes ``("agents", "action")`` and
+    ``("agents", "action_log_prob")`` [B, N] (one per agent); in deterministic mode the action
+    is ``tanh(loc)``.
 
     Examples:
         >>> from effcov import EffectiveCoverageEnv
@@ -517,6 +529,10 @@ def make_stochastic_actor(
             f"0 < min_scale {below} init_scale."
         )
     choice = architecture == "pointer_choice"
+    if not (correction or choice):
+        raise ValueError(
+            f"model.correction=false is for model=pointer_choice (got model={architecture})."
+        )
     if choice and (state_dependent_scale or team_log_prob):
         raise ValueError(
             "model=pointer_choice needs a state-independent spread and each agent's own "
@@ -529,7 +545,9 @@ def make_stochastic_actor(
         )
     else:
         net = nn.Sequential(
-            _actor_net(env, hidden_units, depth, share_params, offset_scale, architecture),
+            _actor_net(
+                env, hidden_units, depth, share_params, offset_scale, architecture, 2, correction
+            ),
             AddStateIndependentNormalScale(
                 2, scale_lb=min_scale, init_value=math.log(init_scale), device=env.device
             ),
