@@ -10,14 +10,17 @@ the connectivity layer on the trainers' test episodes:
 - the deviation table: the team with the agents of each ``--deviate`` set switched to the
   rule's slot (the others keep the learned choice; the waypoint around the slot stays the
   learned one), its connection rate, min-steps and return with deterministic actions, and
-  its return with sampled actions (as in training: the learner's objective, before shaping).
+  its return with sampled actions (as in training: the learner's objective, before shaping),
+  the mean of ``--samples`` seeded runs;
+- the line table: every agent's logit of the rule's slot raised by each ``--bonus``, the
+  same columns: the return along the line from the learned choice to the rule's.
 
 If a single agent's switch improves the team, the learned joint choice is not a local optimum
 of the return: the objective would reward the rule, and the learner has not found it.
 
 Usage::
 
-    python bench/choice_vs_rule.py <run>/policy.pt --deviate none 0 0,1 all
+    python bench/choice_vs_rule.py <run>/policy.pt --deviate none 0 0,1 all --bonus 0.5 1 2 4
 """
 
 from __future__ import annotations
@@ -86,9 +89,9 @@ def parse_agents(spec: str, n_agents: int) -> list[int]:
         return []
     if spec == "all":
         return list(range(n_agents))
-    agents = [int(i) for i in spec.split(",")]
-    if any(not 0 <= i < n_agents for i in agents):
-        raise ValueError(f"--deviate {spec!r}: agents are 0..{n_agents - 1}, none or all")
+    agents = [int(i) for i in spec.split(",") if i.isdigit()]
+    if len(agents) != len(spec.split(",")) or any(i >= n_agents for i in agents):
+        raise ValueError(f"--deviate {spec!r}: allowed are none, all or agents 0..{n_agents - 1}")
     return agents
 
 
@@ -106,7 +109,10 @@ def main() -> None:
         parser.error("the policy needs model=pointer_choice and team_pois_open")
     switch = RuleSwitch(task)
     net.register_forward_hook(switch)
-    deviations = [parse_agents(spec, task.n_agents) for spec in args.deviate]
+    try:
+        deviations = [parse_agents(spec, task.n_agents) for spec in args.deviate]
+    except ValueError as error:
+        parser.error(str(error))
     run = dict(episodes=args.episodes, seed=args.seed)
 
     _, rollout = evaluate_policy(policy, params, **run)
@@ -142,7 +148,6 @@ def main() -> None:
     for bonus in args.bonus:
         switch.bonus = bonus
         print(row(f"{bonus:g}"))
-    switch.agents, switch.bonus = [], math.inf
 
 
 if __name__ == "__main__":
