@@ -2,15 +2,17 @@
 # CCA behind the connectivity layer with actors that choose which PoI to head for (MAPPO only;
 # a labelled preset like cca_safe: the layer is part of the policy). Each agent reads the team's
 # work list in its own order and whether one more agent still helps each PoI of it, and samples
-# one of them (model=pointer_choice) with a small spread around its waypoint.
+# one of them (model=pointer_choice) and heads for that PoI itself, with a small spread.
 defaults:
   - cca_safe
   - override /model: pointer_choice
   - _self_
 experiment_name: cca_safe_choice
+model:
+  correction: false            # the waypoint is the chosen PoI itself (the MLP gives the logits)
 env:
   observation: [own_position, agents_in_range, team_centroid, team_pois_own_order, team_pois_open]
-  team_pois_radius: 3.0        # the work list: the under-covered PoIs within 3 R of the goal
+  team_pois_radius: 3.0        # the work list: the under-covered PoIs within 3 (1.5 R) of the goal
 algo:
   init_scale: 0.03             # the spread around the chosen waypoint starts small (pre-tanh) ...
   min_scale: 0.01              # ... and never goes below this
