@@ -12,7 +12,7 @@ model:
   correction: false            # the waypoint is the chosen PoI itself (the MLP gives the logits)
 env:
   observation: [own_position, agents_in_range, team_centroid, team_pois_own_order, team_pois_open]
-  team_pois_radius: 3.0        # the work list: the under-covered PoIs within 3 (1.5 R) of the goal
+  team_pois_radius: 4.0        # the work list: the under-covered PoIs within 4 (2 R) of the goal
 algo:
   init_scale: 0.03             # the spread around the chosen waypoint starts small (pre-tanh) ...
   min_scale: 0.01              # ... and never goes below this
