@@ -35,6 +35,7 @@ from trainers.models import (
     make_actor,
     make_stochastic_actor,
     make_team_value,
+    pointer_slots,
 )
 from trainers.reward import (
     learner_reward,
@@ -245,6 +246,37 @@ def test_the_choice_actor_without_correction_heads_for_the_chosen_poi_itself():
         make_stochastic_actor(env, 16, 2, True, architecture="pointer", correction=False)
 
 
+def test_the_masked_choice_actor_skips_covered_slots_and_hovers_only_when_all_are():
+    env, td, agents, pois, nearest = _two_poi_layout()
+    kw = dict(share_params=True, architecture="pointer_choice", correction=False)
+    masked = make_stochastic_actor(
+        env, 16, 2, mask_covered=True, init_scale=0.02, min_scale=0.01, **kw
+    )
+    plain = make_stochastic_actor(env, 16, 2, **kw)
+    start, k = pointer_slots(env.params)
+    obs = td[OBS_KEY].clone()
+    obs[..., start + 3 : start + 3 * k] = 0.0  # slot 1 of every agent shown covered (zeros)
+    one_left = td.clone().set(OBS_KEY, obs)
+    for actor in (masked, plain):
+        _point_at(actor, 1)  # the logits prefer the covered slot
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        skip = masked(one_left.clone())[ACTION_KEY]
+        hover = plain(one_left.clone())[ACTION_KEY]
+    target = agents + env.params.waypoint_range * skip
+    torch.testing.assert_close(target, pois[:, nearest[:, 0]], atol=1e-4, rtol=0)
+    torch.testing.assert_close(hover, torch.zeros_like(hover), atol=1e-6, rtol=0)
+    with set_exploration_type(ExplorationType.RANDOM):  # slot 1 has probability 0
+        sampled = masked(one_left.expand(64).clone())[ACTION_KEY]
+    miss = agents + env.params.waypoint_range * sampled - pois[:, nearest[:, 0]]
+    assert miss.norm(dim=-1).max() < 0.3  # hovering would miss by 0.4 (agent 1) to 0.7
+    obs[..., start : start + 3 * k] = 0.0  # every slot covered: the masked actor hovers too
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        action = masked(td.clone().set(OBS_KEY, obs))[ACTION_KEY]
+    torch.testing.assert_close(action, torch.zeros_like(action), atol=1e-6, rtol=0)
+    with pytest.raises(ValueError, match="model.mask_covered=true is for model=pointer_choice"):
+        make_stochastic_actor(env, 16, 2, True, architecture="pointer", mask_covered=True)
+
+
 def test_pointer_choice_log_prob_is_the_squashed_mixture_density():
     gen = torch.Generator().manual_seed(0)
     loc = torch.randn(5, 3, 2, generator=gen, dtype=torch.float64)  # 5 agents, K = 3 slots
@@ -272,9 +304,10 @@ def test_pointer_choice_samples_each_slot_as_often_as_its_probability():
     assert abs(float((action[..., 0] > 0).double().mean()) - 0.8) < 0.01
 
 
-def test_a_correction_setting_without_the_choice_actor_is_named_and_leaves_no_run_dir(tmp_path):
-    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "model.correction=false")
-    with pytest.raises(ValueError, match="model.correction=False is for model=pointer_choice"):
+@pytest.mark.parametrize("key", ["correction", "mask_covered"])
+def test_a_choice_setting_without_the_choice_actor_is_named_and_leaves_no_run_dir(tmp_path, key):
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, f"model.{key}=false")
+    with pytest.raises(ValueError, match=f"model.{key}=False is for model=pointer_choice"):
         train(cfg, tmp_path / "bad")
     assert not (tmp_path / "bad").exists()
 
@@ -298,6 +331,7 @@ def test_pointer_choice_is_mappo_only_with_its_own_log_probability():
 )
 def test_mappo_trains_the_pointer_actor_and_its_policy_file_loads(tmp_path, model, correction):
     extra = [] if correction is None else [f"model.correction={str(correction).lower()}"]
+    extra += ["model.mask_covered=true"] if correction is False else []
     cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, f"model={model}", *extra)
     train(cfg, tmp_path)
     env = EffectiveCoverageEnv(n_envs=2, seed=0, **OmegaConf.to_container(cfg.env))
@@ -306,6 +340,7 @@ def test_mappo_trains_the_pointer_actor_and_its_policy_file_loads(tmp_path, mode
     nets = [m for m in policy.modules() if isinstance(m, PointerActorNet)]
     assert len(nets) == 1 and nets[0].choice == (model == "pointer_choice")
     assert nets[0].correction == (correction is not False)
+    assert nets[0].mask_covered == (correction is False)
     *_, bias = (p for name, p in policy.named_parameters() if ".mlp." in name)
     assert bias.shape[-1] == env.params.n_nearest_pois + (0 if correction is False else 2)
     with set_exploration_type(ExplorationType.DETERMINISTIC):

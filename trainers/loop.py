@@ -108,11 +108,12 @@ def run(
             "the connectivity layer's repairs in training."
         )
     model = cfg.model
-    if (model.correction is None) != (model.architecture != "pointer_choice"):
-        raise ValueError(
-            f"model.correction={model.correction} is for model=pointer_choice alone "
-            f"(got model={model.architecture})."
-        )
+    for key in ("correction", "mask_covered"):
+        if (model[key] is None) != (model.architecture != "pointer_choice"):
+            raise ValueError(
+                f"model.{key}={model[key]} is for model=pointer_choice alone "
+                f"(got model={model.architecture})."
+            )
     check_curricula(algo)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)

@@ -81,8 +81,9 @@ class MAPPOLearner(Algorithm):
             algo, architecture, "init_scale", "min_scale", "noise_correlation"
         )
         actor_args["team_log_prob"] = algo.ratio == "team"
-        if cfg.model.correction is not None:
-            actor_args["correction"] = cfg.model.correction
+        for key in ("correction", "mask_covered"):
+            if cfg.model[key] is not None:
+                actor_args[key] = cfg.model[key]
         self.model = {"family": "mappo", **actor_args}
         self.actor = make_stochastic_actor(env, **actor_args)
         self.explore = self.actor  # samples in the collector, tanh(loc) in evaluation

@@ -156,11 +156,13 @@ def _actor_net(
     architecture: str = "mlp",
     outputs: int = 2,
     correction: bool = True,
+    mask_covered: bool = False,
 ) -> nn.Module:
     """Scaled own observation -> per-agent pre-activations (``outputs``, 2: the action's),
     small at initialisation (a set network, shared by the agents whatever ``share_params``,
     with ``architecture="set"``); ``correction=False``: a choice actor's MLP gives only the
-    logits."""
+    logits; ``mask_covered``: a choice actor's covered slots are masked
+    (:class:`PointerActorNet`)."""
     _check_architecture(architecture)
     if architecture == "set":
         return _set_network(env, SetActorNet, hidden_units, depth, offset_scale, outputs=outputs)
@@ -186,7 +188,15 @@ def _actor_net(
     if slots:
         choice = architecture == "pointer_choice"
         reach = action_reach(env.params)
-        net = PointerActorNet(mlp, scale, *slots, reach, choice=choice, correction=correction)
+        net = PointerActorNet(
+            mlp,
+            scale,
+            *slots,
+            reach,
+            choice=choice,
+            correction=correction,
+            mask_covered=mask_covered,
+        )
         return net.to(env.device)
     return nn.Sequential(InputScale(scale), *view, mlp).to(env.device)
 
@@ -230,7 +240,9 @@ class PointerActorNet(nn.Module):
     returns each slot's pre-activation ``atanh(d_k / reach)`` plus the MLP's ``[..., K, 2]``
     and the logits ``[..., K]`` instead, for :class:`PointerChoice` to pick one slot; without
     ``correction`` each slot's pre-activation is ``atanh(d_k / reach)`` alone (the waypoint is
-    the PoI, and the MLP gives only the logits).
+    the PoI, and the MLP gives only the logits); with ``mask_covered`` a covered slot's logit is
+    :attr:`MASKED` while any slot of the agent holds an under-covered PoI (it hovers only when
+    every slot is covered).
 
     Examples:
         >>> mlp = nn.Linear(7, 2 + 2)  # K = 2 logits, then the 2 pre-activations
@@ -249,6 +261,8 @@ class PointerActorNet(nn.Module):
 
     LIMIT = 0.97
     """The largest |offset| / reach pointed at (atanh stays finite)."""
+    MASKED = -1e4
+    """A masked slot's logit: probability 0, and a finite entropy term."""
 
     def __init__(
         self,
@@ -259,18 +273,23 @@ class PointerActorNet(nn.Module):
         reach: float,
         choice: bool = False,
         correction: bool = True,
+        mask_covered: bool = False,
     ) -> None:
         super().__init__()
         self.scale, self.mlp = InputScale(scale), mlp
         self.start, self.n_slots, self.reach, self.choice = start, n_slots, float(reach), choice
-        self.correction = correction
+        self.correction, self.mask_covered = correction, mask_covered
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         out = self.mlp(self.scale(obs))
         logits, pre = out[..., : self.n_slots], out[..., self.n_slots :]
         end = self.start + 3 * self.n_slots
-        offsets = obs[..., self.start : end].unflatten(-1, (self.n_slots, 3))[..., :2]
+        slots = obs[..., self.start : end].unflatten(-1, (self.n_slots, 3))
+        offsets = slots[..., :2]
         if self.choice:
+            if self.mask_covered:
+                covered = slots[..., 2] <= 0
+                logits = logits.masked_fill(covered & ~covered.all(-1, keepdim=True), self.MASKED)
             pointed = torch.atanh((offsets / self.reach).clamp(-self.LIMIT, self.LIMIT))
             return (pre[..., None, :2] + pointed if self.correction else pointed), logits
         offset = (logits.softmax(-1).unsqueeze(-1) * offsets).sum(-2)
@@ -498,6 +517,7 @@ def make_stochastic_actor(
     team_log_prob: bool = False,
     noise_correlation: float = 0.0,
     correction: bool = True,
+    mask_covered: bool = False,
 ) -> ProbabilisticActor:
     """Decentralised stochastic actor: ``TanhNormal(loc_i(o_i), sigma)`` in [-1, 1]^2.
 
@@ -510,9 +530,10 @@ def make_stochastic_actor(
     (:class:`TeamTanhNormal`), under which ``noise_correlation`` rho > 0 correlates the agents'
     exploration noise within each env; the deterministic action, ``tanh(loc_i(o_i))``, stays
     each agent's own. ``correction=False`` (``architecture="pointer_choice"`` only) heads for
-    the chosen PoI itself, without the MLP's correction. It writes ``("agents", "action")`` and
-    ``("agents", "action_log_prob")`` [B, N] (one per agent); in deterministic mode the action
-    is ``tanh(loc)``.
+    the chosen PoI itself, without the MLP's correction; ``mask_covered=True`` (the same) never
+    chooses a covered slot while a slot holds an under-covered PoI. It writes
+    ``("agents", "action")`` and ``("agents", "action_log_prob")`` [B, N] (one per agent); in
+    deterministic mode the action is ``tanh(loc)``.
 
     Examples:
         >>> from effcov import EffectiveCoverageEnv
@@ -533,6 +554,10 @@ def make_stochastic_actor(
         raise ValueError(
             f"model.correction=false is for model=pointer_choice (got model={architecture})."
         )
+    if mask_covered and not choice:
+        raise ValueError(
+            f"model.mask_covered=true is for model=pointer_choice (got model={architecture})."
+        )
     if choice and (state_dependent_scale or team_log_prob):
         raise ValueError(
             "model=pointer_choice needs a state-independent spread and each agent's own "
@@ -546,7 +571,15 @@ def make_stochastic_actor(
     else:
         net = nn.Sequential(
             _actor_net(
-                env, hidden_units, depth, share_params, offset_scale, architecture, 2, correction
+                env,
+                hidden_units,
+                depth,
+                share_params,
+                offset_scale,
+                architecture,
+                2,
+                correction,
+                mask_covered,
             ),
             AddStateIndependentNormalScale(
                 2, scale_lb=min_scale, init_value=math.log(init_scale), device=env.device

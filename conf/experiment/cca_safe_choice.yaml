@@ -10,6 +10,7 @@ defaults:
 experiment_name: cca_safe_choice
 model:
   correction: false            # the waypoint is the chosen PoI itself (the MLP gives the logits)
+  mask_covered: true           # a covered slot is chosen only when every slot is covered
 env:
   observation: [own_position, agents_in_range, team_centroid, team_pois_own_order, team_pois_open]
   team_pois_radius: 4.0        # the work list: the under-covered PoIs within 4 (2 R) of the goal

@@ -5,3 +5,5 @@ architecture: pointer_choice   # mlp | set | teammates | pointer | pointer_choic
 critic: flat                   # the critic or value of training: flat (MLPs)
 correction: true               # the MLP also corrects the chosen slot's waypoint (false: the
                                #   waypoint is the chosen PoI itself; the MLP gives the logits)
+mask_covered: false            # a covered slot can be chosen (true: only when every slot is
+                               #   covered, so an agent never hovers while a PoI is in view)
