@@ -513,6 +513,36 @@ def test_incomplete_penalty_is_added_at_every_step_that_ends_with_a_poi_under_co
     torch.testing.assert_close(shaped, expected)
 
 
+def test_incomplete_penalty_start_charges_the_learner_from_that_share_of_the_frames_on():
+    params = _env().params
+    algo = ramp_algo(shaping_connectivity=0.0)  # 1000 frames, reward scale 0.1
+    algo.incomplete_penalty = -0.5
+    algo.incomplete_penalty_start = 0.4
+    # two steps, both connected: the first ends with a PoI under-covered, the second complete
+    batch = TensorDict(
+        {
+            "next": {
+                "connected": torch.tensor([[True], [True]]),
+                "coverage_rate": torch.tensor([[0.95], [1.0]]),
+                "agents": {"reward": torch.full((2, 4, 1), 0.3)},
+            }
+        },
+        [2],
+    )
+    for frames, first in ((0, 0.3), (399, 0.3), (400, -0.2), (900, -0.2), (None, -0.2)):
+        expected = 0.1 * torch.tensor([first, 0.3]).view(2, 1, 1).expand(2, 4, 1)
+        torch.testing.assert_close(learner_reward(batch, params, algo, frames), expected)
+
+
+def test_an_incomplete_penalty_start_outside_0_1_is_named(tmp_path):
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.incomplete_penalty_start=-0.1")
+    with pytest.raises(
+        ValueError, match="algo.incomplete_penalty_start=-0.1 must be in \\[0, 1\\]"
+    ):
+        train(cfg, tmp_path / "bad")
+    assert not (tmp_path / "bad").exists()
+
+
 def test_overshoot_penalty_charges_what_the_pois_completed_in_the_step_got_beyond_e_star(
     tmp_path,
 ):
@@ -638,6 +668,7 @@ def ramp_algo(
             "gamma": 0.99,
             "boundary_penalty": 0.0,
             "incomplete_penalty": 0.0,
+            "incomplete_penalty_start": 0.0,
             "overshoot_penalty": 0.0,
             "repair_penalty": 0.0,
             "unreachable_penalty": unreachable_penalty,

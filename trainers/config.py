@@ -65,6 +65,7 @@ class AlgoConfig:
     reward_scale: float = MISSING
     boundary_penalty: float | None = MISSING
     incomplete_penalty: float = MISSING
+    incomplete_penalty_start: float = MISSING
     overshoot_penalty: float = MISSING
     repair_penalty: float = MISSING
     unreachable_penalty: float = MISSING

@@ -46,12 +46,17 @@ def comm_range_at(algo: DictConfig, comm_range: float, frames: int) -> float:
 
 
 def check_curricula(algo: DictConfig) -> None:
-    """Raise a ValueError naming the key when ``algo.connectivity_ramp`` or
-    ``algo.range_curriculum`` is out of range."""
+    """Raise a ValueError naming the key when ``algo.connectivity_ramp``,
+    ``algo.incomplete_penalty_start`` or ``algo.range_curriculum`` is out of range."""
     if not 0.0 <= algo.connectivity_ramp <= 1.0:
         raise ValueError(
             f"algo.connectivity_ramp={algo.connectivity_ramp} must be in [0, 1]: the share of "
             "algo.total_frames over which the learner's connectivity terms grow from 0."
+        )
+    if not 0.0 <= algo.incomplete_penalty_start <= 1.0:
+        raise ValueError(
+            f"algo.incomplete_penalty_start={algo.incomplete_penalty_start} must be in [0, 1]: "
+            "the share of algo.total_frames before which algo.incomplete_penalty is not charged."
         )
     curriculum = algo.range_curriculum
     if not curriculum.start >= 1.0:

@@ -65,12 +65,29 @@ def connectivity_ramp(algo: DictConfig, frames: int | None) -> float:
     return schedule_progress(algo.connectivity_ramp, algo.total_frames, frames)
 
 
+def incomplete_share(algo: DictConfig, frames: int | None) -> float:
+    """1 where a batch collected after ``frames`` frames is charged ``algo.incomplete_penalty``,
+    0 before ``algo.incomplete_penalty_start`` x ``total_frames`` frames (the team first learns
+    to cover and choose, then to hurry the last PoI); 1 with ``frames`` None.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> algo = OmegaConf.create({"incomplete_penalty_start": 0.5, "total_frames": 1000})
+        >>> [incomplete_share(algo, f) for f in (0, 499, 500, 900, None)]
+        [0.0, 0.0, 1.0, 1.0, 1.0]
+    """
+    if frames is None:
+        return 1.0
+    return float(frames >= algo.incomplete_penalty_start * algo.total_frames)
+
+
 def learner_reward(
     batch: TensorDictBase, params: TaskParams, algo: DictConfig, frames: int | None = None
 ) -> torch.Tensor:
     """The reward the learner sees [*B, N, 1], by ``algo``'s ``shaping``, ``boundary_penalty``,
-    ``incomplete_penalty``, ``repair_penalty``, ``unreachable_penalty``, ``connectivity_ramp``
-    (for a batch collected after ``frames`` frames: :func:`connectivity_ramp`) and
+    ``incomplete_penalty`` (from ``incomplete_penalty_start``: :func:`incomplete_share`),
+    ``repair_penalty``, ``unreachable_penalty``, ``connectivity_ramp`` (for a batch collected
+    after ``frames`` frames: :func:`connectivity_ramp`) and
     ``coverage_credit`` and ``reward_scale`` (:func:`shaped_reward`). The logged and reported
     reward stays eq. (6)."""
     share = connectivity_ramp(algo, frames)
@@ -82,7 +99,7 @@ def learner_reward(
         weights,
         algo.gamma,
         boundary_penalty=boundary_penalty(algo, params),
-        incomplete_penalty=algo.incomplete_penalty,
+        incomplete_penalty=incomplete_share(algo, frames) * algo.incomplete_penalty,
         overshoot_penalty=algo.overshoot_penalty,
         repair_penalty=algo.repair_penalty,
         unreachable_penalty=share * algo.unreachable_penalty,

@@ -6,6 +6,8 @@ boundary_penalty: null         # added to the learner's reward at an exit (not e
                                #   an exit is no escape from the connectivity penalty (0 for NCA)
 incomplete_penalty: 0.0        # added to the learner's reward at every step that ends with a PoI
                                #   under-covered (< 0 hurries the last PoIs; not eq. 6)
+incomplete_penalty_start: 0.0  # share of total_frames before which incomplete_penalty is not
+                               #   charged (learn to cover first, then to hurry the last PoI)
 overshoot_penalty: 0.0         # added to the learner's reward times the coverage PoIs completed in
                                #   the step got beyond E*, in PoIs (< 0 charges waste; not eq. 6)
 repair_penalty: 0.0            # with +safety=connectivity: added to the learner's reward times the
