@@ -15,5 +15,6 @@ env:
   observation: [own_position, agents_in_range, team_centroid, team_pois_own_order, team_pois_open]
   team_pois_radius: 4.0        # the work list: the under-covered PoIs within 4 (2 R) of the goal
 algo:
+  gae_lambda: 0.99             # longer advantages than MAPPO's 0.95: every seed at team's pace
   init_scale: 0.03             # the spread around the chosen waypoint starts small (pre-tanh) ...
   min_scale: 0.01              # ... and never goes below this
