@@ -575,6 +575,31 @@ def test_linear_lr_schedule_decays_from_lr_to_zero_by_frames(tmp_path):
     assert [float(row.split(",")[1]) for row in logged] == pytest.approx([1e-3, 0.5e-3])
 
 
+def test_linear_entropy_schedule_decays_the_bonus_to_zero_by_frames(tmp_path):
+    cfg = compose_cfg(
+        "mappo",
+        "+experiment=cca",
+        *MAPPO_TINY,
+        "algo.entropy_schedule=linear",
+        "algo.entropy_coeff=0.02",
+    )
+    env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
+    learner = MAPPOLearner(cfg, env)
+    assert learner.entropy_coefficient(0) == pytest.approx(0.02)
+    assert learner.entropy_coefficient(60) == pytest.approx(0.005)  # 60 of 80 frames
+    assert learner.entropy_coefficient(80) == 0.0
+    with torch.no_grad():  # 40 frames, with the keys the losses read
+        batch = collection_env(env).rollout(10, learner.actor, break_when_any_done=False)
+    learner.update(batch, batch, frames=40)
+    # a batch of 4 x 10 = 40 frames collected after 0 frames: the bonus at its full weight
+    assert float(learner.loss.entropy_coeff) == pytest.approx(0.02)
+    learner.update(batch, batch, frames=80)
+    assert float(learner.loss.entropy_coeff) == pytest.approx(0.01)  # collected after 40
+    cfg.algo.entropy_schedule = "cosine"
+    with pytest.raises(ValueError, match="algo.entropy_schedule='cosine'; allowed: constant"):
+        MAPPOLearner(cfg, env)
+
+
 def test_constant_lr_schedule_keeps_lr_and_a_bad_one_is_named():
     cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY)
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))

@@ -121,6 +121,7 @@ class MAPPOConfig(AlgoConfig):
     critic_hidden_units: int = MISSING
     lr: float = MISSING
     lr_schedule: str = MISSING
+    entropy_schedule: str = MISSING
     epochs: int = MISSING
     minibatch_size: int = MISSING
     clip_epsilon: float = MISSING

@@ -15,7 +15,8 @@ observes ``team_plan`` (README "Learning").
 Each batch: GAE on the whole batch, then ``epochs`` passes of minibatches drawn without
 replacement (a :class:`~torchrl.data.ReplayBuffer` with
 :class:`~torchrl.data.SamplerWithoutReplacement`), at Adam's ``lr`` (or, with
-``lr_schedule: linear``, at ``lr`` times the share of the frames still to come). The actor's
+``lr_schedule: linear``, at ``lr`` times the share of the frames still to come; the entropy
+bonus likewise with ``entropy_schedule: linear``). The actor's
 spread sigma is learned (floored at ``min_scale``) or, with ``scale_schedule: linear`` or
 ``exponential``, not learned: it goes from ``init_scale`` to ``min_scale`` at ``total_frames``
 as a function of the frames alone, set after each update for the next batch. With
@@ -61,7 +62,7 @@ from trainers.models import make_stochastic_actor, make_team_value
 from trainers.reward import learner_reward
 
 BATCH_KEYS = (*TRANSITION_KEYS, LOG_PROB_KEY)
-LR_SCHEDULES = ("constant", "linear")
+SCHEDULES = ("constant", "linear")  # of the learning rate and the entropy bonus
 SCALE_SCHEDULES = ("learned", "linear", "exponential")
 RATIOS = ("agent", "team")
 RETURN_KEY = ("agents", "return")  # self-imitation's R: the lambda = 1 return of the learner
@@ -131,10 +132,9 @@ class MAPPOLearner(Algorithm):
         self.actor_params = list(self.actor.parameters())
         self.value_params = list(value.parameters())
         self.optimizer = torch.optim.Adam(self.actor_params + self.value_params, lr=algo.lr)
-        if algo.lr_schedule not in LR_SCHEDULES:
-            raise ValueError(
-                f"algo.lr_schedule={algo.lr_schedule!r}; allowed: {', '.join(LR_SCHEDULES)}."
-            )
+        for key in ("lr_schedule", "entropy_schedule"):
+            if algo[key] not in SCHEDULES:
+                raise ValueError(f"algo.{key}={algo[key]!r}; allowed: {', '.join(SCHEDULES)}.")
         frames = algo.n_envs * env.params.max_steps
         self.data = ReplayBuffer(
             storage=LazyTensorStorage(frames, device=env.device),
@@ -194,14 +194,24 @@ class MAPPOLearner(Algorithm):
             )
         return data
 
+    def _scheduled(self, value: float, schedule: str, frames: int) -> float:
+        """``value`` for a batch collected after ``frames`` frames: itself under ``constant``,
+        decayed linearly to 0 at ``total_frames`` under ``linear`` (a function of the frames
+        alone, so a resumed run continues the same schedule)."""
+        if schedule == "constant":
+            return value
+        return value * max(1.0 - frames / self.algo.total_frames, 0.0)
+
     def learning_rate(self, frames: int) -> float:
         """The learning rate of a batch collected after ``frames`` frames: ``algo.lr``, or with
-        ``lr_schedule: linear`` decayed linearly from ``algo.lr`` to 0 at ``total_frames`` (a
-        function of the frames alone, so a resumed run continues the same schedule)."""
-        algo = self.algo
-        if algo.lr_schedule == "constant":
-            return algo.lr
-        return algo.lr * max(1.0 - frames / algo.total_frames, 0.0)
+        ``lr_schedule: linear`` decayed linearly from it to 0 at ``total_frames``."""
+        return self._scheduled(self.algo.lr, self.algo.lr_schedule, frames)
+
+    def entropy_coefficient(self, frames: int) -> float:
+        """The entropy bonus's weight for a batch collected after ``frames`` frames:
+        ``algo.entropy_coeff``, or with ``entropy_schedule: linear`` decayed linearly from it to
+        0 at ``total_frames``."""
+        return self._scheduled(self.algo.entropy_coeff, self.algo.entropy_schedule, frames)
 
     def exploration_scale(self, frames: int) -> float:
         """The actor's sigma for a batch collected after ``frames`` frames under
@@ -222,6 +232,7 @@ class MAPPOLearner(Algorithm):
         lr = self.learning_rate(frames - batch.numel())
         for group in self.optimizer.param_groups:
             group["lr"] = lr
+        self.loss.entropy_coeff.fill_(self.entropy_coefficient(frames - batch.numel()))
         data = self.process_batch(batch, frames - batch.numel())
         self.data.empty()
         self.data.extend(data.reshape(-1))

@@ -20,6 +20,7 @@ epochs: 4                      # passes over each batch
 minibatch_size: 4096           # transitions per gradient step
 clip_epsilon: 0.2              # PPO ratio clip
 entropy_coeff: 0.01            # entropy bonus weight
+entropy_schedule: constant     # constant | linear (the bonus decays to 0 at total_frames)
 critic_coeff: 1.0              # value-loss weight
 critic_loss: l2                # value loss: l2 | smooth_l1 | l1
 reward_scale: 0.1              # the learner's reward is multiplied by this (returns near 1-20)
