@@ -245,11 +245,19 @@ def test_boundary_episodes_reach_the_buffer_only_when_kept(tmp_path, drop, monke
     assert any(stored) is (not drop)
 
 
+MAPPO_ONLY = {"cca_safe_choice"}  # the choice actor is stochastic; its preset sets MAPPO keys
+
+
 @pytest.mark.parametrize("name", sorted(p.stem for p in (CONF / "experiment").glob("*.yaml")))
 def test_every_experiment_composes(name):
-    cfg = compose_cfg("maddpg", f"+experiment={name}")
+    cfg = compose_cfg("mappo" if name in MAPPO_ONLY else "maddpg", f"+experiment={name}")
     assert cfg.experiment_name == name
     OmegaConf.to_container(cfg, resolve=True)
+
+
+def test_a_mappo_only_experiment_under_maddpg_names_the_key_maddpg_lacks():
+    with pytest.raises(ConfigCompositionException, match="Key 'gae_lambda' not in 'MADDPGConfig'"):
+        compose_cfg("maddpg", "+experiment=cca_safe_choice")
 
 
 @pytest.mark.parametrize(
