@@ -24,18 +24,21 @@ from effcov.keys import (
     STATE_VALUE_KEY,
     TERMINATED_KEY,
 )
+from effcov.observations import feature_start
 from tests.tiny_runs import CONF, MAPPO_TINY, compose_cfg
 from trainers.loop import collection_env
 from trainers.mappo import RETURN_KEY, MAPPOLearner, train
 from trainers.models import (
     PointerActorNet,
     PointerChoice,
+    SlotScorer,
     TeamTanhNormal,
     load_policy,
     make_actor,
     make_stochastic_actor,
     make_team_value,
     pointer_slots,
+    slot_inputs,
 )
 from trainers.reward import (
     learner_reward,
@@ -304,12 +307,90 @@ def test_pointer_choice_samples_each_slot_as_often_as_its_probability():
     assert abs(float((action[..., 0] > 0).double().mean()) - 0.8) < 0.01
 
 
-@pytest.mark.parametrize("key", ["correction", "mask_covered"])
-def test_a_choice_setting_without_the_choice_actor_is_named_and_leaves_no_run_dir(tmp_path, key):
-    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, f"model.{key}=false")
-    with pytest.raises(ValueError, match=f"model.{key}=False is for model=pointer_choice"):
+@pytest.mark.parametrize(
+    "key,value,shown",
+    [("correction", "false", "False"), ("mask_covered", "false", "False"), ("choice_logits",) * 3],
+)
+def test_a_choice_setting_without_the_choice_actor_is_named_and_leaves_no_run_dir(
+    tmp_path, key, value, shown
+):
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, f"model.{key}={value}")
+    with pytest.raises(ValueError, match=f"model.{key}={shown} is for model=pointer_choice"):
         train(cfg, tmp_path / "bad")
     assert not (tmp_path / "bad").exists()
+
+
+def _slot_choice_env(n_envs: int = 16) -> EffectiveCoverageEnv:
+    observation = ["own_position", "team_pois_own_order", "team_pois_open"]
+    return EffectiveCoverageEnv(
+        n_envs=n_envs, seed=0, observation=observation, action_mode="waypoint", n_nearest_pois=3
+    )
+
+
+def test_the_slot_scorer_holds_the_first_open_slot_rule_in_a_few_weights():
+    env = _slot_choice_env()
+    actor = make_stochastic_actor(
+        env, 16, 2, True, architecture="pointer_choice", correction=False, choice_logits="per_slot"
+    )
+    (scorer,) = (m for m in actor.modules() if isinstance(m, SlotScorer))
+    k = env.params.n_nearest_pois
+    with torch.no_grad():  # hidden unit 0 = open - 0.1 rank; the logit is tanh of it
+        for p in scorer.parameters():
+            p.zero_()
+        scorer.slot.weight[0, 3] = 1.0  # each slot's columns: offset x, y, deficit, open
+        scorer.slot.weight[0, 4:] = -0.1 * torch.arange(k)
+        scorer.out.weight[0, 0] = 1.0
+    td = env.reset()
+    gen = torch.Generator().manual_seed(0)
+    obs = td[OBS_KEY].clone()
+    open_start = feature_start("team_pois_open", env.params)
+    flags = (torch.rand(*obs.shape[:-1], k, generator=gen) < 0.4).float()
+    obs[..., open_start : open_start + k] = flags
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        action = actor(td.set(OBS_KEY, obs))[ACTION_KEY]
+    start, _ = pointer_slots(env.params)
+    reach = env.params.waypoint_range
+    for b, i in np.ndindex(*obs.shape[:2]):  # the rule, slot by slot
+        row = flags[b, i].tolist()
+        first = row.index(1.0) if 1.0 in row else 0
+        offset = obs[b, i, start + 3 * first : start + 3 * first + 2]
+        expected = (offset / reach).clamp(-PointerActorNet.LIMIT, PointerActorNet.LIMIT)
+        torch.testing.assert_close(action[b, i], expected, atol=1e-5, rtol=0)
+    assert 0 < float(flags.sum(-1).eq(0).float().mean()) < 1  # some agents see no open slot
+
+
+def test_a_slot_score_reads_its_own_slot_and_the_context_alone():
+    env = _slot_choice_env()
+    columns = slot_inputs(env.params)
+    assert len(columns) == 3 * 4  # K = 3 slots of offset, deficit and the open flag
+    scorer = SlotScorer(columns, n_slots=3, hidden_units=8)
+    torch.nn.init.normal_(scorer.out.weight)
+    gen = torch.Generator().manual_seed(0)
+    obs = torch.randn(6, env.observation_spec[OBS_KEY].shape[-1], generator=gen)
+    context = torch.randn(6, 8, generator=gen)
+    changed = obs.clone()
+    changed[:, columns[4:8]] += 1.0  # slot 1's columns
+    before, after = scorer(obs, context), scorer(changed, context)
+    torch.testing.assert_close(after[:, [0, 2]], before[:, [0, 2]])
+    assert (after[:, 1] - before[:, 1]).abs().min() > 0
+    free = [c for c in range(obs.shape[-1]) if c not in columns]
+    elsewhere = obs.clone()
+    elsewhere[:, free] += 1.0  # outside the slots: only through the context
+    torch.testing.assert_close(scorer(elsewhere, context), before)
+
+
+def test_mappo_trains_the_slot_scored_choice_and_its_file_rebuilds_it(tmp_path):
+    extra = ["model=pointer_choice", "model.choice_logits=per_slot", "model.correction=false"]
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, *extra)
+    train(cfg, tmp_path)
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, **OmegaConf.to_container(cfg.env))
+    policy = load_policy(tmp_path / "policy.pt", env)
+    (net,) = (m for m in policy.modules() if isinstance(m, PointerActorNet))
+    assert isinstance(net.scorer, SlotScorer)
+    assert net.scorer.columns.tolist() == slot_inputs(env.params)
+    cfg.model.choice_logits = "attention"
+    with pytest.raises(ValueError, match=r"model.choice_logits='attention'; allowed: \('flat'"):
+        MAPPOLearner(cfg, env)
 
 
 def test_pointer_choice_is_mappo_only_with_its_own_log_probability():

@@ -142,13 +142,14 @@ class MAPPOConfig(AlgoConfig):
 class ModelConfig:
     """The networks' architecture (conf/model): one of :data:`trainers.models.ARCHITECTURES`,
     and the critic or value used in training (``flat`` or, with ``set``, ``set``);
-    ``correction`` and ``mask_covered`` are set by ``pointer_choice`` alone (``None``: the
-    architecture has none)."""
+    ``correction``, ``mask_covered`` and ``choice_logits`` are set by ``pointer_choice`` alone
+    (``None``: the architecture has none)."""
 
     architecture: str = MISSING
     critic: str = MISSING
     correction: bool | None = None
     mask_covered: bool | None = None
+    choice_logits: str | None = None
 
 
 @dataclass

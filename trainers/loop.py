@@ -38,7 +38,7 @@ from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, TERMINATED_KE
 from effcov.metrics import episode_metrics
 from trainers.algorithm import Algorithm
 from trainers.curriculum import check_curricula, comm_range_at
-from trainers.models import save_policy
+from trainers.models import CHOICE_KEYS, save_policy
 from trainers.pretrain import behaviour_clone
 from trainers.run_io import (
     GeneratorState,
@@ -108,7 +108,7 @@ def run(
             "the connectivity layer's repairs in training."
         )
     model = cfg.model
-    for key in ("correction", "mask_covered"):
+    for key in CHOICE_KEYS:
         if (model[key] is None) != (model.architecture != "pointer_choice"):
             raise ValueError(
                 f"model.{key}={model[key]} is for model=pointer_choice alone "

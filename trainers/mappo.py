@@ -58,7 +58,7 @@ from effcov.keys import (
 from trainers.algorithm import Algorithm, actor_kwargs
 from trainers.config import MAPPOTrainConfig, register_configs
 from trainers.loop import TRANSITION_KEYS, resumed_config, run
-from trainers.models import make_stochastic_actor, make_team_value
+from trainers.models import CHOICE_KEYS, make_stochastic_actor, make_team_value
 from trainers.reward import learner_reward
 
 BATCH_KEYS = (*TRANSITION_KEYS, LOG_PROB_KEY)
@@ -82,7 +82,7 @@ class MAPPOLearner(Algorithm):
             algo, architecture, "init_scale", "min_scale", "noise_correlation"
         )
         actor_args["team_log_prob"] = algo.ratio == "team"
-        for key in ("correction", "mask_covered"):
+        for key in CHOICE_KEYS:
             if cfg.model[key] is not None:
                 actor_args[key] = cfg.model[key]
         self.model = {"family": "mappo", **actor_args}

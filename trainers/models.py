@@ -62,6 +62,12 @@ every teammate's observation too (:class:`TeammateView`), flat MLP actors that p
 PoIs in view (:class:`PointerActorNet`), or, for MAPPO, stochastic actors that choose one of
 them (:class:`PointerChoice`)."""
 
+CHOICE_KEYS = ("correction", "mask_covered", "choice_logits")
+"""The ``model`` keys that ``pointer_choice`` alone sets."""
+
+CHOICE_LOGITS = ("flat", "per_slot")
+"""How a choice actor's logits are made: ``model.choice_logits``."""
+
 
 CRITICS = ("flat", "set")
 """``model.critic``: the critic or value used in training (``set``, with ``model=set`` only:
@@ -157,13 +163,22 @@ def _actor_net(
     outputs: int = 2,
     correction: bool = True,
     mask_covered: bool = False,
+    choice_logits: str = "flat",
 ) -> nn.Module:
     """Scaled own observation -> per-agent pre-activations (``outputs``, 2: the action's),
     small at initialisation (a set network, shared by the agents whatever ``share_params``,
     with ``architecture="set"``); ``correction=False``: a choice actor's MLP gives only the
-    logits; ``mask_covered``: a choice actor's covered slots are masked
-    (:class:`PointerActorNet`)."""
+    logits; ``mask_covered``: a choice actor's covered slots are masked; ``choice_logits``:
+    the MLP gives the K logits (``flat``) or a context that :class:`SlotScorer` reads with
+    each slot (``per_slot``) (:class:`PointerActorNet`)."""
     _check_architecture(architecture)
+    if choice_logits not in CHOICE_LOGITS:
+        raise ValueError(f"model.choice_logits={choice_logits!r}; allowed: {CHOICE_LOGITS}.")
+    if choice_logits != "flat" and architecture != "pointer_choice":
+        raise ValueError(
+            f"model.choice_logits={choice_logits} is for model=pointer_choice "
+            f"(got model={architecture})."
+        )
     if architecture == "set":
         return _set_network(env, SetActorNet, hidden_units, depth, offset_scale, outputs=outputs)
     n_agents = env.params.n_agents
@@ -172,9 +187,13 @@ def _actor_net(
     slots = pointer_slots(env.params) if architecture.startswith("pointer") else None
     if not correction:
         outputs = 0
+    scorer = None
+    if choice_logits == "per_slot":
+        scorer = SlotScorer(slot_inputs(env.params), slots[1]).to(env.device)
+    heads = scorer.context_width if scorer is not None else slots[1] if slots else 0
     mlp = MultiAgentMLP(
         n_agent_inputs=width * (n_agents if view else 1),
-        n_agent_outputs=outputs + (slots[1] if slots else 0),
+        n_agent_outputs=outputs + heads,
         n_agents=n_agents,
         centralized=False,
         share_params=share_params,
@@ -196,6 +215,7 @@ def _actor_net(
             choice=choice,
             correction=correction,
             mask_covered=mask_covered,
+            scorer=scorer,
         )
         return net.to(env.device)
     return nn.Sequential(InputScale(scale), *view, mlp).to(env.device)
@@ -229,6 +249,67 @@ def action_reach(params) -> float:
     return reach[params.action_mode]
 
 
+SLOT_FLAGS = {"team_pois_own_order": ("team_pois_open",)}
+"""Per pointer list, the observation's features of one value per slot in the list's order."""
+
+
+def slot_inputs(params) -> list[int]:
+    """The columns of the observation that :class:`SlotScorer` reads per slot ``[K, F]``
+    (flattened, slot-major): each slot's ``p_j - x_i`` and deficit, then the features of
+    :data:`SLOT_FLAGS` aligned with it that the observation has.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> p = make_params(observation=["team_pois_own_order", "team_pois_open"], n_nearest_pois=2)
+        >>> slot_inputs(p)
+        [0, 1, 2, 6, 3, 4, 5, 7]
+    """
+    start, k = pointer_slots(params)
+    features = params.observation_features
+    name = next(n for n in POINTER_FEATURES if n in features)
+    flags = [feature_start(f, params) for f in SLOT_FLAGS.get(name, ()) if f in features]
+    per_slot = [
+        [start + 3 * j, start + 3 * j + 1, start + 3 * j + 2] + [f + j for f in flags]
+        for j in range(k)
+    ]
+    return [column for slot in per_slot for column in slot]
+
+
+class SlotScorer(nn.Module):
+    """A choice's K logits from one scorer shared by the slots (a pointer network's additive
+    attention): slot k's logit is ``v^T tanh(A [s_k, e_k] + B c)``, ``s_k`` the slot's columns
+    of the scaled observation (:func:`slot_inputs`), ``e_k`` the one-hot of its rank in the
+    list and ``c`` a context the actor's MLP computes from the whole observation. A rule of
+    the slot's own features and rank (the first slot a flag marks, say) is a few weights of it,
+    and every slot learns from every other's samples; the output starts small (near-uniform).
+    ``hidden_units`` is the width of ``c`` and of the attention's hidden layer (K times as many
+    activations as the MLP's: 32 keeps it cheap).
+
+    Examples:
+        >>> scorer = SlotScorer(columns=[0, 1, 2, 3, 4, 5], n_slots=2, hidden_units=8)
+        >>> scorer(torch.zeros(5, 8), torch.zeros(5, scorer.context_width)).shape
+        torch.Size([5, 2])
+    """
+
+    def __init__(self, columns: list[int], n_slots: int, hidden_units: int = 32) -> None:
+        super().__init__()
+        self.register_buffer("columns", torch.tensor(columns), persistent=False)
+        self.register_buffer("rank", torch.eye(n_slots), persistent=False)
+        self.n_slots, self.context_width = n_slots, hidden_units
+        self.slot = nn.Linear(len(columns) // n_slots + n_slots, hidden_units)
+        self.context = nn.Linear(hidden_units, hidden_units, bias=False)
+        self.out = nn.Linear(hidden_units, 1)
+        with torch.no_grad():
+            self.out.weight.mul_(0.01)
+            self.out.bias.zero_()
+
+    def forward(self, scaled_obs: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+        slots = scaled_obs[..., self.columns].unflatten(-1, (self.n_slots, -1))
+        rank = self.rank.expand(*slots.shape[:-1], self.n_slots)
+        hidden = self.slot(torch.cat([slots, rank], -1)) + self.context(context).unsqueeze(-2)
+        return self.out(torch.tanh(hidden)).squeeze(-1)
+
+
 class PointerActorNet(nn.Module):
     """An actor that points at the PoIs in view: its MLP gives K logits and the usual
     pre-activations; the pre-activation of the action is ``atanh(sum_k w_k d_k / reach)`` plus
@@ -242,7 +323,8 @@ class PointerActorNet(nn.Module):
     ``correction`` each slot's pre-activation is ``atanh(d_k / reach)`` alone (the waypoint is
     the PoI, and the MLP gives only the logits); with ``mask_covered`` a covered slot's logit is
     :attr:`MASKED` while any slot of the agent holds an under-covered PoI (it hovers only when
-    every slot is covered).
+    every slot is covered); with a ``scorer`` (:class:`SlotScorer`) the MLP's first outputs are
+    the scorer's context instead of the logits, and the scorer gives the logits.
 
     Examples:
         >>> mlp = nn.Linear(7, 2 + 2)  # K = 2 logits, then the 2 pre-activations
@@ -274,15 +356,21 @@ class PointerActorNet(nn.Module):
         choice: bool = False,
         correction: bool = True,
         mask_covered: bool = False,
+        scorer: SlotScorer | None = None,
     ) -> None:
         super().__init__()
-        self.scale, self.mlp = InputScale(scale), mlp
+        self.scale, self.mlp, self.scorer = InputScale(scale), mlp, scorer
         self.start, self.n_slots, self.reach, self.choice = start, n_slots, float(reach), choice
         self.correction, self.mask_covered = correction, mask_covered
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
-        out = self.mlp(self.scale(obs))
-        logits, pre = out[..., : self.n_slots], out[..., self.n_slots :]
+        scaled = self.scale(obs)
+        out = self.mlp(scaled)
+        if self.scorer is None:
+            logits, pre = out[..., : self.n_slots], out[..., self.n_slots :]
+        else:
+            width = self.scorer.context_width
+            logits, pre = self.scorer(scaled, out[..., :width]), out[..., width:]
         end = self.start + 3 * self.n_slots
         slots = obs[..., self.start : end].unflatten(-1, (self.n_slots, 3))
         offsets = slots[..., :2]
@@ -518,6 +606,7 @@ def make_stochastic_actor(
     noise_correlation: float = 0.0,
     correction: bool = True,
     mask_covered: bool = False,
+    choice_logits: str = "flat",
 ) -> ProbabilisticActor:
     """Decentralised stochastic actor: ``TanhNormal(loc_i(o_i), sigma)`` in [-1, 1]^2.
 
@@ -531,7 +620,8 @@ def make_stochastic_actor(
     exploration noise within each env; the deterministic action, ``tanh(loc_i(o_i))``, stays
     each agent's own. ``correction=False`` (``architecture="pointer_choice"`` only) heads for
     the chosen PoI itself, without the MLP's correction; ``mask_covered=True`` (the same) never
-    chooses a covered slot while a slot holds an under-covered PoI. It writes
+    chooses a covered slot while a slot holds an under-covered PoI; ``choice_logits="per_slot"``
+    (the same) scores each slot with one shared :class:`SlotScorer`. It writes
     ``("agents", "action")`` and ``("agents", "action_log_prob")`` [B, N] (one per agent); in
     deterministic mode the action is ``tanh(loc)``.
 
@@ -580,6 +670,7 @@ def make_stochastic_actor(
                 2,
                 correction,
                 mask_covered,
+                choice_logits,
             ),
             AddStateIndependentNormalScale(
                 2, scale_lb=min_scale, init_value=math.log(init_scale), device=env.device

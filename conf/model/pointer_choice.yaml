@@ -7,3 +7,5 @@ correction: true               # the MLP also corrects the chosen slot's waypoin
                                #   waypoint is the chosen PoI itself; the MLP gives the logits)
 mask_covered: false            # a covered slot can be chosen (true: only when every slot is
                                #   covered, so an agent never hovers while a PoI is in view)
+choice_logits: flat            # flat (the MLP gives the K logits) | per_slot (one scorer shared by
+                               #   the slots reads each slot, its rank and the MLP's context)
