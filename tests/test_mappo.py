@@ -309,7 +309,11 @@ def test_pointer_choice_samples_each_slot_as_often_as_its_probability():
 
 @pytest.mark.parametrize(
     "key,value,shown",
-    [("correction", "false", "False"), ("mask_covered", "false", "False"), ("choice_logits",) * 3],
+    [
+        ("correction", "false", "False"),
+        ("mask_covered", "false", "False"),
+        ("choice_logits", "per_slot", "per_slot"),
+    ],
 )
 def test_a_choice_setting_without_the_choice_actor_is_named_and_leaves_no_run_dir(
     tmp_path, key, value, shown
