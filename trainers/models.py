@@ -225,17 +225,22 @@ POINTER_FEATURES = ("team_pois_own_order", "team_pois_nearest", "pois_nearest")
 """The PoI lists a pointer actor can point into, in order of preference."""
 
 
-def pointer_slots(params) -> tuple[int, int]:
-    """The first column and the number K of the PoI slots (``p_j - x_i``, deficit) that
-    :class:`PointerActorNet` points into: the first feature of :data:`POINTER_FEATURES` in the
-    observation."""
+def pointer_list(params) -> str:
+    """The PoI list :class:`PointerActorNet` points into: the first feature of
+    :data:`POINTER_FEATURES` in the observation."""
     features = params.observation_features
     for name in POINTER_FEATURES:
         if name in features:
-            return feature_start(name, params), params.n_nearest_pois
+            return name
     raise ValueError(
         f"model=pointer needs one of {POINTER_FEATURES} in env.observation (got {features})."
     )
+
+
+def pointer_slots(params) -> tuple[int, int]:
+    """The first column and the number K of the PoI slots (``p_j - x_i``, deficit) of
+    :func:`pointer_list`."""
+    return feature_start(pointer_list(params), params), params.n_nearest_pois
 
 
 def action_reach(params) -> float:
@@ -266,13 +271,10 @@ def slot_inputs(params) -> list[int]:
     """
     start, k = pointer_slots(params)
     features = params.observation_features
-    name = next(n for n in POINTER_FEATURES if n in features)
-    flags = [feature_start(f, params) for f in SLOT_FLAGS.get(name, ()) if f in features]
-    per_slot = [
-        [start + 3 * j, start + 3 * j + 1, start + 3 * j + 2] + [f + j for f in flags]
-        for j in range(k)
-    ]
-    return [column for slot in per_slot for column in slot]
+    aligned = SLOT_FLAGS.get(pointer_list(params), ())
+    flags = [feature_start(name, params) for name in aligned if name in features]
+    slots = [[*range(start + 3 * j, start + 3 * j + 3), *(f + j for f in flags)] for j in range(k)]
+    return [column for slot in slots for column in slot]
 
 
 class SlotScorer(nn.Module):
