@@ -133,7 +133,8 @@ def _fake_run(
     for metric in ("return", "coverage_rate", "min_steps", "connection_rate"):
         rows = "\n".join(f"{10 * (i + 1)},{coverage * i}" for i in range(5))
         (scalars / f"{metric}.csv").write_text(rows + "\n")
-    for group, metrics in (("eval", ("coverage_rate", "connection_rate")), ("time", ("wall_s",))):
+    evals = ("coverage_rate", "connection_rate", "min_steps")
+    for group, metrics in (("eval", evals), ("time", ("wall_s",))):
         (folder / experiment / "scalars" / group).mkdir()
         for metric in metrics:
             rows = "\n".join(f"{100 * (i + 1)},{coverage * i}" for i in range(3))
@@ -169,6 +170,7 @@ def test_report_keeps_algorithms_apart(tmp_path):
     wall, same = run["eval_by_wall"]["coverage_rate"]
     assert frames.tolist() == [100, 200, 300] and coverage.tolist() == pytest.approx([0, 0.8, 1.6])
     assert wall.tolist() == pytest.approx([0.0, 0.8, 1.6]) and same.tolist() == coverage.tolist()
+    assert run["eval_by_frames"]["min_steps"][0].tolist() == [100, 200, 300]  # its third panel
 
 
 def test_report_without_runs_says_so(tmp_path):

@@ -45,7 +45,11 @@ CURVES = (
     ("min_steps", "min-steps"),
     ("connection_rate", "connection rate"),
 )
-EVAL_CURVES = (("coverage_rate", "test coverage rate"), ("connection_rate", "test connection rate"))
+EVAL_CURVES = (
+    ("coverage_rate", "test coverage rate"),
+    ("connection_rate", "test connection rate"),
+    ("min_steps", "test min-steps"),
+)
 IGNORED_OVERRIDES = (
     "seed",
     "+experiment",

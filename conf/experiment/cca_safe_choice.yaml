@@ -18,3 +18,9 @@ algo:
   gae_lambda: 0.99             # longer advantages than MAPPO's 0.95: every seed at team's pace
   init_scale: 0.03             # the spread around the chosen waypoint starts small (pre-tanh) ...
   min_scale: 0.01              # ... and never goes below this
+  epochs: 8                    # twice MAPPO's passes over each batch: team's pace in a sixth ...
+  total_frames: 1228800        # ... of MAPPO's frames (512 envs x 120 steps x 20 batches)
+eval:
+  every_frames: 245760         # a test every 4 batches (and at the end)
+checkpoint:
+  every_frames: 245760         # a checkpoint every 4 batches (and at the end)
