@@ -21,6 +21,7 @@ which is what makes deficits a fair decentralised input.
 | ``team_pois_own_order`` | the PoIs of ``team_pois_nearest``, each agent's nearest first | 3 K |
 | ``team_pois_nearer`` | per PoI of ``team_pois_nearest``: share of teammates nearer to it | K |
 | ``team_pois_open`` | per PoI of ``team_pois_own_order``: 1 if more agents still help it | K |
+| ``team_pois_outer`` | per PoI of ``team_pois_own_order``: its distance from ``u`` | K |
 | ``team_connected`` | 1 if the team's range graph is connected (eq. 5), else 0 | 1 |
 | ``agent_toward_goal`` | x_l - x_i, ``|x_l - x_i| / R``, root flag; l: link to the goal | 4 |
 | ``agent_id`` | one-hot of the agent's index i | N |
@@ -38,6 +39,9 @@ already being served. ``team_pois_open`` reads the same count against what each 
 ``team_pois_own_order`` still takes: 1 where the PoI is under-covered and fewer teammates are
 nearer to it than the agents it still needs, ``ceil((E*_j - E_j) / (M_p dt))`` (an agent on a
 PoI adds at most ``M_p dt`` per step), else 0: whether one more agent there still helps.
+``team_pois_outer`` gives each PoI of ``team_pois_own_order`` its distance from ``u``, the
+centroid of every under-covered PoI of the field (0 for a covered slot): how far out it lies,
+so that a team can clear the outlying PoIs while it is near them instead of coming back for them.
 
 ``agent_toward_goal`` points each agent at its link toward the team's goal (the under-covered
 PoI nearest the centroid; the centroid once every PoI is covered): the nearest teammate nearer
@@ -226,6 +230,14 @@ def _team_pois_open(s: _Scene) -> torch.Tensor:
     return open_.gather(2, s.team_own_order).to(deficit.dtype)
 
 
+def _team_pois_outer(s: _Scene) -> torch.Tensor:
+    chosen, deficit, _ = s.team_pois
+    under = (s.deficit > 0).to(s.poi_pos.dtype)  # [B, M]
+    u = (s.poi_pos * under.unsqueeze(-1)).sum(1) / under.sum(1, keepdim=True).clamp_min(1.0)
+    outer = (chosen - u.unsqueeze(1)).norm(dim=-1) * (deficit > 0)  # [B, K]
+    return outer.unsqueeze(1).expand(s.b, s.n, -1).gather(2, s.team_own_order)
+
+
 def _team_target(s: _Scene) -> torch.Tensor:
     p = s.params
     target = team_targets(
@@ -322,6 +334,11 @@ FEATURES: dict[str, Feature] = {
         scale=lambda p, w, o: [1.0] * p.n_nearest_pois,
         compute=_team_pois_open,
     ),
+    "team_pois_outer": Feature(
+        size=lambda p: p.n_nearest_pois,
+        scale=lambda p, w, o: [o] * p.n_nearest_pois,
+        compute=_team_pois_outer,
+    ),
     "team_connected": Feature(
         size=lambda p: 1,
         scale=lambda p, w, o: [1.0],
@@ -351,6 +368,7 @@ NEAREST_FEATURES = (
     "team_pois_own_order",
     "team_pois_nearer",
     "team_pois_open",
+    "team_pois_outer",
 )
 """The features that show ``n_nearest_pois`` PoIs (so need ``n_nearest_pois <= n_pois``)."""
 

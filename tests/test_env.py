@@ -950,10 +950,11 @@ def _np_feature(name: str, i: int, k_nearest: int) -> np.ndarray:
     centroid = OBS_AGENTS.mean(0)
     if name == "team_centroid":
         return centroid - x
-    if name in ("team_pois_nearest", "team_pois_nearer", "team_pois_own_order", "team_pois_open"):
+    team_features = ("team_pois_nearest", "team_pois_nearer", "team_pois_own_order")
+    if name in (*team_features, "team_pois_open", "team_pois_outer"):
         dist = np.sum((OBS_POIS - centroid) ** 2, -1)
         order = sorted(range(4), key=lambda j: (OBS_DEFICIT[j] <= 0, dist[j]))[:k_nearest]
-        if name in ("team_pois_own_order", "team_pois_open"):
+        if name in ("team_pois_own_order", "team_pois_open", "team_pois_outer"):
             own = np.sum(rel_pois**2, -1)
             order = sorted(order, key=lambda j: (OBS_DEFICIT[j] <= 0, own[j]))
         if name == "team_pois_nearer":
@@ -966,6 +967,9 @@ def _np_feature(name: str, i: int, k_nearest: int) -> np.ndarray:
             nearer = [sum(d[k] < d[i] for k in others) for d in to]
             pairs = zip(order, nearer, strict=True)
             return np.array([OBS_DEFICIT[j] > 0 and c < needed[j] for j, c in pairs])
+        if name == "team_pois_outer":  # distance from the under-covered PoIs' centroid
+            u = OBS_POIS[OBS_DEFICIT > 0].mean(0)
+            return np.array([np.linalg.norm(OBS_POIS[j] - u) * (OBS_DEFICIT[j] > 0) for j in order])
         return np.concatenate(
             [np.r_[rel_pois[j] * (OBS_DEFICIT[j] > 0), OBS_DEFICIT[j]] for j in order]
         )
@@ -1010,6 +1014,7 @@ def test_hand_layout_coverage_after_one_step_matches_eq_1():
         "team_pois_nearer",
         "team_pois_own_order",
         "team_pois_open",
+        "team_pois_outer",
         "team_connected",
         "agent_toward_goal",
         "agent_id",
@@ -1032,7 +1037,9 @@ def test_team_pois_nearest_shows_every_agent_the_same_pois():
     torch.testing.assert_close(obs.view(3, 4, 3)[:, 3], torch.zeros(3, 3))
 
 
-@pytest.mark.parametrize("feature", ["team_pois_own_order", "team_pois_nearer", "team_pois_open"])
+@pytest.mark.parametrize(
+    "feature", ["team_pois_own_order", "team_pois_nearer", "team_pois_open", "team_pois_outer"]
+)
 def test_team_features_of_three_of_four_pois_match_numpy(feature):
     """K = 3 of M = 4: the team's three PoIs nearest its centroid, not each agent's own."""
     obs = _hand_layout_env([feature], k_nearest=3)["agents", "observation"][0].numpy()
