@@ -5,7 +5,10 @@ The rule ``open_slot`` reads two features of an agent's own observation,
 whether one more agent still helps each of those PoIs), and heads at full speed for the
 first slot that is open, else for its nearest PoI of the list; the connectivity layer
 repairs every move. It shows what the inputs of a learned actor allow: no plan and no
-teammate's answer, only the agent's own observation.
+teammate's answer, only the agent's own observation. With ``--outer A`` > 0 it also reads
+``team_pois_outer`` and takes, among the open slots, the one whose distance from the agent less
+A times its distance from the under-covered PoIs' centroid is least (outlying PoIs first);
+``--outer 0`` is the first open slot.
 
 Every policy (``open_slot`` or a ``policy.pt`` trained behind the layer) runs behind the
 layer on the test episodes of the first policy file's task (``--radius`` sets the rule's
@@ -16,6 +19,7 @@ min-steps / return at each sigma.
 Usage::
 
     python bench/open_slot_rule.py <run>/policy.pt open_slot --sigmas 0 0.1
+    python bench/open_slot_rule.py <run>/policy.pt open_slot --sigmas 0 --outer 0 0.25 0.5
 
 (The ``team`` controller has the layer built in: ``python -m trainers.evaluate`` measures it.)
 """
@@ -46,13 +50,30 @@ def first_open_slot(obs: torch.Tensor, params: TaskParams) -> torch.Tensor:
     return torch.where(is_open.any(-1), is_open.to(torch.uint8).argmax(-1), 0)
 
 
+def outlying_open_slot(obs: torch.Tensor, params: TaskParams, outer: float) -> torch.Tensor:
+    """The open slot per agent ``[...]`` least in distance less ``outer`` times its
+    ``team_pois_outer`` (else slot 0)."""
+    k = params.n_nearest_pois
+    start, opened = (
+        feature_start("team_pois_own_order", params),
+        feature_start("team_pois_open", params),
+    )
+    far = feature_start("team_pois_outer", params)
+    distance = obs[..., start : start + 3 * k].unflatten(-1, (k, 3))[..., :2].norm(dim=-1)
+    is_open = obs[..., opened : opened + k] > 0
+    score = (distance - outer * obs[..., far : far + k]).masked_fill(~is_open, float("inf"))
+    return torch.where(is_open.any(-1), score.argmin(-1), 0)
+
+
 class OpenSlotRule(TensorDictModuleBase):
     """Each agent heads for the first open slot of its own order (else its first slot) at
-    full speed, from its observation ``[team_pois_own_order, team_pois_open]`` alone."""
+    full speed, from its observation ``[team_pois_own_order, team_pois_open]`` alone; with
+    ``outer`` > 0 for the open slot :func:`outlying_open_slot` takes (observation
+    ``[team_pois_own_order, team_pois_open, team_pois_outer]``)."""
 
-    def __init__(self, params: TaskParams) -> None:
+    def __init__(self, params: TaskParams, outer: float = 0.0) -> None:
         super().__init__()
-        self.params, self.k = params, params.n_nearest_pois
+        self.params, self.k, self.outer = params, params.n_nearest_pois, outer
         self.slots = feature_start("team_pois_own_order", params)
         self.in_keys, self.out_keys = [OBS_KEY], [ACTION_KEY]
 
@@ -60,7 +81,10 @@ class OpenSlotRule(TensorDictModuleBase):
         obs = tensordict.get(OBS_KEY)
         k = self.k
         slots = obs[..., self.slots : self.slots + 3 * k].unflatten(-1, (k, 3))  # offset, deficit
-        first = first_open_slot(obs, self.params)
+        if self.outer > 0:
+            first = outlying_open_slot(obs, self.params, self.outer)
+        else:
+            first = first_open_slot(obs, self.params)
         offset = slots[..., :2].gather(-2, first[..., None, None].expand(*first.shape, 1, 2))
         move = clamp_norm(offset.squeeze(-2), max_step(self.params))
         return tensordict.set(ACTION_KEY, displacement_to_action(move, self.params))
@@ -70,18 +94,28 @@ def main() -> None:
     parser = policies_parser(__doc__.splitlines()[0])
     parser.add_argument("--sigmas", type=float, nargs="+", default=[0.0, 0.1])
     parser.add_argument("--radius", type=float, default=0.0)
+    parser.add_argument("--outer", type=float, nargs="+", default=[0.0])
     args = parser.parse_args()
+    if min(args.outer) < 0:
+        parser.error(f"--outer {args.outer}: weights must be >= 0")
     env_params = policies_task(parser, args)
     header = [f"sigma {s}: connection / min-steps / return" for s in args.sigmas]
     print("| policy | " + " | ".join(header) + " |")
     print("|---" * (len(header) + 1) + "|")
-    for spec in args.policies:
-        if spec == "open_slot":
-            rule_params = {**env_params, "observation": RULE_FEATURES}
+    specs = [
+        f"open_slot outer={a}" if spec == "open_slot" and a > 0 else spec
+        for spec in args.policies
+        for a in (args.outer if spec == "open_slot" else [0.0])
+    ]
+    for spec in specs:
+        if spec.startswith("open_slot"):
+            outer = float(spec.partition("=")[2] or 0.0)
+            features = RULE_FEATURES + (["team_pois_outer"] if outer > 0 else [])
+            rule_params = {**env_params, "observation": features}
             if args.radius > 0:
                 rule_params["team_pois_radius"] = args.radius
             task = make_params(**rule_params)
-            policy, params = OpenSlotRule(task), rule_params
+            policy, params = OpenSlotRule(task, outer), rule_params
         elif spec.partition("+")[0].endswith(".pt"):
             policy, params = build_policy(spec.partition("+")[0], env_params, safety=False)
             task = make_params(**params)

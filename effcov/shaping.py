@@ -14,7 +14,10 @@ state:
 * ``team_distance``: the agents' mean distance to the team's goal, the under-covered PoI
   nearest the team's centroid (the first PoI of the ``team_pois_nearest`` feature), in units
   of the workspace size: one target for the whole team, so approaching it keeps a connected
-  team together.
+  team together;
+* ``outlying``: how spread out the work left is, sum_j deficit_j ||p_j - u|| over the PoIs, u
+  the centroid of the under-covered ones, in units of the workspace size: sensing an outlying
+  PoI lowers it more than sensing one near the middle of what is left.
 
 Examples:
     >>> import torch
@@ -54,6 +57,7 @@ class ShapingWeights:
     coverage: float = 0.0
     distance: float = 0.0
     team_distance: float = 0.0
+    outlying: float = 0.0
     terminal_potential: str = "keep"
 
     def __post_init__(self) -> None:
@@ -64,7 +68,13 @@ class ShapingWeights:
             )
 
     def any(self) -> bool:
-        weights = (self.connectivity, self.coverage, self.distance, self.team_distance)
+        weights = (
+            self.connectivity,
+            self.coverage,
+            self.distance,
+            self.team_distance,
+            self.outlying,
+        )
         return any(w != 0.0 for w in weights)
 
 
@@ -122,6 +132,11 @@ def potential(
         dist = (agents - goal_xy).square().sum(-1).sqrt().mean(-1)  # [...]
         dist = torch.where(open_.any(-1), dist, torch.zeros_like(dist))
         phi = phi - weights.team_distance * dist / params.workspace_size
+    if weights.outlying:
+        under = (deficit > 0).to(pois.dtype)  # [..., M]
+        u = (pois * under.unsqueeze(-1)).sum(-2) / under.sum(-1, keepdim=True).clamp_min(1.0)
+        spread = (deficit * (pois - u.unsqueeze(-2)).norm(dim=-1)).sum(-1)  # [...]
+        phi = phi - weights.outlying * spread / params.workspace_size
     return phi
 
 

@@ -34,6 +34,8 @@ shaping:                       # potential-based shaping of the learner's reward
   distance: 0.0                #   weight of -mean distance to the nearest under-covered PoI / W
   team_distance: 0.0           #   weight of -mean distance to the team goal (the under-covered PoI
                                #   nearest the centroid) / W
+  outlying: 0.0                #   weight of -sum_j deficit_j |p_j - u| / W, u the centroid of the
+                               #   under-covered PoIs: pays sensing outlying PoIs first
   terminal_potential: keep     #   keep (an exit through the boundary counts with its own Phi) |
                                #   zero (Phi = 0: an exit is paid -Phi, the remaining cost)
 pretrain:                      # behaviour-cloning warm start from a controller (trainers.pretrain)
