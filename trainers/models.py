@@ -254,7 +254,7 @@ def action_reach(params) -> float:
     return reach[params.action_mode]
 
 
-SLOT_FLAGS = {"team_pois_own_order": ("team_pois_open",)}
+SLOT_FLAGS = {"team_pois_own_order": ("team_pois_open", "team_pois_outer")}
 """Per pointer list, the observation's features of one value per slot in the list's order."""
 
 
