@@ -59,6 +59,25 @@ def test_hand_cases_of_each_potential_term():
     assert done.item() == 0.0
 
 
+def test_outlying_potential_by_hand():
+    from effcov.params import TaskParams
+
+    params = TaskParams(n_agents=2, n_pois=3, desired_coverage=4.0)
+    agents = torch.zeros(2, 2)
+    pois = torch.tensor([[0.0, 0.0], [2.0, 0.0], [10.0, 0.0]])
+    weights = ShapingWeights(outlying=1.0)
+    # untouched: u = (4, 0), distances 4, 2, 6, deficits 1
+    fresh = potential(agents, pois, torch.zeros(3), params, weights)
+    assert fresh.item() == pytest.approx(-(4.0 + 2.0 + 6.0) / 10.0)
+    # PoI 0 covered, PoI 2 half: u = (6, 0) of PoIs 1 and 2, deficits 1 and 0.5
+    part = potential(agents, pois, torch.tensor([4.0, 0.0, 2.0]), params, weights)
+    assert part.item() == pytest.approx(-(1.0 * 4.0 + 0.5 * 4.0) / 10.0)
+    # sensing the outlying PoI 2 lowers the cost more than sensing PoI 1 near u as much
+    outer = potential(agents, pois, torch.tensor([0.0, 0.0, 2.0]), params, weights)
+    inner = potential(agents, pois, torch.tensor([0.0, 2.0, 0.0]), params, weights)
+    assert outer.item() > inner.item()
+
+
 def test_discounted_shaping_telescopes_so_the_optimum_is_unchanged():
     gamma = 0.95
     env = EffectiveCoverageEnv(n_envs=8, seed=0, max_steps=20, observation="local")
