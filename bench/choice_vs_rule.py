@@ -11,24 +11,32 @@ the connectivity layer on the trainers' test episodes:
   rule's slot (the others keep the learned choice; the waypoint around the slot stays the
   learned one), its connection rate, min-steps and return with deterministic actions, and
   its return with sampled actions (as in training: the learner's objective, before shaping),
-  the mean of ``--samples`` seeded runs;
+  the mean of ``--samples`` seeded runs, and where the run's ``.hydra/config.yaml`` lies
+  beside the policy file, the learner's own discounted return of those sampled runs (its
+  reward, :func:`trainers.reward.learner_reward`, at the end of training);
 - the line table: every agent's logit of the rule's slot raised by each ``--bonus``, the
   same columns: the return along the line from the learned choice to the rule's.
 
 If a single agent's switch improves the team, the learned joint choice is not a local optimum
 of the return: the objective would reward the rule, and the learner has not found it.
+``--outer A`` > 0 takes the rule that clears outlying PoIs first
+(:func:`open_slot_rule.outlying_open_slot`, for a policy with ``team_pois_outer`` in view)
+instead of the first open slot.
 
 Usage::
 
     python bench/choice_vs_rule.py <run>/policy.pt --deviate none 0 0,1 all --bonus 0.5 1 2 4
+    python bench/choice_vs_rule.py <run>/policy.pt --deviate none --bonus 1 2 4 --outer 0.5
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import torch
-from open_slot_rule import first_open_slot
+from omegaconf import OmegaConf
+from open_slot_rule import first_open_slot, outlying_open_slot
 from policy_cli import policies_parser, policies_task
 
 from effcov.evaluation import evaluate_policy
@@ -37,22 +45,30 @@ from effcov.observations import feature_start
 from effcov.params import make_params
 from trainers.evaluate import build_policy
 from trainers.models import PointerActorNet
+from trainers.reward import learner_reward
+
+
+def rule_slot(obs: torch.Tensor, params, outer: float = 0.0) -> torch.Tensor:
+    """The rule's slot per agent: the first open slot, or with ``outer`` > 0 the outlying one."""
+    if outer > 0:
+        return outlying_open_slot(obs, params, outer)
+    return first_open_slot(obs, params)
 
 
 class RuleSwitch:
     """A forward hook on the choice actor's :class:`PointerActorNet`: the agents in
     ``self.agents`` (indices along the agent dimension; empty: none) get ``self.bonus`` added
-    to the logit of the rule's slot (``inf``: they take it)."""
+    to the logit of the rule's slot (:func:`rule_slot`; ``inf``: they take it)."""
 
-    def __init__(self, params) -> None:
-        self.params, self.agents, self.bonus = params, [], math.inf
+    def __init__(self, params, outer: float = 0.0) -> None:
+        self.params, self.agents, self.bonus, self.outer = params, [], math.inf, outer
 
     def __call__(self, module, inputs, output):
         if not self.agents:
             return output
         pre, logits = output
         rule = torch.nn.functional.one_hot(
-            first_open_slot(inputs[0], self.params), logits.shape[-1]
+            rule_slot(inputs[0], self.params, self.outer), logits.shape[-1]
         )
         if math.isinf(self.bonus):
             pushed = torch.where(rule.bool(), 0.0, -torch.inf).to(logits)
@@ -63,7 +79,9 @@ class RuleSwitch:
         return pre, torch.where(switched[:, None], pushed, logits)
 
 
-def agreement(net: PointerActorNet, obs: torch.Tensor, params) -> dict[str, float]:
+def agreement(
+    net: PointerActorNet, obs: torch.Tensor, params, outer: float = 0.0
+) -> dict[str, float]:
     """Shares of the agent-steps with a PoI in view where the learned likeliest slot is the
     rule's, a closed slot while an open one is in view, or a later open slot."""
     k = params.n_nearest_pois
@@ -74,13 +92,22 @@ def agreement(net: PointerActorNet, obs: torch.Tensor, params) -> dict[str, floa
     flags = feature_start("team_pois_open", params)
     is_open = obs[..., flags : flags + k] > 0
     learned_open = is_open.gather(-1, learned[..., None]).squeeze(-1)
-    differs = learned != first_open_slot(obs, params)
+    differs = learned != rule_slot(obs, params, outer)
     shares = {
         "agree": ~differs,
         "closed while one is open": differs & is_open.any(-1) & ~learned_open,
         "a later open slot": differs & learned_open,
     }
     return {name: float(mask[in_view].float().mean()) for name, mask in shares.items()}
+
+
+def learner_return(rollout, params, algo) -> float:
+    """The mean over episodes of the learner's discounted return (its reward at the end of
+    training, the agents' mean)."""
+    reward = learner_reward(rollout, params, algo, frames=int(algo.total_frames))
+    reward = reward.squeeze(-1).mean(-1)  # [B, T]
+    discount = algo.gamma ** torch.arange(reward.shape[-1], dtype=reward.dtype)
+    return float((reward * discount).sum(-1).mean())
 
 
 def parse_agents(spec: str, n_agents: int) -> list[int]:
@@ -100,6 +127,7 @@ def main() -> None:
     parser.add_argument("--deviate", nargs="+", default=["none", "0", "all"])
     parser.add_argument("--bonus", type=float, nargs="*", default=[0.5, 1, 2, 4])
     parser.add_argument("--samples", type=int, default=3, help="sampled runs per row")
+    parser.add_argument("--outer", type=float, default=0.0, help="the outlying rule's weight")
     args = parser.parse_args()
     env_params = policies_task(parser, args)
     policy, params = build_policy(args.policies[0], env_params, safety=True)
@@ -107,16 +135,20 @@ def main() -> None:
     net = next((m for m in policy.modules() if isinstance(m, PointerActorNet)), None)
     if net is None or not net.choice or "team_pois_open" not in task.observation_features:
         parser.error("the policy needs model=pointer_choice and team_pois_open")
-    switch = RuleSwitch(task)
+    if args.outer < 0 or (args.outer > 0 and "team_pois_outer" not in task.observation_features):
+        parser.error(f"--outer {args.outer}: >= 0, and > 0 needs team_pois_outer in view")
+    switch = RuleSwitch(task, args.outer)
     net.register_forward_hook(switch)
     try:
         deviations = [parse_agents(spec, task.n_agents) for spec in args.deviate]
     except ValueError as error:
         parser.error(str(error))
     run = dict(episodes=args.episodes, seed=args.seed)
+    config = Path(args.policies[0].partition("+")[0]).parent / ".hydra" / "config.yaml"
+    algo = OmegaConf.load(config).algo if config.exists() else None
 
     _, rollout = evaluate_policy(policy, params, **run)
-    shares = agreement(net, rollout.get(OBS_KEY), task)
+    shares = agreement(net, rollout.get(OBS_KEY), task, args.outer)
     print("| " + " | ".join(shares) + " |")
     print("|---" * len(shares) + "|")
     print("| " + " | ".join(f"{v:.3f}" for v in shares.values()) + " |")
@@ -124,26 +156,32 @@ def main() -> None:
 
     def row(label: str) -> str:
         metrics, _ = evaluate_policy(policy, params, **run)
-        sampled = []
+        sampled, learner = [], []
         for sample in range(args.samples):
             torch.manual_seed(sample)
-            noisy, _ = evaluate_policy(policy, params, deterministic=False, **run)
+            noisy, rollout = evaluate_policy(policy, params, deterministic=False, **run)
             sampled.append(float(noisy["return"].mean()))
+            if algo is not None:
+                learner.append(learner_return(rollout, task, algo))
+        extra = f" {sum(learner) / len(learner):.3f} |" if learner else ""
         return (
             f"| {label} | {float(metrics['connection_rate'].mean()):.3f} | "
             f"{float(metrics['min_steps'].mean()):.2f} | {float(metrics['return'].mean()):.2f} | "
-            f"{sum(sampled) / len(sampled):.2f} |"
+            f"{sum(sampled) / len(sampled):.2f} |" + extra
         )
 
     columns = "| connection | min-steps | return | sampled return |"
+    if algo is not None:
+        columns += " learner's sampled return |"
+    width = columns.count("|")
     print("| agents on the rule " + columns)
-    print("|---" * 5 + "|")
+    print("|---" * width + "|")
     for spec, agents in zip(args.deviate, deviations, strict=True):
         switch.agents = agents
         print(row(spec))
     print()
     print("| every agent, bonus on the rule's logit " + columns)
-    print("|---" * 5 + "|")
+    print("|---" * width + "|")
     switch.agents = list(range(task.n_agents))
     for bonus in args.bonus:
         switch.bonus = bonus

@@ -54,10 +54,8 @@ def outlying_open_slot(obs: torch.Tensor, params: TaskParams, outer: float) -> t
     """The open slot per agent ``[...]`` least in distance less ``outer`` times its
     ``team_pois_outer`` (else slot 0)."""
     k = params.n_nearest_pois
-    start, opened = (
-        feature_start("team_pois_own_order", params),
-        feature_start("team_pois_open", params),
-    )
+    start = feature_start("team_pois_own_order", params)
+    opened = feature_start("team_pois_open", params)
     far = feature_start("team_pois_outer", params)
     distance = obs[..., start : start + 3 * k].unflatten(-1, (k, 3))[..., :2].norm(dim=-1)
     is_open = obs[..., opened : opened + k] > 0

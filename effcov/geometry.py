@@ -61,6 +61,20 @@ def pairwise_sq_distances(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return dx * dx + dy * dy
 
 
+def masked_centroid(points: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """The centroid [..., 2] of the points [..., M, 2] that ``mask`` [..., M] keeps (the
+    origin where it keeps none).
+
+    Examples:
+        >>> points = torch.tensor([[0.0, 0.0], [2.0, 0.0], [9.0, 9.0]])
+        >>> masked_centroid(points, torch.tensor([True, True, False]))
+        tensor([1., 0.])
+    """
+    weight = mask.to(points.dtype)
+    total = (points * weight.unsqueeze(-1)).sum(-2)
+    return total / weight.sum(-1, keepdim=True).clamp_min(1.0)
+
+
 def adjacency(positions: torch.Tensor, comm_range: float) -> torch.Tensor:
     """Binary range graph of ``positions`` [..., N, 2]: bool [..., N, N], no self-loops."""
     n = positions.shape[-2]

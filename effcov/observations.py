@@ -232,8 +232,7 @@ def _team_pois_open(s: _Scene) -> torch.Tensor:
 
 def _team_pois_outer(s: _Scene) -> torch.Tensor:
     chosen, deficit, _ = s.team_pois
-    under = (s.deficit > 0).to(s.poi_pos.dtype)  # [B, M]
-    u = (s.poi_pos * under.unsqueeze(-1)).sum(1) / under.sum(1, keepdim=True).clamp_min(1.0)
+    u = geometry.masked_centroid(s.poi_pos, s.deficit > 0)  # [B, 2]
     outer = (chosen - u.unsqueeze(1)).norm(dim=-1) * (deficit > 0)  # [B, K]
     return outer.unsqueeze(1).expand(s.b, s.n, -1).gather(2, s.team_own_order)
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import torch
 from tensordict import TensorDictBase
 
-from effcov.geometry import pairwise_sq_distances
+from effcov.geometry import masked_centroid, pairwise_sq_distances
 from effcov.keys import AGENT_POSITION_KEY, COVERAGE_KEY, POI_POSITION_KEY
 from effcov.params import TaskParams
 
@@ -133,8 +133,7 @@ def potential(
         dist = torch.where(open_.any(-1), dist, torch.zeros_like(dist))
         phi = phi - weights.team_distance * dist / params.workspace_size
     if weights.outlying:
-        under = (deficit > 0).to(pois.dtype)  # [..., M]
-        u = (pois * under.unsqueeze(-1)).sum(-2) / under.sum(-1, keepdim=True).clamp_min(1.0)
+        u = masked_centroid(pois, deficit > 0)  # [..., 2]
         spread = (deficit * (pois - u.unsqueeze(-2)).norm(dim=-1)).sum(-1)  # [...]
         phi = phi - weights.outlying * spread / params.workspace_size
     return phi
