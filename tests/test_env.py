@@ -1071,6 +1071,18 @@ def test_team_pois_radius_shows_pois_far_from_the_goal_as_covered(radius, hidden
         np.testing.assert_allclose(obs[i].numpy(), expected, rtol=1e-5, atol=1e-6)
 
 
+def test_team_pois_outer_measures_from_every_under_covered_poi_and_zeroes_hidden_ones():
+    """Radius 2 hides PoIs 1 and 3 (2.56 and 5.83 from the goal, PoI 2): only PoI 2's slot shows
+    its distance, from the centroid of all three under-covered PoIs (hidden ones included)."""
+    features = ["team_pois_own_order", "team_pois_outer"]
+    obs = _hand_layout_env(features, team_pois_radius=2.0)["agents", "observation"][0].numpy()
+    u = OBS_POIS[OBS_DEFICIT > 0].mean(0)
+    for i in range(3):
+        slots, outer = obs[i, :12].reshape(4, 3), obs[i, 12:]
+        assert slots[0, 2] > 0 and (slots[1:, 2] == 0).all()  # PoI 2 alone in view
+        np.testing.assert_allclose(outer, [np.linalg.norm(OBS_POIS[2] - u), 0, 0, 0], rtol=1e-5)
+
+
 def test_team_pois_radius_moves_a_hidden_poi_after_the_visible_ones():
     env = make_env(
         n_agents=3,
