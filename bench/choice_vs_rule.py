@@ -36,7 +36,7 @@ from pathlib import Path
 
 import torch
 from omegaconf import OmegaConf
-from open_slot_rule import first_open_slot, outlying_open_slot
+from open_slot_rule import rule_slot
 from policy_cli import policies_parser, policies_task
 
 from effcov.evaluation import evaluate_policy
@@ -48,17 +48,10 @@ from trainers.models import PointerActorNet
 from trainers.reward import learner_reward
 
 
-def rule_slot(obs: torch.Tensor, params, outer: float = 0.0) -> torch.Tensor:
-    """The rule's slot per agent: the first open slot, or with ``outer`` > 0 the outlying one."""
-    if outer > 0:
-        return outlying_open_slot(obs, params, outer)
-    return first_open_slot(obs, params)
-
-
 class RuleSwitch:
     """A forward hook on the choice actor's :class:`PointerActorNet`: the agents in
     ``self.agents`` (indices along the agent dimension; empty: none) get ``self.bonus`` added
-    to the logit of the rule's slot (:func:`rule_slot`; ``inf``: they take it)."""
+    to the logit of the rule's slot (:func:`open_slot_rule.rule_slot`; ``inf``: they take it)."""
 
     def __init__(self, params, outer: float = 0.0) -> None:
         self.params, self.agents, self.bonus, self.outer = params, [], math.inf, outer

@@ -63,6 +63,13 @@ def outlying_open_slot(obs: torch.Tensor, params: TaskParams, outer: float) -> t
     return torch.where(is_open.any(-1), score.argmin(-1), 0)
 
 
+def rule_slot(obs: torch.Tensor, params: TaskParams, outer: float = 0.0) -> torch.Tensor:
+    """The rule's slot per agent: the first open slot, or with ``outer`` > 0 the outlying one."""
+    if outer > 0:
+        return outlying_open_slot(obs, params, outer)
+    return first_open_slot(obs, params)
+
+
 class OpenSlotRule(TensorDictModuleBase):
     """Each agent heads for the first open slot of its own order (else its first slot) at
     full speed, from its observation ``[team_pois_own_order, team_pois_open]`` alone; with
@@ -79,10 +86,7 @@ class OpenSlotRule(TensorDictModuleBase):
         obs = tensordict.get(OBS_KEY)
         k = self.k
         slots = obs[..., self.slots : self.slots + 3 * k].unflatten(-1, (k, 3))  # offset, deficit
-        if self.outer > 0:
-            first = outlying_open_slot(obs, self.params, self.outer)
-        else:
-            first = first_open_slot(obs, self.params)
+        first = rule_slot(obs, self.params, self.outer)
         offset = slots[..., :2].gather(-2, first[..., None, None].expand(*first.shape, 1, 2))
         move = clamp_norm(offset.squeeze(-2), max_step(self.params))
         return tensordict.set(ACTION_KEY, displacement_to_action(move, self.params))
@@ -100,14 +104,13 @@ def main() -> None:
     header = [f"sigma {s}: connection / min-steps / return" for s in args.sigmas]
     print("| policy | " + " | ".join(header) + " |")
     print("|---" * (len(header) + 1) + "|")
-    specs = [
-        f"open_slot outer={a}" if spec == "open_slot" and a > 0 else spec
+    rows = [
+        (spec, outer)
         for spec in args.policies
-        for a in (args.outer if spec == "open_slot" else [0.0])
+        for outer in (args.outer if spec == "open_slot" else [0.0])
     ]
-    for spec in specs:
-        if spec.startswith("open_slot"):
-            outer = float(spec.partition("=")[2] or 0.0)
+    for spec, outer in rows:
+        if spec == "open_slot":
             features = RULE_FEATURES + (["team_pois_outer"] if outer > 0 else [])
             rule_params = {**env_params, "observation": features}
             if args.radius > 0:
@@ -127,7 +130,8 @@ def main() -> None:
                 f"{float(metrics['connection_rate'].mean()):.3f} / "
                 f"{float(metrics['min_steps'].mean()):.2f} / {float(metrics['return'].mean()):.1f}"
             )
-        print(f"| {spec} | " + " | ".join(cells) + " |")
+        label = f"{spec} outer={outer}" if outer > 0 else spec
+        print(f"| {label} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":
