@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from effcov import EffectiveCoverageEnv
+from effcov.params import TaskParams
 from effcov.shaping import ShapingWeights, mst_excess, potential, shaping_term
 from tests.tiny_runs import MADDPG_TINY, compose_cfg
 
@@ -36,8 +37,6 @@ def test_mst_excess_matches_networkx_and_vanishes_iff_connected(n_agents):
 
 
 def test_hand_cases_of_each_potential_term():
-    from effcov.params import TaskParams
-
     params = TaskParams(n_agents=2, n_pois=2, desired_coverage=4.0)
     agents = torch.tensor([[0.0, 0.0], [5.0, 0.0]])  # 5 apart: MST excess 3 = 1.5 R
     pois = torch.tensor([[0.0, 1.0], [9.0, 0.0]])
@@ -60,8 +59,6 @@ def test_hand_cases_of_each_potential_term():
 
 
 def test_outlying_potential_by_hand():
-    from effcov.params import TaskParams
-
     params = TaskParams(n_agents=2, n_pois=3, desired_coverage=4.0)
     agents = torch.zeros(2, 2)
     pois = torch.tensor([[0.0, 0.0], [2.0, 0.0], [10.0, 0.0]])
@@ -98,8 +95,6 @@ def test_discounted_shaping_telescopes_so_the_optimum_is_unchanged():
 
 def test_an_exit_keeps_its_potential_unless_terminal_potential_is_zero():
     from tensordict import TensorDict
-
-    from effcov.params import TaskParams
 
     params = TaskParams(n_agents=1, n_pois=1)
     # one agent 3 from its untouched PoI steps to 4 from it and leaves (terminated)
