@@ -8,7 +8,9 @@ repairs every move. It shows what the inputs of a learned actor allow: no plan a
 teammate's answer, only the agent's own observation. With ``--outer A`` > 0 it also reads
 ``team_pois_outer`` and takes, among the open slots, the one whose distance from the agent less
 A times its distance from the under-covered PoIs' centroid is least (outlying PoIs first);
-``--outer 0`` is the first open slot.
+``--outer 0`` is the first open slot; ``--outlying-agents M`` gives the outlying choice to the
+first M agents alone (the others keep the first open slot): how the team's pace grows with the
+number of agents that clear outlying PoIs first.
 
 Every policy (``open_slot`` or a ``policy.pt`` trained behind the layer) runs behind the
 layer on the test episodes of the first policy file's task (``--radius`` sets the rule's
@@ -20,6 +22,8 @@ Usage::
 
     python bench/open_slot_rule.py <run>/policy.pt open_slot --sigmas 0 0.1
     python bench/open_slot_rule.py <run>/policy.pt open_slot --sigmas 0 --outer 0 0.25 0.5
+    python bench/open_slot_rule.py <run>/policy.pt open_slot --sigmas 0 --outer 0.5 \
+        --outlying-agents 0 1 2 3 4
 
 (The ``team`` controller has the layer built in: ``python -m trainers.evaluate`` measures it.)
 """
@@ -63,22 +67,33 @@ def outlying_open_slot(obs: torch.Tensor, params: TaskParams, outer: float) -> t
     return torch.where(is_open.any(-1), score.argmin(-1), 0)
 
 
-def rule_slot(obs: torch.Tensor, params: TaskParams, outer: float = 0.0) -> torch.Tensor:
-    """The rule's slot per agent: the first open slot, or with ``outer`` > 0 the outlying one."""
-    if outer > 0:
-        return outlying_open_slot(obs, params, outer)
-    return first_open_slot(obs, params)
+def rule_slot(
+    obs: torch.Tensor, params: TaskParams, outer: float = 0.0, outlying_agents: int | None = None
+) -> torch.Tensor:
+    """The rule's slot per agent ``[..., N]``: the first open slot, or with ``outer`` > 0 the
+    outlying one (for the first ``outlying_agents`` agents alone if given)."""
+    if outer <= 0:
+        return first_open_slot(obs, params)
+    outlying = outlying_open_slot(obs, params, outer)
+    if outlying_agents is None:
+        return outlying
+    takes = torch.arange(obs.shape[-2], device=obs.device) < outlying_agents
+    return torch.where(takes, outlying, first_open_slot(obs, params))
 
 
 class OpenSlotRule(TensorDictModuleBase):
     """Each agent heads for the first open slot of its own order (else its first slot) at
     full speed, from its observation ``[team_pois_own_order, team_pois_open]`` alone; with
     ``outer`` > 0 for the open slot :func:`outlying_open_slot` takes (observation
-    ``[team_pois_own_order, team_pois_open, team_pois_outer]``)."""
+    ``[team_pois_own_order, team_pois_open, team_pois_outer]``; for the first
+    ``outlying_agents`` agents alone if given)."""
 
-    def __init__(self, params: TaskParams, outer: float = 0.0) -> None:
+    def __init__(
+        self, params: TaskParams, outer: float = 0.0, outlying_agents: int | None = None
+    ) -> None:
         super().__init__()
         self.params, self.k, self.outer = params, params.n_nearest_pois, outer
+        self.outlying_agents = outlying_agents
         self.slots = feature_start("team_pois_own_order", params)
         self.in_keys, self.out_keys = [OBS_KEY], [ACTION_KEY]
 
@@ -86,7 +101,7 @@ class OpenSlotRule(TensorDictModuleBase):
         obs = tensordict.get(OBS_KEY)
         k = self.k
         slots = obs[..., self.slots : self.slots + 3 * k].unflatten(-1, (k, 3))  # offset, deficit
-        first = rule_slot(obs, self.params, self.outer)
+        first = rule_slot(obs, self.params, self.outer, self.outlying_agents)
         offset = slots[..., :2].gather(-2, first[..., None, None].expand(*first.shape, 1, 2))
         move = clamp_norm(offset.squeeze(-2), max_step(self.params))
         return tensordict.set(ACTION_KEY, displacement_to_action(move, self.params))
@@ -97,6 +112,7 @@ def main() -> None:
     parser.add_argument("--sigmas", type=float, nargs="+", default=[0.0, 0.1])
     parser.add_argument("--radius", type=float, default=0.0)
     parser.add_argument("--outer", type=float, nargs="+", default=[0.0])
+    parser.add_argument("--outlying-agents", type=int, nargs="*", default=[])
     args = parser.parse_args()
     if min(args.outer) < 0:
         parser.error(f"--outer {args.outer}: weights must be >= 0")
@@ -104,19 +120,23 @@ def main() -> None:
     header = [f"sigma {s}: connection / min-steps / return" for s in args.sigmas]
     print("| policy | " + " | ".join(header) + " |")
     print("|---" * (len(header) + 1) + "|")
+    n_agents = env_params["n_agents"]
+    if any(not 0 <= m <= n_agents for m in args.outlying_agents):
+        parser.error(f"--outlying-agents {args.outlying_agents}: allowed 0..{n_agents}")
     rows = [
-        (spec, outer)
+        (spec, outer, agents)
         for spec in args.policies
         for outer in (args.outer if spec == "open_slot" else [0.0])
+        for agents in (args.outlying_agents or [None] if outer > 0 else [None])
     ]
-    for spec, outer in rows:
+    for spec, outer, agents in rows:
         if spec == "open_slot":
             features = RULE_FEATURES + (["team_pois_outer"] if outer > 0 else [])
             rule_params = {**env_params, "observation": features}
             if args.radius > 0:
                 rule_params["team_pois_radius"] = args.radius
             task = make_params(**rule_params)
-            policy, params = OpenSlotRule(task, outer), rule_params
+            policy, params = OpenSlotRule(task, outer, agents), rule_params
         elif spec.partition("+")[0].endswith(".pt"):
             policy, params = build_policy(spec.partition("+")[0], env_params, safety=False)
             task = make_params(**params)
@@ -131,6 +151,8 @@ def main() -> None:
                 f"{float(metrics['min_steps'].mean()):.2f} / {float(metrics['return'].mean()):.1f}"
             )
         label = f"{spec} outer={outer}" if outer > 0 else spec
+        if agents is not None:
+            label += f" agents={agents}"
         print(f"| {label} | " + " | ".join(cells) + " |")
 
 
