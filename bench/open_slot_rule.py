@@ -117,17 +117,17 @@ def main() -> None:
     if min(args.outer) < 0:
         parser.error(f"--outer {args.outer}: weights must be >= 0")
     env_params = policies_task(parser, args)
-    header = [f"sigma {s}: connection / min-steps / return" for s in args.sigmas]
-    print("| policy | " + " | ".join(header) + " |")
-    print("|---" * (len(header) + 1) + "|")
     n_agents = env_params["n_agents"]
     if any(not 0 <= m <= n_agents for m in args.outlying_agents):
         parser.error(f"--outlying-agents {args.outlying_agents}: allowed 0..{n_agents}")
+    header = [f"sigma {s}: connection / min-steps / return" for s in args.sigmas]
+    print("| policy | " + " | ".join(header) + " |")
+    print("|---" * (len(header) + 1) + "|")
     rows = [
         (spec, outer, agents)
         for spec in args.policies
         for outer in (args.outer if spec == "open_slot" else [0.0])
-        for agents in (args.outlying_agents or [None] if outer > 0 else [None])
+        for agents in ((args.outlying_agents or [None]) if outer > 0 else [None])
     ]
     for spec, outer, agents in rows:
         if spec == "open_slot":
