@@ -192,12 +192,10 @@ class SafetyConfig:
 
 
 @dataclass
-class TrainConfig:
-    """The whole run of ``python -m trainers.maddpg``."""
+class RunConfig:
+    """What every training run has (conf/common.yaml and the env group)."""
 
     env: TaskParams = field(default_factory=TaskParams)
-    algo: MADDPGConfig = field(default_factory=MADDPGConfig)
-    model: ModelConfig = field(default_factory=ModelConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
@@ -207,6 +205,14 @@ class TrainConfig:
     threads: int = MISSING
     resume: str | None = MISSING
     progress: bool = MISSING
+
+
+@dataclass
+class TrainConfig(RunConfig):
+    """The whole run of ``python -m trainers.maddpg``."""
+
+    algo: MADDPGConfig = field(default_factory=MADDPGConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
     safety: SafetyConfig | None = None
 
 
@@ -215,6 +221,24 @@ class MAPPOTrainConfig(TrainConfig):
     """The whole run of ``python -m trainers.mappo``."""
 
     algo: MAPPOConfig = field(default_factory=MAPPOConfig)
+
+
+@dataclass
+class RolloutChoiceConfig:
+    """Rollout policy iteration of the linear slot scorer (trainers.rollout_choice); see
+    conf/rollout_choice.yaml."""
+
+    iterations: int = MISSING
+    states: int = MISSING
+    times: list[int] = MISSING
+    charge: float = MISSING
+
+
+@dataclass
+class RolloutTrainConfig(RunConfig):
+    """The whole run of ``python -m trainers.rollout_choice`` (always behind the layer)."""
+
+    algo: RolloutChoiceConfig = field(default_factory=RolloutChoiceConfig)
 
 
 @dataclass
@@ -236,6 +260,7 @@ def register_configs() -> None:
     cs = ConfigStore.instance()
     cs.store(name="maddpg_schema", node=TrainConfig)
     cs.store(name="mappo_schema", node=MAPPOTrainConfig)
+    cs.store(name="rollout_choice_schema", node=RolloutTrainConfig)
     cs.store(name="evaluate_schema", node=EvaluateConfig)
     cs.store(group="env", name="schema", node=TaskParams)
     cs.store(group="algo", name="maddpg_schema", node=MADDPGConfig)

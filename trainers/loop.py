@@ -1,4 +1,5 @@
-"""The training loop both trainers share: collect, update, log, evaluate, checkpoint, finish.
+"""The training loop the gradient trainers share: collect, update, log, evaluate, checkpoint,
+finish (its test and its final files also end the rollout trainer's runs).
 
 A trainer supplies an :class:`~trainers.algorithm.Algorithm` (its networks, losses and update
 rule); this module owns everything else, so MADDPG and MAPPO runs write the same files
@@ -20,13 +21,7 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
-from torchrl.checkpoint import (
-    Checkpoint,
-    GlobalRNGState,
-    RunCheckpointer,
-    resolve_checkpoint_path,
-    resume_config,
-)
+from torchrl.checkpoint import GlobalRNGState, resolve_checkpoint_path, resume_config
 from torchrl.collectors import Collector
 from torchrl.envs import Compose, DoneTransform, InitTracker, TransformedEnv
 
@@ -45,6 +40,7 @@ from trainers.run_io import (
     RunState,
     make_logger,
     progress_bar,
+    restored_checkpointer,
     write_eval_gif,
 )
 
@@ -158,22 +154,14 @@ def run(
         auto_register_policy_transforms=False,
     )
     state = RunState(pretrain_time_s=pretrain_time_s)  # a resume restores the saved one
-    checkpoint = Checkpoint(
-        config=OmegaConf.to_container(cfg, resolve=False),
+    checkpointer = restored_checkpointer(
+        cfg,
+        run_dir,
         **learner.checkpoint_parts(),
         env_rng=GeneratorState(base_env.generator),
         run_state=state,
         rng=GlobalRNGState(),
     )
-    checkpointer = RunCheckpointer(
-        checkpoint,
-        directory=run_dir / "checkpoints",
-        interval=cfg.checkpoint.every_frames,
-        keep_last=cfg.checkpoint.keep_last,
-        optional=(),
-        resume_path=cfg.resume,
-    )
-    checkpointer.restore()
 
     logger = make_logger(cfg, run_dir)
     if logger is not None:
@@ -219,7 +207,8 @@ def run(
             }
             if state.frames >= next_eval or state.frames >= algo.total_frames:
                 next_eval += cfg.eval.every_frames
-                eval_log = _evaluate(learner, env_params, cfg, run_dir, logger, state.frames)
+                tested = _tested_policy(learner, cfg, env_params)
+                eval_log = evaluate_run(tested, env_params, cfg, run_dir, logger, state.frames)
                 train_log.update(eval_log)
                 train_log.update(learner.diagnostics(batch))
                 postfix["eval_cov"] = f"{eval_log['eval/coverage_rate']:.2f}"
@@ -238,7 +227,11 @@ def run(
         base_env.params.comm_range = comm_range
         checkpointer.save(state.frames, force=True)
     collector.shutdown()
-    return _finish(learner, env_params, cfg, run_dir, state, logger)
+    safety = None if cfg.safety is None else cfg.safety.name
+    tested = _tested_policy(learner, cfg, env_params)
+    return finish_run(
+        learner.actor, learner.model, tested, env_params, cfg, run_dir, state, logger, safety
+    )
 
 
 def _tested_policy(learner: Algorithm, cfg: DictConfig, env_params: dict):
@@ -249,9 +242,11 @@ def _tested_policy(learner: Algorithm, cfg: DictConfig, env_params: dict):
     return with_connectivity(learner.actor, env_params)
 
 
-def _evaluate(learner, env_params, cfg, run_dir, logger, frames) -> dict:
+def evaluate_run(tested, env_params, cfg, run_dir, logger, frames) -> dict:
+    """The test during training: ``tested`` on ``cfg.eval``'s episodes, its ``eval/`` means
+    (and a GIF of the first episode if the logger draws them)."""
     metrics, rollout = evaluate_policy(
-        _tested_policy(learner, cfg, env_params),
+        tested,
         env_params,
         episodes=cfg.eval.episodes,
         seed=cfg.eval.seed,
@@ -267,11 +262,13 @@ def _evaluate(learner, env_params, cfg, run_dir, logger, frames) -> dict:
     return out
 
 
-def _finish(learner, env_params, cfg, run_dir, state, logger) -> dict:
-    """Save the policy, run the final test and write ``summary.json``."""
-    save_policy(run_dir / "policy.pt", learner.actor, env_params, learner.model)
+def finish_run(actor, model, tested, env_params, cfg, run_dir, state, logger, safety) -> dict:
+    """Save ``actor`` (with its ``model`` description) as ``policy.pt``, run the final test of
+    ``tested`` (the actor as tested, behind the layer named ``safety`` if any) and write
+    ``summary.json``."""
+    save_policy(run_dir / "policy.pt", actor, env_params, model)
     metrics, _ = evaluate_policy(
-        _tested_policy(learner, cfg, env_params),
+        tested,
         env_params,
         episodes=cfg.eval.final_episodes,
         seed=cfg.eval.seed,
@@ -288,8 +285,8 @@ def _finish(learner, env_params, cfg, run_dir, state, logger) -> dict:
         frames_per_s=state.frames / max(state.collect_time_s, 1e-9),
         updates_per_s=state.updates / max(state.update_time_s, 1e-9),
         experiment=cfg.experiment_name,
-        algorithm=learner.model["family"],
-        safety=None if cfg.safety is None else cfg.safety.name,
+        algorithm=model["family"],
+        safety=safety,
         seed=cfg.seed,
     )
     write_json(run_dir / "summary.json", summary)

@@ -54,6 +54,7 @@ from trainers.set_models import (
     agent_columns,
     check_entities,
 )
+from trainers.slot_choice import make_slot_choice
 
 ARCHITECTURES = ("mlp", "set", "teammates", "pointer", "pointer_choice")
 """``model.architecture``: flat MLPs on the whole observation, entity (set) networks
@@ -1052,6 +1053,7 @@ def load_policy(path: str | Path, env) -> TensorDictSequential:
         "maddpg": make_actor,
         "mappo": make_stochastic_actor,
         "masac": make_stochastic_actor,
+        "rollout_choice": make_slot_choice,
     }
     build = builders[model.pop("family", "maddpg")]
     actor = build(env, **model)

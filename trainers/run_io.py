@@ -8,7 +8,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
+from torchrl.checkpoint import Checkpoint, RunCheckpointer
 from tqdm.auto import tqdm
 
 log = logging.getLogger(__name__)
@@ -47,6 +48,22 @@ class GeneratorState:
         self.generator.set_state(state["state"].to(torch.uint8).cpu())
 
 
+def restored_checkpointer(cfg: DictConfig, run_dir: Path, **parts) -> RunCheckpointer:
+    """TorchRL's checkpointer of ``parts`` (objects with ``state_dict``) and the config, under
+    ``run_dir/checkpoints`` every ``cfg.checkpoint.every_frames``, already restored from
+    ``cfg.resume`` if that is set."""
+    checkpointer = RunCheckpointer(
+        Checkpoint(config=OmegaConf.to_container(cfg, resolve=False), **parts),
+        directory=Path(run_dir) / "checkpoints",
+        interval=cfg.checkpoint.every_frames,
+        keep_last=cfg.checkpoint.keep_last,
+        optional=(),
+        resume_path=cfg.resume,
+    )
+    checkpointer.restore()
+    return checkpointer
+
+
 def make_logger(cfg: DictConfig, run_dir: Path):
     """TorchRL's CSV or wandb logger from ``cfg.logger``, or ``None``."""
     backend = cfg.logger.backend
@@ -72,17 +89,15 @@ def make_logger(cfg: DictConfig, run_dir: Path):
 
 
 def _plain(cfg: DictConfig) -> dict:
-    from omegaconf import OmegaConf
-
     return OmegaConf.to_container(cfg, resolve=True)
 
 
-def progress_bar(cfg: DictConfig, total: int, initial: int) -> tqdm:
-    """A frames progress bar with ETA (disabled with ``progress=false``)."""
+def progress_bar(cfg: DictConfig, total: int, initial: int, unit: str = "frame") -> tqdm:
+    """A progress bar with ETA over ``total`` ``unit``s (disabled with ``progress=false``)."""
     return tqdm(
         total=total,
         initial=initial,
-        unit="frame",
+        unit=unit,
         unit_scale=True,
         dynamic_ncols=True,
         disable=not cfg.progress,

@@ -1,0 +1,266 @@
+"""Rollout policy iteration of the linear slot scorer behind the connectivity layer.
+
+``python -m trainers.rollout_choice`` learns the choice the ``cca_safe_choice`` preset samples
+(which PoI of its work list each agent heads for, :class:`~trainers.slot_choice.LinearSlotChoice`)
+from the learner's return read by exact rollouts instead of sampled choices. Each iteration:
+
+1. runs the current scorer on ``algo.states`` episodes and keeps their states at ``algo.times``;
+2. from each kept state, for each agent and each open slot of its list, rolls the episode out
+   with that agent committed to the slot's PoI (until the PoI leaves its list) and everything
+   else on the current scorer: the value ``Q(s, i, k)`` of the learner's return, the eq. (6)
+   reward less ``algo.charge`` per step before every PoI is covered (the env and the policy are
+   deterministic, so one rollout is the value);
+3. fits the next weights by least squares of ``Q`` on the slot's features, both centred over the
+   open slots of each (state, agent): the greedy policy of the fitted ``Q`` (approximate policy
+   iteration with rollouts; Bertsekas & Tsitsiklis, *Neuro-Dynamic Programming*, 1996);
+4. keeps the fit if its learner's return beats the current weights' on ``algo.states`` other
+   episodes (the same layouts for both), else the current weights: a linear fit of noisy values
+   can point the wrong way, and the check keeps each iteration from undoing the last.
+
+It needs what a policy gradient does not: the simulator restarted from saved states (the env's
+step reads its whole state from the tensordict). The run writes what the other trainers write
+(``summary.json``, ``policy.pt``, scalars, ``checkpoints/``); frames count every simulated
+env-step, the branched rollouts included, and updates count fits.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import hydra
+import torch
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs.utils import step_mdp
+
+from effcov import EffectiveCoverageEnv
+from effcov.controllers import with_connectivity
+from effcov.keys import AGENT_POSITION_KEY, OBS_KEY, REWARD_KEY
+from effcov.params import make_params
+from trainers.config import RolloutTrainConfig, register_configs
+from trainers.loop import evaluate_run, finish_run, resumed_config
+from trainers.run_io import RunState, make_logger, progress_bar, restored_checkpointer
+from trainers.slot_choice import SLOT_FEATURES, LinearSlotChoice
+
+log = logging.getLogger(__name__)
+register_configs()
+
+MODEL = {"family": "rollout_choice"}
+"""What ``policy.pt`` records of the policy (:func:`trainers.models.load_policy` rebuilds it)."""
+
+
+class CommittedChoice(TensorDictModuleBase):
+    """``scorer``'s policy, except that agents with :attr:`committed` ``[B, N]`` head for the
+    slot whose PoI is at :attr:`target` ``[B, N, 2]`` while that PoI is in their list (they are
+    released when it leaves it).
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> from trainers.slot_choice import NEEDED_FEATURES
+        >>> task = {"observation": list(NEEDED_FEATURES), "n_nearest_pois": 3}
+        >>> policy = CommittedChoice(LinearSlotChoice(make_params(**task)))
+        >>> env = EffectiveCoverageEnv(n_envs=2, seed=0, **task)
+        >>> policy(env.reset())["agents", "action"].shape
+        torch.Size([2, 4, 2])
+    """
+
+    def __init__(self, scorer: LinearSlotChoice) -> None:
+        super().__init__()
+        self.scorer = scorer
+        self.in_keys, self.out_keys = [OBS_KEY, AGENT_POSITION_KEY], scorer.out_keys
+        self.target: torch.Tensor | None = None
+        self.committed: torch.Tensor | None = None
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        obs = tensordict.get(OBS_KEY)
+        slot = self.scorer.choose(obs)
+        if self.committed is not None:
+            offset, _, level = self.scorer.slot_view(obs)
+            poi = tensordict.get(AGENT_POSITION_KEY).unsqueeze(-2) + offset
+            here = (poi - self.target.unsqueeze(-2)).norm(dim=-1) < 1e-3
+            here &= (level > 0) & self.committed.unsqueeze(-1)
+            self.committed = here.any(-1)
+            slot = torch.where(self.committed, here.to(torch.uint8).argmax(-1), slot)
+        return self.scorer.act(tensordict, slot)
+
+
+@torch.no_grad()
+def learner_return(
+    policy, task: dict, state: TensorDictBase, steps: int, charge: float, keep: bool = False
+) -> tuple[torch.Tensor, list[TensorDictBase]]:
+    """Step ``policy`` from ``state`` ``[B]`` (a tensordict of the env of ``task``) for ``steps``
+    steps.
+
+    Returns the learner's return per row from ``state`` on (the eq. (6) reward less ``charge``
+    per step before every PoI is covered) and, with ``keep``, the state before each step."""
+    env = EffectiveCoverageEnv(n_envs=state.batch_size[0], seed=0, **task)
+    total = torch.zeros(state.batch_size[0], device=env.device)
+    complete = torch.zeros_like(total, dtype=torch.bool)
+    states, td = [], state
+    for _ in range(steps):
+        if keep:
+            states.append(td)
+        td = env.step(policy(td))
+        nxt = td.get("next")
+        complete |= nxt.get("coverage_rate").reshape(-1) >= 1.0
+        total += nxt.get(REWARD_KEY)[:, 0, 0] - charge * (~complete).float()
+        td = step_mdp(td)
+    return total, states
+
+
+def fit_weights(
+    features: torch.Tensor, q: torch.Tensor, ok: torch.Tensor
+) -> tuple[torch.Tensor | None, float]:
+    """Least squares of ``q`` ``[G, K]`` on ``features`` ``[G, K, F]`` over the slots ``ok``
+    ``[G, K]`` marks, both centred within each group ``G`` (a constant per group, the value of
+    the state, drops out): the weights ``[F]`` (``None`` with fewer samples than features) and
+    the fit's R^2.
+
+    Examples:
+        >>> x = torch.tensor([[[0.0, 1.0], [1.0, 0.0], [2.0, 2.0]]])
+        >>> q = x @ torch.tensor([3.0, -1.0]) + 5.0
+        >>> w, r2 = fit_weights(x, q, torch.ones(1, 3, dtype=torch.bool))
+        >>> w, round(r2, 6)
+        (tensor([ 3., -1.]), 1.0)
+    """
+    count = ok.sum(-1, keepdim=True).clamp(min=1)
+    x = (features - (features * ok[..., None]).sum(-2, keepdim=True) / count[..., None])[ok]
+    y = (q - (q * ok).sum(-1, keepdim=True) / count)[ok]
+    if x.shape[0] < features.shape[-1]:
+        return None, 0.0
+    weights = torch.linalg.lstsq(x.double(), y.double()[:, None]).solution.squeeze(-1)
+    residual = y.double() - x.double() @ weights
+    r2 = 1.0 - float(residual.square().sum() / y.double().square().sum().clamp(min=1e-12))
+    return weights.float(), r2
+
+
+def iterate(committed: CommittedChoice, task: dict, algo: DictConfig, seed: int) -> dict:
+    """One policy-iteration step of ``committed.scorer`` behind the layer on ``task``: the fit
+    of the rollout values on the states of episodes seeded by ``seed``, kept if its learner's
+    return beats the current weights' on the episodes seeded by ``seed + 1`` (the same layouts
+    for both); the weights it leaves and what it measured (``accepted``, the two ``returns``,
+    ``frames``, the fit's ``r2``, ``samples`` and seconds ``fit_s``)."""
+    scorer, policy = committed.scorer, with_connectivity(committed, task)
+    T = scorer.params.max_steps
+    env = EffectiveCoverageEnv(n_envs=algo.states, seed=seed, **task)
+    _, states = learner_return(policy, task, env.reset(), T, algo.charge, keep=True)
+    frames = algo.states * T
+    xs, qs, oks = [], [], []
+    for t in algo.times:
+        state = states[t]
+        offset, features, level = scorer.slot_view(state.get(OBS_KEY))  # [S, N, K, ...]
+        ok = level == 2
+        row, agent, slot = ok.nonzero(as_tuple=True)
+        q = torch.zeros(ok.shape, device=ok.device)
+        if len(row):
+            branch = torch.arange(len(row), device=ok.device)
+            target = torch.zeros(len(row), scorer.params.n_agents, 2, device=ok.device)
+            chosen = torch.zeros(target.shape[:2], dtype=torch.bool, device=ok.device)
+            position = state.get(AGENT_POSITION_KEY)[row, agent]
+            target[branch, agent] = position + offset[row, agent, slot]
+            chosen[branch, agent] = True
+            committed.target, committed.committed = target, chosen
+            q[row, agent, slot], _ = learner_return(policy, task, state[row], T - t, algo.charge)
+            committed.target = committed.committed = None
+            frames += len(row) * (T - t)
+        xs.append(features.flatten(0, 1))
+        qs.append(q.flatten(0, 1))
+        oks.append(ok.flatten(0, 1))
+    ok = torch.cat(oks)
+    tick = time.perf_counter()
+    fitted, r2 = fit_weights(torch.cat(xs), torch.cat(qs), ok)
+    fit_s = time.perf_counter() - tick
+    current = scorer.weights.clone()
+    returns = []
+    for weights in (current, current if fitted is None else fitted):
+        scorer.weights.copy_(weights)
+        env = EffectiveCoverageEnv(n_envs=algo.states, seed=seed + 1, **task)
+        returns.append(float(learner_return(policy, task, env.reset(), T, algo.charge)[0].mean()))
+    frames += 2 * algo.states * T
+    accepted = fitted is not None and returns[1] > returns[0]
+    scorer.weights.copy_(current)
+    return {
+        "weights": fitted if accepted else current,
+        "accepted": accepted,
+        "returns": returns,
+        "frames": frames,
+        "r2": r2,
+        "samples": int(ok.sum()),
+        "fit_s": fit_s,
+    }
+
+
+def check_config(cfg: DictConfig) -> None:
+    """A clear error for a setting the trainer cannot run."""
+    algo, T = cfg.algo, cfg.env.max_steps
+    if algo.iterations < 1:
+        raise ValueError(f"algo.iterations={algo.iterations}: allowed integers >= 1.")
+    if algo.states < 1:
+        raise ValueError(f"algo.states={algo.states}: allowed integers >= 1.")
+    if not algo.times or any(not 0 <= t < T for t in algo.times):
+        raise ValueError(f"algo.times={list(algo.times)}: allowed steps 0..{T - 1} (at least one).")
+
+
+def train(cfg: DictConfig, run_dir: Path) -> dict:
+    """Run rollout policy iteration as ``cfg`` says, writing everything under ``run_dir``;
+    returns the summary (also written to ``run_dir/summary.json``)."""
+    check_config(cfg)
+    env_params = OmegaConf.to_container(cfg.env, resolve=True)
+    scorer = LinearSlotChoice(make_params(**env_params))  # checks the observation
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    committed = CommittedChoice(scorer)
+    tested = with_connectivity(scorer, env_params)
+    state = RunState()
+    checkpointer = restored_checkpointer(cfg, run_dir, scorer=scorer, run_state=state)
+    logger = make_logger(cfg, run_dir)
+    algo = cfg.algo
+    bar = progress_bar(cfg, algo.iterations, state.updates, unit="iteration")
+    start = time.perf_counter() - state.wall_time_s
+    next_eval = (state.frames // cfg.eval.every_frames + 1) * cfg.eval.every_frames
+    while state.updates < algo.iterations:
+        tick = time.perf_counter()
+        step = iterate(committed, env_params, algo, seed=cfg.seed * 1_000_003 + 2 * state.updates)
+        scorer.weights.copy_(step["weights"])
+        state.update_time_s += step["fit_s"]
+        state.collect_time_s += time.perf_counter() - tick - step["fit_s"]
+        state.frames += step["frames"]
+        state.episodes += algo.states
+        state.updates += 1
+        state.wall_time_s = time.perf_counter() - start
+        weights = zip(SLOT_FEATURES, step["weights"].tolist(), strict=True)
+        logs = {f"train/weight_{name}": w for name, w in weights}
+        logs.update({"train/fit_r2": step["r2"], "train/fit_samples": step["samples"]})
+        logs.update({"train/accepted": float(step["accepted"]), "train/return": step["returns"][0]})
+        logs["train/fit_return"] = step["returns"][1]
+        logs.update({"train/updates": state.updates, "time/wall_s": state.wall_time_s})
+        if state.frames >= next_eval or state.updates == algo.iterations:
+            next_eval = (state.frames // cfg.eval.every_frames + 1) * cfg.eval.every_frames
+            logs.update(evaluate_run(tested, env_params, cfg, run_dir, logger, state.frames))
+            bar.set_postfix({"eval_min_steps": f"{logs['eval/min_steps']:.2f}"})
+        if logger is not None:
+            for key, value in logs.items():
+                logger.log_scalar(key, value, step=state.frames)
+        bar.update(1)
+        checkpointer.save(state.frames, force=state.updates == algo.iterations)
+    bar.close()
+    return finish_run(
+        scorer, MODEL, tested, env_params, cfg, run_dir, state, logger, "connectivity"
+    )
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="rollout_choice")
+def main(cfg: DictConfig) -> dict:
+    """Hydra entry point; ``resume=<checkpoint>`` continues a run with its saved config."""
+    config = resumed_config(cfg, RolloutTrainConfig)
+    return train(config, Path(HydraConfig.get().runtime.output_dir))
+
+
+if __name__ == "__main__":
+    main()
