@@ -1,5 +1,5 @@
-# Run settings shared by the trainers (included by maddpg.yaml and mappo.yaml).
-seed: 0                  # seeds torch (networks, noise, sampling) and the training env
+# Run settings shared by the trainers (included by maddpg.yaml, mappo.yaml, rollout_choice.yaml).
+seed: 0                  # seeds torch (networks, noise, sampling) and the training envs' layouts
 device: cpu              # where the env, networks and buffers live
 threads: 0               # torch intra-op threads; 0 keeps torch's default
 resume: null             # path of a checkpoint (or its folder) to continue from

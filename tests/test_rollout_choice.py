@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 import torch
@@ -22,11 +23,11 @@ from trainers.slot_choice import NEEDED_FEATURES, LinearSlotChoice
 
 TASK = {"observation": list(NEEDED_FEATURES), "n_nearest_pois": 3, "n_agents": 1}
 ROLLOUT_TINY = [
-    "env.max_steps=12",
+    "env.max_steps=30",
     "env.n_pois=6",
     "algo.iterations=2",
-    "algo.states=4",
-    "algo.times=[0,4]",
+    "algo.states=8",
+    "algo.times=[0,4,8]",
     "eval.episodes=4",
     "eval.final_episodes=4",
     "progress=false",
@@ -133,7 +134,11 @@ def test_a_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
         assert resumed[key] == full[key]
     a = torch.load(tmp_path / "full" / "policy.pt", weights_only=False)["state_dict"]
     b = torch.load(tmp_path / "resumed" / "policy.pt", weights_only=False)["state_dict"]
-    assert torch.equal(a["weights"], b["weights"])
+    assert torch.equal(a["weights"], b["weights"]) and bool(a["weights"].abs().sum() > 0)
+    for name in ("return", "fit_return", "accepted"):  # the second iteration's own layouts
+        scalars = Path("rollout_choice", "scalars", "train", f"{name}.csv")
+        full_rows = (tmp_path / "full" / scalars).read_text().splitlines()
+        assert (tmp_path / "resumed" / scalars).read_text().splitlines() == full_rows[1:]
 
 
 @pytest.mark.parametrize(
@@ -141,7 +146,9 @@ def test_a_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
     [
         ("algo.iterations=0", "algo.iterations=0"),
         ("algo.states=0", "algo.states=0"),
-        ("algo.times=[0,12]", "algo.times=[0, 12]"),
+        ("algo.times=[0,30]", "algo.times=[0, 30]"),
+        ("env.poi_speed=0.05", "env.poi_speed=0.05"),
+        ("env.terminate_on_full_coverage=true", "env.terminate_on_full_coverage=true"),
         ("env.observation=team", "env.observation="),
     ],
 )

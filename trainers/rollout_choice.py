@@ -49,6 +49,9 @@ from trainers.slot_choice import SLOT_FEATURES, LinearSlotChoice
 log = logging.getLogger(__name__)
 register_configs()
 
+SEED_STRIDE = 1_000_003
+"""Run ``seed``'s iteration ``u`` branches from episodes seeded ``seed * SEED_STRIDE + 2 u``
+and checks its fit on those seeded one more (no two runs or iterations share layouts)."""
 MODEL = {"family": "rollout_choice"}
 """What ``policy.pt`` records of the policy (:func:`trainers.models.load_policy` rebuilds it)."""
 
@@ -96,8 +99,18 @@ def learner_return(
     steps.
 
     Returns the learner's return per row from ``state`` on (the eq. (6) reward less ``charge``
-    per step before every PoI is covered) and, with ``keep``, the state before each step."""
-    env = EffectiveCoverageEnv(n_envs=state.batch_size[0], seed=0, **task)
+    per step before every PoI is covered) and, with ``keep``, the state before each step.
+
+    Examples:
+        >>> from trainers.slot_choice import NEEDED_FEATURES
+        >>> task = {"observation": list(NEEDED_FEATURES), "max_steps": 5}
+        >>> policy = LinearSlotChoice(make_params(**task))
+        >>> state = EffectiveCoverageEnv(n_envs=3, seed=0, **task).reset()
+        >>> total, states = learner_return(policy, task, state, 5, charge=2.0, keep=True)
+        >>> total.shape, len(states)
+        (torch.Size([3]), 5)
+    """
+    env = EffectiveCoverageEnv(n_envs=state.batch_size[0], seed=0, device=state.device, **task)
     total = torch.zeros(state.batch_size[0], device=env.device)
     complete = torch.zeros_like(total, dtype=torch.bool)
     states, td = [], state
@@ -118,7 +131,7 @@ def fit_weights(
     """Least squares of ``q`` ``[G, K]`` on ``features`` ``[G, K, F]`` over the slots ``ok``
     ``[G, K]`` marks, both centred within each group ``G`` (a constant per group, the value of
     the state, drops out): the weights ``[F]`` (``None`` with fewer samples than features) and
-    the fit's R^2.
+    the fit's R^2 (``None`` also when every group has one open slot).
 
     Examples:
         >>> x = torch.tensor([[[0.0, 1.0], [1.0, 0.0], [2.0, 2.0]]])
@@ -130,12 +143,23 @@ def fit_weights(
     count = ok.sum(-1, keepdim=True).clamp(min=1)
     x = (features - (features * ok[..., None]).sum(-2, keepdim=True) / count[..., None])[ok]
     y = (q - (q * ok).sum(-1, keepdim=True) / count)[ok]
-    if x.shape[0] < features.shape[-1]:
+    if informative_samples(ok) < features.shape[-1]:
         return None, 0.0
     weights = torch.linalg.lstsq(x.double(), y.double()[:, None]).solution.squeeze(-1)
     residual = y.double() - x.double() @ weights
     r2 = 1.0 - float(residual.square().sum() / y.double().square().sum().clamp(min=1e-12))
     return weights.float(), r2
+
+
+def informative_samples(ok: torch.Tensor) -> int:
+    """How many values ``ok`` ``[G, K]`` gives a centred fit: each group's open slots less
+    one (a group of one open slot centres to zero).
+
+    Examples:
+        >>> informative_samples(torch.tensor([[True, True, False], [True, False, False]]))
+        1
+    """
+    return int((ok.sum(-1) - 1).clamp(min=0).sum())
 
 
 def iterate(committed: CommittedChoice, task: dict, algo: DictConfig, seed: int) -> dict:
@@ -145,8 +169,8 @@ def iterate(committed: CommittedChoice, task: dict, algo: DictConfig, seed: int)
     for both); the weights it leaves and what it measured (``accepted``, the two ``returns``,
     ``frames``, the fit's ``r2``, ``samples`` and seconds ``fit_s``)."""
     scorer, policy = committed.scorer, with_connectivity(committed, task)
-    T = scorer.params.max_steps
-    env = EffectiveCoverageEnv(n_envs=algo.states, seed=seed, **task)
+    T, device = scorer.params.max_steps, scorer.weights.device
+    env = EffectiveCoverageEnv(n_envs=algo.states, seed=seed, device=device, **task)
     _, states = learner_return(policy, task, env.reset(), T, algo.charge, keep=True)
     frames = algo.states * T
     xs, qs, oks = [], [], []
@@ -176,12 +200,13 @@ def iterate(committed: CommittedChoice, task: dict, algo: DictConfig, seed: int)
     fit_s = time.perf_counter() - tick
     current = scorer.weights.clone()
     returns = []
-    for weights in (current, current if fitted is None else fitted):
+    for weights in (current,) if fitted is None else (current, fitted):
         scorer.weights.copy_(weights)
-        env = EffectiveCoverageEnv(n_envs=algo.states, seed=seed + 1, **task)
+        env = EffectiveCoverageEnv(n_envs=algo.states, seed=seed + 1, device=device, **task)
         returns.append(float(learner_return(policy, task, env.reset(), T, algo.charge)[0].mean()))
-    frames += 2 * algo.states * T
+        frames += algo.states * T
     accepted = fitted is not None and returns[1] > returns[0]
+    returns += returns[:1] * (2 - len(returns))  # no fit: the current weights' return twice
     scorer.weights.copy_(current)
     return {
         "weights": fitted if accepted else current,
@@ -189,7 +214,7 @@ def iterate(committed: CommittedChoice, task: dict, algo: DictConfig, seed: int)
         "returns": returns,
         "frames": frames,
         "r2": r2,
-        "samples": int(ok.sum()),
+        "samples": informative_samples(ok),
         "fit_s": fit_s,
     }
 
@@ -203,6 +228,16 @@ def check_config(cfg: DictConfig) -> None:
         raise ValueError(f"algo.states={algo.states}: allowed integers >= 1.")
     if not algo.times or any(not 0 <= t < T for t in algo.times):
         raise ValueError(f"algo.times={list(algo.times)}: allowed steps 0..{T - 1} (at least one).")
+    if cfg.env.poi_speed != 0:
+        raise ValueError(
+            f"env.poi_speed={cfg.env.poi_speed}: allowed 0 (a committed agent follows a PoI's "
+            "position, so the PoIs must stay put)."
+        )
+    if cfg.env.terminate_on_full_coverage:
+        raise ValueError(
+            "env.terminate_on_full_coverage=true: allowed false (the rollouts value whole "
+            "episodes of max_steps steps)."
+        )
 
 
 def train(cfg: DictConfig, run_dir: Path) -> dict:
@@ -210,7 +245,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     returns the summary (also written to ``run_dir/summary.json``)."""
     check_config(cfg)
     env_params = OmegaConf.to_container(cfg.env, resolve=True)
-    scorer = LinearSlotChoice(make_params(**env_params))  # checks the observation
+    scorer = LinearSlotChoice(make_params(**env_params)).to(cfg.device)  # checks the observation
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     if cfg.threads:
@@ -226,7 +261,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     next_eval = (state.frames // cfg.eval.every_frames + 1) * cfg.eval.every_frames
     while state.updates < algo.iterations:
         tick = time.perf_counter()
-        step = iterate(committed, env_params, algo, seed=cfg.seed * 1_000_003 + 2 * state.updates)
+        step = iterate(committed, env_params, algo, seed=cfg.seed * SEED_STRIDE + 2 * state.updates)
         scorer.weights.copy_(step["weights"])
         state.update_time_s += step["fit_s"]
         state.collect_time_s += time.perf_counter() - tick - step["fit_s"]
@@ -239,7 +274,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         logs.update({"train/fit_r2": step["r2"], "train/fit_samples": step["samples"]})
         logs.update({"train/accepted": float(step["accepted"]), "train/return": step["returns"][0]})
         logs["train/fit_return"] = step["returns"][1]
-        logs.update({"train/updates": state.updates, "time/wall_s": state.wall_time_s})
+        logs.update({"train/updates": state.updates, "train/episodes": state.episodes})
+        logs["time/wall_s"] = state.wall_time_s
         if state.frames >= next_eval or state.updates == algo.iterations:
             next_eval = (state.frames // cfg.eval.every_frames + 1) * cfg.eval.every_frames
             logs.update(evaluate_run(tested, env_params, cfg, run_dir, logger, state.frames))

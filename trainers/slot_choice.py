@@ -14,7 +14,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from effcov.actions import clamp_norm, displacement_to_action, max_step
+from effcov.actions import displacement_to_action
 from effcov.keys import ACTION_KEY, OBS_KEY
 from effcov.observations import feature_start
 from effcov.params import TaskParams
@@ -27,7 +27,15 @@ NEEDED_FEATURES = ("team_pois_own_order", "team_pois_open", "team_pois_outer")
 
 
 def check_observation(params: TaskParams) -> None:
-    """A clear error unless ``params`` observes every feature of :data:`NEEDED_FEATURES`."""
+    """A clear error unless ``params`` observes every feature of :data:`NEEDED_FEATURES`.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> check_observation(make_params(observation="team"))
+        Traceback (most recent call last):
+        ...
+        ValueError: env.observation=[...] lacks [...]: the slot scorer reads [...].
+    """
     missing = [name for name in NEEDED_FEATURES if name not in params.observation_features]
     if missing:
         raise ValueError(
@@ -87,7 +95,6 @@ class LinearSlotChoice(TensorDictModuleBase):
         """Write the action that heads at full speed for ``slot`` of each agent's list."""
         offset = self.slot_view(tensordict.get(OBS_KEY))[0]
         move = offset.gather(-2, slot[..., None, None].expand(*slot.shape, 1, 2)).squeeze(-2)
-        move = clamp_norm(move, max_step(self.params))
         return tensordict.set(ACTION_KEY, displacement_to_action(move, self.params))
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
