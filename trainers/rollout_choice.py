@@ -130,8 +130,8 @@ def fit_weights(
 ) -> tuple[torch.Tensor | None, float]:
     """Least squares of ``q`` ``[G, K]`` on ``features`` ``[G, K, F]`` over the slots ``ok``
     ``[G, K]`` marks, both centred within each group ``G`` (a constant per group, the value of
-    the state, drops out): the weights ``[F]`` (``None`` with fewer samples than features) and
-    the fit's R^2 (``None`` also when every group has one open slot).
+    the state, drops out): the weights ``[F]`` (``None`` with fewer informative samples than
+    features, as when every group has one open slot) and the fit's R^2.
 
     Examples:
         >>> x = torch.tensor([[[0.0, 1.0], [1.0, 0.0], [2.0, 2.0]]])
