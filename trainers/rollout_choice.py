@@ -39,7 +39,7 @@ from torchrl.envs.utils import step_mdp
 
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import with_connectivity
-from effcov.keys import AGENT_POSITION_KEY, OBS_KEY, REWARD_KEY
+from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, OBS_KEY, REWARD_KEY
 from effcov.params import make_params
 from trainers.config import RolloutTrainConfig, register_configs
 from trainers.loop import evaluate_run, finish_run, resumed_config
@@ -79,16 +79,15 @@ class CommittedChoice(TensorDictModuleBase):
         self.committed: torch.Tensor | None = None
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        obs = tensordict.get(OBS_KEY)
-        slot = self.scorer.choose(obs)
+        offset, features, level = self.scorer.slot_view(tensordict.get(OBS_KEY))
+        slot = self.scorer.best(features, level)
         if self.committed is not None:
-            offset, _, level = self.scorer.slot_view(obs)
             poi = tensordict.get(AGENT_POSITION_KEY).unsqueeze(-2) + offset
             here = (poi - self.target.unsqueeze(-2)).norm(dim=-1) < 1e-3
             here &= (level > 0) & self.committed.unsqueeze(-1)
             self.committed = here.any(-1)
             slot = torch.where(self.committed, here.to(torch.uint8).argmax(-1), slot)
-        return self.scorer.act(tensordict, slot)
+        return tensordict.set(ACTION_KEY, self.scorer.heading(offset, slot))
 
 
 @torch.no_grad()
@@ -199,19 +198,21 @@ def iterate(committed: CommittedChoice, task: dict, algo: DictConfig, seed: int)
     fitted, r2 = fit_weights(torch.cat(xs), torch.cat(qs), ok)
     fit_s = time.perf_counter() - tick
     current = scorer.weights.clone()
-    returns = []
-    for weights in (current,) if fitted is None else (current, fitted):
+
+    def checked(weights: torch.Tensor) -> float:
         scorer.weights.copy_(weights)
         env = EffectiveCoverageEnv(n_envs=algo.states, seed=seed + 1, device=device, **task)
-        returns.append(float(learner_return(policy, task, env.reset(), T, algo.charge)[0].mean()))
-        frames += algo.states * T
-    accepted = fitted is not None and returns[1] > returns[0]
-    returns += returns[:1] * (2 - len(returns))  # no fit: the current weights' return twice
+        return float(learner_return(policy, task, env.reset(), T, algo.charge)[0].mean())
+
+    current_return = checked(current)
+    fit_return = current_return if fitted is None else checked(fitted)
+    frames += (1 if fitted is None else 2) * algo.states * T
+    accepted = fitted is not None and fit_return > current_return
     scorer.weights.copy_(current)
     return {
         "weights": fitted if accepted else current,
         "accepted": accepted,
-        "returns": returns,
+        "returns": (current_return, fit_return),
         "frames": frames,
         "r2": r2,
         "samples": informative_samples(ok),

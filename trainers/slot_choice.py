@@ -85,20 +85,25 @@ class LinearSlotChoice(TensorDictModuleBase):
         level = (deficit > 0).to(torch.uint8) + (obs[..., self.opened : self.opened + k] > 0)
         return offset, features, level
 
-    def choose(self, obs: torch.Tensor) -> torch.Tensor:
-        """The slot per agent ``[...]``: the best-scored slot of the highest level."""
-        _, features, level = self.slot_view(obs)
+    def best(self, features: torch.Tensor, level: torch.Tensor) -> torch.Tensor:
+        """The slot per agent ``[...]`` of :meth:`slot_view`'s ``features`` and ``level``: the
+        best-scored slot of the highest level."""
         score = features @ self.weights
         return score.masked_fill(level < level.amax(-1, keepdim=True), -torch.inf).argmax(-1)
 
-    def act(self, tensordict: TensorDictBase, slot: torch.Tensor) -> TensorDictBase:
-        """Write the action that heads at full speed for ``slot`` of each agent's list."""
-        offset = self.slot_view(tensordict.get(OBS_KEY))[0]
+    def choose(self, obs: torch.Tensor) -> torch.Tensor:
+        """The slot per agent ``[...]`` of ``obs``."""
+        return self.best(*self.slot_view(obs)[1:])
+
+    def heading(self, offset: torch.Tensor, slot: torch.Tensor) -> torch.Tensor:
+        """The action ``[..., 2]`` that heads at full speed for ``slot`` ``[...]`` of the slots
+        at ``offset`` ``[..., K, 2]``."""
         move = offset.gather(-2, slot[..., None, None].expand(*slot.shape, 1, 2)).squeeze(-2)
-        return tensordict.set(ACTION_KEY, displacement_to_action(move, self.params))
+        return displacement_to_action(move, self.params)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        return self.act(tensordict, self.choose(tensordict.get(OBS_KEY)))
+        offset, features, level = self.slot_view(tensordict.get(OBS_KEY))
+        return tensordict.set(ACTION_KEY, self.heading(offset, self.best(features, level)))
 
 
 def make_slot_choice(env, **_) -> LinearSlotChoice:
