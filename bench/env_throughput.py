@@ -11,7 +11,9 @@ keeps stepping past T), so the rows time the step alone.
 
 Rows: the paper preset at 1 to 16384 envs, then 1024 envs with more PoIs M and with more
 agents N (N > 6 leaves the exact lambda2 lookup table: the connected flag then comes from a
-batched graph search, and the ``+lambda2`` rows add ``eigvalsh`` for ``report_lambda2``).
+batched graph search, and the ``+lambda2`` rows add ``eigvalsh`` for ``report_lambda2``), then
+the observation presets under each ``information`` (``component`` adds the knowledge exchange
+of :mod:`effcov.information` and per-agent team features).
 Columns: env-steps/s (n_envs x steps / s), microseconds per ``step`` call, and nanoseconds per
 env-step per N*M agent-PoI pair (the sensing work's unit).
 
@@ -44,7 +46,13 @@ ROWS = [
     *[(f"pois M={m}", 1024, {"n_pois": m}) for m in (20, 200, 2000)],
     *[(f"agents N={n}", 1024, {"n_agents": n}) for n in (4, 6, 8, 16, 32, 64)],
     *[(f"agents N={n} +lambda2", 1024, {"n_agents": n, "report_lambda2": True}) for n in (16, 64)],
-    *[(f"obs {o}", 1024, {"observation": o}) for o in ("position", "local", "team", "team_plan")],
+    *[
+        (f"obs {o} {i}", 1024, {"observation": o, "information": i})
+        for o in ("local", "team", "team_local")
+        for i in ("global", "component")
+    ],
+    ("obs position", 1024, {"observation": "position"}),
+    ("obs team_plan global", 1024, {"observation": "team_plan", "information": "global"}),
 ]
 QUICK_ROWS = [ROWS[1], ROWS[2]]  # paper at 64 and 1024 envs
 

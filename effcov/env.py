@@ -25,9 +25,15 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from effcov import geometry
+from effcov import geometry, information
 from effcov.actions import action_to_displacement
-from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, COVERAGE_KEY, POI_POSITION_KEY
+from effcov.keys import (
+    ACTION_KEY,
+    AGENT_POSITION_KEY,
+    COVERAGE_KEY,
+    KNOWLEDGE_KEY,
+    POI_POSITION_KEY,
+)
 from effcov.observations import observation_size, observe, state_size
 from effcov.params import TaskParams, make_params
 
@@ -92,6 +98,7 @@ class EffectiveCoverageEnv(EnvBase):
         self._desired_col = torch.tensor(p.desired_coverage_list, device=self.device).unsqueeze(
             -1
         )  # E*, [M, 1] (batch-last)
+        self._keeps_knowledge = p.keeps_knowledge
         half = p.boundary_size / 2
         centre = p.workspace_size / 2
         self._bounds = (centre - half, centre + half)
@@ -149,6 +156,10 @@ class EffectiveCoverageEnv(EnvBase):
             coverage_rate=Bounded(0.0, 1.0, (b, 1), device=self.device),
             shape=bs,
         )
+        if self._keeps_knowledge:
+            self.observation_spec["agents", "knowledge"] = Unbounded(
+                (b, n, n, m), device=self.device
+            )
         if self.params.poi_speed > 0:
             self.observation_spec["pois", "velocity"] = Unbounded((b, m, 2), device=self.device)
         if self._report_lambda2:
@@ -228,10 +239,16 @@ class EffectiveCoverageEnv(EnvBase):
                 if given_velocity is None
                 else given_velocity.to(self.device, torch.float32).clone()
             )
+        knowledge = None
+        if self._keeps_knowledge:
+            knowledge = torch.zeros(
+                self.n_envs, self.n_agents, self.n_agents, self.n_pois, device=self.device
+            )
         out = self._observe(
             _batch_last(agents),
             _batch_last(pois),
             torch.zeros(self.n_pois, self.n_envs, device=self.device),
+            knowledge,
         )
         zeros = torch.zeros(self.n_envs, 1, dtype=torch.bool, device=self.device)
         out.update(
@@ -262,14 +279,16 @@ class EffectiveCoverageEnv(EnvBase):
         action = tensordict.get(ACTION_KEY)
         self._check_action(action)
         moving = self.params.poi_speed > 0
-        velocity = (_batch_last(tensordict.get(("pois", "velocity"))),) if moving else ()
+        velocity = _batch_last(tensordict.get(("pois", "velocity"))) if moving else None
+        knowledge = tensordict.get(KNOWLEDGE_KEY) if self._keeps_knowledge else None
         out = self._advance(
             _batch_last(tensordict.get(AGENT_POSITION_KEY)),
             _batch_last(action),
             _batch_last(tensordict.get(POI_POSITION_KEY)),
             tensordict.get(COVERAGE_KEY).t(),
             tensordict.get("step_count"),
-            *velocity,
+            velocity,
+            knowledge,
         )
         return self._pack(out)
 
@@ -281,16 +300,21 @@ class EffectiveCoverageEnv(EnvBase):
         coverage: torch.Tensor,
         step_count: torch.Tensor,
         velocity: torch.Tensor | None = None,
+        knowledge: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
         """One step on batch-last tensors: agents [2, N, B], action [2, N, B], PoIs [2, M, B],
-        coverage [M, B], step_count [B, 1] (and the PoIs' velocity [2, M, B] if they move).
-        Returns the output tensors by key."""
+        coverage [M, B], step_count [B, 1] (and the PoIs' velocity [2, M, B] if they move, the
+        agents' knowledge [B, N, N, M] under ``component`` information). Returns the output
+        tensors by key."""
         p = self.params
         if velocity is not None:  # the PoIs move first; the agents sense them where they went
             pois, velocity = _reflect(pois + velocity * p.dt, velocity, p.workspace_size)
         new_xy = xy + action_to_displacement(action, p, dim=0)
-        coverage = coverage + self._coverage_increment(xy, new_xy, pois)
-        out = self._observe(new_xy, pois, coverage)
+        increment, own = self._coverage_increment(xy, new_xy, pois, knowledge is not None)
+        coverage = coverage + increment
+        if knowledge is not None:
+            knowledge = information.add_own(knowledge, own.permute(2, 0, 1))
+        out = self._observe(new_xy, pois, coverage, knowledge)
         if velocity is not None:
             out["poi_velocity"] = velocity.permute(2, 1, 0)
         step_count = step_count + 1
@@ -324,9 +348,10 @@ class EffectiveCoverageEnv(EnvBase):
             )
 
     def _coverage_increment(
-        self, xy: torch.Tensor, new_xy: torch.Tensor, pois: torch.Tensor
-    ) -> torch.Tensor:
-        """dt * sum_i P(x_i, p_j) after the move (or at K substeps): [M, B].
+        self, xy: torch.Tensor, new_xy: torch.Tensor, pois: torch.Tensor, per_agent: bool
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """dt * sum_i P(x_i, p_j) after the move (or at K substeps): [M, B]; with
+        ``per_agent`` also each agent's own term dt P(x_i, p_j) [N, M, B] (else None).
 
         Eager, the [K N, M, B] temporaries live in two scratch buffers reused every step: fresh
         megabyte-sized allocations cost more than the arithmetic (page faults on CPU). Under
@@ -352,7 +377,10 @@ class EffectiveCoverageEnv(EnvBase):
         dy = torch.sub(pts[1].unsqueeze(1), pois[1].unsqueeze(0), out=dy)
         l2.mul_(l2).addcmul_(dy, dy)  # squared distance l
         quality = geometry.sensing_quality_(l2, p.sensing_radius, p.peak_sensing)
-        return quality.sum(0).mul_(p.dt / k)
+        own = None
+        if per_agent:
+            own = quality.view(k, self.n_agents, self.n_pois, -1).sum(0).mul_(p.dt / k)
+        return quality.sum(0).mul_(p.dt / k), own
 
     def _connectivity(self, xy: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
         """lambda2 [B, 1] (float32; None where not reported) and connected [B, 1] of agents
@@ -377,23 +405,39 @@ class EffectiveCoverageEnv(EnvBase):
         return lam, geometry.is_connected(lam, n)
 
     def _observe(
-        self, xy: torch.Tensor, pois: torch.Tensor, coverage: torch.Tensor
+        self,
+        xy: torch.Tensor,
+        pois: torch.Tensor,
+        coverage: torch.Tensor,
+        knowledge: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
         """What the agents and the critic see of agents [2, N, B], PoIs [2, M, B] and
-        coverage [M, B]: the tensors of reset's and step's output, by key."""
+        coverage [M, B] (and, under ``component`` information, the agents' knowledge
+        [B, N, N, M] before this step's exchange): the tensors of reset's and step's output,
+        by key."""
         n_covered = (coverage >= self._desired_col).sum(0, dtype=torch.float32)  # [B]
         lam, connected = self._connectivity(xy)
         agent_pos = xy.permute(2, 1, 0)  # [B, N, 2] views of the batch-last tensors
         poi_pos = pois.permute(2, 1, 0)
-        remaining = (self._desired_col - coverage).clamp_min(0.0)  # max(E*_j - E_j, 0), [M, B]
-        deficit = (remaining / self._desired_col).t()
-        remaining = remaining.t()
+        members = None
+        if knowledge is None:
+            remaining = (self._desired_col - coverage).clamp_min(0.0)  # max(E*_j - E_j, 0)
+            deficit = (remaining / self._desired_col).t()  # [B, M]
+            remaining = remaining.t()
+        else:  # each agent's own belief [B, N, M], after its component's exchange
+            members = geometry.reachability(geometry.adjacency(agent_pos, self.params.comm_range))
+            knowledge = information.merge_knowledge(knowledge, members)
+            believed = information.believed_coverage(coverage.t(), knowledge)
+            desired = self._desired_col.squeeze(-1)
+            remaining = (desired - believed).clamp_min(0.0)
+            deficit = remaining / desired
         state = [xy.transpose(0, 1).reshape(-1, self.n_envs), coverage]
         if self.params.state == "positions_coverage_pois":
             state.append(pois.transpose(0, 1).reshape(-1, self.n_envs))
         return {
             "position": agent_pos,
-            "observation": observe(self.params, agent_pos, poi_pos, deficit, remaining),
+            "observation": observe(self.params, agent_pos, poi_pos, deficit, remaining, members),
+            **({} if knowledge is None else {"knowledge": knowledge}),
             "poi_position": poi_pos,
             "coverage": coverage.t(),
             "state": torch.cat(state, 0).t(),  # (x_0, y_0, x_1, ...), E_j, (PoIs)
@@ -406,6 +450,8 @@ class EffectiveCoverageEnv(EnvBase):
         """The output tensordict of reset and step from :meth:`_observe`'s tensors and more."""
         b, n, m = self.n_envs, self.n_agents, self.n_pois
         agents = {"position": out.pop("position"), "observation": out.pop("observation")}
+        if "knowledge" in out:
+            agents["knowledge"] = out.pop("knowledge")
         if "reward" in out:
             agents["reward"] = out.pop("reward")
         pois = {"position": out.pop("poi_position"), "coverage": out.pop("coverage")}

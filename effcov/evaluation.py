@@ -17,8 +17,8 @@ from effcov.controllers.random_policy import RandomController
 from effcov.env import EffectiveCoverageEnv
 from effcov.metrics import episode_metrics
 
-SUMMARY_METRICS = ("coverage_rate", "connection_rate", "min_steps", "return")
-LOWER_IS_BETTER = ("min_steps",)
+SUMMARY_METRICS = ("coverage_rate", "connection_rate", "min_steps", "components", "return")
+LOWER_IS_BETTER = ("min_steps", "components")
 
 
 @torch.no_grad()
@@ -65,7 +65,7 @@ def evaluate_policy(
         rollout = env.rollout(
             env.params.max_steps, policy, break_when_any_done=False, auto_cast_to_device=True
         )
-    return episode_metrics(rollout, env.params.max_steps), rollout
+    return episode_metrics(rollout, env.params.max_steps, env.params.comm_range), rollout
 
 
 def format_interval(stat: dict) -> str:

@@ -82,9 +82,28 @@ def adjacency(positions: torch.Tensor, comm_range: float) -> torch.Tensor:
     return within & ~torch.eye(n, dtype=torch.bool, device=positions.device)
 
 
+def reachability(adj: torch.Tensor) -> torch.Tensor:
+    """Which nodes share a connected component, each node with itself: bool [..., N, N] of
+    graphs ``adj`` (bool [..., N, N], symmetric), by ceil(log2 N) squarings of the
+    reachability matrix.
+
+    Examples:
+        >>> import torch
+        >>> adj = torch.zeros(3, 3, dtype=torch.bool)
+        >>> adj[0, 1] = adj[1, 0] = True  # 0-1 linked; 2 alone
+        >>> reachability(adj).int().tolist()
+        [[1, 1, 0], [1, 1, 0], [0, 0, 1]]
+    """
+    n = adj.shape[-1]
+    reach = (adj | torch.eye(n, dtype=torch.bool, device=adj.device)).float()
+    for _ in range(max(n - 1, 1).bit_length()):  # walks of up to 2^k >= N - 1 edges
+        reach = (reach @ reach).clamp_max(1.0)
+    return reach > 0
+
+
 def component_sizes(adj: torch.Tensor) -> torch.Tensor:
     """The size of each node's connected component in graphs ``adj`` (bool [..., N, N],
-    symmetric): long [..., N], by ceil(log2 N) squarings of the reachability matrix.
+    symmetric): long [..., N].
 
     Examples:
         >>> import torch
@@ -93,11 +112,7 @@ def component_sizes(adj: torch.Tensor) -> torch.Tensor:
         >>> component_sizes(adj).tolist()
         [3, 3, 3, 1]
     """
-    n = adj.shape[-1]
-    reach = (adj | torch.eye(n, dtype=torch.bool, device=adj.device)).float()
-    for _ in range(max(n - 1, 1).bit_length()):  # walks of up to 2^k >= N - 1 edges
-        reach = (reach @ reach).clamp_max(1.0)
-    return reach.sum(-1).long()
+    return reachability(adj).sum(-1)
 
 
 def laplacian(adj: torch.Tensor, dtype: torch.dtype = torch.float64) -> torch.Tensor:

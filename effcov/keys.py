@@ -17,6 +17,9 @@ POI_POSITION_KEY = ("pois", "position")
 """PoI positions q_j [B, M, 2]."""
 COVERAGE_KEY = ("pois", "coverage")
 """Accumulated coverage E_j [B, M]."""
+KNOWLEDGE_KEY = ("agents", "knowledge")
+"""Under ``information="component"``: what agent i knows of agent j's cumulative contribution
+to PoI m [B, N, N, M] (:mod:`effcov.information`)."""
 ACTION_KEY = ("agents", "action")
 """The agents' actions in [-1, 1]^2 [B, N, 2] (the env's ``action_mode`` maps them to moves)."""
 OBS_KEY = ("agents", "observation")

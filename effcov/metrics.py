@@ -11,30 +11,41 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict, TensorDictBase
 
-from effcov.keys import REWARD_KEY
+from effcov import geometry
+from effcov.keys import AGENT_POSITION_KEY, REWARD_KEY
 
-METRICS = ("coverage_rate", "connection_rate", "min_steps", "completed", "return", "boundary_hit")
+METRICS = (
+    "coverage_rate",
+    "connection_rate",
+    "min_steps",
+    "components",
+    "completed",
+    "return",
+    "boundary_hit",
+)
 
 
-def episode_metrics(rollout: TensorDictBase, max_steps: int) -> TensorDict:
+def episode_metrics(rollout: TensorDictBase, max_steps: int, comm_range: float) -> TensorDict:
     """Metrics of the first episode of each row of ``rollout`` [B, T].
 
     Args:
         rollout (TensorDictBase): a rollout of :class:`effcov.EffectiveCoverageEnv` with the
             ``("next", ...)`` entries ``coverage_rate``, ``connected``, ``boundary_hit``,
-            ``done`` and ``("agents", "reward")``.
+            ``done``, ``("agents", "reward")`` and ``("agents", "position")``.
         max_steps (int): T of the task (the connection rate is T_c / T).
+        comm_range (float): R of the range graph (for ``components``).
 
     Returns:
         a :class:`~tensordict.TensorDict` [B] with float entries ``coverage_rate`` (M*/M at
         the last step), ``connection_rate`` (T_c / T), ``min_steps`` (first step with every
-        PoI covered, T if none), ``completed`` (1 if that step exists), ``return`` (sum of the
+        PoI covered, T if none), ``components`` (the mean number of connected components of
+        the range graph after each of the episode's steps; 1: connected), ``completed`` (1 if that step exists), ``return`` (sum of the
         eq. (6) reward) and ``boundary_hit`` (1 if the episode ended at the boundary).
 
     Examples:
         >>> from effcov import EffectiveCoverageEnv
         >>> env = EffectiveCoverageEnv(n_envs=3, seed=0, max_steps=10)
-        >>> metrics = episode_metrics(env.rollout(10, break_when_any_done=False), 10)
+        >>> metrics = episode_metrics(env.rollout(10, break_when_any_done=False), 10, 2.0)
         >>> metrics["connection_rate"].shape
         torch.Size([3])
     """
@@ -54,10 +65,15 @@ def episode_metrics(rollout: TensorDictBase, max_steps: int) -> TensorDict:
     steps = torch.arange(1, t + 1, device=done.device).expand_as(full)
     first_full = torch.where(full, steps, torch.full_like(steps, max_steps)).amin(-1)
     reward = nxt.get(REWARD_KEY)[..., 0, 0]
+    members = geometry.reachability(geometry.adjacency(nxt.get(AGENT_POSITION_KEY), comm_range))
+    agents = torch.arange(members.shape[-1], device=members.device)
+    count = (members.to(torch.uint8).argmax(-1) == agents).sum(-1)  # one first member each
+    steps_in = in_episode.sum(-1).clamp_min(1)
     return TensorDict(
         coverage_rate=gather(coverage),
         connection_rate=connected.sum(-1).float() / max_steps,
         min_steps=first_full.float(),
+        components=(count * in_episode).sum(-1).float() / steps_in,
         completed=full.any(-1).float(),
         **{"return": (reward * in_episode).sum(-1)},
         boundary_hit=gather(nxt.get("boundary_hit").squeeze(-1)).float(),

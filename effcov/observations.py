@@ -80,14 +80,23 @@ if TYPE_CHECKING:
 class _Scene:
     """One batch of physical state seen from every agent; shared pieces computed once.
 
-    Agents [B, N, 2], PoIs [B, M, 2], deficits ``max(E* - E, 0) / E*`` [B, M] and the
-    remaining coverage ``max(E* - E, 0)`` [B, M].
+    Agents [B, N, 2] and PoIs [B, M, 2]; what each agent i knows of its team: ``members``
+    [B, N, N] (the agents whose positions reach it) and its deficits ``max(E* - E, 0) / E*``
+    and remaining coverage ``max(E* - E, 0)`` [B, N, M]. Under ``information="global"`` every
+    agent holds every agent and the true coverage; under ``"component"``, its connected
+    component and its own coverage map. Team quantities are per agent, [B, N, ...], computed
+    the same way under both, so that they agree to the bit where the knowledge agrees.
     """
 
-    def __init__(self, params, agent_pos, poi_pos, deficit, remaining) -> None:
+    def __init__(self, params, agent_pos, poi_pos, deficit, remaining, members=None) -> None:
         self.params, self.agent_pos, self.poi_pos = params, agent_pos, poi_pos
-        self.deficit, self.remaining = deficit, remaining
+        self.deficit, self.remaining, self.members = deficit, remaining, members
         self.b, self.n, _ = agent_pos.shape
+
+    @staticmethod
+    def own(x: torch.Tensor) -> torch.Tensor:
+        """Agent i's entry of agent i's view: [B, N, N, ...] -> [B, N, ...]."""
+        return x.diagonal(dim1=1, dim2=2).movedim(-1, 1)
 
     @cached_property
     def agent_rel(self) -> torch.Tensor:
@@ -102,49 +111,57 @@ class _Scene:
 
     @cached_property
     def poi_def(self) -> torch.Tensor:
-        """deficit_j seen by every agent [B, N, M, 1]."""
-        return self.deficit.unsqueeze(1).expand(self.b, self.n, -1).unsqueeze(-1)
+        """deficit_j as agent i knows it [B, N, M, 1]."""
+        return self.deficit.unsqueeze(-1)
+
+    @cached_property
+    def centroid(self) -> torch.Tensor:
+        """The centroid of the agents each agent knows [B, N, 2]."""
+        return geometry.masked_centroid(self.agent_pos.unsqueeze(1), self.members)
 
     @cached_property
     def team_pois(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """The K PoIs nearest the team's centroid, under-covered first: positions [B, K, 2],
-        deficits [B, K] and remaining coverage [B, K]; with ``team_pois_radius`` > 0 those
-        farther than it from the first (the team's goal) get deficit and remaining 0 and move
-        after the others, shown as covered."""
-        centroid = self.agent_pos.mean(1, keepdim=True)  # [B, 1, 2]
+        """The K PoIs nearest each agent's team centroid, under-covered first: positions
+        [B, N, K, 2], deficits [B, N, K] and remaining coverage [B, N, K]; with
+        ``team_pois_radius`` > 0 those farther than it from the first (the team's goal) get
+        deficit and remaining 0 and move after the others, shown as covered."""
         order = _under_covered_nearest(
-            (self.poi_pos - centroid).square().sum(-1),
+            (self.poi_pos.unsqueeze(1) - self.centroid.unsqueeze(2)).square().sum(-1),
             self.deficit <= 0,
             self.params.n_nearest_pois,
-        )  # [B, K]
-        chosen = self.poi_pos.gather(1, order.unsqueeze(-1).expand(-1, -1, 2))
-        deficit, remaining = self.deficit.gather(1, order), self.remaining.gather(1, order)
+        )  # [B, N, K]
+        chosen = self.poi_pos.unsqueeze(1).expand(-1, self.n, -1, -1)
+        chosen = chosen.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))
+        deficit, remaining = self.deficit.gather(2, order), self.remaining.gather(2, order)
         radius = self.params.team_pois_radius
         if radius > 0:
-            far = (chosen - chosen[:, :1]).square().sum(-1) > radius**2  # [B, K]
+            far = (chosen - chosen[:, :, :1]).square().sum(-1) > radius**2  # [B, N, K]
             deficit, remaining = deficit.masked_fill(far, 0.0), remaining.masked_fill(far, 0.0)
             rank = (deficit <= 0).to(torch.uint8).argsort(dim=-1, stable=True)
-            chosen = chosen.gather(1, rank.unsqueeze(-1).expand(-1, -1, 2))
-            deficit, remaining = deficit.gather(1, rank), remaining.gather(1, rank)
+            chosen = chosen.gather(2, rank.unsqueeze(-1).expand(-1, -1, -1, 2))
+            deficit, remaining = deficit.gather(2, rank), remaining.gather(2, rank)
         return chosen, deficit, remaining
 
     @cached_property
     def team_own_order(self) -> torch.Tensor:
-        """Each agent's order of the team's PoIs, its nearest under-covered one first [B, N, K]."""
+        """Each agent's order of its team's PoIs, its nearest under-covered one first [B, N, K]."""
         chosen, deficit, _ = self.team_pois
-        d2 = (chosen.unsqueeze(1) - self.agent_pos.unsqueeze(2)).square().sum(-1)  # [B, N, K]
-        covered = (deficit <= 0).unsqueeze(1).expand(self.b, self.n, -1)
+        d2 = (chosen - self.agent_pos.unsqueeze(2)).square().sum(-1)  # [B, N, K]
+        covered = deficit <= 0
         return _under_covered_nearest(d2, covered, self.params.n_nearest_pois)
 
     @cached_property
     def team_pois_nearer_count(self) -> torch.Tensor:
-        """How many teammates are nearer than agent i to each of the team's PoIs (ties go to
-        the lower index) [B, N, K]."""
+        """How many of its teammates are nearer than agent i to each of its team's PoIs (ties
+        go to the lower index; only the agents it knows count)
+        [B, N, K]."""
         chosen = self.team_pois[0]
-        d2 = (chosen.unsqueeze(1) - self.agent_pos.unsqueeze(2)).square().sum(-1)  # [B, N, K]
-        mine, theirs = d2.unsqueeze(2), d2.unsqueeze(1)  # agent i [B, N, 1, K], l [B, 1, N, K]
+        # agent l's distance to agent i's PoIs [B, N(i), N(l), K]
+        d2 = (chosen.unsqueeze(2) - self.agent_pos[:, None, :, None]).square().sum(-1)
+        mine = self.own(d2).unsqueeze(2)  # agent i's own [B, N, 1, K]
         lower = torch.ones(self.n, self.n, dtype=torch.bool, device=d2.device).tril(-1)  # l < i
-        return ((theirs < mine) | ((theirs == mine) & lower[:, :, None])).sum(2)
+        nearer = (d2 < mine) | ((d2 == mine) & lower[:, :, None])  # [B, N, N, K]
+        return (nearer & self.members.unsqueeze(-1)).sum(2)
 
     def flat(self, x: torch.Tensor) -> torch.Tensor:
         return x.reshape(self.b, self.n, -1)
@@ -170,11 +187,11 @@ def _others(n: int, device: torch.device) -> torch.Tensor:
 
 
 def _under_covered_nearest(dist: torch.Tensor, covered: torch.Tensor, k: int) -> torch.Tensor:
-    """Indices [..., k] of the PoIs by distance ``dist`` [..., M], nearest first, with every
-    covered PoI (``covered`` [..., M]) after every under-covered one (stable sorts)."""
-    order = dist.argsort(dim=-1, stable=True)
-    rank = covered.gather(-1, order).to(torch.uint8).argsort(dim=-1, stable=True)
-    return order.gather(-1, rank)[..., :k]
+    """Indices [..., k] of the PoIs by distance ``dist`` [..., M] (>= 0), nearest first, with
+    every covered PoI (``covered`` [..., M]) after every under-covered one: one stable sort of
+    ``dist + covered * 2^40`` in float64, which keeps a float32 distance's every bit below 2^12."""
+    key = dist.double().add_(covered.double(), alpha=2.0**40)
+    return key.argsort(dim=-1, stable=True)[..., :k]
 
 
 def _agents_in_range(s: _Scene) -> torch.Tensor:
@@ -202,17 +219,17 @@ def _pois_nearest(s: _Scene) -> torch.Tensor:
 
 def _team_pois_nearest(s: _Scene) -> torch.Tensor:
     chosen, deficit, _ = s.team_pois
-    dfc = deficit[:, None, :, None]  # [B, 1, K, 1]
+    dfc = deficit.unsqueeze(-1)  # [B, N, K, 1]
     # a covered PoI's slot is all zeros: nothing left to do there
-    rel = (chosen.unsqueeze(1) - s.agent_pos.unsqueeze(2)) * (dfc > 0)  # [B, N, K, 2]
-    return s.flat(torch.cat([rel, dfc.expand(s.b, s.n, -1, 1)], -1))
+    rel = (chosen - s.agent_pos.unsqueeze(2)) * (dfc > 0)  # [B, N, K, 2]
+    return s.flat(torch.cat([rel, dfc], -1))
 
 
 def _team_pois_own_order(s: _Scene) -> torch.Tensor:
     chosen, deficit, _ = s.team_pois
-    rel = chosen.unsqueeze(1) - s.agent_pos.unsqueeze(2)  # [B, N, K, 2]
+    rel = chosen - s.agent_pos.unsqueeze(2)  # [B, N, K, 2]
     order = s.team_own_order
-    dfc = deficit.unsqueeze(1).expand(s.b, s.n, -1).gather(2, order).unsqueeze(-1)
+    dfc = deficit.gather(2, order).unsqueeze(-1)
     rel = rel.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2)) * (dfc > 0)
     return s.flat(torch.cat([rel, dfc], -1))
 
@@ -220,21 +237,21 @@ def _team_pois_own_order(s: _Scene) -> torch.Tensor:
 def _team_pois_nearer(s: _Scene) -> torch.Tensor:
     deficit = s.team_pois[1]
     share = s.team_pois_nearer_count.to(deficit.dtype) / max(s.n - 1, 1)
-    return share * (deficit.unsqueeze(1) > 0)
+    return share * (deficit > 0)
 
 
 def _team_pois_open(s: _Scene) -> torch.Tensor:
     _, deficit, remaining = s.team_pois
-    needed = agents_needed(remaining, s.params.peak_sensing * s.params.dt)  # [B, K]
-    open_ = (deficit.unsqueeze(1) > 0) & (s.team_pois_nearer_count < needed.unsqueeze(1))
+    needed = agents_needed(remaining, s.params.peak_sensing * s.params.dt)  # [B, N, K]
+    open_ = (deficit > 0) & (s.team_pois_nearer_count < needed)  # [B, N, K]
     return open_.gather(2, s.team_own_order).to(deficit.dtype)
 
 
 def _team_pois_outer(s: _Scene) -> torch.Tensor:
     chosen, deficit, _ = s.team_pois
-    u = geometry.masked_centroid(s.poi_pos, s.deficit > 0)  # [B, 2]
-    outer = (chosen - u.unsqueeze(1)).norm(dim=-1) * (deficit > 0)  # [B, K]
-    return outer.unsqueeze(1).expand(s.b, s.n, -1).gather(2, s.team_own_order)
+    u = geometry.masked_centroid(s.poi_pos.unsqueeze(1), s.deficit > 0)  # [B, N, 2]
+    outer = (chosen - u.unsqueeze(2)).norm(dim=-1) * (deficit > 0)  # [B, N, K]
+    return outer.gather(2, s.team_own_order)
 
 
 def _team_target(s: _Scene) -> torch.Tensor:
@@ -242,7 +259,7 @@ def _team_target(s: _Scene) -> torch.Tensor:
     target = team_targets(
         s.agent_pos,
         s.poi_pos,
-        s.remaining,
+        s.remaining[:, 0],  # information="global" only: the true coverage
         radius=DEFAULT_SPREAD * p.comm_range,
         per_agent_coverage=p.peak_sensing * p.dt,
     )
@@ -250,6 +267,8 @@ def _team_target(s: _Scene) -> torch.Tensor:
 
 
 def _team_connected(s: _Scene) -> torch.Tensor:
+    # the same under both informations: agent i's component holds all N agents iff the team's
+    # range graph is connected
     adj = geometry.adjacency(s.agent_pos, s.params.comm_range)  # [B, N, N]
     flag = geometry.graph_connected(adj).to(s.agent_pos.dtype)  # [B]
     return flag[:, None, None].expand(s.b, s.n, 1)
@@ -257,12 +276,13 @@ def _team_connected(s: _Scene) -> torch.Tensor:
 
 def _agent_toward_goal(s: _Scene) -> torch.Tensor:
     chosen, deficit, _ = s.team_pois
-    centroid = s.agent_pos.mean(1)  # [B, 2]
-    goal = torch.where(deficit[:, :1] > 0, chosen[:, 0], centroid)  # [B, 2]
-    to_goal = (s.agent_pos - goal.unsqueeze(1)).square().sum(-1)  # [B, N]
-    mine, theirs = to_goal.unsqueeze(2), to_goal.unsqueeze(1)  # agent i [B, N, 1], l [B, 1, N]
+    goal = torch.where(deficit[:, :, :1] > 0, chosen[:, :, 0], s.centroid)  # [B, N, 2]
+    # agent l's distance to agent i's goal [B, N(i), N(l)]
+    to_goal = (s.agent_pos.unsqueeze(1) - goal.unsqueeze(2)).square().sum(-1)
+    mine = to_goal.diagonal(dim1=1, dim2=2).unsqueeze(2)  # agent i's own [B, N, 1]
     lower = torch.ones(s.n, s.n, dtype=torch.bool, device=to_goal.device).tril(-1)  # l < i
-    nearer = (theirs < mine) | ((theirs == mine) & lower)  # [B, N, N]: l nearer the goal than i
+    nearer = (to_goal < mine) | ((to_goal == mine) & lower)  # l nearer i's goal than i
+    nearer = nearer & s.members  # [B, N, N]: among the agents i knows
     d2 = geometry.pairwise_sq_distances(s.agent_pos, s.agent_pos)
     parent = d2.masked_fill(~nearer, float("inf")).argmin(-1)  # [B, N]
     root = ~nearer.any(-1, keepdim=True)  # [B, N, 1]: no teammate nearer the goal
@@ -311,7 +331,7 @@ FEATURES: dict[str, Feature] = {
     "team_centroid": Feature(
         size=lambda p: 2,
         scale=lambda p, w, o: [o, o],
-        compute=lambda s: s.agent_pos.mean(1, keepdim=True) - s.agent_pos,
+        compute=lambda s: s.centroid - s.agent_pos,
     ),
     "team_pois_nearest": Feature(
         size=lambda p: 3 * p.n_nearest_pois,
@@ -370,6 +390,18 @@ NEAREST_FEATURES = (
     "team_pois_outer",
 )
 """The features that show ``n_nearest_pois`` PoIs (so need ``n_nearest_pois <= n_pois``)."""
+
+INFORMATIONS = ("component", "global")
+"""What the team features are computed over: ``component``, agent i's connected component of
+the range graph and its own coverage map (what reached it over its links); ``global``, the
+whole team and the true coverage."""
+
+MAP_FREE_FEATURES = ("own_position", "agents_all", "agents_in_range", "agent_id", "team_connected")
+"""The features that read no coverage map (so, under ``component``, no knowledge to keep)."""
+
+GLOBAL_FEATURES = ("agents_all", "team_target")
+"""The features that need ``information="global"``: every teammate's position however far
+(``agents_all``) and the ``team`` controller's plan of the whole team (``team_target``)."""
 
 OBSERVATION_PRESETS = {
     "position": ("own_position",),
@@ -432,14 +464,39 @@ def observe(
     poi_pos: torch.Tensor,
     deficit: torch.Tensor,
     remaining: torch.Tensor,
+    members: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Observations [B, N, obs] from agent positions [B, N, 2], PoIs [B, M, 2], deficits
-    ``max(E* - E, 0) / E*`` [B, M] and the remaining coverage ``max(E* - E, 0)`` [B, M] (the
-    ``team`` plan's PoI capacities, computed as the controller does)."""
+    ``max(E* - E, 0) / E*`` and the remaining coverage ``max(E* - E, 0)`` (the ``team`` plan's
+    PoI capacities, computed as the controller does).
+
+    Under ``information="global"`` the deficits and the remaining coverage are the true ones
+    [B, M] and ``members`` is None. Under ``"component"`` they are each agent's own belief
+    [B, N, M] and ``members`` [B, N, N] marks the agents of each agent's connected component.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> params = make_params(n_agents=2, n_pois=1, observation=["team_centroid"])
+        >>> pos, poi = torch.tensor([[[0.0, 0.0], [4.0, 0.0]]]), torch.zeros(1, 1, 2)
+        >>> one = torch.ones(1, 1)
+        >>> observe(params, pos, poi, one, one)  # the team's centroid (2, 0)
+        tensor([[[ 2.,  0.],
+                 [-2.,  0.]]])
+        >>> apart = torch.eye(2, dtype=torch.bool).unsqueeze(0)  # two components of one
+        >>> observe(params, pos, poi, one.expand(1, 2, 1), one.expand(1, 2, 1), apart)
+        tensor([[[0., 0.],
+                 [0., 0.]]])
+    """
     features = params.observation_features
     if features == ("own_position",):
         return agent_pos
-    scene = _Scene(params, agent_pos, poi_pos, deficit, remaining)
+    if members is None:  # global: every agent knows the whole team and the true coverage
+        b, n = agent_pos.shape[:2]
+        # materialised: a reduction over a broadcast view may add in another order
+        deficit = deficit.unsqueeze(1).expand(b, n, -1).contiguous()
+        remaining = remaining.unsqueeze(1).expand(b, n, -1).contiguous()
+        members = torch.ones(b, n, n, dtype=torch.bool, device=agent_pos.device)
+    scene = _Scene(params, agent_pos, poi_pos, deficit, remaining, members)
     return torch.cat([FEATURES[name].compute(scene) for name in features], -1)
 
 

@@ -10,7 +10,14 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-from effcov.observations import FEATURES, NEAREST_FEATURES, OBSERVATION_PRESETS
+from effcov.observations import (
+    FEATURES,
+    GLOBAL_FEATURES,
+    INFORMATIONS,
+    MAP_FREE_FEATURES,
+    NEAREST_FEATURES,
+    OBSERVATION_PRESETS,
+)
 
 ACTION_MODES = ("polar", "cartesian", "waypoint")
 AGENT_INITS = ("uniform", "connected")
@@ -32,7 +39,10 @@ class TaskParams:
     Options: ``action_mode`` (``polar``: the paper's heading/distance; ``cartesian``: a
     displacement; ``waypoint``: a target point ``x + waypoint_range * a`` approached at most
     d_max per step, so a zero action hovers), ``observation`` (a preset name of
-    :data:`OBSERVATION_PRESETS` or a list of :data:`OBSERVATION_FEATURES`), ``n_nearest_pois``
+    :data:`OBSERVATION_PRESETS` or a list of :data:`OBSERVATION_FEATURES`), ``information``
+    (:data:`INFORMATIONS`: ``component`` computes agent i's team features over its connected
+    component and its own coverage map, merged over its links; ``global`` over the whole team
+    and the true coverage), ``n_nearest_pois``
     (K of ``pois_nearest``), ``perception_radius`` (of ``pois_in_radius``), ``team_pois_radius``
     (the ``team_pois_*`` features show a PoI as covered when it lies farther than this from the
     team's goal, the under-covered PoI nearest the centroid; 0: no limit), ``state``,
@@ -59,6 +69,7 @@ class TaskParams:
     action_mode: str = "polar"
     waypoint_range: float = 3.0
     observation: Any = "position"
+    information: str = "component"
     n_nearest_pois: int = 5
     perception_radius: float = 3.0
     team_pois_radius: float = 0.0
@@ -80,6 +91,14 @@ class TaskParams:
         if isinstance(self.observation, str):
             return OBSERVATION_PRESETS[self.observation]
         return tuple(self.observation)
+
+    @property
+    def keeps_knowledge(self) -> bool:
+        """Whether the env keeps each agent's knowledge of the coverage (``component``
+        information with a feature that reads the coverage map)."""
+        return self.information == "component" and any(
+            f not in MAP_FREE_FEATURES for f in self.observation_features
+        )
 
     @property
     def desired_coverage_list(self) -> list[float]:
@@ -151,6 +170,14 @@ class TaskParams:
                 f"{tuple(OBSERVATION_PRESETS)} or a non-empty list of features "
                 f"{OBSERVATION_FEATURES}."
             )
+        _check_choice("information", self.information, INFORMATIONS)
+        needs_global = [f for f in self.observation_features if f in GLOBAL_FEATURES]
+        if needs_global and self.information != "global":
+            raise ValueError(
+                f"observation feature {needs_global[0]!r} needs information='global' (got "
+                f"information={self.information!r}): no agent can compute it from what reaches "
+                "it over its links."
+            )
         nearest = set(NEAREST_FEATURES) & set(self.observation_features)
         if nearest and self.n_nearest_pois > self.n_pois:
             raise ValueError(
@@ -174,6 +201,7 @@ class TaskParams:
 
 POLICY_INTERFACE = (
     "observation",
+    "information",
     "n_nearest_pois",
     "perception_radius",
     "team_pois_radius",

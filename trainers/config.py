@@ -63,7 +63,7 @@ class AlgoConfig:
     critic_input: str = MISSING
     max_grad_norm: float = MISSING
     reward_scale: float = MISSING
-    boundary_penalty: float | None = MISSING
+    boundary_penalty: float = MISSING
     incomplete_penalty: float = MISSING
     incomplete_penalty_start: float = MISSING
     overshoot_penalty: float = MISSING

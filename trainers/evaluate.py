@@ -124,9 +124,9 @@ def _label(spec: str, parents: int = 1) -> str:
 def markdown_table(results: dict, comparisons: dict, reference: str) -> str:
     """Mean [95% CI] per metric and policy, then the paired differences to ``reference``."""
     lines = [
-        "| policy | coverage rate | connection rate | min-steps | return | completed | "
-        "boundary hits |",
-        "|---|---|---|---|---|---|---|",
+        "| policy | coverage rate | connection rate | min-steps | components | return | "
+        "completed | boundary hits |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for label, r in results.items():
         cells = [format_interval(r[k]) for k in SUMMARY_METRICS]

@@ -176,7 +176,7 @@ def run(
         base_env.params.comm_range = comm_range_at(algo, comm_range, state.frames)
         for batch in collector:
             state.collect_time_s += time.perf_counter() - tick
-            episodes = episode_metrics(batch, T)
+            episodes = episode_metrics(batch, T, base_env.params.comm_range)
             state.frames += batch.numel()
             state.episodes += batch.shape[0]
             train_log = {

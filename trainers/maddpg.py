@@ -54,7 +54,7 @@ from effcov.metrics import completed_inside_mask
 from trainers.algorithm import Algorithm, actor_kwargs
 from trainers.config import TrainConfig, register_configs
 from trainers.loop import TRANSITION_KEYS, resumed_config, run
-from trainers.models import make_actor, make_critic, resolve_critic_input
+from trainers.models import CRITIC_INPUTS, make_actor, make_critic
 from trainers.reward import learner_reward
 
 REPLAY_KEYS = TRANSITION_KEYS
@@ -134,7 +134,9 @@ class MADDPGLearner(Algorithm):
                 "mean reversion per step)."
             )
         architecture = cfg.model.architecture
-        critic_input = resolve_critic_input(algo.critic_input, env.params.connectivity_penalty)
+        critic_input = algo.critic_input
+        if critic_input not in CRITIC_INPUTS:
+            raise ValueError(f"algo.critic_input={critic_input!r} is not one of {CRITIC_INPUTS}.")
         if algo.loss == "td3" and critic_input == "state":
             raise ValueError(
                 "algo.loss=td3 needs a critic on the observations (algo.critic_input: "

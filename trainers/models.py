@@ -834,26 +834,6 @@ def _shrink_output_layer(mlp: MultiAgentMLP, factor: float = 0.01) -> None:
 CRITIC_INPUTS = ("state", "observations", "agent_sum", "agent_sum_joint")
 
 
-def resolve_critic_input(critic_input: str, connectivity_penalty: float) -> str:
-    """MADDPG's ``algo.critic_input``, or where it is ``auto``: ``agent_sum_joint`` when a
-    connectivity penalty couples the agents' rewards (the joint term sees how the agents' steps
-    together keep or break the connection), else ``agent_sum`` (NCA).
-
-    Examples:
-        >>> resolve_critic_input("auto", -1.0), resolve_critic_input("auto", 0.0)
-        ('agent_sum_joint', 'agent_sum')
-        >>> resolve_critic_input("state", -1.0)
-        'state'
-    """
-    if critic_input not in (*CRITIC_INPUTS, "auto"):
-        raise ValueError(
-            f"algo.critic_input={critic_input!r} is not one of {(*CRITIC_INPUTS, 'auto')}."
-        )
-    if critic_input != "auto":
-        return critic_input
-    return "agent_sum_joint" if connectivity_penalty else "agent_sum"
-
-
 class CentralCriticInput(nn.Module):
     """Builds the critics' joint input ``[x / scale, a_1, ..., a_N]``: [B, X + 2N], or
     [B, N, X + 2N] with ``per_agent`` (one copy for each agent's own critic).

@@ -228,9 +228,9 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
 
 def _markdown(runs: list[dict], groups: dict, figures: list[str]) -> str:
     lines = [
-        "| experiment | seeds | coverage rate | connection rate | min-steps | return | frames | "
-        "wall time (s) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| experiment | seeds | coverage rate | connection rate | min-steps | components | return "
+        "| frames | wall time (s) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, g in groups.items():
         cells = [format_interval(g[k]) for k in SUMMARY_METRICS]

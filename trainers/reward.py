@@ -30,25 +30,6 @@ from effcov.shaping import ShapingWeights, shaping_term
 from trainers.curriculum import schedule_progress
 
 
-def boundary_penalty(algo: DictConfig, params: TaskParams) -> float:
-    """``algo.boundary_penalty``, or where it is null ``p* / (1 - gamma)``: the discounted value
-    of staying disconnected for ever, so that leaving W is no escape from the connectivity
-    penalty (0 under NCA).
-
-    Examples:
-        >>> from omegaconf import OmegaConf
-        >>> from effcov.params import TaskParams
-        >>> algo = OmegaConf.create({"boundary_penalty": None, "gamma": 0.95})
-        >>> round(boundary_penalty(algo, TaskParams(connectivity_penalty=-1.0)), 9)
-        -20.0
-        >>> boundary_penalty(algo, TaskParams(connectivity_penalty=0.0))
-        0.0
-    """
-    if algo.boundary_penalty is not None:
-        return float(algo.boundary_penalty)
-    return params.connectivity_penalty / (1.0 - algo.gamma)
-
-
 def connectivity_ramp(algo: DictConfig, frames: int | None) -> float:
     """The share of the learner's connectivity terms (p*, ``shaping.connectivity`` and
     ``unreachable_penalty``) that a batch collected after ``frames`` frames is charged: with
@@ -98,7 +79,7 @@ def learner_reward(
         params,
         weights,
         algo.gamma,
-        boundary_penalty=boundary_penalty(algo, params),
+        boundary_penalty=float(algo.boundary_penalty),
         incomplete_penalty=incomplete_share(algo, frames) * algo.incomplete_penalty,
         overshoot_penalty=algo.overshoot_penalty,
         repair_penalty=algo.repair_penalty,
@@ -129,8 +110,8 @@ def shaped_reward(
     boundary, plus ``incomplete_penalty`` at every step that ends with a PoI under-covered.
 
     Neither penalty is potential-based: each changes the learner's task on purpose.
-    ``boundary_penalty`` makes leaving cost what it says (``p* / (1 - gamma)``, the value of
-    staying disconnected for ever, makes an exit no escape from the connectivity penalty);
+    ``boundary_penalty`` makes leaving cost what it says, the same under CCA and NCA (the
+    defaults' ``-1 / (1 - gamma)``: one unit of penalty for ever);
     ``incomplete_penalty`` makes every step before the last PoI is covered cost the same, so
     the learner hurries to complete (eq. 6 pays the last PoI only 1/M of the coverage reward,
     min-steps counts it whole). ``overshoot_penalty`` times :func:`overshoot` is added at every

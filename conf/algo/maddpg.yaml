@@ -23,10 +23,10 @@ hidden_units: 64               # per hidden layer (paper: best at 64)
 depth: 2                       # hidden layers of actors and critics
 share_actor: true              # one actor for all agents (interchangeable; paper: one per agent)
 share_critic: false            # state | observations critics: one for all agents (paper: one each)
-critic_input: auto             # critic reads: agent_sum (Q = sum_i f(o_i, a_i), one shared f) |
-                               #   agent_sum_joint (the same + g(all o_i, a_i)) | state (S:
-                               #   positions, E_j[, PoIs]) | observations (all o_i) | auto:
-                               #   agent_sum_joint under CCA (p* != 0), else agent_sum (NCA)
+critic_input: agent_sum_joint  # critic reads: agent_sum (Q = sum_i f(o_i, a_i), one shared f) |
+                               #   agent_sum_joint (the same + g(all o_i, a_i), which sees how the
+                               #   agents' steps together keep the connection) | state (S:
+                               #   positions, E_j[, PoIs]) | observations (all o_i)
 offset_scale: 1.0              # networks divide the observation's relative positions by this
                                #   (d_max: a PoI one step away is an input of 1; null: W)
 tau: 0.01                      # soft target update (paper)
@@ -46,6 +46,8 @@ random_frames: 122880          # uniform random actions for the first that many 
 n_steps: 1                     # n-step returns in the critics' targets (1: TD(0), the paper)
 drop_boundary_episodes: false  # keep boundary episodes as terminal (paper: true, drop them)
 reward_scale: 1.0              # the learner's reward is multiplied by this
+boundary_penalty: -20.0        # at an exit (not eq. 6), under CCA and NCA alike: -1/(1-gamma),
+                               #   the value of one unit of penalty for ever
 shaping:                       # potential-based shaping of the learner's reward (shared.yaml)
   coverage: 2.0                #   weight of -total deficit (in PoIs): pays sensing at once
   distance: 5.0                #   weight of -mean distance to the nearest under-covered PoI / W

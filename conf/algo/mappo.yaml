@@ -41,4 +41,4 @@ self_imitation:                # SIL (Oh et al. 2018): the actor also imitates i
   value_weight: 0.01           #   weight of its value loss 0.5 (R - V)_+^2
   buffer_size: 245760          #   past transitions kept, oldest out first (4 batches of 512 envs)
   steps: 15                    #   its minibatch steps after each batch's PPO epochs
-boundary_penalty: -100.0       # p*/(1-gamma) of CCA, kept under NCA too (derived, NCA's is 0)
+boundary_penalty: -100.0       # at an exit (not eq. 6), under CCA and NCA alike: -1/(1-gamma)

@@ -1,9 +1,8 @@
 # Settings every algorithm shares, included by each conf/algo/<algo>.yaml (not an algorithm by
 # itself). An algorithm's own file may override any of them.
 max_grad_norm: 1.0             # gradient clipping, per parameter group (actor, critic or value)
-boundary_penalty: null         # added to the learner's reward at an exit (not eq. 6); null:
-                               #   p*/(1-gamma), the value of staying disconnected for ever, so
-                               #   an exit is no escape from the connectivity penalty (0 for NCA)
+boundary_penalty: 0.0          # added to the learner's reward at an exit (not eq. 6); the same
+                               #   under CCA and NCA: leaving the boundary costs what it says
 incomplete_penalty: 0.0        # added to the learner's reward at every step that ends with a PoI
                                #   under-covered (< 0 hurries the last PoIs; not eq. 6)
 incomplete_penalty_start: 0.0  # share of total_frames before which incomplete_penalty is not

@@ -9,6 +9,7 @@ defaults:
 experiment_name: cca_warm
 env:
   observation: team_plan
+  information: global          # team_target is the controller's plan of the whole team
 algo:
   pretrain:
     teacher: team              # clone the spreading team controller (spread 1.5 R)
