@@ -5,8 +5,11 @@ An observation is the concatenation of the features listed in ``TaskParams.obser
 physical state. :data:`FEATURES` is the registry: each feature's width, the typical magnitude
 of its entries and its computation together, so a new feature is one entry. Relative
 positions are ``other - own``; a PoI's deficit is ``max(E* - E, 0) / E*`` (1 for an untouched
-PoI, 0 for a covered one). A connected team can share its coverage map,
-which is what makes deficits a fair decentralised input.
+PoI, 0 for a covered one). What "the team" and "the deficits" are depends on
+``TaskParams.information``: under ``component`` (the default) agent i's team is its connected
+component of the range graph and its deficits come from its own coverage map, merged over its
+links (:mod:`effcov.information`); under ``global``, the whole team and the true coverage. The
+two agree to the bit wherever the team is connected.
 
 | feature | per agent | size |
 |---|---|---|
@@ -16,7 +19,7 @@ which is what makes deficits a fair decentralised input.
 | ``pois_all`` | p_j - x_i and deficit_j for every PoI | 3 M |
 | ``pois_nearest`` | the K nearest PoIs, under-covered ones first, nearest first | 3 K |
 | ``pois_in_radius`` | every PoI, zeroed beyond ``perception_radius``, plus a flag | 4 M |
-| ``team_centroid`` | c - x_i, c = (1/N) sum_k x_k the team's centroid | 2 |
+| ``team_centroid`` | c - x_i, c the centroid of the agents i knows (its team) | 2 |
 | ``team_pois_nearest`` | the K PoIs nearest c, under-covered first; covered ones zeros | 3 K |
 | ``team_pois_own_order`` | the PoIs of ``team_pois_nearest``, each agent's nearest first | 3 K |
 | ``team_pois_nearer`` | per PoI of ``team_pois_nearest``: share of teammates nearer to it | K |
@@ -49,9 +52,6 @@ that goal than itself (ties to the lower index), or zeros and a root flag of 1 f
 nearest the goal. Those links form a spanning tree whenever each is within R, so a team whose
 every agent keeps its own link within R is connected, and a disconnected team always has an
 agent whose link is longer than R: a geometric fact of the positions, no plan.
-
-A connected team can share positions as it shares its coverage map; the features assume that
-sharing whether or not the team is connected (a design beyond the paper).
 
 ``team_target`` hands each agent its role in the plan of the model-based ``team`` controller
 (:func:`effcov.planning.team_targets`, spread 1.5 R): the under-covered PoI it is

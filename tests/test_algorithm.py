@@ -13,7 +13,7 @@ from effcov.params import TaskParams
 from tests.tiny_runs import CONF, compose_cfg
 from trainers.algorithm import Algorithm
 from trainers.maddpg import MADDPGLearner  # noqa: F401  (registers the schemas)
-from trainers.reward import boundary_penalty, learner_reward
+from trainers.reward import learner_reward
 
 
 class _TwoGroups(Algorithm):
@@ -45,36 +45,17 @@ def test_optimiser_step_clips_each_group_on_its_own_and_skips_held_optimisers():
     torch.testing.assert_close(algo.b.weight, -torch.tensor([[1.2, 1.6]]))
 
 
-@pytest.mark.parametrize(
-    "penalty,gamma,set_to,expected",
-    [
-        (-1.0, 0.95, None, -20.0),
-        (-1.0, 0.99, None, -100.0),
-        (0.0, 0.95, None, 0.0),
-        (-1.0, 0.95, -7.0, -7.0),
-        (0.0, 0.99, -100.0, -100.0),
-    ],
-)
-def test_boundary_penalty_is_p_star_over_one_minus_gamma_unless_set(
-    penalty, gamma, set_to, expected
-):
-    algo = OmegaConf.create({"boundary_penalty": set_to, "gamma": gamma})
-    params = TaskParams(connectivity_penalty=penalty)
-    assert boundary_penalty(algo, params) == pytest.approx(expected, rel=1e-12)
-
-
-@pytest.mark.parametrize("experiment,expected", [("cca", -20.0), ("nca", 0.0)])
-def test_maddpg_learner_reward_carries_the_derived_penalty(experiment, expected):
+@pytest.mark.parametrize("experiment", ["cca", "nca"])
+def test_maddpg_learner_reward_charges_minus_20_at_an_exit_under_either_p_star(experiment):
     cfg = compose_cfg(
         "maddpg", f"+experiment={experiment}", "algo.shaping.distance=0", "algo.shaping.coverage=0"
     )
-    assert cfg.algo.boundary_penalty is None
     reward = torch.full((1, 2, 4, 1), 0.5)
     hit = torch.tensor([[[False], [True]]])
     batch = TensorDict({"next": {"agents": {"reward": reward}, "boundary_hit": hit}}, [1, 2])
     out = learner_reward(batch, TaskParams(**OmegaConf.to_container(cfg.env)), cfg.algo)
     torch.testing.assert_close(out[0, 0], torch.full((4, 1), 0.5))
-    torch.testing.assert_close(out[0, 1], torch.full((4, 1), 0.5 + expected))
+    torch.testing.assert_close(out[0, 1], torch.full((4, 1), 0.5 - 20.0))
 
 
 def test_shared_settings_are_written_once():

@@ -402,6 +402,7 @@ def test_team_target_observation_is_the_team_controllers_plan():
         64,
         seed=2,
         observation=["team_target"],
+        information="global",
         agent_init="connected",
         desired_coverage=[3.0, 6.0] * 10,
     )

@@ -37,6 +37,9 @@ STATE_KEYS = [
 
 # ---------------------------------------------------------------- helpers
 def make_env(n_envs: int = 1, seed: int = 0, **params) -> EffectiveCoverageEnv:
+    """The env, with ``information="global"`` unless given: the features as defined over the
+    whole team (tests/test_information.py holds what each agent learns over its links)."""
+    params.setdefault("information", "global")
     return EffectiveCoverageEnv(n_envs=n_envs, seed=seed, **params)
 
 

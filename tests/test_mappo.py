@@ -207,7 +207,9 @@ def test_the_pointer_actor_heads_for_the_poi_it_points_at():
 
 
 def test_the_pointer_actor_needs_a_poi_list_and_a_reach():
-    full = EffectiveCoverageEnv(n_envs=1, seed=0, observation="full", action_mode="waypoint")
+    full = EffectiveCoverageEnv(
+        n_envs=1, seed=0, observation="full", information="global", action_mode="waypoint"
+    )
     with pytest.raises(ValueError, match="model=pointer needs one of"):
         make_stochastic_actor(full, 16, 2, True, architecture="pointer")
     with pytest.raises(ValueError, match="model=pointer needs env.action_mode"):

@@ -52,7 +52,7 @@ TRAINERS = {
     ),
 }
 CONTROLLERS = {
-    "team_on_team_plan": ("team", {"observation": "team_plan"}),
+    "team_on_team_plan": ("team", {"observation": "team_plan", "information": "global"}),
     "greedy_on_local": ("greedy", {"observation": "local"}),
     "effective_coverage_on_paper": ("effective_coverage", {}),
     "greedy+connectivity_on_team": ("greedy+connectivity", {"observation": "team"}),

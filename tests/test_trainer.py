@@ -330,8 +330,8 @@ def test_training_survives_batches_whose_every_episode_hits_the_boundary(tmp_pat
     [
         {"observation": "position"},
         {"observation": "local"},
-        {"observation": "full", "state": "positions_coverage_pois"},
-        {"observation": ["pois_in_radius", "agents_all"], "n_agents": 3},
+        {"observation": "full", "information": "global", "state": "positions_coverage_pois"},
+        {"observation": ["pois_in_radius", "agents_all"], "information": "global", "n_agents": 3},
     ],
 )
 def test_input_scales_match_the_observation_and_state_and_bring_them_near_unit(kw):

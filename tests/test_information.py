@@ -1,0 +1,256 @@
+"""``information="component"``: what reaches an agent over its links, against hand layouts and
+numpy; ``component`` equals ``global`` wherever the team is connected; one CCA/NCA contrast.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from omegaconf import OmegaConf
+from tensordict import TensorDict
+from torchrl.envs.utils import step_mdp
+
+from effcov import EffectiveCoverageEnv
+from effcov.information import own_contribution
+from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, KNOWLEDGE_KEY, OBS_KEY
+from effcov.params import TaskParams
+from tests.tiny_runs import compose_cfg
+from trainers.reward import learner_reward
+
+R2 = 0.8**2  # r^2 of the paper's sensing radius
+EVERY_FEATURE = [
+    "own_position",
+    "agents_in_range",
+    "pois_all",
+    "pois_nearest",
+    "pois_in_radius",
+    "team_centroid",
+    "team_pois_nearest",
+    "team_pois_own_order",
+    "team_pois_nearer",
+    "team_pois_open",
+    "team_pois_outer",
+    "team_connected",
+    "agent_toward_goal",
+]
+"""Every feature an agent can compute from what reaches it over its links."""
+
+
+def sensing(agent, poi) -> float:
+    """Eq. (1) by hand: (r^2 - l)^2 / r^4 within r, with l the squared distance."""
+    sq = float(np.sum((np.asarray(agent) - np.asarray(poi)) ** 2))
+    return max(R2 - sq, 0.0) ** 2 / R2**2
+
+
+def layout(agents, pois) -> TensorDict:
+    a = torch.as_tensor(agents, dtype=torch.float32)
+    p = torch.as_tensor(pois, dtype=torch.float32)
+    a, p = (a.unsqueeze(0), p.unsqueeze(0)) if a.ndim == 2 else (a, p)
+    return TensorDict(
+        {
+            "agents": TensorDict({"position": a}, batch_size=a.shape[:2]),
+            "pois": TensorDict({"position": p}, batch_size=p.shape[:2]),
+        },
+        batch_size=a.shape[:1],
+    )
+
+
+def step(env, td, moves):
+    """One step with cartesian actions ``moves`` [B, N, 2] (d_max = 1: the displacement)."""
+    td[ACTION_KEY] = torch.as_tensor(moves, dtype=torch.float32).expand(env.n_envs, -1, -1)
+    return step_mdp(env.step(td), keep_other=True)
+
+
+def env_of(n_envs=1, **params):
+    return EffectiveCoverageEnv(
+        n_envs=n_envs, seed=0, action_mode="cartesian", information="component", **params
+    )
+
+
+# Two components of two agents: {0, 1} around PoI 0 and {2, 3} around PoI 1, 6.4 apart.
+APART_AGENTS = [[1.0, 1.0], [2.0, 1.0], [6.0, 6.0], [7.0, 6.0]]
+APART_POIS = [[1.4, 1.0], [6.5, 6.0]]
+HOVER = [[0.0, 0.0]] * 4
+
+
+def test_two_components_each_see_only_their_own_by_hand():
+    env = env_of(n_agents=4, n_pois=2, observation=["team_centroid", "pois_all"])
+    td = step(env, env.reset(layout(APART_AGENTS, APART_POIS)), HOVER)
+    c = np.array([[sensing(a, p) for p in APART_POIS] for a in APART_AGENTS])  # [N, M]
+    assert c[0, 0] == pytest.approx(0.5625) and c[2, 1] == pytest.approx(0.3713378906)
+    knowledge = td[KNOWLEDGE_KEY][0].numpy()  # [i, j, m]
+    for i in range(4):
+        mine = [0, 1] if i < 2 else [2, 3]
+        expected = np.zeros((4, 2))
+        expected[mine] = c[mine]
+        np.testing.assert_allclose(knowledge[i], expected, rtol=1e-6)
+    obs = td[OBS_KEY][0].numpy()
+    # agent 0: its component's centroid (1.5, 1); PoI 0 as its component sensed it, PoI 1
+    # untouched as far as it knows (the truth is 0.743 sensed)
+    believed_0 = np.array([c[0, 0] + c[1, 0], 0.0])
+    x0 = np.array(APART_AGENTS[0])
+    expected_0 = np.r_[
+        [0.5, 0.0],
+        np.array(APART_POIS[0]) - x0,
+        (4.0 - believed_0[0]) / 4.0,
+        np.array(APART_POIS[1]) - x0,
+        1.0,
+    ]
+    np.testing.assert_allclose(obs[0], expected_0, rtol=1e-5)
+    # agent 2 sees the other side: PoI 0 untouched, PoI 1 sensed by its component
+    assert obs[2, 4] == 1.0
+    assert obs[2, 7] == pytest.approx((4.0 - c[2, 1] - c[3, 1]) / 4.0, rel=1e-5)
+
+
+def test_a_teammate_moved_in_the_other_component_changes_nothing_for_this_one():
+    agents = torch.tensor([APART_AGENTS, APART_AGENTS])
+    agents[1, 3] = torch.tensor([7.0, 7.0])  # still linked to agent 2, far from agents 0 and 1
+    pois = torch.tensor([APART_POIS, APART_POIS])
+    env = env_of(n_envs=2, n_agents=4, n_pois=2, observation=EVERY_FEATURE, n_nearest_pois=2)
+    td = env.reset(layout(agents, pois))
+    for _ in range(3):
+        td = step(env, td, HOVER)
+    obs = td[OBS_KEY]
+    assert not td["connected"].any()
+    torch.testing.assert_close(obs[0, :2], obs[1, :2], rtol=0, atol=0)
+    assert not torch.equal(obs[0, 2:], obs[1, 2:])  # the moved agent's own side does change
+
+
+def test_after_the_components_rejoin_both_maps_hold_both_contributions():
+    agents = [[1.0, 1.0], [2.0, 1.0], [4.5, 1.0], [5.5, 1.0]]  # 2.5 between agents 1 and 2
+    pois = [[1.4, 1.0], [5.0, 1.0]]
+    env = env_of(n_agents=4, n_pois=2, observation=["pois_all"])
+    td = step(env, env.reset(layout(agents, pois)), HOVER)
+    assert not td["connected"].item()
+    assert td[KNOWLEDGE_KEY][0, 0, 2:].abs().sum() == 0  # agent 0 knows nothing of 2 and 3
+    moved = [[0.0, 0.0], [0.0, 0.0], [-1.0, 0.0], [0.0, 0.0]]  # agent 2 steps to (3.5, 1)
+    td = step(env, td, moved)
+    assert td["connected"].item()
+    after = [[1.0, 1.0], [2.0, 1.0], [3.5, 1.0], [5.5, 1.0]]
+    c = np.array(
+        [[sensing(a, p) + sensing(b, p) for p in pois] for a, b in zip(agents, after, strict=True)]
+    )
+    for i in range(4):
+        np.testing.assert_allclose(td[KNOWLEDGE_KEY][0, i].numpy(), c, rtol=1e-6)
+    deficit = td[OBS_KEY][0].view(4, 2, 3)[..., 2].numpy()  # every agent's deficits
+    np.testing.assert_allclose(deficit, np.tile((4.0 - c.sum(0)) / 4.0, (4, 1)), rtol=1e-6)
+
+
+def test_an_agent_alone_believes_only_what_it_sensed_itself():
+    agents = [[1.0, 1.0], [8.0, 8.0]]
+    pois = [[1.2, 1.0], [8.0, 8.3]]
+    env = env_of(n_agents=2, n_pois=2, observation=["pois_all"])
+    td = env.reset(layout(agents, pois))
+    for _ in range(2):
+        td = step(env, td, [[0.0, 0.0], [0.0, 0.0]])
+    deficit = td[OBS_KEY][0].view(2, 2, 3)[..., 2].numpy()
+    own = 2 * np.array([sensing(agents[0], pois[0]), sensing(agents[1], pois[1])])
+    np.testing.assert_allclose(deficit, [[(4 - own[0]) / 4, 1.0], [1.0, (4 - own[1]) / 4]], 1e-6)
+
+
+@pytest.mark.parametrize("n_agents", [3, 4, 7])
+@pytest.mark.parametrize(
+    "observation,radius",
+    [("team_local", 0.0), ("entities", 0.0), (EVERY_FEATURE, 4.0)],
+)
+def test_component_equals_global_to_the_bit_wherever_the_team_is_connected(
+    n_agents, observation, radius
+):
+    rollouts = {}
+    for information in ("global", "component"):
+        env = EffectiveCoverageEnv(
+            n_envs=64,
+            seed=0,
+            n_agents=n_agents,
+            observation=observation,
+            information=information,
+            team_pois_radius=radius,
+            agent_init="connected",
+            action_mode="cartesian",
+        )
+        torch.manual_seed(1)  # the same random actions
+        rollouts[information] = env.rollout(40)
+    g, c = rollouts["global"], rollouts["component"]
+    assert torch.equal(g["next", AGENT_POSITION_KEY], c["next", AGENT_POSITION_KEY])
+    connected = g["next", "connected"].squeeze(-1)
+    assert 0 < connected.float().mean() < 1  # both kinds of step occur
+    same = (g["next", OBS_KEY] == c["next", OBS_KEY]).flatten(-2).all(-1)
+    assert same[connected].all()
+    assert not same[~connected].all()
+
+
+def test_own_knowledge_is_the_true_contribution_by_numpy():
+    env = env_of(n_envs=8, n_agents=4, n_pois=6, observation="team", n_nearest_pois=3)
+    torch.manual_seed(0)
+    rollout = env.rollout(30)
+    pos = rollout["next", AGENT_POSITION_KEY].numpy()  # [B, T, N, 2] after each move
+    pois = rollout["pois", "position"][:, 0].numpy()  # [B, M, 2]
+    sq = ((pos[:, :, :, None] - pois[:, None, None]) ** 2).sum(-1)  # [B, T, N, M]
+    contribution = np.cumsum(np.maximum(R2 - sq, 0.0) ** 2 / R2**2, axis=1)
+    own = own_contribution(rollout["next", KNOWLEDGE_KEY].flatten(0, 1)).view(sq.shape)
+    np.testing.assert_allclose(own.numpy(), contribution, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        rollout["next", "pois", "coverage"].numpy(), contribution.sum(2), rtol=1e-5, atol=1e-5
+    )
+
+
+def test_no_knowledge_is_kept_where_no_feature_reads_the_coverage():
+    for params in ({"observation": "local", "information": "global"}, {"observation": "position"}):
+        assert KNOWLEDGE_KEY not in EffectiveCoverageEnv(seed=0, **params).reset().keys(True)
+    assert KNOWLEDGE_KEY in EffectiveCoverageEnv(seed=0, observation="local").reset().keys(True)
+
+
+def test_unknown_information_fails_naming_it_and_the_choices():
+    with pytest.raises(ValueError, match=r"information='links' is not one of \('component'"):
+        EffectiveCoverageEnv(observation="team", information="links")
+
+
+@pytest.mark.parametrize("feature", ["agents_all", "team_target"])
+def test_a_feature_no_link_can_carry_fails_under_component_naming_both(feature):
+    with pytest.raises(ValueError, match=f"'{feature}' needs information='global'"):
+        EffectiveCoverageEnv(observation=["own_position", feature], information="component")
+    EffectiveCoverageEnv(observation=["own_position", feature], information="global")
+
+
+def _flat(cfg) -> dict:
+    out = {}
+
+    def walk(node, prefix):
+        for key, value in node.items():
+            if isinstance(value, dict):
+                walk(value, f"{prefix}{key}.")
+            else:
+                out[f"{prefix}{key}"] = value
+
+    walk(OmegaConf.to_container(cfg, resolve=False), "")  # interpolations as written
+    return out
+
+
+@pytest.mark.parametrize("trainer", ["maddpg", "mappo"])
+def test_cca_and_nca_differ_in_the_experiment_name_and_p_star_alone(trainer):
+    cca = _flat(compose_cfg(trainer, "+experiment=cca"))
+    nca = _flat(compose_cfg(trainer, "+experiment=nca"))
+    differ = {k for k in cca.keys() | nca.keys() if cca.get(k) != nca.get(k)}
+    assert differ == {"experiment_name", "env.connectivity_penalty"}
+    assert (cca["env.connectivity_penalty"], nca["env.connectivity_penalty"]) == (-1.0, 0.0)
+    assert cca["env.information"] == "component"
+
+
+@pytest.mark.parametrize("trainer", ["maddpg", "mappo"])
+def test_leaving_the_boundary_costs_the_same_under_p_star_0_and_minus_1(trainer):
+    reward = torch.full((1, 2, 4, 1), 0.5)
+    hit = torch.tensor([[[False], [True]]])
+    batch = TensorDict({"next": {"agents": {"reward": reward}, "boundary_hit": hit}}, [1, 2])
+    out = {}
+    for experiment in ("cca", "nca"):
+        cfg = compose_cfg(
+            trainer,
+            f"+experiment={experiment}",
+            "algo.shaping.distance=0",
+            "algo.shaping.coverage=0",
+        )
+        params = TaskParams(**OmegaConf.to_container(cfg.env))
+        out[experiment] = learner_reward(batch, params, cfg.algo)
+    torch.testing.assert_close(out["cca"], out["nca"], rtol=0, atol=0)
+    assert (out["cca"][0, 1] < out["cca"][0, 0]).all()  # an exit does cost something
