@@ -39,8 +39,9 @@ def episode_metrics(rollout: TensorDictBase, max_steps: int, comm_range: float) 
         a :class:`~tensordict.TensorDict` [B] with float entries ``coverage_rate`` (M*/M at
         the last step), ``connection_rate`` (T_c / T), ``min_steps`` (first step with every
         PoI covered, T if none), ``components`` (the mean number of connected components of
-        the range graph after each of the episode's steps; 1: connected), ``completed`` (1 if that step exists), ``return`` (sum of the
-        eq. (6) reward) and ``boundary_hit`` (1 if the episode ended at the boundary).
+        the range graph after each of the episode's steps; 1: connected), ``completed`` (1 if
+        that step exists), ``return`` (sum of the eq. (6) reward) and ``boundary_hit`` (1 if
+        the episode ended at the boundary).
 
     Examples:
         >>> from effcov import EffectiveCoverageEnv
