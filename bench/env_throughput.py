@@ -13,7 +13,8 @@ Rows: the paper preset at 1 to 16384 envs, then 1024 envs with more PoIs M and w
 agents N (N > 6 leaves the exact lambda2 lookup table: the connected flag then comes from a
 batched graph search, and the ``+lambda2`` rows add ``eigvalsh`` for ``report_lambda2``), then
 the observation presets under each ``information`` (``component`` adds the knowledge exchange
-of :mod:`effcov.information` and per-agent team features).
+of :mod:`effcov.information` and per-agent team features; ``memory`` the last-heard
+positions).
 Columns: env-steps/s (n_envs x steps / s), microseconds per ``step`` call, and nanoseconds per
 env-step per N*M agent-PoI pair (the sensing work's unit).
 
@@ -49,7 +50,7 @@ ROWS = [
     *[
         (f"obs {o} {i}", 1024, {"observation": o, "information": i})
         for o in ("local", "team", "team_local")
-        for i in ("global", "component")
+        for i in ("global", "component", "memory")
     ],
     ("obs position", 1024, {"observation": "position"}),
     ("obs team_plan global", 1024, {"observation": "team_plan", "information": "global"}),

@@ -31,6 +31,7 @@ from effcov.keys import (
     ACTION_KEY,
     AGENT_POSITION_KEY,
     COVERAGE_KEY,
+    HEARD_KEY,
     KNOWLEDGE_KEY,
     POI_POSITION_KEY,
 )
@@ -99,6 +100,7 @@ class EffectiveCoverageEnv(EnvBase):
             -1
         )  # E*, [M, 1] (batch-last)
         self._keeps_knowledge = p.keeps_knowledge
+        self._remembers = p.remembers_positions
         half = p.boundary_size / 2
         centre = p.workspace_size / 2
         self._bounds = (centre - half, centre + half)
@@ -160,6 +162,8 @@ class EffectiveCoverageEnv(EnvBase):
             self.observation_spec["agents", "knowledge"] = Unbounded(
                 (b, n, n, m), device=self.device
             )
+        if self._remembers:
+            self.observation_spec["agents", "heard"] = Unbounded((b, n, n, 3), device=self.device)
         if self.params.poi_speed > 0:
             self.observation_spec["pois", "velocity"] = Unbounded((b, m, 2), device=self.device)
         if self._report_lambda2:
@@ -244,11 +248,16 @@ class EffectiveCoverageEnv(EnvBase):
             knowledge = torch.zeros(
                 self.n_envs, self.n_agents, self.n_agents, self.n_pois, device=self.device
             )
+        heard = None
+        if self._remembers:  # every start position is known (docs/design.md)
+            heard = torch.cat([agents, torch.zeros_like(agents[..., :1])], -1)
+            heard = heard.unsqueeze(1).expand(-1, self.n_agents, -1, -1).contiguous()
         out = self._observe(
             _batch_last(agents),
             _batch_last(pois),
             torch.zeros(self.n_pois, self.n_envs, device=self.device),
             knowledge,
+            heard,
         )
         zeros = torch.zeros(self.n_envs, 1, dtype=torch.bool, device=self.device)
         out.update(
@@ -281,6 +290,7 @@ class EffectiveCoverageEnv(EnvBase):
         moving = self.params.poi_speed > 0
         velocity = _batch_last(tensordict.get(("pois", "velocity"))) if moving else None
         knowledge = tensordict.get(KNOWLEDGE_KEY) if self._keeps_knowledge else None
+        heard = tensordict.get(HEARD_KEY) if self._remembers else None
         out = self._advance(
             _batch_last(tensordict.get(AGENT_POSITION_KEY)),
             _batch_last(action),
@@ -289,6 +299,7 @@ class EffectiveCoverageEnv(EnvBase):
             tensordict.get("step_count"),
             velocity,
             knowledge,
+            heard,
         )
         return self._pack(out)
 
@@ -301,11 +312,13 @@ class EffectiveCoverageEnv(EnvBase):
         step_count: torch.Tensor,
         velocity: torch.Tensor | None = None,
         knowledge: torch.Tensor | None = None,
+        heard: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
         """One step on batch-last tensors: agents [2, N, B], action [2, N, B], PoIs [2, M, B],
         coverage [M, B], step_count [B, 1] (and the PoIs' velocity [2, M, B] if they move, the
-        agents' knowledge [B, N, N, M] under ``component`` information). Returns the output
-        tensors by key."""
+        agents' knowledge [B, N, N, M] under ``component`` or ``memory`` information, their
+        last-heard positions [B, N, N, 3] under ``memory``). Returns the output tensors by
+        key."""
         p = self.params
         if velocity is not None:  # the PoIs move first; the agents sense them where they went
             pois, velocity = _reflect(pois + velocity * p.dt, velocity, p.workspace_size)
@@ -314,10 +327,12 @@ class EffectiveCoverageEnv(EnvBase):
         coverage = coverage + increment
         if knowledge is not None:
             knowledge = information.add_own(knowledge, own.permute(2, 0, 1))
-        out = self._observe(new_xy, pois, coverage, knowledge)
+        step_count = step_count + 1
+        if heard is not None:
+            heard = information.hear_own(heard, new_xy.permute(2, 1, 0), step_count)
+        out = self._observe(new_xy, pois, coverage, knowledge, heard)
         if velocity is not None:
             out["poi_velocity"] = velocity.permute(2, 1, 0)
-        step_count = step_count + 1
         lo, hi = self._bounds
         boundary_hit = ((new_xy.amin((0, 1)) < lo) | (new_xy.amax((0, 1)) > hi)).unsqueeze(-1)
         reward = out["coverage_rate"] * (p.coverage_reward * self.n_pois)
@@ -410,16 +425,18 @@ class EffectiveCoverageEnv(EnvBase):
         pois: torch.Tensor,
         coverage: torch.Tensor,
         knowledge: torch.Tensor | None = None,
+        heard: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
         """What the agents and the critic see of agents [2, N, B], PoIs [2, M, B] and
-        coverage [M, B] (and, under ``component`` information, the agents' knowledge
-        [B, N, N, M] before this step's exchange): the tensors of reset's and step's output,
+        coverage [M, B] (and, under ``component`` or ``memory`` information, the agents'
+        knowledge [B, N, N, M] and, under ``memory``, their last-heard positions
+        [B, N, N, 3], before this step's exchange): the tensors of reset's and step's output,
         by key."""
         n_covered = (coverage >= self._desired_col).sum(0, dtype=torch.float32)  # [B]
         lam, connected = self._connectivity(xy)
         agent_pos = xy.permute(2, 1, 0)  # [B, N, 2] views of the batch-last tensors
         poi_pos = pois.permute(2, 1, 0)
-        members = None
+        members = known_pos = None
         if knowledge is None:
             remaining = (self._desired_col - coverage).clamp_min(0.0)  # max(E*_j - E_j, 0)
             deficit = (remaining / self._desired_col).t()  # [B, M]
@@ -431,13 +448,20 @@ class EffectiveCoverageEnv(EnvBase):
             desired = self._desired_col.squeeze(-1)
             remaining = (desired - believed).clamp_min(0.0)
             deficit = remaining / desired
+        if heard is not None:  # the whole team, where each agent last heard of it
+            heard = information.merge_heard(heard, members)
+            known_pos = heard[..., :2]
+            members = torch.ones_like(members)
         state = [xy.transpose(0, 1).reshape(-1, self.n_envs), coverage]
         if self.params.state == "positions_coverage_pois":
             state.append(pois.transpose(0, 1).reshape(-1, self.n_envs))
         return {
             "position": agent_pos,
-            "observation": observe(self.params, agent_pos, poi_pos, deficit, remaining, members),
+            "observation": observe(
+                self.params, agent_pos, poi_pos, deficit, remaining, members, known_pos
+            ),
             **({} if knowledge is None else {"knowledge": knowledge}),
+            **({} if heard is None else {"heard": heard}),
             "poi_position": poi_pos,
             "coverage": coverage.t(),
             "state": torch.cat(state, 0).t(),  # (x_0, y_0, x_1, ...), E_j, (PoIs)
@@ -450,8 +474,9 @@ class EffectiveCoverageEnv(EnvBase):
         """The output tensordict of reset and step from :meth:`_observe`'s tensors and more."""
         b, n, m = self.n_envs, self.n_agents, self.n_pois
         agents = {"position": out.pop("position"), "observation": out.pop("observation")}
-        if "knowledge" in out:
-            agents["knowledge"] = out.pop("knowledge")
+        for key in ("knowledge", "heard"):
+            if key in out:
+                agents[key] = out.pop(key)
         if "reward" in out:
             agents["reward"] = out.pop("reward")
         pois = {"position": out.pop("poi_position"), "coverage": out.pop("coverage")}

@@ -1,4 +1,4 @@
-"""What each agent knows of its team under ``information="component"``.
+"""What each agent knows of its team under ``information="component"`` and ``"memory"``.
 
 The agents exchange information only within R (the paper's premise): at every step each
 connected component of the range graph floods what its members know, so every member of a
@@ -11,6 +11,13 @@ each step the members of a component merge their rows by an element-wise max (co
 only grow, so the largest value anyone holds is the most recent), so after a reconnection
 both sides hold both contributions. Agent i's belief of E_m is the true E_m less what it
 misses of the others' contributions, exactly E_m when it knows them all.
+
+Under ``"memory"`` positions are knowledge as well: ``H`` [B, N, N, 3] holds
+``H[b, i, j] = (x, y, t)``, the last position agent i heard of agent j and the step t it was
+heard at. An agent's own entry is its current position; each step a component's members keep,
+for every agent j, the freshest entry any of them holds (every entry stamped t is j's true
+position at t, so the freshest entry is unique). At reset every agent knows every start position
+(a team is deployed from known positions).
 
 Examples:
     >>> import torch
@@ -62,3 +69,29 @@ def believed_coverage(coverage: torch.Tensor, knowledge: torch.Tensor) -> torch.
     missing)."""
     missing = (own_contribution(knowledge).unsqueeze(1) - knowledge).sum(2)  # [B, N, M]
     return coverage.unsqueeze(1) - missing
+
+
+def hear_own(heard: torch.Tensor, positions: torch.Tensor, step: torch.Tensor) -> torch.Tensor:
+    """``heard`` [B, N, N, 3] with each agent's own entry set to its position [B, N, 2] at
+    ``step`` [B, 1] (a new tensor)."""
+    out = heard.clone()
+    stamp = step.to(positions.dtype).unsqueeze(1).expand(-1, positions.shape[1], 1)
+    out.diagonal(dim1=1, dim2=2).copy_(torch.cat([positions, stamp], -1).transpose(1, 2))
+    return out
+
+
+def merge_heard(heard: torch.Tensor, members: torch.Tensor) -> torch.Tensor:
+    """Every agent's last-heard positions [B, N, N, 3] after its component (``members``
+    [B, N, N]) kept, for each agent, the freshest entry any member holds.
+
+    Examples:
+        >>> heard = torch.tensor([[[[0.0, 0.0, 0.0], [5.0, 0.0, 0.0]],
+        ...                        [[1.0, 0.0, 3.0], [5.0, 1.0, 3.0]]]])  # agent 1 heard later
+        >>> linked = torch.ones(1, 2, 2, dtype=torch.bool)
+        >>> merge_heard(heard, linked)[0, 0].tolist()  # agent 0 now holds agent 1's entries
+        [[1.0, 0.0, 3.0], [5.0, 1.0, 3.0]]
+    """
+    stamp = heard[..., 2].transpose(1, 2).unsqueeze(1)  # [B, 1, N(j), N(k)]: k's stamp of j
+    fresh = stamp.masked_fill(~members.unsqueeze(2), -1.0)  # [B, N(i), N(j), N(k)]
+    source = fresh.argmax(-1)  # [B, N(i), N(j)]: over the last dim (the fast reduction)
+    return heard.gather(1, source.unsqueeze(-1).expand(-1, -1, -1, 3))

@@ -18,8 +18,11 @@ POI_POSITION_KEY = ("pois", "position")
 COVERAGE_KEY = ("pois", "coverage")
 """Accumulated coverage E_j [B, M]."""
 KNOWLEDGE_KEY = ("agents", "knowledge")
-"""Under ``information="component"``: what agent i knows of agent j's cumulative contribution
-to PoI m [B, N, N, M] (:mod:`effcov.information`)."""
+"""Under ``information="component"`` and ``"memory"``: what agent i knows of agent j's
+cumulative contribution to PoI m [B, N, N, M] (:mod:`effcov.information`)."""
+HEARD_KEY = ("agents", "heard")
+"""Under ``information="memory"``: the last position (x, y) agent i heard of agent j and the
+step it heard it at [B, N, N, 3] (:mod:`effcov.information`)."""
 ACTION_KEY = ("agents", "action")
 """The agents' actions in [-1, 1]^2 [B, N, 2] (the env's ``action_mode`` maps them to moves)."""
 OBS_KEY = ("agents", "observation")

@@ -6,10 +6,11 @@ physical state. :data:`FEATURES` is the registry: each feature's width, the typi
 of its entries and its computation together, so a new feature is one entry. Relative
 positions are ``other - own``; a PoI's deficit is ``max(E* - E, 0) / E*`` (1 for an untouched
 PoI, 0 for a covered one). What "the team" and "the deficits" are depends on
-``TaskParams.information``: under ``component`` (the default) agent i's team is its connected
-component of the range graph and its deficits come from its own coverage map, merged over its
-links (:mod:`effcov.information`); under ``global``, the whole team and the true coverage. The
-two agree to the bit wherever the team is connected.
+``TaskParams.information``: under ``component`` agent i's team is its connected component of
+the range graph and its deficits come from its own coverage map, merged over its links
+(:mod:`effcov.information`); under ``memory`` (the default) its team is every agent at the
+position it last heard of it, with the same map; under ``global``, the whole team and the true
+coverage. The three agree to the bit wherever the team is connected.
 
 | feature | per agent | size |
 |---|---|---|
@@ -81,16 +82,19 @@ class _Scene:
     """One batch of physical state seen from every agent; shared pieces computed once.
 
     Agents [B, N, 2] and PoIs [B, M, 2]; what each agent i knows of its team: ``members``
-    [B, N, N] (the agents whose positions reach it) and its deficits ``max(E* - E, 0) / E*``
+    [B, N, N] (the agents it counts), where it believes each is ``known_pos`` [B, N, N, 2]
+    and its deficits ``max(E* - E, 0) / E*``
     and remaining coverage ``max(E* - E, 0)`` [B, N, M]. Under ``information="global"`` every
     agent holds every agent and the true coverage; under ``"component"``, its connected
-    component and its own coverage map. Team quantities are per agent, [B, N, ...], computed
+    component and its own coverage map; under ``"memory"``, every agent at its last-heard
+    position and its own coverage map. Team quantities are per agent, [B, N, ...], computed
     the same way under both, so that they agree to the bit where the knowledge agrees.
     """
 
-    def __init__(self, params, agent_pos, poi_pos, deficit, remaining, members=None) -> None:
+    def __init__(self, params, agent_pos, poi_pos, deficit, remaining, members, known_pos):
         self.params, self.agent_pos, self.poi_pos = params, agent_pos, poi_pos
         self.deficit, self.remaining, self.members = deficit, remaining, members
+        self.known_pos = known_pos
         self.b, self.n, _ = agent_pos.shape
 
     @staticmethod
@@ -117,7 +121,7 @@ class _Scene:
     @cached_property
     def centroid(self) -> torch.Tensor:
         """The centroid of the agents each agent knows [B, N, 2]."""
-        return geometry.masked_centroid(self.agent_pos.unsqueeze(1), self.members)
+        return geometry.masked_centroid(self.known_pos, self.members)
 
     @cached_property
     def team_pois(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -157,7 +161,7 @@ class _Scene:
         [B, N, K]."""
         chosen = self.team_pois[0]
         # agent l's distance to agent i's PoIs [B, N(i), N(l), K]
-        d2 = (chosen.unsqueeze(2) - self.agent_pos[:, None, :, None]).square().sum(-1)
+        d2 = (chosen.unsqueeze(2) - self.known_pos.unsqueeze(3)).square().sum(-1)
         mine = self.own(d2).unsqueeze(2)  # agent i's own [B, N, 1, K]
         lower = torch.ones(self.n, self.n, dtype=torch.bool, device=d2.device).tril(-1)  # l < i
         nearer = (d2 < mine) | ((d2 == mine) & lower[:, :, None])  # [B, N, N, K]
@@ -278,15 +282,16 @@ def _agent_toward_goal(s: _Scene) -> torch.Tensor:
     chosen, deficit, _ = s.team_pois
     goal = torch.where(deficit[:, :, :1] > 0, chosen[:, :, 0], s.centroid)  # [B, N, 2]
     # agent l's distance to agent i's goal [B, N(i), N(l)]
-    to_goal = (s.agent_pos.unsqueeze(1) - goal.unsqueeze(2)).square().sum(-1)
+    to_goal = (s.known_pos - goal.unsqueeze(2)).square().sum(-1)
     mine = to_goal.diagonal(dim1=1, dim2=2).unsqueeze(2)  # agent i's own [B, N, 1]
     lower = torch.ones(s.n, s.n, dtype=torch.bool, device=to_goal.device).tril(-1)  # l < i
     nearer = (to_goal < mine) | ((to_goal == mine) & lower)  # l nearer i's goal than i
     nearer = nearer & s.members  # [B, N, N]: among the agents i knows
-    d2 = geometry.pairwise_sq_distances(s.agent_pos, s.agent_pos)
+    d2 = (s.known_pos - s.agent_pos.unsqueeze(2)).square().sum(-1)  # [B, N(i), N(l)]
     parent = d2.masked_fill(~nearer, float("inf")).argmin(-1)  # [B, N]
     root = ~nearer.any(-1, keepdim=True)  # [B, N, 1]: no teammate nearer the goal
-    offset = s.agent_pos.gather(1, parent.unsqueeze(-1).expand(-1, -1, 2)) - s.agent_pos
+    offset = s.known_pos.gather(2, parent[:, :, None, None].expand(-1, -1, 1, 2)).squeeze(2)
+    offset = offset - s.agent_pos
     offset = offset.masked_fill(root, 0.0)
     distance = offset.norm(dim=-1, keepdim=True) / s.params.comm_range
     return torch.cat([offset, distance, root.to(offset.dtype)], -1)
@@ -391,13 +396,25 @@ NEAREST_FEATURES = (
 )
 """The features that show ``n_nearest_pois`` PoIs (so need ``n_nearest_pois <= n_pois``)."""
 
-INFORMATIONS = ("component", "global")
+INFORMATIONS = ("component", "memory", "global")
 """What the team features are computed over: ``component``, agent i's connected component of
-the range graph and its own coverage map (what reached it over its links); ``global``, the
+the range graph and its own coverage map (what reached it over its links); ``memory``, the
+whole team at the positions last heard over links, and the same coverage map; ``global``, the
 whole team and the true coverage."""
 
 MAP_FREE_FEATURES = ("own_position", "agents_all", "agents_in_range", "agent_id", "team_connected")
 """The features that read no coverage map (so, under ``component``, no knowledge to keep)."""
+
+TEAM_POSITION_FEATURES = (
+    "team_centroid",
+    "team_pois_nearest",
+    "team_pois_own_order",
+    "team_pois_nearer",
+    "team_pois_open",
+    "team_pois_outer",
+    "agent_toward_goal",
+)
+"""The features that read the team's positions (so, under ``memory``, the last-heard ones)."""
 
 GLOBAL_FEATURES = ("agents_all", "team_target")
 """The features that need ``information="global"``: every teammate's position however far
@@ -465,6 +482,7 @@ def observe(
     deficit: torch.Tensor,
     remaining: torch.Tensor,
     members: torch.Tensor | None = None,
+    known_pos: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Observations [B, N, obs] from agent positions [B, N, 2], PoIs [B, M, 2], deficits
     ``max(E* - E, 0) / E*`` and the remaining coverage ``max(E* - E, 0)`` (the ``team`` plan's
@@ -473,6 +491,8 @@ def observe(
     Under ``information="global"`` the deficits and the remaining coverage are the true ones
     [B, M] and ``members`` is None. Under ``"component"`` they are each agent's own belief
     [B, N, M] and ``members`` [B, N, N] marks the agents of each agent's connected component.
+    Under ``"memory"`` ``members`` is every agent and ``known_pos`` [B, N, N, 2] where each
+    agent last heard each agent was (None: where they are).
 
     Examples:
         >>> from effcov.params import make_params
@@ -496,7 +516,9 @@ def observe(
         deficit = deficit.unsqueeze(1).expand(b, n, -1).contiguous()
         remaining = remaining.unsqueeze(1).expand(b, n, -1).contiguous()
         members = torch.ones(b, n, n, dtype=torch.bool, device=agent_pos.device)
-    scene = _Scene(params, agent_pos, poi_pos, deficit, remaining, members)
+    if known_pos is None:
+        known_pos = agent_pos.unsqueeze(1).expand(-1, agent_pos.shape[1], -1, -1)
+    scene = _Scene(params, agent_pos, poi_pos, deficit, remaining, members, known_pos)
     return torch.cat([FEATURES[name].compute(scene) for name in features], -1)
 
 

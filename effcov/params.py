@@ -17,6 +17,7 @@ from effcov.observations import (
     MAP_FREE_FEATURES,
     NEAREST_FEATURES,
     OBSERVATION_PRESETS,
+    TEAM_POSITION_FEATURES,
 )
 
 ACTION_MODES = ("polar", "cartesian", "waypoint")
@@ -41,7 +42,8 @@ class TaskParams:
     d_max per step, so a zero action hovers), ``observation`` (a preset name of
     :data:`OBSERVATION_PRESETS` or a list of :data:`OBSERVATION_FEATURES`), ``information``
     (:data:`INFORMATIONS`: ``component`` computes agent i's team features over its connected
-    component and its own coverage map, merged over its links; ``global`` over the whole team
+    component and its own coverage map, merged over its links; ``memory`` over the whole team
+    at the positions last heard over links, and the same map; ``global`` over the whole team
     and the true coverage), ``n_nearest_pois``
     (K of ``pois_nearest``), ``perception_radius`` (of ``pois_in_radius``), ``team_pois_radius``
     (the ``team_pois_*`` features show a PoI as covered when it lies farther than this from the
@@ -69,7 +71,7 @@ class TaskParams:
     action_mode: str = "polar"
     waypoint_range: float = 3.0
     observation: Any = "position"
-    information: str = "component"
+    information: str = "memory"
     n_nearest_pois: int = 5
     perception_radius: float = 3.0
     team_pois_radius: float = 0.0
@@ -94,10 +96,18 @@ class TaskParams:
 
     @property
     def keeps_knowledge(self) -> bool:
-        """Whether the env keeps each agent's knowledge of the coverage (``component``
-        information with a feature that reads the coverage map)."""
-        return self.information == "component" and any(
+        """Whether the env keeps each agent's knowledge of the coverage (``component`` or
+        ``memory`` information with a feature that reads the coverage map)."""
+        return self.information != "global" and any(
             f not in MAP_FREE_FEATURES for f in self.observation_features
+        )
+
+    @property
+    def remembers_positions(self) -> bool:
+        """Whether the env keeps each agent's last-heard positions of the others (``memory``
+        information with a feature that reads the team's positions)."""
+        return self.information == "memory" and any(
+            f in TEAM_POSITION_FEATURES for f in self.observation_features
         )
 
     @property

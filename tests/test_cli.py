@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from effcov.evaluation import compare, evaluate_policy
+from effcov.evaluation import SUMMARY_METRICS, compare, evaluate_policy
 from tests.tiny_runs import CONF, compose_cfg
 from trainers.evaluate import build_policy, evaluate
 from trainers.report import load_run, report
@@ -43,6 +43,7 @@ def test_paired_comparison_counts_fewer_min_steps_as_the_improvement():
                 "min_steps": torch.tensor(min_steps, dtype=torch.float32),
                 "coverage_rate": torch.tensor(coverage),
                 "connection_rate": torch.ones(n),
+                "components": torch.ones(n),
                 "return": torch.zeros(n),
             },
             batch_size=[n],
@@ -125,7 +126,7 @@ def _fake_run(
             f"hydra:\n  runtime:\n    choices:\n{choices}"
         )
     stat = {"mean": coverage, "ci_low": coverage - 0.1, "ci_high": coverage + 0.1}
-    summary = {k: stat for k in ("coverage_rate", "connection_rate", "min_steps", "return")}
+    summary = {k: stat for k in SUMMARY_METRICS}
     summary.update(experiment=experiment, frames=100, wall_time_s=3.0, algorithm=algorithm)
     (folder / "summary.json").write_text(json.dumps(summary))
     scalars = folder / experiment / "scalars" / "train"
@@ -196,7 +197,7 @@ def test_evaluate_loads_a_trained_policy_file_with_its_own_observation(tmp_path)
     from effcov import EffectiveCoverageEnv
     from trainers.models import make_actor, save_policy
 
-    trained = {"observation": "full", "max_steps": 15}
+    trained = {"observation": "full", "information": "global", "max_steps": 15}
     env = EffectiveCoverageEnv(n_envs=1, seed=0, **trained)
     model = {"hidden_units": 8, "depth": 1, "share_params": True}
     save_policy(tmp_path / "run7" / "policy.pt", make_actor(env, **model), trained, model)

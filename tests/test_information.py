@@ -1,5 +1,6 @@
-"""``information="component"``: what reaches an agent over its links, against hand layouts and
-numpy; ``component`` equals ``global`` wherever the team is connected; one CCA/NCA contrast.
+"""``information="component"`` and ``"memory"``: what reaches an agent over its links, against
+hand layouts and numpy; both equal ``global`` wherever the team is connected; one CCA/NCA
+contrast.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from torchrl.envs.utils import step_mdp
 
 from effcov import EffectiveCoverageEnv
 from effcov.information import own_contribution
-from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, KNOWLEDGE_KEY, OBS_KEY
+from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, HEARD_KEY, KNOWLEDGE_KEY, OBS_KEY
 from effcov.params import TaskParams
 from tests.tiny_runs import compose_cfg
 from trainers.reward import learner_reward
@@ -62,9 +63,9 @@ def step(env, td, moves):
     return step_mdp(env.step(td), keep_other=True)
 
 
-def env_of(n_envs=1, **params):
+def env_of(n_envs=1, information="component", **params):
     return EffectiveCoverageEnv(
-        n_envs=n_envs, seed=0, action_mode="cartesian", information="component", **params
+        n_envs=n_envs, seed=0, action_mode="cartesian", information=information, **params
     )
 
 
@@ -149,29 +150,64 @@ def test_an_agent_alone_believes_only_what_it_sensed_itself():
     np.testing.assert_allclose(deficit, [[(4 - own[0]) / 4, 1.0], [1.0, (4 - own[1]) / 4]], 1e-6)
 
 
+def test_memory_keeps_the_last_position_heard_of_a_teammate_that_left_by_hand():
+    env = env_of(information="memory", n_agents=2, n_pois=1, observation=["team_centroid"])
+    td = env.reset(layout([[1.0, 1.0], [2.0, 1.0]], [[9.0, 9.0]]))
+    td = step(env, td, [[0.0, 0.0], [1.0, 0.0]])  # (1, 1) and (3, 1): 2 apart, linked
+    assert td["connected"].item()
+    td = step(env, td, [[0.0, 0.0], [1.0, 0.0]])  # (1, 1) and (4, 1): apart
+    assert not td["connected"].item()
+    heard = td[HEARD_KEY][0].tolist()
+    assert heard[0] == [[1.0, 1.0, 2.0], [3.0, 1.0, 1.0]]  # agent 1 as last heard, at step 1
+    assert heard[1] == [[1.0, 1.0, 1.0], [4.0, 1.0, 2.0]]
+    # agent 0: centroid of (1, 1) and (3, 1); agent 1: of (1, 1) and (4, 1)
+    assert td[OBS_KEY][0].tolist() == [[1.0, 0.0], [-1.5, 0.0]]
+    component = env_of(n_agents=2, n_pois=1, observation=["team_centroid"])
+    td = component.reset(layout([[1.0, 1.0], [2.0, 1.0]], [[9.0, 9.0]]))
+    for _ in range(2):
+        td = step(component, td, [[0.0, 0.0], [1.0, 0.0]])
+    assert td[OBS_KEY][0].tolist() == [[0.0, 0.0], [0.0, 0.0]]  # alone: its own position
+
+
+def test_memory_starts_from_every_start_position_and_relays_the_freshest_by_hand():
+    env = env_of(information="memory", n_agents=3, n_pois=1, observation=["team_centroid"])
+    td = env.reset(layout([[1.0, 1.0], [2.5, 1.0], [8.0, 1.0]], [[9.0, 9.0]]))
+    assert not td["connected"].item()
+    np.testing.assert_allclose(td[OBS_KEY][0, 0].numpy(), [(11.5 / 3) - 1.0, 0.0], rtol=1e-6)
+    td = step(env, td, [[0.0, 0.0], [1.0, 0.0], [-1.0, 0.0]])  # 1 at (3.5, 1), 2 at (7, 1)
+    td = step(env, td, [[0.0, 0.0], [1.0, 0.0], [-1.0, 0.0]])  # 1 at (4.5, 1) meets 2 at (6, 1)
+    assert td[HEARD_KEY][0, 0, 2].tolist() == [8.0, 1.0, 0.0]  # agent 0 alone since step 1
+    assert td[HEARD_KEY][0, 1, 2].tolist() == [6.0, 1.0, 2.0]
+    td = step(env, td, [[0.0, 0.0], [-1.0, 0.0], [0.0, 0.0]])
+    td = step(env, td, [[0.0, 0.0], [-1.0, 0.0], [0.0, 0.0]])  # 1 back at (2.5, 1), by agent 0
+    assert td[HEARD_KEY][0, 0, 2].tolist() == [6.0, 1.0, 2.0]  # relayed by agent 1
+    assert td[HEARD_KEY][0, 2, 1].tolist() == [4.5, 1.0, 2.0]  # where agent 2 last heard of 1
+
+
+@pytest.mark.parametrize("information", ["component", "memory"])
 @pytest.mark.parametrize("n_agents", [3, 4, 7])
 @pytest.mark.parametrize(
     "observation,radius",
     [("team_local", 0.0), ("entities", 0.0), (EVERY_FEATURE, 4.0)],
 )
-def test_component_equals_global_to_the_bit_wherever_the_team_is_connected(
-    n_agents, observation, radius
+def test_links_equal_global_to_the_bit_wherever_the_team_is_connected(
+    information, n_agents, observation, radius
 ):
     rollouts = {}
-    for information in ("global", "component"):
+    for kind in ("global", information):
         env = EffectiveCoverageEnv(
             n_envs=64,
             seed=0,
             n_agents=n_agents,
             observation=observation,
-            information=information,
+            information=kind,
             team_pois_radius=radius,
             agent_init="connected",
             action_mode="cartesian",
         )
         torch.manual_seed(1)  # the same random actions
-        rollouts[information] = env.rollout(40)
-    g, c = rollouts["global"], rollouts["component"]
+        rollouts[kind] = env.rollout(40)
+    g, c = rollouts["global"], rollouts[information]
     assert torch.equal(g["next", AGENT_POSITION_KEY], c["next", AGENT_POSITION_KEY])
     connected = g["next", "connected"].squeeze(-1)
     assert 0 < connected.float().mean() < 1  # both kinds of step occur
@@ -208,8 +244,9 @@ def test_unknown_information_fails_naming_it_and_the_choices():
 
 @pytest.mark.parametrize("feature", ["agents_all", "team_target"])
 def test_a_feature_no_link_can_carry_fails_under_component_naming_both(feature):
-    with pytest.raises(ValueError, match=f"'{feature}' needs information='global'"):
-        EffectiveCoverageEnv(observation=["own_position", feature], information="component")
+    for information in ("component", "memory"):
+        with pytest.raises(ValueError, match=f"'{feature}' needs information='global'"):
+            EffectiveCoverageEnv(observation=["own_position", feature], information=information)
     EffectiveCoverageEnv(observation=["own_position", feature], information="global")
 
 
@@ -234,7 +271,7 @@ def test_cca_and_nca_differ_in_the_experiment_name_and_p_star_alone(trainer):
     differ = {k for k in cca.keys() | nca.keys() if cca.get(k) != nca.get(k)}
     assert differ == {"experiment_name", "env.connectivity_penalty"}
     assert (cca["env.connectivity_penalty"], nca["env.connectivity_penalty"]) == (-1.0, 0.0)
-    assert cca["env.information"] == "component"
+    assert cca["env.information"] == "memory"
 
 
 @pytest.mark.parametrize("trainer", ["maddpg", "mappo"])

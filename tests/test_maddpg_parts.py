@@ -166,14 +166,15 @@ def test_additive_critic_ignores_the_agents_order(critic_input):
 @pytest.mark.parametrize(
     ("overrides", "joint"),
     [
-        (["env.connectivity_penalty=-1"], True),  # CCA: the agents' rewards are coupled
-        ([], False),  # NCA
+        (["env.connectivity_penalty=-1"], True),  # CCA
+        ([], True),  # NCA: the same critic
         (["env.connectivity_penalty=-1", "algo.critic_input=agent_sum"], False),
+        (["algo.critic_input=agent_sum"], False),
         (["env.connectivity_penalty=-1", "model=set", "env.observation=entities"], True),  # pooled
-        (["model=set", "env.observation=entities"], False),
+        (["model=set", "env.observation=entities"], True),
     ],
 )
-def test_auto_critic_adds_the_joint_term_under_a_connectivity_penalty(overrides, joint):
+def test_the_joint_term_follows_critic_input_alone_not_p_star(overrides, joint):
     critic = small_learner(*overrides)[0].critic
     assert (critic.module.joint is not None) == joint
 

@@ -5,7 +5,7 @@ MAPPO training run (``summary.json`` less its timings), the trained actor's acti
 state, and controller rollouts on each observation preset. A refactor that changes any number
 by more than float32 rounding (relative 1e-5: CPU models differ in the last bits of their vector
 arithmetic, so bit-for-bit equality holds on one machine only) fails here. After a change
-that is meant to change numbers, record again with ``python tests/test_same_numbers.py`` and
+that is meant to change numbers, record again with ``python -m tests.test_same_numbers`` and
 say why in the commit.
 """
 

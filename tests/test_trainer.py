@@ -264,18 +264,15 @@ def test_a_mappo_only_experiment_under_maddpg_names_the_key_maddpg_lacks():
     "env_group,action_mode",
     [(None, "cartesian"), ("team", "waypoint"), ("paper", "polar")],
 )
-def test_nca_sees_locally_with_the_action_interface_of_the_env(env_group, action_mode):
-    overrides = ["+experiment=nca"] + ([f"env={env_group}"] if env_group else [])
-    cfg = compose_cfg("maddpg", *overrides)
-    assert cfg.env.connectivity_penalty == 0.0
-    assert (cfg.env.observation, cfg.env.action_mode) == ("local", action_mode)
-    cca = compose_cfg("maddpg", "+experiment=cca")
-    assert (cca.env.observation, cca.env.action_mode) == ("team_local", "cartesian")
-    assert cca.env.connectivity_penalty == -1.0
-    # beside p* and the observation, the NCA task and interface are the CCA ones
-    nca = OmegaConf.to_container(compose_cfg("maddpg", "+experiment=nca").env)
+def test_nca_keeps_the_observation_and_action_interface_of_the_env(env_group, action_mode):
+    group = [f"env={env_group}"] if env_group else []
+    cca = compose_cfg("maddpg", "+experiment=cca", *group)
+    nca = compose_cfg("maddpg", "+experiment=nca", *group)
+    assert (cca.env.connectivity_penalty, nca.env.connectivity_penalty) == (-1.0, 0.0)
+    assert nca.env.action_mode == action_mode
+    # beside p*, the NCA task and interface are the CCA ones
     expected = {**OmegaConf.to_container(cca.env), "connectivity_penalty": 0.0}
-    assert nca == {**expected, "observation": "local"}
+    assert OmegaConf.to_container(nca.env) == expected
 
 
 def test_the_maddpg_defaults_learn_from_the_task_alone():

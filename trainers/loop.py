@@ -27,7 +27,7 @@ from torchrl.envs import Compose, DoneTransform, InitTracker, TransformedEnv
 
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import ConnectivityRepair, with_connectivity
-from effcov.evaluation import evaluate_policy, summarize
+from effcov.evaluation import SUMMARY_METRICS, evaluate_policy, summarize
 from effcov.files import write_json
 from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, TERMINATED_KEY
 from effcov.metrics import episode_metrics
@@ -253,9 +253,7 @@ def evaluate_run(tested, env_params, cfg, run_dir, logger, frames) -> dict:
         device=cfg.device,
     )
     summary = summarize(metrics, seed=cfg.seed)
-    out = {f"eval/{k}": summary[k]["mean"] for k in ("coverage_rate", "connection_rate")}
-    out["eval/min_steps"] = summary["min_steps"]["mean"]
-    out["eval/return"] = summary["return"]["mean"]
+    out = {f"eval/{k}": summary[k]["mean"] for k in SUMMARY_METRICS}
     out["eval/boundary_hit_rate"] = summary["boundary_hit_rate"]
     if cfg.logger.video and cfg.eval.gif_episodes > 0:
         write_eval_gif(rollout, env_params, run_dir / "videos" / f"eval_{frames:09d}.gif", logger)
