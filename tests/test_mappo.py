@@ -998,7 +998,12 @@ def test_mappo_with_an_agent_value_and_the_unreachable_penalty_trains(tmp_path):
 
 def _sil_learner(*overrides: str) -> tuple[MAPPOLearner, EffectiveCoverageEnv]:
     cfg = compose_cfg(
-        "mappo", "+experiment=cca", *MAPPO_TINY, "algo.self_imitation.weight=1", *overrides
+        "mappo",
+        "+experiment=cca",
+        *MAPPO_TINY,
+        "env.observation=team",
+        "algo.self_imitation.weight=1",
+        *overrides,
     )
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **cfg.env)
     return MAPPOLearner(cfg, env), env

@@ -4,7 +4,8 @@ defaults:
   - paper
   - _self_
 action_mode: waypoint          # target x + waypoint_range * a, approached at most d_max per step
-observation: team              # own position, neighbours within R, team centroid and the K
-                               # under-covered PoIs nearest the team's centroid (team_plan adds
-                               # the agent's target in the team controller's plan)
+observation: team_local        # own position, neighbours within R, team centroid, the K
+                               # under-covered PoIs nearest it and the K nearest the agent
+                               # (learns CCA and NCA alike; team, without the agent's own K,
+                               # learns CCA only)
 state: positions_coverage_pois # the critic also sees where the PoIs are (they move per episode)
