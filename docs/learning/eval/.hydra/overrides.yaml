@@ -1,2 +1,0 @@
-- compare=[/work/runs/s4/fig/0_cca_alone/policy.pt,team,'team:spread=0',greedy,/work/runs/mappo_fig3/0_cca/policy.pt,/work/runs/s4/fig/maddpg_cca/policy.pt]
-- gif_episodes=1

@@ -1,2 +1,0 @@
-- compare=[/work/runs/f/maddpg_cca_s0/policy.pt,/work/runs/f/mappo_cca_s0/policy.pt,team,greedy+connectivity,greedy]
-- gif_episodes=1

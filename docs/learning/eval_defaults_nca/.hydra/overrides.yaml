@@ -1,3 +1,0 @@
-- compare=[/work/runs/f/maddpg_nca_s0/policy.pt,/work/runs/f/maddpg_cca_s0/policy.pt,greedy,team]
-- env.connectivity_penalty=0
-- gif_episodes=1

@@ -1,3 +1,0 @@
-- compare=[/work/runs/s3/nca_fig/0_nca/policy.pt,greedy,team,/work/runs/mappo_fig3/0_cca/policy.pt]
-- env.connectivity_penalty=0
-- gif_episodes=1
