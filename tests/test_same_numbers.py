@@ -1,8 +1,9 @@
 """The same seed gives the same numbers: fingerprints of tiny runs held to float32 rounding.
 
-``tests/data/fingerprints.json`` holds, for fixed seeds, every metric of a tiny MADDPG and
-MAPPO training run (``summary.json`` less its timings), the trained actor's actions on a fixed
-state, and controller rollouts on each observation preset. A refactor that changes any number
+``tests/data/fingerprints.json`` holds, for fixed seeds, every metric of a tiny training run of
+each algorithm (``summary.json`` less its timings, and every per-batch scalar of its CSV log),
+the trained actor's actions on a fixed state, and controller rollouts on each observation
+preset. A refactor that changes any number
 by more than float32 rounding (relative 1e-5: CPU models differ in the last bits of their vector
 arithmetic, so bit-for-bit equality holds on one machine only) fails here. After a change
 that is meant to change numbers, record again with ``python -m tests.test_same_numbers`` and
@@ -22,10 +23,12 @@ from omegaconf import OmegaConf
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import make_controller, with_connectivity
 from effcov.evaluation import evaluate_policy, summarize
-from tests.tiny_runs import QUIET_RUN, compose_cfg
+from tests.tiny_runs import CSV_LOGGER, QUIET_RUN, compose_cfg
 
 RECORD = Path(__file__).with_name("data") / "fingerprints.json"
 TIMINGS = ("_time_s", "_per_s")
+ROLLOUT_RUN = ["env.max_steps=30", "eval.episodes=4", "eval.final_episodes=4", "progress=false"]
+OFF_POLICY_TINY = ["algo.updates_per_batch=2", "algo.batch_size=16", "algo.random_frames=40"]
 TRAINERS = {
     "maddpg_cca": (
         "maddpg",
@@ -41,6 +44,8 @@ TRAINERS = {
         "maddpg",
         ["+experiment=nca", "algo.updates_per_batch=2", "algo.batch_size=16", "algo.n_steps=3"],
     ),
+    "matd3_cca": ("maddpg", ["+experiment=cca", "algo=matd3", *OFF_POLICY_TINY]),
+    "masac_nca": ("maddpg", ["+experiment=nca", "algo=masac", *OFF_POLICY_TINY]),
     "mappo_cca": (
         "mappo",
         [
@@ -49,6 +54,10 @@ TRAINERS = {
             "algo.minibatch_size=20",
             "algo.critic_hidden_units=16",
         ],
+    ),
+    "rollout_choice": (
+        "rollout_choice",
+        ["env.n_pois=6", "algo.iterations=2", "algo.states=4", "algo.times=[0,4]"],
     ),
 }
 CONTROLLERS = {
@@ -80,13 +89,26 @@ def _training_fingerprint(trainer: str, overrides: list[str], run_dir: Path) -> 
     module = __import__(f"trainers.{trainer}", fromlist=["train"])
     from trainers.models import ACTION_KEY, load_policy
 
-    cfg = compose_cfg(trainer, *QUIET_RUN, *overrides)
+    base = ROLLOUT_RUN if trainer == "rollout_choice" else QUIET_RUN
+    cfg = compose_cfg(trainer, *base, *CSV_LOGGER, *overrides)
     summary = module.train(cfg, run_dir)
     env = EffectiveCoverageEnv(n_envs=3, seed=7, **OmegaConf.to_container(cfg.env))
     policy = load_policy(run_dir / "policy.pt", env)
     action = policy(env.reset())[ACTION_KEY]
     kept = {k: v for k, v in summary.items() if not k.endswith(TIMINGS)}
-    return {"summary": kept, "actions": _floats(action)}
+    return {"summary": kept, "actions": _floats(action), "scalars": _scalars(run_dir)}
+
+
+def _scalars(run_dir: Path) -> dict:
+    """Every per-batch scalar the CSV logger wrote, but timings: ``{"train/return": [...]}``."""
+    out = {}
+    for path in sorted(run_dir.glob("*/scalars/**/*.csv")):
+        name = path.relative_to(path.parents[1]).with_suffix("").as_posix()
+        if "time" in name:
+            continue
+        rows = [line.split(",") for line in path.read_text().splitlines() if line]
+        out[name] = [[float(v) for v in row] for row in rows]
+    return out
 
 
 def _controller_fingerprint(spec: str, env_params: dict) -> dict:
