@@ -30,12 +30,10 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import time
 
 import torch
-import torchrl
+from machine import machine_line
 from torchrl.envs.utils import step_mdp
 
 from effcov import EffectiveCoverageEnv
@@ -106,23 +104,6 @@ def measure(n_envs: int, params: dict, seconds: float, compile_dynamics: bool) -
     }
 
 
-def machine() -> str:
-    """CPU model, cores, threads and library versions, for the table's header."""
-    cpu = platform.processor() or "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return (
-        f"CPU: {cpu}, {os.cpu_count()} cores, torch threads {torch.get_num_threads()}, "
-        f"load average {load:.1f} (a busy machine skews the rows); "
-        f"torch {torch.__version__}, torchrl {torchrl.__version__}, Python "
-        f"{platform.python_version()}"
-    )
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="only a couple of rows")
@@ -140,7 +121,7 @@ def main(argv: list[str] | None = None) -> None:
         f"# Env throughput (env.step + step_mdp){' with compile_dynamics' if args.compile else ''}"
     )
     print()
-    print(machine())
+    print(machine_line())
     print()
     print("| config | n_envs | N | M | env-steps/s | us per step call | ns per env-step per N*M |")
     print("|---|---:|---:|---:|---:|---:|---:|")

@@ -26,7 +26,6 @@ from policy_cli import policies_parser, policies_task
 from effcov import TaskParams
 from effcov.evaluation import evaluate_policy
 from trainers.evaluate import build_policy
-from trainers.reward import excess_coverage
 
 COVERAGE_STEPS = (10, 20, 30, 40, 50)
 
@@ -44,7 +43,8 @@ def profile(spec: str, env_params: dict, episodes: int, seed: int, first: int) -
     later[:, first:] = True  # steps after the first, split by whether every PoI was covered
     row["connection while covering"] = float(connected[later & ~done].mean())
     row["connection once covered"] = float(connected[later & done].mean())
-    row.update({f"coverage at {t}": float(coverage[:, t - 1].mean()) for t in COVERAGE_STEPS})
+    steps = [t for t in COVERAGE_STEPS if t <= coverage.shape[1]]  # within the episode
+    row.update({f"coverage at {t}": float(coverage[:, t - 1].mean()) for t in steps})
     row["min-steps"] = float(metrics["min_steps"].float().mean())
     row.update(pace(rollout, params))
     return row
@@ -60,7 +60,8 @@ def pace(rollout, params: dict) -> dict:
     after = rollout.get(("next", "pois", "coverage"))
     target = torch.as_tensor(p.desired_coverage, dtype=before.dtype).expand_as(before)
     useful = (torch.minimum(after, target) - torch.minimum(before, target)).sum(-1)
-    overshoot = excess_coverage(rollout, p).sum(-1)
+    # what the PoIs completed in the step received beyond their E*
+    overshoot = ((after - target).clamp_min(0.0) * (before < target)).sum(-1)
     active = (before < target).any(-1).float()  # [E, T]: some PoI still under-covered
     steps = active.sum()
     pois = rollout.get(("pois", "position")).unsqueeze(-3)  # [E, T, 1, M, 2]

@@ -32,11 +32,12 @@ def motion(policy_file: str, episodes: int, seed: int) -> dict:
     policy = load_policy(policy_file, EffectiveCoverageEnv(n_envs=1, seed=0, **env_params))
     metrics, rollout = evaluate_policy(policy, env_params, episodes=episodes, seed=seed)
     stuck = ~metrics["completed"].bool()
-    action = rollout.get(ACTION_KEY)[stuck, -LAST:]  # [E, LAST, N, 2]
+    last = min(LAST, rollout.shape[1] - 1)  # shorter episodes: all their steps but the first
+    action = rollout.get(ACTION_KEY)[stuck, -last:]  # [E, last, N, 2]
     reversal = torch.nn.functional.cosine_similarity(action[:, 1:], action[:, :-1], dim=-1)
     position = rollout.get(AGENT_POSITION_KEY)[stuck]  # [E, T, N, 2]
-    travel = (position[:, -LAST:] - position[:, -LAST - 1 : -1]).norm(dim=-1).sum(1)  # [E, N]
-    net = (position[:, -1] - position[:, -LAST - 1]).norm(dim=-1)
+    travel = (position[:, -last:] - position[:, -last - 1 : -1]).norm(dim=-1).sum(1)  # [E, N]
+    net = (position[:, -1] - position[:, -last - 1]).norm(dim=-1)
     some = bool(stuck.any())
     row = {
         "coverage": float(metrics["coverage_rate"].float().mean()),

@@ -1,7 +1,7 @@
 """Gradient-step cost of the trainers: milliseconds per update and transitions per second.
 
-Each row builds a trainer's learner (``trainers.maddpg.MADDPGLearner`` or
-``trainers.mappo.MAPPOLearner``) from the Hydra defaults plus the row's overrides, fills it
+Each row builds a trainer's learner (the registered one of its ``algo``,
+:data:`trainers.algorithms.ALGORITHMS`) from the Hydra defaults plus the row's overrides, fills it
 with one collected batch of the default env (``env=team``), then times ``--steps`` gradient
 steps exactly as the trainer takes them (MADDPG: one sampled minibatch through DDPGLoss,
 backward, two clipped Adam steps, soft target update; MAPPO: one ClipPPOLoss minibatch step
@@ -18,23 +18,21 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 import time
 from pathlib import Path
 
 import torch
 from hydra import compose, initialize_config_dir
+from machine import machine_line
 
 from effcov import EffectiveCoverageEnv
+from trainers.algorithms import ALGORITHMS
+from trainers.algorithms.maddpg import REPLAY_KEYS
+from trainers.config import register_configs
 from trainers.loop import collection_env
-from trainers.maddpg import REPLAY_KEYS, MADDPGLearner
-from trainers.mappo import MAPPOLearner
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from maddpg_probe import cpu_model  # noqa: E402
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
+register_configs()
 ROWS = [
     ("maddpg", ["algo=maddpg_paper"]),  # one actor and one critic per agent (vmap), batch 1024
     ("maddpg", []),  # one shared actor, the additive critic plus a joint term (CCA), batch 256
@@ -57,7 +55,7 @@ def _learner(app: str, overrides: list[str]):
         cfg = compose(app, overrides=["+experiment=cca", *overrides])
     base = EffectiveCoverageEnv(n_envs=cfg.algo.n_envs, seed=0, **dict(cfg.env))
     env = collection_env(base)
-    learner = (MADDPGLearner if app == "maddpg" else MAPPOLearner)(cfg, base)
+    learner = ALGORITHMS[cfg.algo.name].learner(cfg, base)
     with torch.no_grad():
         batch = env.rollout(base.params.max_steps, learner.explore, break_when_any_done=False)
     return cfg, learner, batch
@@ -98,10 +96,7 @@ def main() -> None:
     if args.threads:
         torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    print(
-        f"torch {torch.__version__}, {torch.get_num_threads()} threads, "
-        f"{os.cpu_count()} CPUs, {cpu_model()}"
-    )
+    print(machine_line())
     print("| trainer | overrides | ms / step | transitions / s | s / training batch |")
     print("|---|---|---|---|---|")
     for app, overrides in ROWS:

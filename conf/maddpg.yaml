@@ -1,13 +1,14 @@
 # python -m trainers.maddpg: MADDPG on the paper's task (Sec. III-B, Algorithm 1).
 # Pick the experiment with +experiment=cca (connectivity penalty) or +experiment=nca.
 defaults:
-  - maddpg_schema        # typed schema (trainers/config.py): typos fail at start
+  - train_schema         # typed schema (trainers/config.py): typos fail at start
   - env: team_cartesian  # the task: conf/env/*.yaml (paper: the paper's interface)
   - algo: maddpg         # learning hyper-parameters
   - model: mlp           # mlp | set (entity networks for any N and M)
   - logger: csv          # csv | wandb | none
   - common               # eval, checkpoint and run-folder settings (conf/common.yaml)
   - _self_
+  - budget: full         # full | smoke (a few batches: conf/budget/smoke.yaml)
 
 experiment_name: maddpg  # names the run folder and the logger's run
 

@@ -1,13 +1,14 @@
 # python -m trainers.mappo: MAPPO (clipped PPO with a centralised team value) on the same task,
 # env groups, evaluation and files as trainers.maddpg. Pick +experiment=cca or +experiment=nca.
 defaults:
-  - mappo_schema         # typed schema (trainers/config.py): typos fail at start
+  - train_schema         # typed schema (trainers/config.py): typos fail at start
   - env: team            # the task: conf/env/*.yaml (paper: the paper's interface)
   - algo: mappo          # learning hyper-parameters
   - model: mlp           # mlp | set (entity networks for any N and M)
   - logger: csv          # csv | wandb | none
   - common               # seed, eval, checkpoint and run-folder settings (conf/common.yaml)
   - _self_
+  - budget: full         # full | smoke (a few batches: conf/budget/smoke.yaml)
 
 experiment_name: mappo   # names the run folder and the logger's run
 

@@ -67,15 +67,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import Any
 
 import torch
 
 from effcov import geometry
 from effcov.planning import DEFAULT_SPREAD, agents_needed, team_targets
 
-if TYPE_CHECKING:
-    from effcov.params import TaskParams
+TaskParams = Any
+"""An :class:`effcov.params.TaskParams` (its fields are read here; that module imports this one)."""
 
 
 class _Scene:
@@ -191,11 +191,15 @@ def _others(n: int, device: torch.device) -> torch.Tensor:
 
 
 def _under_covered_nearest(dist: torch.Tensor, covered: torch.Tensor, k: int) -> torch.Tensor:
-    """Indices [..., k] of the PoIs by distance ``dist`` [..., M] (>= 0), nearest first, with
-    every covered PoI (``covered`` [..., M]) after every under-covered one: one stable sort of
-    ``dist + covered * 2^40`` in float64, which keeps a float32 distance's every bit below 2^12."""
-    key = dist.double().add_(covered.double(), alpha=2.0**40)
-    return key.argsort(dim=-1, stable=True)[..., :k]
+    """Indices [..., k] of the PoIs by distance ``dist`` [..., M] (float32, >= 0), nearest first,
+    with every covered PoI (``covered`` [..., M]) after every under-covered one and ties in
+    index order: the k least of one int64 key per PoI, ``covered`` in bit 62, the distance's
+    float32 bits (ordered as the values are, for values >= 0) in bits 31-61 and the index below,
+    so every key differs and ``topk`` picks exactly what a stable sort would."""
+    bits = dist.float().contiguous().view(torch.int32).long()
+    index = torch.arange(dist.shape[-1], device=dist.device)
+    key = (covered.long() << 62) | (bits << 31) | index
+    return key.topk(min(k, dist.shape[-1]), dim=-1, largest=False, sorted=True).indices
 
 
 def _agents_in_range(s: _Scene) -> torch.Tensor:

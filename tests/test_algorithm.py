@@ -9,10 +9,10 @@ from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torch import nn
 
+import trainers.maddpg  # noqa: F401  (registers the schemas)
 from effcov.params import TaskParams
 from tests.tiny_runs import CONF, compose_cfg
-from trainers.algorithm import Algorithm
-from trainers.maddpg import MADDPGLearner  # noqa: F401  (registers the schemas)
+from trainers.algorithms.base import Algorithm
 from trainers.reward import learner_reward
 
 
@@ -66,10 +66,46 @@ def test_shared_settings_are_written_once():
         assert not repeated, f"conf/algo/{algo}.yaml repeats {repeated} of shared.yaml"
     mappo = compose_cfg("mappo", "+experiment=nca").algo
     maddpg = compose_cfg("maddpg", "+experiment=nca").algo
-    for key in ("max_grad_norm", "incomplete_penalty", "pretrain"):
+    for key in ("max_grad_norm",):
         assert mappo[key] == maddpg[key] == shared[key]
 
 
 def test_unknown_algo_fails_at_start_naming_the_choices():
     with pytest.raises((ConfigCompositionException, MissingConfigException), match="maddpg"):
         compose_cfg("maddpg", "algo=qmix")
+
+
+def test_the_registry_builds_every_algorithm_of_its_trainer_on_a_tiny_config():
+    from effcov import EffectiveCoverageEnv
+    from trainers.algorithms import ALGORITHMS
+
+    for name, entry in ALGORITHMS.items():
+        cfg = compose_cfg(entry.trainer, "+experiment=cca", f"algo={name}", "algo.hidden_units=8")
+        assert cfg.algo.name == name
+        env = EffectiveCoverageEnv(n_envs=2, seed=0, **OmegaConf.to_container(cfg.env))
+        learner = entry.learner(cfg, env)
+        assert isinstance(learner, Algorithm)
+        action = learner.actor(env.reset())["agents", "action"]
+        assert action.shape == (2, env.n_agents, 2) and action.abs().max() <= 1.0
+
+
+@pytest.mark.parametrize(
+    "trainer,algo,other", [("mappo", "masac", "maddpg"), ("maddpg", "mappo", "mappo")]
+)
+def test_an_algo_of_another_trainer_fails_at_start_naming_the_trainer_that_runs_it(
+    tmp_path, trainer, algo, other
+):
+    module = __import__(f"trainers.{trainer}", fromlist=["train"])
+    cfg = compose_cfg(trainer, "+experiment=cca", f"algo={algo}")
+    with pytest.raises(ValueError, match=f"algo={algo} is trained by python -m trainers.{other}"):
+        module.train(cfg, tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+
+
+def test_the_resolved_algo_of_each_trainers_cca_run_has_at_most_30_settings():
+    def leaves(node) -> int:
+        return sum(leaves(v) if isinstance(v, dict) else 1 for v in node.values())
+
+    for trainer in ("maddpg", "mappo"):
+        algo = OmegaConf.to_container(compose_cfg(trainer, "+experiment=cca").algo)
+        assert leaves(algo) <= 30, (trainer, sorted(algo))

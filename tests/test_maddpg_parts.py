@@ -18,7 +18,7 @@ from tests.tiny_runs import (
     small_learner,
     zero_action_episode,
 )
-from trainers.maddpg import RandomActions, critic_diagnostics
+from trainers.algorithms.maddpg import RandomActions, critic_diagnostics
 from trainers.models import make_critic
 
 
@@ -228,37 +228,25 @@ def test_each_algo_trains_two_batches_and_resumes_to_the_same_numbers(tmp_path, 
         assert resumed[key] == full[key]
 
 
-def test_unknown_algo_loss_or_delay_fails_naming_the_key():
+def test_unknown_algo_or_delay_fails_naming_the_key():
     from hydra.errors import ConfigCompositionException
 
     with pytest.raises(ConfigCompositionException, match="algo"):
         compose_cfg("maddpg", "algo=maddpgg")
-    with pytest.raises(ValueError, match=r"algo.loss='ppo' is not one of \('ddpg', 'td3', 'sac'\)"):
-        small_learner("algo.loss=ppo")
-    with pytest.raises(ValueError, match="algo.loss='sac' is trained by trainers.masac"):
-        small_learner("algo.loss=sac")  # MADDPGLearner itself; train() builds MASACLearner
     with pytest.raises(ValueError, match="algo.policy_delay"):
-        small_learner("algo.policy_delay=0")
-    with pytest.raises(ValueError, match="algo.loss=td3"):
+        small_learner("algo=matd3", "algo.policy_delay=0")
+    with pytest.raises(ValueError, match="algo=matd3 needs a critic on the observations"):
         small_learner("algo=matd3", "algo.critic_input=state")
 
 
-def test_unknown_noise_type_or_theta_fails_naming_the_key():
-    with pytest.raises(
-        ValueError, match=r"algo.noise_type='pink' is not one of \('gaussian', 'ou'\)"
-    ):
-        small_learner("algo.noise_type=pink")
-    with pytest.raises(ValueError, match="algo.noise_theta=0.0 must lie in"):
-        small_learner("algo.noise_type=ou", "algo.noise_theta=0.0")
+def test_a_bad_noise_annealing_fails_naming_the_key():
     with pytest.raises(ValueError, match="algo.noise_annealing_frames=0 must be >= 1"):
         small_learner("algo.noise_annealing_frames=0")
 
 
-@pytest.mark.parametrize("noise_type", ["gaussian", "ou"])
-def test_noise_anneals_linearly_in_frames_one_batch_at_a_time(noise_type):
+def test_noise_anneals_linearly_in_frames_one_batch_at_a_time():
     # 4 envs x 10 steps = 40 frames a batch; 0.8 -> 0.1 over 100 frames: 0.8 - 0.7 * 40k / 100
     learner, _ = small_learner(
-        f"algo.noise_type={noise_type}",
         "algo.n_envs=4",
         "env.max_steps=10",
         "algo.noise_sigma_init=0.8",
@@ -267,43 +255,3 @@ def test_noise_anneals_linearly_in_frames_one_batch_at_a_time(noise_type):
     )
     sigmas = [learner.after_batch(40)["train/sigma"] for _ in range(4)]
     assert sigmas == pytest.approx([0.52, 0.24, 0.1, 0.1], abs=1e-6)
-
-
-def test_ou_noise_is_correlated_in_time_and_restarts_in_each_episode():
-    """x_{t+1} = (1 - theta) x_t + s W_t with s = sigma sqrt(2 theta - theta^2), x_{-1} = 0:
-    std s at the first step, sigma once stationary, lag-1 correlation 1 - theta."""
-    from torchrl.collectors import Collector
-
-    from trainers.loop import collection_env
-
-    torch.manual_seed(0)
-    sigma, theta, n_envs, steps = 0.05, 0.2, 400, 40
-    learner, base = small_learner(
-        "algo.noise_type=ou",
-        f"algo.noise_theta={theta}",
-        f"algo.noise_sigma_init={sigma}",
-        f"algo.noise_sigma_end={sigma}",
-        "algo.random_frames=0",
-        f"env.max_steps={steps}",
-        n_envs=n_envs,
-    )
-    collector = Collector(
-        collection_env(base),
-        learner.explore,
-        frames_per_batch=n_envs * steps,
-        total_frames=-1,
-        reset_at_each_iter=True,
-        auto_register_policy_transforms=False,
-    )
-    batch = next(iter(collector))
-    collector.shutdown()
-    with torch.no_grad():
-        mean = learner.actor(batch.select(OBS_KEY).clone())[ACTION_KEY]
-    noise = batch[ACTION_KEY] - mean  # [B, T, N, 2]; sigma 0.05 leaves the box's edges unmet
-    first_std = sigma * (2 * theta - theta**2) ** 0.5
-    assert float(noise[:, 0].std()) == pytest.approx(first_std, rel=0.1)
-    late = noise[:, steps // 2 :]
-    assert float(late.std()) == pytest.approx(sigma, rel=0.1)
-    lag1 = np.corrcoef(late[:, :-1].reshape(-1).numpy(), late[:, 1:].reshape(-1).numpy())[0, 1]
-    assert lag1 == pytest.approx(1 - theta, abs=0.03)
-    assert learner.sigma == pytest.approx(sigma)

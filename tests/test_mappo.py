@@ -11,41 +11,29 @@ import torch.distributions as D
 from omegaconf import DictConfig, OmegaConf, open_dict
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
-from torchrl.modules import TanhNormal
 
 from effcov import EffectiveCoverageEnv
-from effcov.evaluation import evaluate_policy, summarize
+from effcov.evaluation import evaluate_policy
 from effcov.keys import (
     ACTION_KEY,
-    DONE_KEY,
     LOG_PROB_KEY,
     OBS_KEY,
-    REWARD_KEY,
     STATE_VALUE_KEY,
-    TERMINATED_KEY,
 )
 from effcov.observations import feature_start
 from tests.tiny_runs import CONF, MAPPO_TINY, compose_cfg
+from trainers.algorithms.mappo import MAPPOLearner
 from trainers.loop import collection_env
-from trainers.mappo import RETURN_KEY, MAPPOLearner, train
-from trainers.models import (
+from trainers.mappo import train
+from trainers.models import load_policy, make_actor, make_stochastic_actor, make_team_value
+from trainers.models.pointer import (
     PointerActorNet,
     PointerChoice,
     SlotScorer,
-    TeamTanhNormal,
-    load_policy,
-    make_actor,
-    make_stochastic_actor,
-    make_team_value,
     pointer_slots,
     slot_inputs,
 )
-from trainers.reward import (
-    learner_reward,
-    marginal_coverage_credit,
-    repair_distance,
-    shaped_reward,
-)
+from trainers.reward import learner_reward
 
 
 @pytest.mark.parametrize("experiment,penalty", [("cca", -1.0), ("nca", 0.0)])
@@ -69,13 +57,11 @@ def test_mappo_trains_end_to_end_and_writes_what_maddpg_writes(tmp_path, experim
     "extra",
     [
         [],
-        ["algo.range_curriculum.start=3", "algo.range_curriculum.share=1"],
-        ["algo.ratio=team", "algo.noise_correlation=0.9"],
-        ["algo.self_imitation.weight=1", "algo.self_imitation.buffer_size=60"],
+        ["algo.connectivity_ramp=1"],
     ],
 )
 def test_mappo_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path, extra):
-    # with the range curriculum the resumed run collects its second batch at the same R (4)
+    # with the ramp the resumed run charges its second batch the same share of p* (1/2)
     cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, *extra)
     full = train(cfg, tmp_path / "full")
     first_ckpt = sorted((tmp_path / "full" / "checkpoints").glob("checkpoint-*"))[0]
@@ -107,10 +93,10 @@ def test_each_ablation_switches_off_exactly_one_choice_of_the_warm_preset(name):
         for group in ("env", "algo")
         for key in default[group]
         if cfg[group][key] != default[group][key]
-    }
+    } | ({"pretrain"} if cfg["pretrain"] != default["pretrain"] else set())
     expected = {
         "none": set(),
-        "no_warm_start": {"algo.pretrain"},
+        "no_warm_start": {"pretrain"},
         "no_team_target": {"env.observation"},
         "no_team_observation": {"env.observation"},
         "paper_observation": {"env.observation"},
@@ -399,14 +385,12 @@ def test_mappo_trains_the_slot_scored_choice_and_its_file_rebuilds_it(tmp_path):
         MAPPOLearner(cfg, env)
 
 
-def test_pointer_choice_is_mappo_only_with_its_own_log_probability():
+def test_pointer_choice_is_mappo_only_with_a_state_independent_spread():
     env = EffectiveCoverageEnv(
         n_envs=1, seed=0, observation="team", action_mode="waypoint", n_nearest_pois=3
     )
     with pytest.raises(ValueError, match="MAPPO only"):
         make_actor(env, 16, 2, True, architecture="pointer_choice")
-    with pytest.raises(ValueError, match="model=pointer_choice needs a state-independent"):
-        make_stochastic_actor(env, 16, 2, True, architecture="pointer_choice", team_log_prob=True)
     with pytest.raises(ValueError, match="model=pointer_choice needs a state-independent"):
         make_stochastic_actor(
             env, 16, 2, True, architecture="pointer_choice", state_dependent_scale=True
@@ -479,71 +463,6 @@ def _team_normal_log_density(loc, scale, rho, action):
     return total
 
 
-def test_team_tanh_normal_is_the_joint_density_of_correlated_agents():
-    torch.manual_seed(0)
-    loc = torch.randn(6, 4, 2, dtype=torch.float64)
-    scale = torch.rand(6, 4, 2, dtype=torch.float64) * 0.3 + 0.05
-    dist = TeamTanhNormal(loc, scale, correlation=0.7)
-    action, log_prob = dist.sample_and_log_prob()
-    assert log_prob.shape == (6, 4) and (log_prob == log_prob[:, :1]).all()  # a share each
-    torch.testing.assert_close(dist.log_prob(action), log_prob)
-    for b in range(6):
-        arrays = (loc[b].numpy(), scale[b].numpy(), 0.7, action[b].numpy())
-        expected = float(_team_normal_log_density(*arrays))
-        assert float(log_prob[b, 0]) == pytest.approx(expected / 4, rel=1e-9)
-    pre = torch.atanh(dist.sample((20000,)))
-    whitened = ((pre - loc) / scale)[:, 0, :, 0].numpy()  # env 0, first action dimension
-    corr = np.corrcoef(whitened.T)
-    off_diagonal = corr[~np.eye(4, dtype=bool)]
-    assert np.abs(off_diagonal - 0.7).max() < 0.03
-
-
-def test_team_tanh_normal_without_correlation_averages_the_agents_tanh_normals():
-    loc, scale = torch.randn(5, 4, 2), torch.full((5, 4, 2), 0.2)
-    independent = TanhNormal(loc, scale)
-    action = independent.sample()
-    team = TeamTanhNormal(loc, scale, correlation=0.0).log_prob(action)
-    torch.testing.assert_close(team[:, 0], independent.log_prob(action).mean(-1))
-
-
-def test_correlated_noise_keeps_each_agents_deterministic_action():
-    env = _env()
-    torch.manual_seed(0)
-    independent = make_stochastic_actor(env, 16, 2, share_params=True)
-    correlated = make_stochastic_actor(
-        env, 16, 2, share_params=True, team_log_prob=True, noise_correlation=0.9
-    )
-    correlated.load_state_dict(independent.state_dict())
-    td = env.reset()
-    with set_exploration_type(ExplorationType.DETERMINISTIC):
-        a, b = independent(td.clone())[ACTION_KEY], correlated(td.clone())[ACTION_KEY]
-    torch.testing.assert_close(a, b)
-    with set_exploration_type(ExplorationType.RANDOM):
-        sampled = correlated(td.clone())
-    assert sampled[ACTION_KEY].abs().max() <= 1.0
-    assert (sampled[LOG_PROB_KEY] == sampled[LOG_PROB_KEY][:, :1]).all()
-
-
-@pytest.mark.parametrize(
-    "overrides,message",
-    [
-        (
-            ["algo.ratio=team", "algo.noise_correlation=-0.1"],
-            "algo.noise_correlation=-0.1; allowed",
-        ),
-        (["algo.ratio=team", "algo.noise_correlation=1.0"], "algo.noise_correlation=1.0; allowed"),
-        (["algo.noise_correlation=0.5"], "rho > 0 only with algo.ratio=team"),
-        (["algo.ratio=joint"], "algo.ratio='joint'; allowed: agent, team"),
-    ],
-)
-def test_a_bad_ratio_or_noise_correlation_is_named_and_leaves_no_run_dir(
-    tmp_path, overrides, message
-):
-    with pytest.raises(ValueError, match=message):
-        train(compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, *overrides), tmp_path / "bad")
-    assert not (tmp_path / "bad").exists()
-
-
 def test_action_spread_never_goes_below_its_floor():
     env = _env()
     actor = make_stochastic_actor(env, 16, 2, share_params=True, init_scale=0.5, min_scale=0.1)
@@ -579,145 +498,13 @@ def test_boundary_penalty_is_added_only_at_the_step_that_leaves_the_boundary():
     batch = TensorDict(
         {"next": {"agents": {"reward": reward}, "boundary_hit": hit}}, batch_size=[2, 3]
     )
-    shaped = shaped_reward(batch, env.params, {}, 0.95, boundary_penalty=-20.0)
+    algo = ramp_algo()
+    algo.reward_scale, algo.connectivity_ramp = 1.0, 0.0
+    shaped = learner_reward(batch, env.params, OmegaConf.merge(algo, {"boundary_penalty": -20.0}))
     expected = reward.clone()
     expected[1, 2] -= 20.0
     torch.testing.assert_close(shaped, expected)
-    torch.testing.assert_close(shaped_reward(batch, env.params, {}, 0.95), reward)
-
-
-def test_incomplete_penalty_is_added_at_every_step_that_ends_with_a_poi_under_covered():
-    env = _env()
-    reward = torch.full((2, 3, 4, 1), 0.5)
-    coverage_rate = torch.tensor([[0.5, 0.95, 1.0], [1.0, 1.0, 1.0]]).unsqueeze(-1)
-    batch = TensorDict(
-        {"next": {"agents": {"reward": reward}, "coverage_rate": coverage_rate}},
-        batch_size=[2, 3],
-    )
-    shaped = shaped_reward(batch, env.params, {}, 0.99, incomplete_penalty=-0.5)
-    expected = reward.clone()
-    expected[0, :2] -= 0.5  # the two steps before the last PoI was covered, every agent
-    torch.testing.assert_close(shaped, expected)
-
-
-def test_incomplete_penalty_start_charges_the_learner_from_that_share_of_the_frames_on():
-    params = _env().params
-    algo = ramp_algo(shaping_connectivity=0.0)  # 1000 frames, reward scale 0.1
-    algo.incomplete_penalty = -0.5
-    algo.incomplete_penalty_start = 0.4
-    # two steps, both connected: the first ends with a PoI under-covered, the second complete
-    batch = TensorDict(
-        {
-            "next": {
-                "connected": torch.tensor([[True], [True]]),
-                "coverage_rate": torch.tensor([[0.95], [1.0]]),
-                "agents": {"reward": torch.full((2, 4, 1), 0.3)},
-            }
-        },
-        [2],
-    )
-    for frames, first in ((0, 0.3), (399, 0.3), (400, -0.2), (900, -0.2), (None, -0.2)):
-        expected = 0.1 * torch.tensor([first, 0.3]).view(2, 1, 1).expand(2, 4, 1)
-        torch.testing.assert_close(learner_reward(batch, params, algo, frames), expected)
-
-
-def test_an_incomplete_penalty_start_outside_0_1_is_named(tmp_path):
-    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.incomplete_penalty_start=-0.1")
-    with pytest.raises(
-        ValueError, match="algo.incomplete_penalty_start=-0.1 must be in \\[0, 1\\]"
-    ):
-        train(cfg, tmp_path / "bad")
-    assert not (tmp_path / "bad").exists()
-
-
-def test_overshoot_penalty_charges_what_the_pois_completed_in_the_step_got_beyond_e_star(
-    tmp_path,
-):
-    env = EffectiveCoverageEnv(n_envs=64, seed=0, n_agents=4, n_pois=6, workspace_size=4.0)
-    batch = env.rollout(30, break_when_any_done=False)  # random actions in a small field
-    before = batch["pois", "coverage"].numpy()
-    after = batch["next", "pois", "coverage"].numpy()
-    desired = np.array(env.params.desired_coverage_list)
-    completed = (before < desired) & (after >= desired)
-    assert completed.any()  # the case the penalty is for occurs
-    expected = ((after - desired) / desired * completed).sum(-1)
-    plain = shaped_reward(batch, env.params, {}, 0.99)
-    shaped = shaped_reward(batch, env.params, {}, 0.99, overshoot_penalty=-2.0)
-    np.testing.assert_allclose((shaped - plain)[..., 0, 0].numpy(), -2.0 * expected, atol=1e-5)
-    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.overshoot_penalty=-1")
-    assert train(cfg, tmp_path)["frames"] == 80
-
-
-def test_linear_lr_schedule_decays_from_lr_to_zero_by_frames(tmp_path):
-    cfg = compose_cfg(
-        "mappo", "+experiment=cca", *MAPPO_TINY, "algo.lr_schedule=linear", "algo.lr=0.001"
-    )
-    env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
-    learner = MAPPOLearner(cfg, env)
-    assert learner.learning_rate(0) == pytest.approx(1e-3)
-    assert learner.learning_rate(20) == pytest.approx(0.75e-3)  # 20 of 80 frames
-    assert learner.learning_rate(80) == 0.0
-    train(cfg, tmp_path)  # batches start at 0 and 40 frames: lr 1e-3, then 0.5e-3
-    logged = (tmp_path / "cca" / "scalars" / "train" / "lr.csv").read_text().split()
-    assert [float(row.split(",")[1]) for row in logged] == pytest.approx([1e-3, 0.5e-3])
-
-
-def test_linear_entropy_schedule_decays_the_bonus_to_zero_by_frames(tmp_path):
-    cfg = compose_cfg(
-        "mappo",
-        "+experiment=cca",
-        *MAPPO_TINY,
-        "algo.entropy_schedule=linear",
-        "algo.entropy_coeff=0.02",
-    )
-    env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
-    learner = MAPPOLearner(cfg, env)
-    assert learner.entropy_coefficient(0) == pytest.approx(0.02)
-    assert learner.entropy_coefficient(60) == pytest.approx(0.005)  # 60 of 80 frames
-    assert learner.entropy_coefficient(80) == 0.0
-    with torch.no_grad():  # 40 frames, with the keys the losses read
-        batch = collection_env(env).rollout(10, learner.actor, break_when_any_done=False)
-    learner.update(batch, batch, frames=40)
-    # a batch of 4 x 10 = 40 frames collected after 0 frames: the bonus at its full weight
-    assert float(learner.loss.entropy_coeff) == pytest.approx(0.02)
-    learner.update(batch, batch, frames=80)
-    assert float(learner.loss.entropy_coeff) == pytest.approx(0.01)  # collected after 40
-    cfg.algo.entropy_schedule = "cosine"
-    with pytest.raises(ValueError, match="algo.entropy_schedule='cosine'; allowed: constant"):
-        MAPPOLearner(cfg, env)
-
-
-def test_constant_lr_schedule_keeps_lr_and_a_bad_one_is_named():
-    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY)
-    env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
-    assert MAPPOLearner(cfg, env).learning_rate(79) == cfg.algo.lr
-    cfg.algo.lr_schedule = "cosine"
-    with pytest.raises(ValueError, match="algo.lr_schedule='cosine'; allowed: constant, linear"):
-        MAPPOLearner(cfg, env)
-
-
-@pytest.mark.parametrize("schedule", ["linear", "exponential"])
-def test_scale_schedule_takes_sigma_from_init_to_min_scale_by_frames(tmp_path, schedule):
-    overrides = [f"algo.scale_schedule={schedule}", "algo.init_scale=0.2", "algo.min_scale=0.05"]
-    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, *overrides)
-    env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
-    learner = MAPPOLearner(cfg, env)
-    assert learner.exploration_scale(0) == pytest.approx(0.2)
-    # halfway (40 of 80 frames): the mean of 0.2 and 0.05, or their geometric mean
-    assert learner.exploration_scale(40) == pytest.approx(0.125 if schedule == "linear" else 0.1)
-    assert learner.exploration_scale(160) == pytest.approx(0.05)
-    assert not learner.spread.state_independent_scale.requires_grad
-    train(cfg, tmp_path)  # sigma set after each of the two updates: for 40 frames, then 80
-    logged = (tmp_path / "cca" / "scalars" / "train" / "sigma.csv").read_text().split()
-    expected = [0.125 if schedule == "linear" else 0.1, 0.05]
-    assert [float(row.split(",")[1]) for row in logged] == pytest.approx(expected)
-
-
-def test_a_bad_scale_schedule_is_named():
-    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.scale_schedule=cosine")
-    env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
-    with pytest.raises(ValueError, match="algo.scale_schedule='cosine'; allowed: learned, linear"):
-        MAPPOLearner(cfg, env)
+    torch.testing.assert_close(learner_reward(batch, env.params, algo), reward)
 
 
 def test_cca_safe_trains_and_tests_behind_the_connectivity_layer(tmp_path):
@@ -735,57 +522,14 @@ def test_cca_safe_trains_and_tests_behind_the_connectivity_layer(tmp_path):
     assert bare["safety"] is None
 
 
-def test_repair_distance_is_zero_without_repair_and_the_follower_shortfall_with_it():
-    params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=2, action_mode="cartesian").params
-    position = torch.tensor([[[0.0, 0.0], [1.0, 0.0]]])
-    # side by side, both one step east: no edge lengthens, the layer changes nothing
-    same = TensorDict({"agents": {"position": position, "action": torch.ones(1, 2, 2) * 0.5}}, [1])
-    torch.testing.assert_close(repair_distance(same, params), torch.zeros(1, 1, 1))
-    # apart to 3 > R: the root (agent 0, tie) moves 1 west, the follower stops at R (1 - 1e-3)
-    # from it, 1 + 1e-3 R short of its own goal; the mean over both agents
-    apart = TensorDict(
-        {"agents": {"position": position, "action": torch.tensor([[[-1.0, 0.0], [1.0, 0.0]]])}},
-        [1],
-    )
-    expected = torch.tensor([[[(1.0 + 2e-3) / 2]]])
-    torch.testing.assert_close(repair_distance(apart, params), expected, atol=1e-5, rtol=0)
-    apart["next", "agents", "reward"] = torch.full((1, 2, 1), 0.5)
-    shaped = shaped_reward(apart, params, {}, 0.99, repair_penalty=-2.0)
-    torch.testing.assert_close(shaped, 0.5 - 2.0 * expected.expand(1, 2, 1), atol=1e-5, rtol=0)
-
-
-def test_repair_penalty_needs_the_layer_and_trains_behind_it(tmp_path):
-    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.repair_penalty=-1")
-    with pytest.raises(ValueError, match="algo.repair_penalty=-1.0 needs \\+safety=connectivity"):
-        train(cfg, tmp_path / "bare")
-    assert not (tmp_path / "bare").exists()
-    summary = train(
-        compose_cfg("mappo", "+experiment=cca_safe", *MAPPO_TINY, "algo.repair_penalty=-1"),
-        tmp_path,
-    )
-    assert summary["safety"] == "connectivity"
-
-
-def ramp_algo(
-    shaping_connectivity: float,
-    unreachable_penalty: float = 0.0,
-    coverage_credit: float = 0.0,
-    credit_zero_sum: bool = True,
-) -> DictConfig:
+def ramp_algo() -> DictConfig:
     """The ``algo`` keys ``learner_reward`` reads: a 500-frame connectivity ramp of 1000 frames,
     a reward scale of 0.1 and no other term."""
     return OmegaConf.create(
         {
-            "shaping": {"connectivity": shaping_connectivity},
+            "shaping": {"coverage": 0.0, "distance": 0.0},
             "gamma": 0.99,
             "boundary_penalty": 0.0,
-            "incomplete_penalty": 0.0,
-            "incomplete_penalty_start": 0.0,
-            "overshoot_penalty": 0.0,
-            "repair_penalty": 0.0,
-            "unreachable_penalty": unreachable_penalty,
-            "coverage_credit": coverage_credit,
-            "coverage_credit_zero_sum": credit_zero_sum,
             "reward_scale": 0.1,
             "connectivity_ramp": 0.5,
             "total_frames": 1000,
@@ -795,7 +539,7 @@ def ramp_algo(
 
 def test_the_connectivity_ramp_eases_p_star_on_disconnected_steps_only():
     params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=2).params  # p* = -1
-    algo = ramp_algo(shaping_connectivity=0.0)
+    algo = ramp_algo()
     # two steps: the first ends disconnected (eq. 6 paid 0.2 - 1), the second connected (0.3)
     batch = TensorDict(
         {
@@ -815,105 +559,6 @@ def test_the_connectivity_ramp_eases_p_star_on_disconnected_steps_only():
     torch.testing.assert_close(learner_reward(batch, params, algo, 0)[0], torch.full((2, 1), -0.08))
 
 
-def test_the_connectivity_ramp_eases_the_mst_shaping_with_p_star():
-    params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=2, n_pois=1).params  # R = 2
-    algo = ramp_algo(shaping_connectivity=2.0)
-
-    def state(gap: float) -> dict:
-        agents = torch.tensor([[[0.0, 0.0], [gap, 0.0]]])
-        pois = {"position": torch.zeros(1, 1, 2), "coverage": torch.zeros(1, 1)}
-        return {"agents": {"position": agents}, "pois": pois}
-
-    # agents 3 apart -> 2.5 apart, R = 2: the MST's excess over R falls from 0.5 R to 0.25 R, so
-    # with weight w, F = 0.99 (-0.25 w) + 0.5 w = 0.2525 w; the step ends disconnected, eq. 6 paid
-    # 0.2 - 1 = -0.8
-    batch = TensorDict(state(3.0), [1])
-    batch["next"] = TensorDict(state(2.5), [1])
-    batch["next", "connected"] = torch.tensor([[False]])
-    batch["next", "agents", "reward"] = torch.full((1, 2, 1), -0.8)
-    # share 0, 0.5, 1 of the connectivity terms: w = 0, 1, 2 and p* = 0, -0.5, -1
-    for frames, expected in ((0, 0.2), (250, -0.8 + 0.2525 + 0.5), (500, -0.8 + 0.505)):
-        reward = learner_reward(batch, params, algo, frames)
-        torch.testing.assert_close(reward, torch.full((1, 2, 1), 0.1 * expected))
-
-
-def test_the_unreachable_penalty_charges_the_agents_cut_off_and_ramps_with_p_star():
-    params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=4).params  # R = 2
-    algo = ramp_algo(shaping_connectivity=0.0, unreachable_penalty=-0.6)
-    # after the step: agents 0-1-2 a chain 1.5 apart, agent 3 alone 5 beyond; eq. 6 paid -1
-    after = torch.tensor([[[0.0, 0.0], [1.5, 0.0], [3.0, 0.0], [8.0, 0.0]]])
-    batch = TensorDict({"next": {"agents": {"position": after}}}, [1])
-    batch["next", "connected"] = torch.tensor([[False]])
-    batch["next", "agents", "reward"] = torch.full((1, 4, 1), -1.0)
-    # teammates out of reach: 1 of 3 for the chain, 3 of 3 for the lone agent; at 250 of a
-    # 500-frame ramp p* is -0.5 (+0.5 on eq. 6) and the penalty -0.3
-    cut_off = torch.tensor([1 / 3, 1 / 3, 1 / 3, 1.0]).view(1, 4, 1)
-    for frames, share in ((250, 0.5), (None, 1.0)):
-        expected = 0.1 * (-1.0 + (1.0 - share) - 0.6 * share * cut_off)
-        torch.testing.assert_close(learner_reward(batch, params, algo, frames), expected)
-    batch["next", "agents", "position"] = torch.tensor([[[0.0, 0.0], [1.5, 0], [3.0, 0], [4.5, 0]]])
-    batch["next", "connected"] = torch.tensor([[True]])
-    batch["next", "agents", "reward"] = torch.full((1, 4, 1), 0.5)  # connected: nobody charged
-    torch.testing.assert_close(learner_reward(batch, params, algo), torch.full((1, 4, 1), 0.05))
-
-
-def _useful_coverage(positions, pois, coverage, params, without=None) -> float:
-    """The team's coverage in PoIs (each PoI's increment capped at its need, over E*), by
-    eq. (1) agent by agent and PoI by PoI, leaving out agent ``without``."""
-    r2, e_star = params.sensing_radius**2, params.desired_coverage
-    total = 0.0
-    for j, poi in enumerate(pois):
-        sensed = sum(
-            params.peak_sensing / r2**2 * max(r2 - float(np.sum((x - poi) ** 2)), 0.0) ** 2
-            for i, x in enumerate(positions)
-            if i != without
-        )
-        total += min(sensed * params.dt, max(e_star - coverage[j], 0.0)) / e_star
-    return total
-
-
-def test_the_coverage_credit_is_each_agents_marginal_coverage_less_the_teams_mean():
-    params = EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=4, n_pois=6).params
-    gen = np.random.default_rng(0)
-    pois = gen.uniform(0, 3, (6, 2))
-    before = gen.uniform(0, 3, (4, 2))
-    after = pois[[0, 0, 0, 2]] + gen.normal(0, 0.2, (4, 2))  # three near PoI 0, one near 2
-    coverage = np.array([3.5, 0.0, 1.0, 4.0, 0.0, 2.0])
-    batch = TensorDict(
-        {
-            "agents": {"position": torch.tensor(before[None], dtype=torch.float32)},
-            "pois": {"coverage": torch.tensor(coverage[None], dtype=torch.float32)},
-            "next": {
-                "agents": {"position": torch.tensor(after[None], dtype=torch.float32)},
-                "pois": {"position": torch.tensor(pois[None], dtype=torch.float32)},
-                "connected": torch.tensor([[True]]),
-            },
-        },
-        [1],
-    )
-    batch["next", "agents", "reward"] = torch.full((1, 4, 1), 0.5)
-    team = _useful_coverage(after, pois, coverage, params)
-    marginal = np.array(
-        [team - _useful_coverage(after, pois, coverage, params, without=i) for i in range(4)]
-    )
-    expected = marginal - marginal.mean()
-    credit = marginal_coverage_credit(batch, params).flatten().numpy()
-    np.testing.assert_allclose(credit, expected, atol=1e-5)
-    assert abs(credit.sum()) < 1e-5 and credit[3] > 0 > credit[0]  # the lone agent is credited
-    algo = ramp_algo(shaping_connectivity=0.0, coverage_credit=2.0)
-    torch.testing.assert_close(
-        learner_reward(batch, params, algo).flatten(),
-        0.1 * (0.5 + 2.0 * torch.tensor(expected, dtype=torch.float32)),
-    )
-    own = marginal_coverage_credit(batch, params, zero_sum=False).flatten().numpy()
-    np.testing.assert_allclose(own, marginal, atol=1e-5)  # without the mean: each one's own
-    algo = ramp_algo(shaping_connectivity=0.0, coverage_credit=2.0, credit_zero_sum=False)
-    torch.testing.assert_close(
-        learner_reward(batch, params, algo).flatten(),
-        0.1 * (0.5 + 2.0 * torch.tensor(marginal, dtype=torch.float32)),
-    )
-
-
 def test_a_connectivity_ramp_outside_0_1_is_named_and_one_inside_trains(tmp_path):
     cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.connectivity_ramp=1.5")
     with pytest.raises(ValueError, match="algo.connectivity_ramp=1.5 must be in \\[0, 1\\]"):
@@ -923,77 +568,6 @@ def test_a_connectivity_ramp_outside_0_1_is_named_and_one_inside_trains(tmp_path
         compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.connectivity_ramp=0.5"), tmp_path
     )
     assert summary["frames"] == 80
-
-
-def test_the_range_curriculum_collects_on_a_larger_r_and_tests_on_the_env_r(tmp_path):
-    # 2 batches of 40 frames, R = 2 eased from 3 R over all 80 frames: the batches are collected
-    # at R = 6 (frame 0) and R = 2 (1 + 2 x 0.5) = 4 (frame 40)
-    cfg = compose_cfg(
-        "mappo",
-        "+experiment=cca",
-        *MAPPO_TINY,
-        "algo.range_curriculum.start=3",
-        "algo.range_curriculum.share=1",
-    )
-    summary = train(cfg, tmp_path)
-    rows = (tmp_path / "cca" / "scalars" / "train" / "comm_range.csv").read_text().split()
-    assert [float(row.split(",")[1]) for row in rows] == [6.0, 4.0]
-    # the final test runs the saved policy on the task of cfg.env (R = 2)
-    env_params = OmegaConf.to_container(cfg.env, resolve=True)
-    env = EffectiveCoverageEnv(n_envs=2, seed=0, **env_params)
-    metrics, _ = evaluate_policy(
-        load_policy(tmp_path / "policy.pt", env), env_params, episodes=4, seed=cfg.eval.seed
-    )
-    assert summarize(metrics)["connection_rate"]["mean"] == summary["connection_rate"]["mean"]
-
-
-@pytest.mark.parametrize(
-    "override,message",
-    [
-        ("algo.range_curriculum.start=0.5", "algo.range_curriculum.start=0.5 must be >= 1"),
-        ("algo.range_curriculum.share=1.5", "algo.range_curriculum.share=1.5 must be in"),
-    ],
-)
-def test_a_range_curriculum_out_of_range_is_named_and_leaves_no_run_dir(
-    tmp_path, override, message
-):
-    with pytest.raises(ValueError, match=message):
-        train(compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, override), tmp_path / "bad")
-    assert not (tmp_path / "bad").exists()
-
-
-def test_the_collection_env_reads_r_at_every_step_as_the_curriculum_needs():
-    env = collection_env(EffectiveCoverageEnv(n_envs=8, seed=0, max_steps=5))
-    for comm_range, linked in ((100.0, True), (1e-3, False)):  # all within R / none
-        env.base_env.params.comm_range = comm_range
-        td = env.rollout(5, break_when_any_done=False)
-        assert bool((td["next", "connected"] == linked).all())
-
-
-def test_the_agent_value_gives_each_agent_the_value_of_the_state_and_its_own_observation():
-    env = EffectiveCoverageEnv(
-        n_envs=3, seed=0, observation="team", state="positions_coverage_pois"
-    )
-    value = make_team_value(env, 16, 2, value="agent")
-    td = value(env.reset())
-    out = td[STATE_VALUE_KEY]  # [3, 4, 1]
-    net = value.module
-    for i in range(env.params.n_agents):  # one MLP on [S, o_i] / scale, agent by agent
-        inputs = torch.cat([td["state"], td[OBS_KEY][:, i]], -1) * net.inv_scale
-        torch.testing.assert_close(out[:, i], net.mlp(inputs))
-    assert not torch.allclose(out[:, 0], out[:, 1])  # the agents' own observations differ
-    with pytest.raises(ValueError, match="algo.value='both' is not one of"):
-        make_team_value(env, 16, 2, value="both")
-    with pytest.raises(ValueError, match="algo.value=agent .* algo.critic_input=state"):
-        make_team_value(env, 16, 2, critic_input="observations", value="agent")
-
-
-def test_mappo_with_an_agent_value_and_the_unreachable_penalty_trains(tmp_path):
-    cfg = compose_cfg(
-        "mappo", "+experiment=cca", *MAPPO_TINY, "algo.value=agent", "algo.unreachable_penalty=-0.5"
-    )
-    summary = train(cfg, tmp_path)
-    assert summary["frames"] == 80 and (tmp_path / "policy.pt").is_file()
 
 
 def _sil_learner(*overrides: str) -> tuple[MAPPOLearner, EffectiveCoverageEnv]:
@@ -1015,60 +589,6 @@ def _constant_value(learner: MAPPOLearner, value: float) -> None:
         for _, p in params:
             p.zero_()
         [p for name, p in params if "bias" in name][-1].fill_(value)
-
-
-@pytest.mark.parametrize("terminated", [True, False])
-def test_self_imitation_returns_are_the_discounted_rewards_bootstrapped_where_cut(terminated):
-    learner, env = _sil_learner("algo.gamma=0.5")
-    _constant_value(learner, 2.0)
-    n, obs = env.params.n_agents, env.observation_spec[OBS_KEY].shape[-1]
-    state = env.observation_spec["state"].shape[-1]
-    rewards = torch.tensor([1.0, -1.0, 4.0])
-    done = torch.tensor([False, False, True])
-    step = {OBS_KEY: torch.zeros(1, 3, n, obs), "state": torch.zeros(1, 3, state)}
-    flags = done.view(1, 3, 1, 1).expand(1, 3, n, 1)
-    td = TensorDict(
-        {
-            **step,
-            ACTION_KEY: torch.zeros(1, 3, n, 2),
-            "next": {
-                **step,
-                REWARD_KEY: rewards.view(1, 3, 1, 1).expand(1, 3, n, 1).clone(),
-                DONE_KEY: flags.clone(),
-                TERMINATED_KEY: flags.clone() & terminated,
-            },
-        },
-        [1, 3],
-    )
-    returns = learner.returns(td)[RETURN_KEY][0, :, 0, 0]
-    tail = 0.0 if terminated else 2.0  # V = 2 after the cut, 0 after a termination
-    expected = [1 - 0.5 * 1 + 0.25 * 4 + 0.125 * tail, -1 + 0.5 * 4 + 0.25 * tail, 4 + 0.5 * tail]
-    assert returns.tolist() == pytest.approx(expected)
-
-
-def test_self_imitation_raises_the_log_prob_of_actions_whose_return_beats_the_value():
-    learner, env = _sil_learner("algo.self_imitation.steps=20", "algo.self_imitation.buffer_size=8")
-    _constant_value(learner, 0.0)
-    td = env.reset()
-    good = torch.tensor([0.6, -0.4]).expand(4, env.params.n_agents, 2).clone()
-    sample = td.select(OBS_KEY, "state").set(ACTION_KEY, good)
-    before = learner.actor.get_dist(sample).log_prob(good).mean()
-    learner.imitated.extend(sample.set(RETURN_KEY, torch.ones(4, env.params.n_agents, 1)))
-    data = sample.unsqueeze(1).set("next", sample.unsqueeze(1).clone())
-    data.set(("next", *REWARD_KEY), torch.full((4, 1, env.params.n_agents, 1), -1.0))
-    data.set(("next", *DONE_KEY), torch.ones(4, 1, env.params.n_agents, 1, dtype=torch.bool))
-    data.set(("next", *TERMINATED_KEY), torch.ones(4, 1, env.params.n_agents, 1, dtype=torch.bool))
-    logs = learner.imitate(data)  # the batch's returns (-1) never beat V = 0: weight 0
-    assert len(learner.imitated) == 8
-    assert 0.0 < logs["train/self_imitation_active"] <= 0.5 + 1e-6
-    after = learner.actor.get_dist(sample).log_prob(good).mean()
-    assert after > before + 1.0
-
-
-@pytest.mark.parametrize("key,value", [("weight", -1.0), ("buffer_size", 0), ("steps", -2)])
-def test_a_bad_self_imitation_setting_is_named(key, value):
-    with pytest.raises(ValueError, match=rf"algo.self_imitation.{key}={value}; allowed: >= "):
-        _sil_learner(f"algo.self_imitation.{key}={value}")
 
 
 @pytest.mark.parametrize("warmup, actor_moves", [(40, False), (39, True)])

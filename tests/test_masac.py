@@ -14,9 +14,10 @@ from torchrl.modules.distributions.utils import rsample_and_log_prob
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY, VALUE_KEY
 from tests.tiny_runs import MADDPG_TINY, compose_cfg, small_learner, zero_action_episode
+from trainers.algorithms import ALGORITHMS
+from trainers.algorithms.masac import MASACLearner
 from trainers.evaluate import evaluate
-from trainers.maddpg import learner_class, train
-from trainers.masac import MASACLearner
+from trainers.maddpg import train
 from trainers.models import load_policy
 
 SAC = ("algo=masac", "algo.batch_size=4", "algo.random_frames=0")
@@ -34,7 +35,7 @@ def test_a_tiny_masac_run_writes_a_policy_that_acts_deterministically_in_the_box
     cfg = compose_cfg(
         "maddpg", "+experiment=cca", "algo=masac", *MADDPG_TINY, "algo.actor_warmup_frames=40"
     )
-    assert learner_class(cfg.algo.loss) is MASACLearner
+    assert ALGORITHMS[cfg.algo.name].learner is MASACLearner
     summary = train(cfg, tmp_path)
     on_disk = json.loads((tmp_path / "summary.json").read_text())
     assert on_disk["algorithm"] == summary["algorithm"] == "masac"
@@ -128,8 +129,3 @@ def test_a_configured_target_entropy_reaches_the_loss():
 def test_bad_sac_settings_fail_at_start_naming_the_key(override, key):
     with pytest.raises(ValueError, match=key):
         _learner("algo=masac", override)
-
-
-def test_the_sac_learner_refuses_another_loss():
-    with pytest.raises(ValueError, match="algo.loss='td3'"):
-        _learner("algo=matd3")

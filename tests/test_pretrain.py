@@ -8,13 +8,13 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import make_controller
-from effcov.keys import ACTION_KEY, TEACHER_ACTION_KEY
+from effcov.keys import ACTION_KEY
 from tests.tiny_runs import compose_cfg
-from trainers.maddpg import MADDPGLearner
+from trainers.algorithms.maddpg import MADDPGLearner
 from trainers.maddpg import train as train_maddpg
 from trainers.mappo import train as train_mappo
 from trainers.models import make_actor, make_stochastic_actor
-from trainers.pretrain import LabelledActing, behaviour_clone
+from trainers.pretrain import behaviour_clone
 
 TASK = {
     "n_agents": 2,
@@ -56,34 +56,6 @@ class _Hover(torch.nn.Module):
         return td.set(ACTION_KEY, torch.zeros(td.batch_size + (TASK["n_agents"], 2)))
 
 
-def test_dagger_labels_the_states_the_student_visits_with_the_teachers_action():
-    env = EffectiveCoverageEnv(n_envs=8, seed=0, **TASK)
-    teacher = make_controller("team", env.params)
-    gen = torch.Generator().manual_seed(0)
-    with torch.no_grad():
-        rollout = env.rollout(5, LabelledActing(teacher, 0.0, gen, acting=_Hover()))
-    position = rollout["agents", "position"]
-    # the student acted: a hovering team never moves
-    torch.testing.assert_close(position, position[:, :1].expand_as(position))
-    # each label is the teacher's answer in the state the student's own actions reached
-    states = rollout.exclude(ACTION_KEY, TEACHER_ACTION_KEY, "next").reshape(-1)
-    label = teacher(states.clone())[ACTION_KEY].reshape(rollout[TEACHER_ACTION_KEY].shape)
-    torch.testing.assert_close(rollout[TEACHER_ACTION_KEY], label)
-    assert label.abs().sum() > 0
-
-
-def test_dagger_rounds_add_the_students_episodes_to_the_data():
-    torch.manual_seed(0)
-    env = EffectiveCoverageEnv(n_envs=4, seed=0, **TASK)
-    actor = make_stochastic_actor(env, 32, 2, True)
-    stats = behaviour_clone(
-        actor, env, "team", episodes=16, epochs=2, batch_size=64, dagger_rounds=2
-    )
-    assert stats["pretrain/transitions"] == 3 * 16 * 20  # (rounds + 1) x episodes x steps
-    with pytest.raises(ValueError, match="dagger_rounds=-1 must be an integer >= 0"):
-        behaviour_clone(actor, env, "team", episodes=2, dagger_rounds=-1)
-
-
 def test_bad_pretrain_settings_fail_with_their_names():
     env = EffectiveCoverageEnv(n_envs=2, seed=0, **TASK)
     actor = make_actor(env, 8, 1, True)
@@ -100,10 +72,10 @@ TINY = [
     "env.action_mode=waypoint",
     "algo.total_frames=40",
     "algo.hidden_units=16",
-    "algo.pretrain.teacher=team",
-    "algo.pretrain.episodes=8",
-    "algo.pretrain.epochs=2",
-    "algo.pretrain.batch_size=64",
+    "+pretrain=team",
+    "pretrain.episodes=8",
+    "pretrain.epochs=2",
+    "pretrain.batch_size=64",
     "eval.episodes=4",
     "eval.final_episodes=4",
     "logger=csv",
@@ -129,31 +101,30 @@ def test_both_trainers_warm_start_and_log_the_cloning_loss(tmp_path, app, train,
 
 def test_mappo_cca_warm_starts_from_the_spreading_team_and_nca_learns_from_scratch():
     cca = compose_cfg("mappo", "+experiment=cca_warm")
-    assert cca.algo.pretrain.teacher == "team"  # the spreading controller of team_target
+    assert cca.pretrain.teacher == "team"  # the spreading controller of team_target
     assert cca.env.observation == "team_plan"  # the student sees the plan it clones
-    assert compose_cfg("mappo", "+experiment=nca").algo.pretrain.teacher is None
-    assert compose_cfg("maddpg", "+experiment=cca").algo.pretrain.teacher is None
-    assert compose_cfg("mappo", "+experiment=cca").algo.pretrain.teacher is None
+    assert compose_cfg("mappo", "+experiment=nca").pretrain is None
+    assert compose_cfg("maddpg", "+experiment=cca").pretrain is None
+    assert compose_cfg("mappo", "+experiment=cca").pretrain is None
 
 
 def test_any_teacher_spec_warm_starts_the_mappo_default(tmp_path):
-    tiny = [o for o in TINY if not o.startswith("algo.pretrain.teacher=")]
     for teacher in ("greedy", "team:spread=0"):
         cfg = compose_cfg(
             "mappo",
             "+experiment=cca",
-            *tiny,
+            *TINY,
             "algo.minibatch_size=20",
-            f"algo.pretrain.teacher='{teacher}'",  # Hydra needs the quotes around '='
+            f"pretrain.teacher='{teacher}'",  # Hydra needs the quotes around '='
         )
         assert train_mappo(cfg, tmp_path / teacher.replace(":", "_"))["pretrain_time_s"] > 0
-    cfg = compose_cfg("mappo", "+experiment=cca", *tiny, "algo.pretrain.teacher='team:sprad=1'")
+    cfg = compose_cfg("mappo", "+experiment=cca", *TINY, "pretrain.teacher='team:sprad=1'")
     with pytest.raises(TypeError, match="sprad"):
         train_mappo(cfg, tmp_path / "bad")
 
 
 def test_without_a_teacher_no_pretrain_time_is_reported(tmp_path):
-    tiny = [o for o in TINY if not o.startswith("algo.pretrain.teacher=")]
+    tiny = [o for o in TINY if not o.startswith(("+pretrain", "pretrain."))]
     cfg = compose_cfg("mappo", "+experiment=nca", *tiny, "algo.minibatch_size=20")
     assert train_mappo(cfg, tmp_path)["pretrain_time_s"] == 0.0
 

@@ -18,8 +18,8 @@ from effcov.observations import feature_start, observation_size
 from effcov.params import make_params
 from tests.tiny_runs import compose_cfg
 from trainers.evaluate import build_policy
+from trainers.models.slot_choice import NEEDED_FEATURES, LinearSlotChoice
 from trainers.rollout_choice import CommittedChoice, fit_weights, learner_return, train
-from trainers.slot_choice import NEEDED_FEATURES, LinearSlotChoice
 
 TASK = {"observation": list(NEEDED_FEATURES), "n_nearest_pois": 3, "n_agents": 1}
 ROLLOUT_TINY = [

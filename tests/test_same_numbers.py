@@ -87,7 +87,8 @@ def _floats(x: torch.Tensor) -> list[float]:
 
 def _training_fingerprint(trainer: str, overrides: list[str], run_dir: Path) -> dict:
     module = __import__(f"trainers.{trainer}", fromlist=["train"])
-    from trainers.models import ACTION_KEY, load_policy
+    from effcov.keys import ACTION_KEY
+    from trainers.models import load_policy
 
     base = ROLLOUT_RUN if trainer == "rollout_choice" else QUIET_RUN
     cfg = compose_cfg(trainer, *base, *CSV_LOGGER, *overrides)

@@ -14,7 +14,7 @@ from trainers.evaluate import evaluate
 from trainers.maddpg import train as train_maddpg
 from trainers.mappo import train as train_mappo
 from trainers.models import load_policy, make_actor, make_critic
-from trainers.set_models import (
+from trainers.models.set import (
     EntityEncoder,
     SetActorNet,
     SetSumQ,

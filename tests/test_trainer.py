@@ -12,7 +12,7 @@ from omegaconf import OmegaConf, open_dict
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY, VALUE_KEY
 from tests.tiny_runs import CONF, MADDPG_TINY, compose_cfg
-from trainers.maddpg import REPLAY_KEYS, train  # noqa: F401  (registers the schemas)
+from trainers.maddpg import train
 from trainers.models import load_policy, make_actor, make_critic
 from trainers.reward import learner_reward
 
@@ -47,20 +47,6 @@ def test_experiment_trains_end_to_end_and_writes_summary(tmp_path, experiment, p
 
 def _tiny_env(**kw):
     return EffectiveCoverageEnv(n_envs=3, seed=0, observation="local", **kw)
-
-
-@pytest.mark.parametrize("algo", ["maddpg", "matd3", "masac"])
-def test_the_coverage_credit_trains_and_moves_reward_between_agents_only(tmp_path, algo):
-    overrides = ("+experiment=cca", f"algo={algo}", *MADDPG_TINY)
-    credited = compose_cfg("maddpg", *overrides, "algo.coverage_credit=2")
-    assert train(credited, tmp_path)["updates"] == 4
-    env = EffectiveCoverageEnv(n_envs=64, seed=0, **OmegaConf.to_container(credited.env))
-    batch = env.rollout(10, break_when_any_done=False)  # random actions
-    plain = compose_cfg("maddpg", *overrides)
-    with_credit = learner_reward(batch, env.params, credited.algo)
-    without = learner_reward(batch, env.params, plain.algo)
-    torch.testing.assert_close(with_credit.sum(-2), without.sum(-2))  # the team's sum kept
-    assert (with_credit - without).abs().max() > 1e-3  # some agents sensed what others did not
 
 
 @pytest.mark.parametrize("share", [False, True])
@@ -110,7 +96,7 @@ def test_critic_reads_its_input_and_not_the_other(critic_input):
 
 
 def test_actor_stays_fixed_during_the_warm_up_while_the_critic_learns():
-    from trainers.maddpg import MADDPGLearner
+    from trainers.algorithms.maddpg import MADDPGLearner
 
     cfg = compose_cfg(
         "maddpg",
@@ -136,8 +122,6 @@ def test_actor_stays_fixed_during_the_warm_up_while_the_critic_learns():
 
 def test_learner_reward_scales_eq_6_after_the_boundary_penalty():
     from tensordict import TensorDict
-
-    from trainers.reward import learner_reward
 
     cfg = compose_cfg(
         "maddpg",
@@ -279,9 +263,9 @@ def test_the_maddpg_defaults_learn_from_the_task_alone():
     for experiment in ("cca", "nca"):
         cfg = compose_cfg("maddpg", f"+experiment={experiment}")
         assert "team_target" not in cfg.env.observation and cfg.env.observation != "team_plan"
-        assert cfg.algo.pretrain.teacher is None
+        assert cfg.pretrain is None
     warm = compose_cfg("maddpg", "+experiment=cca_warm")
-    assert (warm.env.observation, warm.algo.pretrain.teacher) == ("team_plan", "team")
+    assert (warm.env.observation, warm.pretrain.teacher) == ("team_plan", "team")
 
 
 def test_misspelt_override_fails_at_start():

@@ -17,7 +17,10 @@ from hydra import compose, initialize_config_dir
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY
-from trainers.maddpg import MADDPGLearner  # also registers the config schemas
+from trainers.algorithms import ALGORITHMS
+from trainers.config import register_configs
+
+register_configs()
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -59,8 +62,8 @@ def compose_cfg(app: str, *overrides: str, hydra_cfg: bool = False):
 
 
 def small_learner(*overrides: str, n_agents: int = 2, learner=None, n_envs: int = 1):
-    """An off-policy learner (``learner``, MADDPG's by default) on a small NCA task without
-    shaping or boundary penalty, and its env."""
+    """An off-policy learner (``learner``, by default the registered one of the composed
+    ``algo``) on a small NCA task without shaping or boundary penalty, and its env."""
     cfg = compose_cfg(
         "maddpg",
         "+experiment=nca",
@@ -74,7 +77,7 @@ def small_learner(*overrides: str, n_agents: int = 2, learner=None, n_envs: int 
         *overrides,
     )
     env = EffectiveCoverageEnv(n_envs=n_envs, seed=0, **dict(cfg.env))
-    return (learner or MADDPGLearner)(cfg, env), env
+    return (learner or ALGORITHMS[cfg.algo.name].learner)(cfg, env), env
 
 
 class ZeroActor(torch.nn.Module):

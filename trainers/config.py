@@ -8,17 +8,19 @@ is :class:`effcov.params.TaskParams` itself: ``conf/env/*.yaml`` use the env's o
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING
+from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 
 from effcov.params import TaskParams
-from effcov.shaping import ShapingWeights
+from trainers.algorithms import ALGORITHMS
 
 
 @dataclass
 class PretrainConfig:
-    """Behaviour-cloning warm start (trainers.pretrain); conf/algo/shared.yaml documents it."""
+    """Behaviour-cloning warm start (trainers.pretrain, ``+pretrain=team``); conf/pretrain/team.yaml
+    documents it."""
 
     teacher: str | None = MISSING
     episodes: int = MISSING
@@ -26,121 +28,11 @@ class PretrainConfig:
     batch_size: int = MISSING
     lr: float = MISSING
     noise: float = MISSING
-    dagger_rounds: int = MISSING
-
-
-@dataclass
-class RangeCurriculumConfig:
-    """The training env's R eased early in training (trainers.curriculum); conf/algo/shared.yaml
-    documents it."""
-
-    start: float = MISSING
-    share: float = MISSING
-
-
-@dataclass
-class SelfImitationConfig:
-    """MAPPO's self-imitation of its past transitions whose return beat the value;
-    conf/algo/mappo.yaml documents it."""
-
-    weight: float = MISSING
-    value_weight: float = MISSING
-    buffer_size: int = MISSING
-    steps: int = MISSING
-
-
-@dataclass
-class AlgoConfig:
-    """What every algorithm has. The values live in YAML, each written once:
-    conf/algo/shared.yaml for those all algorithms share, conf/algo/<algo>.yaml for the rest."""
-
-    n_envs: int = MISSING
-    total_frames: int = MISSING
-    gamma: float = MISSING
-    hidden_units: int = MISSING
-    depth: int = MISSING
-    share_actor: bool = MISSING
-    critic_input: str = MISSING
-    max_grad_norm: float = MISSING
-    reward_scale: float = MISSING
-    boundary_penalty: float = MISSING
-    incomplete_penalty: float = MISSING
-    incomplete_penalty_start: float = MISSING
-    overshoot_penalty: float = MISSING
-    repair_penalty: float = MISSING
-    unreachable_penalty: float = MISSING
-    coverage_credit: float = MISSING
-    coverage_credit_zero_sum: bool = MISSING
-    connectivity_ramp: float = MISSING
-    range_curriculum: RangeCurriculumConfig = field(default_factory=RangeCurriculumConfig)
-    shaping: ShapingWeights = field(default_factory=ShapingWeights)
-    pretrain: PretrainConfig = field(default_factory=PretrainConfig)
-
-
-@dataclass
-class MADDPGConfig(AlgoConfig):
-    """MADDPG, MATD3 and MASAC (paper Sec. III-B, Algorithm 1); see conf/algo/maddpg.yaml
-    (and conf/algo/masac.yaml for the keys only ``loss: sac`` reads)."""
-
-    loss: str = MISSING
-    policy_noise: float = MISSING
-    noise_clip: float = MISSING
-    alpha_init: float = MISSING
-    lr_alpha: float = MISSING
-    target_entropy: float | int | str = MISSING  # "auto" or a number
-    init_scale: float = MISSING
-    min_scale: float = MISSING
-    policy_delay: int = MISSING
-    share_critic: bool = MISSING
-    offset_scale: float | None = MISSING
-    tau: float = MISSING
-    lr_actor: float = MISSING
-    lr_critic: float = MISSING
-    batch_size: int = MISSING
-    updates_per_batch: int = MISSING
-    buffer_size: int = MISSING
-    actor_warmup_frames: int = MISSING
-    preactivation_penalty: float = MISSING
-    noise_type: str = MISSING
-    noise_theta: float = MISSING
-    noise_sigma_init: float = MISSING
-    noise_sigma_end: float = MISSING
-    noise_annealing_frames: int = MISSING
-    random_frames: int = MISSING
-    n_steps: int = MISSING
-    drop_boundary_episodes: bool = MISSING
-
-
-@dataclass
-class MAPPOConfig(AlgoConfig):
-    """MAPPO (clipped PPO, decentralised actors, a centralised team value); see
-    conf/algo/mappo.yaml."""
-
-    gae_lambda: float = MISSING
-    value: str = MISSING
-    critic_hidden_units: int = MISSING
-    lr: float = MISSING
-    lr_schedule: str = MISSING
-    entropy_schedule: str = MISSING
-    epochs: int = MISSING
-    minibatch_size: int = MISSING
-    clip_epsilon: float = MISSING
-    entropy_coeff: float = MISSING
-    critic_coeff: float = MISSING
-    critic_loss: str = MISSING
-    normalize_advantage: bool = MISSING
-    init_scale: float = MISSING
-    min_scale: float = MISSING
-    scale_schedule: str = MISSING
-    ratio: str = MISSING
-    noise_correlation: float = MISSING
-    actor_warmup_frames: int = MISSING
-    self_imitation: SelfImitationConfig = field(default_factory=SelfImitationConfig)
 
 
 @dataclass
 class ModelConfig:
-    """The networks' architecture (conf/model): one of :data:`trainers.models.ARCHITECTURES`,
+    """The networks' architecture (conf/model): one of :data:`trainers.models.ACTOR_NETS`,
     and the critic or value used in training (``flat`` or, with ``set``, ``set``);
     ``correction``, ``mask_covered`` and ``choice_logits`` are set by ``pointer_choice`` alone
     (``None``: the architecture has none)."""
@@ -205,28 +97,27 @@ class RunConfig:
     threads: int = MISSING
     resume: str | None = MISSING
     progress: bool = MISSING
+    budget: str = MISSING
 
 
 @dataclass
 class TrainConfig(RunConfig):
-    """The whole run of ``python -m trainers.maddpg``."""
+    """The whole run of ``python -m trainers.maddpg`` and ``python -m trainers.mappo``; the
+    ``algo`` node is typed by its own schema (``conf/algo/<algo>.yaml`` names it, one per
+    entry of :data:`trainers.algorithms.ALGORITHMS`)."""
 
-    algo: MADDPGConfig = field(default_factory=MADDPGConfig)
+    algo: Any = MISSING
     model: ModelConfig = field(default_factory=ModelConfig)
     safety: SafetyConfig | None = None
-
-
-@dataclass
-class MAPPOTrainConfig(TrainConfig):
-    """The whole run of ``python -m trainers.mappo``."""
-
-    algo: MAPPOConfig = field(default_factory=MAPPOConfig)
+    pretrain: PretrainConfig | None = None
 
 
 @dataclass
 class RolloutChoiceConfig:
     """Rollout policy iteration of the linear slot scorer (trainers.rollout_choice); see
     conf/rollout_choice.yaml."""
+
+    SMOKE: ClassVar[dict] = {"iterations": 1, "states": 4, "times": [0, 12]}
 
     iterations: int = MISSING
     states: int = MISSING
@@ -255,15 +146,41 @@ class EvaluateConfig:
     safety: SafetyConfig | None = None
 
 
+BUDGETS = ("full", "smoke")
+"""``budget``: ``full`` runs the settings as they are; ``smoke`` a few batches with a short test
+(``conf/budget/smoke.yaml`` and the ``SMOKE`` settings of the algorithm's config class)."""
+
+
+def with_budget(cfg: DictConfig, algo_config: type) -> DictConfig:
+    """``cfg`` itself under ``budget=full``; under ``smoke`` with ``cfg.algo`` shrunk to
+    ``algo_config.SMOKE`` (each algorithm says what a few batches of it are). A ValueError names
+    an unknown budget.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> cfg = OmegaConf.create({"budget": "smoke", "algo": {"iterations": 4, "states": 64}})
+        >>> with_budget(cfg, RolloutChoiceConfig).algo.iterations
+        1
+    """
+    if cfg.budget not in BUDGETS:
+        raise ValueError(f"budget={cfg.budget!r} is not one of {BUDGETS}.")
+    if cfg.budget == "full":
+        return cfg
+    cfg = cfg.copy()
+    with open_dict(cfg):
+        cfg.algo = OmegaConf.merge(cfg.algo, algo_config.SMOKE)
+    return cfg
+
+
 def register_configs() -> None:
-    """Register the schemas: the roots of both apps and one per config group."""
+    """Register the schemas: the roots of the apps and one per config group (and algorithm)."""
     cs = ConfigStore.instance()
-    cs.store(name="maddpg_schema", node=TrainConfig)
-    cs.store(name="mappo_schema", node=MAPPOTrainConfig)
+    cs.store(name="train_schema", node=TrainConfig)
     cs.store(name="rollout_choice_schema", node=RolloutTrainConfig)
     cs.store(name="evaluate_schema", node=EvaluateConfig)
     cs.store(group="env", name="schema", node=TaskParams)
-    cs.store(group="algo", name="maddpg_schema", node=MADDPGConfig)
-    cs.store(group="algo", name="mappo_schema", node=MAPPOConfig)
+    for name, entry in ALGORITHMS.items():
+        cs.store(group="algo", name=f"{name}_schema", node=entry.config)
     cs.store(group="logger", name="schema", node=LoggerConfig)
     cs.store(group="safety", name="schema", node=SafetyConfig)
+    cs.store(group="pretrain", name="schema", node=PretrainConfig)

@@ -1,10 +1,10 @@
 """The training loop the gradient trainers share: collect, update, log, evaluate, checkpoint,
 finish (its test and its final files also end the rollout trainer's runs).
 
-A trainer supplies an :class:`~trainers.algorithm.Algorithm` (its networks, losses and update
-rule); this module owns everything else, so MADDPG and MAPPO runs write the same files
+A trainer supplies an :class:`~trainers.algorithms.base.Algorithm` (its networks, losses and
+update rule); this module owns everything else, so every algorithm's runs write the same files
 (``summary.json``, ``policy.pt``, CSV/wandb scalars, eval GIFs, ``checkpoints/``) and log the
-same metrics.
+same metrics. What serves one option hooks in as a :class:`~trainers.callbacks.Callback`.
 
 Each batch is one episode of every env (a TorchRL :class:`~torchrl.collectors.Collector` with
 ``reset_at_each_iter``): batches are whole episodes, so a run checkpointed between batches
@@ -23,18 +23,18 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torchrl.checkpoint import GlobalRNGState, resolve_checkpoint_path, resume_config
 from torchrl.collectors import Collector
-from torchrl.envs import Compose, DoneTransform, InitTracker, TransformedEnv
+from torchrl.envs import Compose, DoneTransform, TransformedEnv
 
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import ConnectivityRepair, with_connectivity
 from effcov.evaluation import SUMMARY_METRICS, evaluate_policy, summarize
 from effcov.files import write_json
-from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, TERMINATED_KEY
+from effcov.keys import REWARD_KEY
 from effcov.metrics import episode_metrics
-from trainers.algorithm import Algorithm
-from trainers.curriculum import check_curricula, comm_range_at
-from trainers.models import CHOICE_KEYS, save_policy
-from trainers.pretrain import behaviour_clone
+from trainers.algorithms.base import Algorithm
+from trainers.callbacks import Callback, run_callbacks
+from trainers.models import check_model, save_policy
+from trainers.reward import check_reward
 from trainers.run_io import (
     GeneratorState,
     RunState,
@@ -46,33 +46,20 @@ from trainers.run_io import (
 
 log = logging.getLogger(__name__)
 
-TRANSITION_KEYS = (
-    OBS_KEY,
-    ACTION_KEY,
-    "state",
-    ("next", OBS_KEY),
-    ("next", "state"),
-    ("next", *REWARD_KEY),
-    ("next", *DONE_KEY),
-    ("next", *TERMINATED_KEY),
-)
-"""What a learner keeps of a collected transition (both critics read state or observations)."""
-
 
 def collection_env(base_env: EffectiveCoverageEnv, safety: bool = False) -> TransformedEnv:
     """The env a learner collects from: ``base_env`` with the root done and reward keys its
-    losses read (:class:`~torchrl.envs.DoneTransform`) and ``is_init``, where a policy's noise
-    process restarts (:class:`~torchrl.envs.InitTracker`, for OU exploration); with ``safety``
-    the connectivity layer repairs every action before the env executes it
+    losses read (:class:`~torchrl.envs.DoneTransform`); with ``safety`` the connectivity layer
+    repairs every action before the env executes it
     (:class:`~effcov.controllers.ConnectivityRepair`; the data keep the policy's action).
 
     Examples:
         >>> env = collection_env(EffectiveCoverageEnv(n_envs=2, seed=0))
-        >>> bool(env.reset()["is_init"].all())
-        True
+        >>> env.reset()["done"].shape
+        torch.Size([2, 1])
     """
     done = DoneTransform(reward_key=REWARD_KEY, done_keys=base_env.done_keys)
-    transforms = [done, InitTracker()]
+    transforms = [done]
     if safety:
         transforms.append(ConnectivityRepair(base_env.params))
     return TransformedEnv(base_env, Compose(*transforms))
@@ -94,23 +81,16 @@ def run(
     cfg: DictConfig,
     run_dir: Path,
     build_learner: Callable[[DictConfig, EffectiveCoverageEnv], Algorithm],
+    callbacks: list[Callback] | None = None,
 ) -> dict:
-    """Train the learner of ``build_learner(cfg, env)`` as ``cfg`` says, writing everything under
-    ``run_dir``; returns the summary (also written to ``run_dir/summary.json``)."""
+    """Train the learner of ``build_learner(cfg, env)`` as ``cfg`` says, with ``callbacks``
+    (by default those ``cfg`` asks for: :func:`~trainers.callbacks.run_callbacks`), writing
+    everything under ``run_dir``; returns the summary (also written to
+    ``run_dir/summary.json``)."""
     algo = cfg.algo
-    if algo.repair_penalty and cfg.safety is None:
-        raise ValueError(
-            f"algo.repair_penalty={algo.repair_penalty} needs +safety=connectivity: it prices "
-            "the connectivity layer's repairs in training."
-        )
-    model = cfg.model
-    for key in CHOICE_KEYS:
-        if (model[key] is None) != (model.architecture != "pointer_choice"):
-            raise ValueError(
-                f"model.{key}={model[key]} is for model=pointer_choice alone "
-                f"(got model={model.architecture})."
-            )
-    check_curricula(algo)
+    check_model(cfg.model)
+    check_reward(algo)
+    callbacks = run_callbacks(cfg) if callbacks is None else callbacks
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     if cfg.threads:
@@ -123,25 +103,11 @@ def run(
     )
     env = collection_env(base_env, safety=cfg.safety is not None)
     learner = build_learner(cfg, base_env)
-    pretrain_log, pretrain_time_s = {}, 0.0
-    if algo.pretrain.teacher is not None and cfg.resume is None:  # a resumed actor is trained
-        pretrain_start = time.perf_counter()
-        pretrain_log = behaviour_clone(
-            learner.actor,
-            base_env,
-            algo.pretrain.teacher,
-            episodes=algo.pretrain.episodes,
-            epochs=algo.pretrain.epochs,
-            batch_size=algo.pretrain.batch_size,
-            lr=algo.pretrain.lr,
-            noise=algo.pretrain.noise,
-            dagger_rounds=algo.pretrain.dagger_rounds,
-            seed=cfg.seed,
-            progress=cfg.progress,
-        )
-        learner.after_pretrain()
-        pretrain_time_s = time.perf_counter() - pretrain_start
-        log.info("behaviour cloning from %s: %s", algo.pretrain.teacher, pretrain_log)
+    setup_log, setup_start = {}, time.perf_counter()
+    if cfg.resume is None:  # a resumed run was set up before its checkpoint
+        for callback in callbacks:
+            setup_log.update(callback.on_setup(learner, base_env, cfg))
+    pretrain_time_s = time.perf_counter() - setup_start if setup_log else 0.0
     # Built before the restore: its construction draws from the RNGs, and the restore then
     # puts them back where the checkpointed run was.
     collector = Collector(
@@ -165,15 +131,13 @@ def run(
 
     logger = make_logger(cfg, run_dir)
     if logger is not None:
-        for key, value in pretrain_log.items():
+        for key, value in setup_log.items():
             logger.log_scalar(key, value, step=0)
     if state.frames < algo.total_frames:
         bar = progress_bar(cfg, algo.total_frames, state.frames)
         start = time.perf_counter() - state.wall_time_s
         tick = time.perf_counter()
         next_eval = (state.frames // cfg.eval.every_frames + 1) * cfg.eval.every_frames
-        comm_range = base_env.params.comm_range
-        base_env.params.comm_range = comm_range_at(algo, comm_range, state.frames)
         for batch in collector:
             state.collect_time_s += time.perf_counter() - tick
             episodes = episode_metrics(batch, T, base_env.params.comm_range)
@@ -190,13 +154,14 @@ def run(
             state.updates += int(losses.pop("updates", 0))
             train_log.update(losses)
             train_log.update(learner.after_batch(batch.numel()))
+            for callback in callbacks:
+                train_log.update(callback.on_batch(learner, state.frames))
             collector.update_policy_weights_()
             state.wall_time_s = time.perf_counter() - start
             train_log.update(
                 {
                     "train/episodes": state.episodes,
                     "train/updates": state.updates,
-                    "train/comm_range": base_env.params.comm_range,
                     "time/wall_s": state.wall_time_s,
                 }
             )
@@ -219,12 +184,10 @@ def run(
                     logger.log_scalar(key, value, step=state.frames)
             bar.update(batch.numel())
             checkpointer.save(state.frames)
-            base_env.params.comm_range = comm_range_at(algo, comm_range, state.frames)
             tick = time.perf_counter()
             if state.frames >= algo.total_frames:
                 break
         bar.close()
-        base_env.params.comm_range = comm_range
         checkpointer.save(state.frames, force=True)
     collector.shutdown()
     safety = None if cfg.safety is None else cfg.safety.name

@@ -1,7 +1,7 @@
 """Behaviour-cloning warm start of a decentralised actor from a model-based teacher.
 
 Beyond the paper, and a different design from learning from scratch: before RL, the actor
-regresses the actions of a controller of :mod:`effcov.controllers` (``algo.pretrain``).
+regresses the actions of a controller of :mod:`effcov.controllers` (``cfg.pretrain``).
 The teacher runs on the physical state; the student sees only its own observation, so it
 can copy the teacher only as far as the observation allows (the ``team`` observation carries
 what the ``team`` controller with ``spread: 0`` uses: the under-covered PoIs nearest the team's
@@ -12,10 +12,8 @@ States come from the teacher's own episodes with Gaussian noise added to the exe
 actions (so the student also sees states slightly off the teacher's path); the labels are the
 teacher's clean actions at those states. The loss is the mean squared error between the
 student's deterministic action and the label, minimised by Adam on shuffled minibatches.
-With ``dagger_rounds`` > 0 (DAgger, Ross et al. 2011) each round then collects as many
-episodes again with the student acting (its deterministic action plus the same noise), labels
-every state it visits with the teacher's action there, adds them to the data and refits on all
-of it: the student learns the teacher's answer in the states its own mistakes lead to.
+A run clones through the :class:`BehaviourCloning` callback of :mod:`trainers.loop`
+(``+pretrain=team``).
 
 Examples:
     >>> from effcov import EffectiveCoverageEnv
@@ -44,32 +42,24 @@ from effcov.keys import ACTION_KEY, OBS_KEY, TEACHER_ACTION_KEY
 
 
 class LabelledActing(TensorDictModuleBase):
-    """Writes the teacher's action as the label and executes the action of ``acting`` (the
-    teacher itself when ``None``) plus N(0, sigma^2) noise."""
+    """Writes the teacher's action as the label and executes it plus N(0, sigma^2) noise."""
 
     in_keys = []
     out_keys = [ACTION_KEY, TEACHER_ACTION_KEY]
 
-    def __init__(
-        self,
-        teacher: TensorDictModuleBase,
-        sigma: float,
-        generator: torch.Generator,
-        acting: torch.nn.Module | None = None,
-    ):
+    def __init__(self, teacher: TensorDictModuleBase, sigma: float, generator: torch.Generator):
         super().__init__()
-        self.teacher, self.acting = teacher, acting
+        self.teacher = teacher
         self.sigma = sigma
         self.generator = generator
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         label = self.teacher(tensordict).get(ACTION_KEY).clone()
         tensordict.set(TEACHER_ACTION_KEY, label)
-        action = label if self.acting is None else self.acting(tensordict).get(ACTION_KEY)
         noise = torch.randn(
             label.shape, generator=self.generator, device=label.device, dtype=label.dtype
         )
-        return tensordict.set(ACTION_KEY, (action + self.sigma * noise).clamp(-1.0, 1.0))
+        return tensordict.set(ACTION_KEY, (label + self.sigma * noise).clamp(-1.0, 1.0))
 
 
 def behaviour_clone(
@@ -82,7 +72,6 @@ def behaviour_clone(
     batch_size: int = 4096,
     lr: float = 1e-3,
     noise: float = 0.3,
-    dagger_rounds: int = 0,
     seed: int = 0,
     progress: bool = False,
 ) -> dict[str, float]:
@@ -100,9 +89,6 @@ def behaviour_clone(
         batch_size (int): transitions per Adam step.
         lr (float): Adam's learning rate.
         noise (float): sigma of the noise added to executed actions.
-        dagger_rounds (int): DAgger rounds after the first fit, each ``episodes`` more
-            episodes with the student acting, labelled by the teacher, then ``epochs`` passes
-            over all the data.
         seed (int): seeds the episodes, the noise and the shuffling.
         progress (bool): show a progress bar over the transitions fitted, with ETA.
 
@@ -112,8 +98,6 @@ def behaviour_clone(
     for name, value in (("episodes", episodes), ("epochs", epochs), ("batch_size", batch_size)):
         if not (isinstance(value, int) and value >= 1):
             raise ValueError(f"pretrain {name}={value!r} must be an integer >= 1.")
-    if not (isinstance(dagger_rounds, int) and dagger_rounds >= 0):
-        raise ValueError(f"pretrain dagger_rounds={dagger_rounds!r} must be an integer >= 0.")
     params = env.params
     data_env = EffectiveCoverageEnv(n_envs=episodes, seed=seed, device=env.device, **asdict(params))
     gen = torch.Generator(device=env.device).manual_seed(seed)
@@ -121,12 +105,10 @@ def behaviour_clone(
     optimizer = torch.optim.Adam(actor.parameters(), lr=lr)
     shuffle = torch.Generator().manual_seed(seed)
 
-    def collect(acting: torch.nn.Module | None) -> TensorDictBase:
+    def collect() -> TensorDictBase:
         with torch.no_grad():
             rollout = data_env.rollout(
-                params.max_steps,
-                LabelledActing(expert, noise, gen, acting),
-                break_when_any_done=False,
+                params.max_steps, LabelledActing(expert, noise, gen), break_when_any_done=False
             )
         return rollout.select(OBS_KEY, TEACHER_ACTION_KEY).reshape(-1)
 
@@ -135,30 +117,26 @@ def behaviour_clone(
         return (out - batch.get(TEACHER_ACTION_KEY)).square().sum(-1).mean()
 
     with set_exploration_type(ExplorationType.DETERMINISTIC):
-        data = collect(None)
+        data = collect()
         with torch.no_grad():
             initial = float(mse(data[:65536]))
-        rounds = dagger_rounds + 1  # round r fits (r + 1) times the first round's data
         bar = tqdm(
-            total=epochs * len(data) * rounds * (rounds + 1) // 2,
+            total=epochs * len(data),
             desc="pretrain",
             unit="transition",
             unit_scale=True,
             disable=not progress,
         )
-        for round_ in range(rounds):
-            if round_ > 0:
-                data = torch.cat([data, collect(actor)])
-            for _ in range(epochs):
-                order = torch.randperm(len(data), generator=shuffle).to(env.device)
-                for idx in order.split(batch_size):
-                    loss = mse(data[idx])
-                    optimizer.zero_grad(set_to_none=True)
-                    loss.backward()
-                    optimizer.step()
-                bar.update(len(data))
+        for _ in range(epochs):
+            order = torch.randperm(len(data), generator=shuffle).to(env.device)
+            for idx in order.split(batch_size):
+                loss = mse(data[idx])
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+            bar.update(len(data))
         bar.close()
-        with torch.no_grad():  # on a sample of all the data, every round's episodes
+        with torch.no_grad():  # on a sample of all the data
             sample = torch.randperm(len(data), generator=shuffle)[:65536].to(env.device)
             final = float(mse(data[sample]))
     return {

@@ -1,8 +1,8 @@
 """Rollout policy iteration of the linear slot scorer behind the connectivity layer.
 
 ``python -m trainers.rollout_choice`` learns the choice the ``cca_safe_choice`` preset samples
-(which PoI of its work list each agent heads for, :class:`~trainers.slot_choice.LinearSlotChoice`)
-from the learner's return read by exact rollouts instead of sampled choices. Each iteration:
+(which PoI of its work list each agent heads for,
+:class:`~trainers.models.slot_choice.LinearSlotChoice`) from the learner's return read by exact rollouts instead of sampled choices. Each iteration:
 
 1. runs the current scorer on ``algo.states`` episodes and keeps their states at ``algo.times``;
 2. from each kept state, for each agent and each open slot of its list, rolls the episode out
@@ -41,10 +41,10 @@ from effcov import EffectiveCoverageEnv
 from effcov.controllers import with_connectivity
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, OBS_KEY, REWARD_KEY
 from effcov.params import make_params
-from trainers.config import RolloutTrainConfig, register_configs
+from trainers.config import RolloutChoiceConfig, RolloutTrainConfig, register_configs, with_budget
 from trainers.loop import evaluate_run, finish_run, resumed_config
+from trainers.models.slot_choice import SLOT_FEATURES, LinearSlotChoice
 from trainers.run_io import RunState, make_logger, progress_bar, restored_checkpointer
-from trainers.slot_choice import SLOT_FEATURES, LinearSlotChoice
 
 log = logging.getLogger(__name__)
 register_configs()
@@ -63,7 +63,7 @@ class CommittedChoice(TensorDictModuleBase):
 
     Examples:
         >>> from effcov.params import make_params
-        >>> from trainers.slot_choice import NEEDED_FEATURES
+        >>> from trainers.models.slot_choice import NEEDED_FEATURES
         >>> task = {"observation": list(NEEDED_FEATURES), "n_nearest_pois": 3}
         >>> policy = CommittedChoice(LinearSlotChoice(make_params(**task)))
         >>> env = EffectiveCoverageEnv(n_envs=2, seed=0, **task)
@@ -101,7 +101,7 @@ def learner_return(
     per step before every PoI is covered) and, with ``keep``, the state before each step.
 
     Examples:
-        >>> from trainers.slot_choice import NEEDED_FEATURES
+        >>> from trainers.models.slot_choice import NEEDED_FEATURES
         >>> task = {"observation": list(NEEDED_FEATURES), "max_steps": 5}
         >>> policy = LinearSlotChoice(make_params(**task))
         >>> state = EffectiveCoverageEnv(n_envs=3, seed=0, **task).reset()
@@ -244,6 +244,7 @@ def check_config(cfg: DictConfig) -> None:
 def train(cfg: DictConfig, run_dir: Path) -> dict:
     """Run rollout policy iteration as ``cfg`` says, writing everything under ``run_dir``;
     returns the summary (also written to ``run_dir/summary.json``)."""
+    cfg = with_budget(cfg, RolloutChoiceConfig)
     check_config(cfg)
     env_params = OmegaConf.to_container(cfg.env, resolve=True)
     scorer = LinearSlotChoice(make_params(**env_params)).to(cfg.device)  # checks the observation

@@ -1,5 +1,3 @@
 # @package _global_
-# Switch off the behaviour-cloning warm start: MAPPO learns from scratch (same observation).
-algo:
-  pretrain:
-    teacher: null
+# Switch off the behaviour-cloning warm start: the learner starts from scratch (same observation).
+pretrain: null

@@ -1,21 +1,11 @@
 # MADDPG: decentralised deterministic actors mu_i(o_i) and a centralised critic on every agent's
-# observation and action (eq. 7-8), factored as a sum over the agents (plus a joint term
-# under CCA), with the choices that make it learn (docs/maddpg.md); algo=maddpg_paper is the
-# paper's settings.
+# observation and action (eq. 7-8), factored as a sum over the agents plus a joint term, with
+# the choices that make it learn (docs/maddpg.md); algo=maddpg_paper is the paper's settings.
 defaults:
   - maddpg_schema
   - shared                     # conf/algo/shared.yaml: what every algorithm shares
   - _self_
-loss: ddpg                     # ddpg (MADDPG: DDPGLoss) | td3 (MATD3: TD3Loss, algo=matd3) |
-                               #   sac (MASAC: SACLoss, algo=masac)
-policy_noise: 0.2              # td3: sigma of the target policy smoothing noise
-noise_clip: 0.5                # td3: the smoothing noise is clipped to +-this
-alpha_init: 0.1                # sac: initial entropy coefficient (algo=masac)
-lr_alpha: 0.0003               # sac: Adam learning rate of log(alpha)
-target_entropy: auto           # sac: per agent; auto: -2 (minus the agent's action size)
-init_scale: 0.5                # sac: the actor's initial spread sigma(o_i) (pre-tanh)
-min_scale: 0.01                # sac: floor on that spread
-policy_delay: 1                # the actor steps every that many critic steps (td3: 2)
+name: maddpg                   # the algorithm (trainers.algorithms.ALGORITHMS)
 n_envs: 512                    # envs collected in parallel; a batch is one episode of each
 total_frames: 6144000          # env-steps of training (512 envs x 120 steps x 100 batches)
 gamma: 0.95                    # discount (paper: best at 0.95-0.96)
@@ -37,15 +27,16 @@ updates_per_batch: 128         # gradient steps per collected batch (61440 frame
 buffer_size: 200000            # replay capacity (transitions, about 1700 episodes: 3.3 batches)
 actor_warmup_frames: 61440     # only the critics learn until that many frames (1 batch)
 preactivation_penalty: 0.01    # weight of mean(pre-tanh actor output^2) (MADDPG's code: 1e-3)
-noise_type: gaussian           # exploration noise: gaussian (white) | ou (Ornstein-Uhlenbeck)
-noise_theta: 0.15              # ou: mean reversion per step (correlated over ~1/theta steps)
-noise_sigma_init: 0.8          # the noise's standard deviation, annealed linearly ... (paper: 0.9)
+noise_sigma_init: 0.8          # the Gaussian exploration noise's standard deviation, annealed
+                               #   linearly ... (paper: 0.9)
 noise_sigma_end: 0.1           # ... to this (paper: 0.1) ...
 noise_annealing_frames: 150000 # ... over that many frames
 random_frames: 122880          # uniform random actions for the first that many frames (2 batches)
 n_steps: 1                     # n-step returns in the critics' targets (1: TD(0), the paper)
 drop_boundary_episodes: false  # keep boundary episodes as terminal (paper: true, drop them)
 reward_scale: 1.0              # the learner's reward is multiplied by this
+connectivity_ramp: 0.3         # the learner's p* grows from 0 over the first 30% of the frames:
+                               #   the team learns to cover, then to stay connected
 boundary_penalty: -20.0        # at an exit (not eq. 6), under CCA and NCA alike: -1/(1-gamma),
                                #   the value of one unit of penalty for ever
 shaping:                       # potential-based shaping of the learner's reward (shared.yaml)

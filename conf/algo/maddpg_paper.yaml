@@ -21,6 +21,7 @@ random_frames: 0
 drop_boundary_episodes: true   # boundary episodes never reach the replay buffer
 boundary_penalty: 0.0          # no cost for leaving (the paper has none)
 reward_scale: 1.0              # eq. (6) unscaled
+connectivity_ramp: 0.0         # the full p* from the first frame
 shaping:
   coverage: 0.0
   distance: 0.0

@@ -3,12 +3,14 @@
 # minimum), a per-agent entropy bonus whose coefficient is tuned to a target entropy.
 defaults:
   - maddpg
+  - masac_schema
   - _self_
-loss: sac
+name: masac
 alpha_init: 0.1                # initial entropy coefficient alpha
 lr_alpha: 0.0003               # Adam learning rate of log(alpha)
 target_entropy: auto           # entropy of each agent's policy that alpha steers to (auto: -2)
 init_scale: 0.5                # initial spread sigma(o_i) of the actor (pre-tanh)
 min_scale: 0.01                # floor on sigma(o_i)
+policy_delay: 1                # the actor (and alpha) step every that many critic steps
 preactivation_penalty: 0.0     # no penalty on the pre-tanh mean (the entropy term keeps tanh
                                #   off saturation)

@@ -2,14 +2,12 @@
 # CCA, warm-started from the model-based `team` controller (a labelled preset, not learning
 # from the task alone): each agent also observes its target in the controller's plan
 # (team_plan = team + team_target), and the actor starts as a behaviour clone of the
-# controller (trainers.pretrain) before RL.
+# controller (+pretrain=team: conf/pretrain/team.yaml) before RL.
 defaults:
   - cca
+  - /pretrain: team
   - _self_
 experiment_name: cca_warm
 env:
   observation: team_plan
   information: global          # team_target is the controller's plan of the whole team
-algo:
-  pretrain:
-    teacher: team              # clone the spreading team controller (spread 1.5 R)

@@ -1,4 +1,4 @@
-# MAPPO actors that choose one of the K PoI slots in view (trainers/models.py PointerChoice): the
+# MAPPO actors that choose one of the K PoI slots in view (trainers/models/pointer.py PointerChoice): the
 # slot is sampled from the MLP's logits and the action is a squashed Gaussian around that slot's
 # waypoint (plus the MLP's correction, if any); the test takes the likeliest slot.
 architecture: pointer_choice   # mlp | set | teammates | pointer | pointer_choice

@@ -1,5 +1,5 @@
 # @package _global_
-# Entity (set) networks (trainers/set_models.py): the actor reads each agent's own part
+# Entity (set) networks (trainers/models/set.py): the actor reads each agent's own part
 # (position, centroid, the K nearest PoIs), its neighbours and the PoIs as masked sets pooled
 # by DeepSets, so one policy.pt runs on any N and M. They read the entities observation.
 model:

@@ -1,0 +1,36 @@
+"""The machine a benchmark ran on, printed beside every timing.
+
+Examples:
+    >>> isinstance(cpu_model(), str)
+    True
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+from pathlib import Path
+
+import torch
+import torchrl
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), else what ``platform`` knows."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine_line() -> str:
+    """One line naming the CPU, its cores, torch's threads, the load and the versions."""
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return (
+        f"CPU: {cpu_model()}, {os.cpu_count()} cores, torch threads {torch.get_num_threads()}, "
+        f"load average {load:.1f} (a busy machine skews the rows); torch {torch.__version__}, "
+        f"torchrl {torchrl.__version__}, Python {platform.python_version()}"
+    )

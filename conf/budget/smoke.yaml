@@ -1,0 +1,10 @@
+# @package _global_
+# A smoke run: a few batches (each algorithm's SMOKE settings, trainers.algorithms) and a short
+# test, writing every file a full run writes, in under a minute on 2 cores.
+budget: smoke
+eval:
+  episodes: 8            # episodes of each evaluation during training
+  final_episodes: 8      # episodes of the final test
+  every_frames: 1        # a test after every batch
+checkpoint:
+  every_frames: 1        # a checkpoint after every batch

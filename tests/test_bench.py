@@ -1,0 +1,66 @@
+"""Every benchmark in bench/ answers --help and runs on a tiny size, printing its table."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.tiny_runs import MADDPG_TINY, compose_cfg
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "bench"
+SCRIPTS = sorted(p.stem for p in BENCH.glob("*.py") if p.stem not in ("machine", "policy_cli"))
+"""The runnable scripts (``machine`` and ``policy_cli`` are their shared helpers)."""
+
+
+def run(script: str, *args: str) -> str:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run(
+        [sys.executable, str(BENCH / f"{script}.py"), *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    return out.stdout
+
+
+@pytest.fixture(scope="module")
+def policy_file(tmp_path_factory) -> str:
+    from trainers.maddpg import train
+
+    run_dir = tmp_path_factory.mktemp("tiny")
+    train(compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY), run_dir)
+    return str(run_dir / "policy.pt")
+
+
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_every_benchmark_answers_help(script):
+    assert "usage:" in run(script, "--help")
+
+
+def test_the_tiny_runs_cover_every_benchmark():
+    assert set(SCRIPTS) == set(TINY)
+
+
+TINY = {
+    "env_throughput": ["--quick", "--seconds", "0.05", "--threads", "1"],
+    "trainer_updates": ["--steps", "1", "--threads", "1", "--only", "agent_sum"],
+    "controllers_probe": ["--n-envs", "2", "--steps", "5"],
+    "episode_profile": ["{policy}", "team", "--episodes", "2"],
+    "action_noise": ["{policy}", "--episodes", "2", "--sigmas", "0", "0.1"],
+    "policy_motion": ["{policy}", "--episodes", "2"],
+}
+
+
+@pytest.mark.parametrize("script", sorted(TINY))
+def test_each_benchmark_prints_its_table_on_a_tiny_size(script, policy_file):
+    args = [a.replace("{policy}", policy_file) for a in TINY[script]]
+    out = run(script, *args)
+    assert "|" in out and "---" in out  # a markdown table

@@ -1,0 +1,158 @@
+"""The shape every algorithm of the trainers has: its settings (:class:`AlgoConfig`) and the
+hooks :func:`trainers.loop.run` calls (:class:`Algorithm`).
+
+An :class:`Algorithm` owns its networks, its TorchRL loss and its optimisers; the train loop
+owns everything else (collection, evaluation, logging, checkpoints, the run's files), so a new
+algorithm is a config dataclass, a subclass with its hooks, a YAML file in ``conf/algo/`` and
+an entry in :data:`trainers.algorithms.ALGORITHMS`:
+
+* :attr:`explore` - the policy the collector runs (the actor plus exploration);
+* :attr:`actor` - the deterministic policy that is evaluated and saved (``policy.pt``), and
+  :attr:`model`, the keyword arguments that rebuild it (:func:`trainers.models.load_policy`);
+* :attr:`loss` - the TorchRL loss module (``DDPGLoss``, ``TD3Loss``, ``ClipPPOLoss``);
+* :meth:`parameter_groups` - the parameters by group, each clipped on its own;
+* :meth:`process_batch` - a collected batch as the loss reads it (the learner's reward,
+  :mod:`trainers.reward`, n-step sums or advantages);
+* :meth:`update` - learning from one batch, with :meth:`optimiser_step` for every step;
+* :meth:`checkpoint_parts`, :meth:`after_batch`, :meth:`after_pretrain`, :meth:`diagnostics`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import torch
+from omegaconf import MISSING, DictConfig
+from tensordict import TensorDictBase
+from torch import nn
+
+from effcov import EffectiveCoverageEnv
+from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, TERMINATED_KEY
+
+TRANSITION_KEYS = (
+    OBS_KEY,
+    ACTION_KEY,
+    "state",
+    ("next", OBS_KEY),
+    ("next", "state"),
+    ("next", *REWARD_KEY),
+    ("next", *DONE_KEY),
+    ("next", *TERMINATED_KEY),
+)
+"""What a learner keeps of a collected transition (both critics read state or observations)."""
+
+
+@dataclass
+class ShapingConfig:
+    """The weights of the learner's reward shaping (:class:`trainers.reward.ShapingWeights`)."""
+
+    coverage: float = MISSING
+    distance: float = MISSING
+
+
+@dataclass
+class AlgoConfig:
+    """What every algorithm has. The values live in YAML, each written once:
+    conf/algo/shared.yaml for those all algorithms share, conf/algo/<algo>.yaml for the rest;
+    ``name`` is the algorithm's key in :data:`trainers.algorithms.ALGORITHMS`."""
+
+    name: str = MISSING
+    n_envs: int = MISSING
+    total_frames: int = MISSING
+    gamma: float = MISSING
+    hidden_units: int = MISSING
+    depth: int = MISSING
+    share_actor: bool = MISSING
+    critic_input: str = MISSING
+    max_grad_norm: float = MISSING
+    reward_scale: float = MISSING
+    boundary_penalty: float = MISSING
+    connectivity_ramp: float = MISSING
+    shaping: ShapingConfig = field(default_factory=ShapingConfig)
+
+
+class Algorithm:
+    """Base class of the trainers' algorithms (module docstring).
+
+    Args:
+        cfg (DictConfig): the run's config; ``cfg.algo`` holds the algorithm's settings.
+        env (EffectiveCoverageEnv): the training env (its specs size the networks).
+    """
+
+    explore: nn.Module
+    actor: nn.Module
+    model: dict
+    loss: nn.Module
+
+    def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
+        self.algo = cfg.algo
+        self.params = env.params
+
+    def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
+        """The trained parameters by group (``actor``, ``critic``, ``value``); each group's
+        gradient norm is clipped to ``algo.max_grad_norm`` on its own, so a critic's large
+        gradients never shrink the actor's."""
+        raise NotImplementedError
+
+    def process_batch(self, batch: TensorDictBase, frames: int | None = None) -> TensorDictBase:
+        """A collected batch [n_envs, T] as the loss reads it (``frames``: collected before it,
+        for the learner's schedules; None: their end)."""
+        raise NotImplementedError
+
+    def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
+        """Learn from one collected batch [n_envs, T] (its episode metrics beside it, ``frames``
+        collected so far with it); returns scalars to log (``updates``: gradient steps)."""
+        raise NotImplementedError
+
+    def checkpoint_parts(self) -> dict:
+        """Stateful parts (``state_dict``/``load_state_dict``) to checkpoint, by name."""
+        raise NotImplementedError
+
+    def after_batch(self, frames: int) -> dict:
+        """Called once per batch after the update (exploration schedules); scalars to log."""
+        return {}
+
+    def after_pretrain(self) -> None:
+        """Called after a behaviour-cloning warm start changed :attr:`actor` (sync targets)."""
+
+    def diagnostics(self, batch: TensorDictBase) -> dict:
+        """Scalars logged at each evaluation, computed on the latest batch."""
+        return {}
+
+    def optimiser_step(
+        self,
+        total: torch.Tensor,
+        optimisers: Sequence[torch.optim.Optimizer],
+        skip: Sequence[torch.optim.Optimizer] = (),
+    ) -> None:
+        """One gradient step: zero every optimiser's gradients, back-propagate ``total``,
+        clip each of :meth:`parameter_groups` to ``algo.max_grad_norm``, then step every
+        optimiser not in ``skip`` (an actor held during a warm-up or a policy delay)."""
+        for optimiser in optimisers:
+            optimiser.zero_grad(set_to_none=True)
+        total.backward()
+        for params in self.parameter_groups().values():
+            torch.nn.utils.clip_grad_norm_(params, self.algo.max_grad_norm)
+        for optimiser in optimisers:
+            if not any(optimiser is s for s in skip):
+                optimiser.step()
+
+
+def actor_kwargs(algo: DictConfig, architecture: str, *keys: str) -> dict:
+    """The keyword arguments of an algorithm's actor builder (:mod:`trainers.models`): the
+    shared network size and sharing, ``architecture``, and the named ``algo`` settings.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> algo = OmegaConf.create(dict(hidden_units=64, depth=2, share_actor=True, min_scale=0.1))
+        >>> actor_kwargs(algo, "mlp", "min_scale")["min_scale"]
+        0.1
+    """
+    shared = {
+        "hidden_units": algo.hidden_units,
+        "depth": algo.depth,
+        "share_params": algo.share_actor,
+        "architecture": architecture,
+    }
+    return {**shared, **{key: algo[key] for key in keys}}

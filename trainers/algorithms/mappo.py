@@ -1,0 +1,170 @@
+"""MAPPO: ``python -m trainers.mappo +experiment=cca|nca`` (``algo=mappo``).
+
+Beyond the paper (which uses MADDPG): on-policy clipped PPO
+(:class:`~torchrl.objectives.ClipPPOLoss`) with decentralised stochastic actors
+``pi(a_i | o_i)`` (a :class:`~torchrl.modules.TanhNormal` whose learned spread has a floor)
+and one centralised team value ``V(S)`` (the agents share the reward), advantages by GAE.
+
+Each batch: GAE on the whole batch, then ``epochs`` passes of minibatches drawn without
+replacement (a :class:`~torchrl.data.ReplayBuffer` with
+:class:`~torchrl.data.SamplerWithoutReplacement`) at Adam's ``lr``, advantages normalised per
+minibatch. Episodes ending at the virtual boundary are kept as terminal transitions (on-policy
+data cannot be dropped without biasing the gradient).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import torch
+from omegaconf import MISSING, DictConfig
+from tensordict import TensorDictBase
+from tensordict.nn.distributions import AddStateIndependentNormalScale
+from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+from torchrl.objectives import ClipPPOLoss, ValueEstimators
+
+from effcov import EffectiveCoverageEnv
+from effcov.keys import (
+    ACTION_KEY,
+    DONE_KEY,
+    LOG_PROB_KEY,
+    REWARD_KEY,
+    STATE_VALUE_KEY,
+    TERMINATED_KEY,
+)
+from trainers.algorithms.base import TRANSITION_KEYS, AlgoConfig, Algorithm, actor_kwargs
+from trainers.models import CHOICE_KEYS, make_stochastic_actor, make_team_value
+from trainers.reward import learner_reward
+
+BATCH_KEYS = (*TRANSITION_KEYS, LOG_PROB_KEY)
+
+
+@dataclass
+class MAPPOConfig(AlgoConfig):
+    """MAPPO's settings; conf/algo/mappo.yaml documents each."""
+
+    SMOKE: ClassVar[dict] = {"n_envs": 8, "total_frames": 1920, "minibatch_size": 480}
+    """``budget=smoke``: two batches of 8 episodes, two minibatches an epoch."""
+
+    gae_lambda: float = MISSING
+    critic_hidden_units: int = MISSING
+    lr: float = MISSING
+    epochs: int = MISSING
+    minibatch_size: int = MISSING
+    clip_epsilon: float = MISSING
+    entropy_coeff: float = MISSING
+    critic_coeff: float = MISSING
+    init_scale: float = MISSING
+    min_scale: float = MISSING
+    actor_warmup_frames: int = MISSING
+
+
+class MAPPOLearner(Algorithm):
+    """Actor, team value, ClipPPOLoss with GAE and the optimiser of one MAPPO run
+    (an :class:`~trainers.algorithms.base.Algorithm`)."""
+
+    def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
+        super().__init__(cfg, env)
+        algo = self.algo
+        architecture = cfg.model.architecture
+        actor_args = actor_kwargs(algo, architecture, "init_scale", "min_scale")
+        for key in CHOICE_KEYS:
+            if cfg.model[key] is not None:
+                actor_args[key] = cfg.model[key]
+        self.model = {"family": "mappo", **actor_args}
+        self.actor = make_stochastic_actor(env, **actor_args)
+        self.explore = self.actor  # samples in the collector, tanh(loc) in evaluation
+        self.spread = next(
+            m for m in self.actor.modules() if isinstance(m, AddStateIndependentNormalScale)
+        )
+        value = make_team_value(
+            env,
+            algo.critic_hidden_units,
+            algo.depth,
+            algo.critic_input,
+            architecture,
+            cfg.model.critic,
+        )
+        self.loss = ClipPPOLoss(
+            self.actor,
+            value,
+            clip_epsilon=algo.clip_epsilon,
+            entropy_coeff=algo.entropy_coeff,
+            critic_coeff=algo.critic_coeff,
+            normalize_advantage=True,
+            normalize_advantage_exclude_dims=(-2,),  # per agent (all equal: shared value)
+            loss_critic_type="l2",
+        )
+        self.loss.set_keys(
+            action=ACTION_KEY,
+            sample_log_prob=LOG_PROB_KEY,
+            value=STATE_VALUE_KEY,
+            reward=REWARD_KEY,
+            done=DONE_KEY,
+            terminated=TERMINATED_KEY,
+        )
+        self.loss.make_value_estimator(ValueEstimators.GAE, gamma=algo.gamma, lmbda=algo.gae_lambda)
+        if not (isinstance(algo.actor_warmup_frames, int) and algo.actor_warmup_frames >= 0):
+            raise ValueError(
+                f"algo.actor_warmup_frames={algo.actor_warmup_frames!r} must be an integer >= 0."
+            )
+        self.actor_params = list(self.actor.parameters())
+        self.value_params = list(value.parameters())
+        self.optimizer = torch.optim.Adam(self.actor_params + self.value_params, lr=algo.lr)
+        frames = algo.n_envs * env.params.max_steps
+        self.data = ReplayBuffer(
+            storage=LazyTensorStorage(frames, device=env.device),
+            sampler=SamplerWithoutReplacement(),
+            batch_size=min(algo.minibatch_size, frames),
+        )
+        self.steps_per_epoch = max(frames // self.data.batch_size, 1)
+        self.value = value
+
+    def checkpoint_parts(self) -> dict:
+        return {"loss": self.loss, "optimizer": self.optimizer}
+
+    def parameter_groups(self) -> dict:
+        return {"actor": self.actor_params, "value": self.value_params}
+
+    def process_batch(self, batch: TensorDictBase, frames: int | None = None) -> TensorDictBase:
+        """The batch's transitions with the learner's reward and GAE advantages."""
+        data = batch.select(*BATCH_KEYS)
+        data.set(("next", *REWARD_KEY), learner_reward(batch, self.params, self.algo, frames))
+        with torch.no_grad():
+            self.loss.value_estimator(
+                data,
+                params=self.loss.critic_network_params,
+                target_params=self.loss.target_critic_network_params,
+            )
+        return data
+
+    def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
+        """GAE on the batch, then ``epochs`` passes of clipped-PPO minibatch steps; until
+        ``actor_warmup_frames`` frames were collected only the value learns (the actor's
+        PPO loss is left out)."""
+        algo = self.algo
+        actor_learns = frames > algo.actor_warmup_frames
+        data = self.process_batch(batch, frames - batch.numel())
+        self.data.empty()
+        self.data.extend(data.reshape(-1))
+        keys = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx")
+        totals = torch.zeros(len(keys))
+        steps = 0
+        for _ in range(algo.epochs):
+            for _ in range(self.steps_per_epoch):
+                out = self.loss(self.data.sample())
+                total = out["loss_critic"]
+                if actor_learns:
+                    total = total + out["loss_objective"] + out["loss_entropy"]
+                self.optimiser_step(total, [self.optimizer])
+                totals += torch.stack([out[k].detach() for k in keys])
+                steps += 1
+        totals /= steps
+        logs = {
+            f"loss/{k.removeprefix('loss_')}": float(v) for k, v in zip(keys, totals, strict=True)
+        }
+        scale = self.spread.state_independent_scale.detach().exp().clamp_min(algo.min_scale)
+        logs["train/sigma"] = float(scale.mean())
+        logs["updates"] = steps
+        return logs
