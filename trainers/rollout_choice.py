@@ -2,7 +2,8 @@
 
 ``python -m trainers.rollout_choice`` learns the choice the ``cca_safe_choice`` preset samples
 (which PoI of its work list each agent heads for,
-:class:`~trainers.models.slot_choice.LinearSlotChoice`) from the learner's return read by exact rollouts instead of sampled choices. Each iteration:
+:class:`~trainers.models.slot_choice.LinearSlotChoice`) from the learner's return read by exact
+rollouts instead of sampled choices. Each iteration:
 
 1. runs the current scorer on ``algo.states`` episodes and keeps their states at ``algo.times``;
 2. from each kept state, for each agent and each open slot of its list, rolls the episode out
