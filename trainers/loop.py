@@ -143,11 +143,7 @@ def run(
             episodes = episode_metrics(batch, T, base_env.params.comm_range)
             state.frames += batch.numel()
             state.episodes += batch.shape[0]
-            train_log = {
-                f"train/{k}": float(episodes[k].float().mean())
-                for k in ("return", "coverage_rate", "connection_rate", "min_steps")
-            }
-            train_log["train/boundary_hit_rate"] = float(episodes["boundary_hit"].float().mean())
+            train_log = _episode_log(episodes)
             t_update = time.perf_counter()
             losses = learner.update(batch, episodes, state.frames)
             state.update_time_s += time.perf_counter() - t_update
@@ -165,20 +161,14 @@ def run(
                     "time/wall_s": state.wall_time_s,
                 }
             )
-            postfix = {
-                "cov": f"{train_log['train/coverage_rate']:.2f}",
-                "conn": f"{train_log['train/connection_rate']:.2f}",
-                "ret": f"{train_log['train/return']:.1f}",
-            }
             if state.frames >= next_eval or state.frames >= algo.total_frames:
                 next_eval += cfg.eval.every_frames
                 tested = _tested_policy(learner, cfg, env_params)
-                eval_log = evaluate_run(tested, env_params, cfg, run_dir, logger, state.frames)
-                train_log.update(eval_log)
+                train_log.update(
+                    evaluate_run(tested, env_params, cfg, run_dir, logger, state.frames)
+                )
                 train_log.update(learner.diagnostics(batch))
-                postfix["eval_cov"] = f"{eval_log['eval/coverage_rate']:.2f}"
-                postfix["eval_conn"] = f"{eval_log['eval/connection_rate']:.2f}"
-            bar.set_postfix(postfix)
+            bar.set_postfix(_postfix(train_log))
             if logger is not None:
                 for key, value in train_log.items():
                     logger.log_scalar(key, value, step=state.frames)
@@ -195,6 +185,30 @@ def run(
     return finish_run(
         learner.actor, learner.model, tested, env_params, cfg, run_dir, state, logger, safety
     )
+
+
+def _episode_log(episodes) -> dict:
+    """The ``train/`` means of a batch's episode metrics."""
+    log = {
+        f"train/{k}": float(episodes[k].float().mean())
+        for k in ("return", "coverage_rate", "connection_rate", "min_steps")
+    }
+    log["train/boundary_hit_rate"] = float(episodes["boundary_hit"].float().mean())
+    return log
+
+
+PROGRESS = {
+    "cov": "train/coverage_rate",
+    "conn": "train/connection_rate",
+    "ret": "train/return",
+    "eval_cov": "eval/coverage_rate",
+    "eval_conn": "eval/connection_rate",
+}
+"""What the progress bar shows of a batch's log, by its short name."""
+
+
+def _postfix(log: dict) -> dict:
+    return {name: f"{log[key]:.2f}" for name, key in PROGRESS.items() if key in log}
 
 
 def _tested_policy(learner: Algorithm, cfg: DictConfig, env_params: dict):
