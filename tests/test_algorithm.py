@@ -109,3 +109,32 @@ def test_the_resolved_algo_of_each_trainers_cca_run_has_at_most_30_settings():
     for trainer in ("maddpg", "mappo"):
         algo = OmegaConf.to_container(compose_cfg(trainer, "+experiment=cca").algo)
         assert leaves(algo) <= 30, (trainer, sorted(algo))
+
+
+MODEL_TASKS = {
+    "mlp": {"observation": "team_local"},
+    "teammates": {"observation": "team_local"},
+    "set": {"observation": "entities"},
+    "pointer": {"observation": "team", "action_mode": "waypoint"},
+    "pointer_choice": {"observation": "team", "action_mode": "waypoint"},
+}
+"""A task each registered actor network reads (the pointer families need a PoI list and a
+waypoint to head for; the set family the entities observation)."""
+
+
+def test_the_model_registry_builds_every_architecture_on_a_tiny_task():
+    from effcov import EffectiveCoverageEnv
+    from trainers.models import ACTOR_NETS, make_actor, make_stochastic_actor
+
+    assert set(ACTOR_NETS) == set(MODEL_TASKS)
+    conf_models = {
+        compose_cfg("mappo", f"model={p.stem}").model.architecture
+        for p in (CONF / "model").glob("*.yaml")
+    }
+    assert conf_models == set(ACTOR_NETS)  # every registered family has its conf/model file
+    for name, task in MODEL_TASKS.items():
+        env = EffectiveCoverageEnv(n_envs=2, seed=0, n_nearest_pois=3, **task)
+        builders = [make_stochastic_actor] + ([] if name == "pointer_choice" else [make_actor])
+        for build in builders:
+            action = build(env, 8, 1, True, architecture=name)(env.reset())["agents", "action"]
+            assert action.shape == (2, env.n_agents, 2) and action.abs().max() <= 1.0
