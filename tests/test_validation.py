@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 import torch
@@ -137,3 +138,70 @@ def test_set_state_reset_without_a_layout_raises_value_error():
     env = EffectiveCoverageEnv(n_envs=2, seed=0)
     with pytest.raises(ValueError, match="set_state"):
         env.reset(TensorDict({}, batch_size=[2]), set_state=True)
+
+
+@pytest.mark.parametrize(
+    "trainer,override,message",
+    [
+        ("maddpg", "algo.gamma=1.5", "algo.gamma=1.5 is not allowed: it must be in [0, 1)"),
+        ("maddpg", "algo.hidden_units=0", "algo.hidden_units=0 is not allowed"),
+        ("maddpg", "algo.batch_size=0", "algo.batch_size=0 is not allowed"),
+        ("maddpg", "algo.lr_actor=-1", "algo.lr_actor=-1.0 is not allowed: it must be > 0"),
+        ("maddpg", "algo.tau=0", "algo.tau=0.0 is not allowed: it must be in (0, 1]"),
+        ("maddpg", "algo.total_frames=39", "algo.total_frames=39 is less than one batch"),
+        ("maddpg", "seed=-3", "seed=-3 is not allowed: it must be an integer >= 0"),
+        ("maddpg", "eval.episodes=0", "eval.episodes=0 is not allowed"),
+        ("maddpg", "algo=matd3 algo.policy_delay=0", "algo.policy_delay=0 is not allowed"),
+        ("maddpg", "algo=masac algo.alpha_init=0", "algo.alpha_init=0.0 is not allowed"),
+        ("mappo", "algo.clip_epsilon=0", "algo.clip_epsilon=0.0 is not allowed"),
+        ("mappo", "algo.epochs=0", "algo.epochs=0 is not allowed"),
+        (
+            "mappo",
+            "algo.gae_lambda=1.5",
+            "algo.gae_lambda=1.5 is not allowed: it must be in [0, 1]",
+        ),
+        ("rollout_choice", "seed=-1", "seed=-1 is not allowed"),
+    ],
+)
+def test_a_bad_training_setting_fails_at_start_naming_it(tmp_path, trainer, override, message):
+    from tests.tiny_runs import QUIET_RUN, compose_cfg
+
+    base = [] if trainer == "rollout_choice" else [*QUIET_RUN]
+    module = __import__(f"trainers.{trainer}", fromlist=["train"])
+    cfg = compose_cfg(trainer, *base, *override.split())
+    with pytest.raises(ValueError, match=re.escape(message)):
+        module.train(cfg, tmp_path / "run")
+    assert not (tmp_path / "run").exists()  # nothing written before the check
+
+
+def test_a_policy_file_that_does_not_fit_fails_naming_the_file_and_the_mismatch(tmp_path):
+    from tests.tiny_runs import MADDPG_TINY, compose_cfg
+    from trainers.maddpg import train
+    from trainers.models import load_policy
+
+    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY)
+    train(cfg, tmp_path)
+    path = tmp_path / "policy.pt"
+    params = {**dict(cfg.env), "n_agents": 6}
+    with pytest.raises(ValueError, match=r"trained on n_agents=4 \(the env has 6\)"):
+        load_policy(path, EffectiveCoverageEnv(n_envs=1, seed=0, **params))
+    not_a_policy = tmp_path / "notes.pt"
+    not_a_policy.write_text("hello")
+    with pytest.raises(ValueError, match="notes.pt is not a policy file of effcov"):
+        load_policy(not_a_policy, EffectiveCoverageEnv(n_envs=1, seed=0, **dict(cfg.env)))
+
+
+def test_a_policy_file_that_needs_code_to_unpickle_is_refused_without_running_it(tmp_path):
+    import os
+
+    from trainers.models import load_policy
+
+    class Payload:
+        def __reduce__(self):
+            return (os.system, (f"touch {tmp_path / 'ran'}",))
+
+    path = tmp_path / "evil.pt"
+    torch.save({"env": {}, "model": Payload(), "state_dict": {}}, path)
+    with pytest.raises(ValueError, match="evil.pt is not a policy file of effcov"):
+        load_policy(path, EffectiveCoverageEnv(n_envs=1, seed=0))
+    assert not (tmp_path / "ran").exists()

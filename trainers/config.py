@@ -146,6 +146,36 @@ class EvaluateConfig:
     safety: SafetyConfig | None = None
 
 
+RUN_RULES = {
+    "seed": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0"),
+    "threads": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0 (0: torch's default)"),
+    "eval.episodes": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
+    "eval.final_episodes": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
+    "eval.every_frames": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
+    "eval.gif_episodes": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0"),
+    "checkpoint.every_frames": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
+    "checkpoint.keep_last": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
+}
+"""The run settings' allowed values (:func:`check_run`)."""
+
+
+def check_run(cfg: DictConfig) -> None:
+    """Raise a ValueError naming the first run setting of ``cfg`` that breaks its rule.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> cfg = OmegaConf.create({"seed": -3, "threads": 0})
+        >>> check_run(cfg)
+        Traceback (most recent call last):
+        ...
+        ValueError: seed=-3 is not allowed: it must be an integer >= 0.
+    """
+    for key, (allowed, words) in RUN_RULES.items():
+        value = OmegaConf.select(cfg, key)
+        if value is not None and not allowed(value):
+            raise ValueError(f"{key}={value!r} is not allowed: it must be {words}.")
+
+
 BUDGETS = ("full", "smoke")
 """``budget``: ``full`` runs the settings as they are; ``smoke`` a few batches with a short test
 (``conf/budget/smoke.yaml`` and the ``SMOKE`` settings of the algorithm's config class)."""

@@ -33,6 +33,7 @@ from effcov.keys import REWARD_KEY
 from effcov.metrics import episode_metrics
 from trainers.algorithms.base import Algorithm
 from trainers.callbacks import Callback, run_callbacks
+from trainers.config import check_run
 from trainers.models import check_model, save_policy
 from trainers.reward import check_reward
 from trainers.run_io import (
@@ -88,8 +89,15 @@ def run(
     everything under ``run_dir``; returns the summary (also written to
     ``run_dir/summary.json``)."""
     algo = cfg.algo
+    check_run(cfg)
     check_model(cfg.model)
     check_reward(algo)
+    batch_frames = algo.n_envs * cfg.env.max_steps
+    if algo.total_frames < batch_frames:
+        raise ValueError(
+            f"algo.total_frames={algo.total_frames} is less than one batch: it must be at least "
+            f"algo.n_envs x env.max_steps = {batch_frames}."
+        )
     callbacks = run_callbacks(cfg) if callbacks is None else callbacks
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)

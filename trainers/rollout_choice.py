@@ -42,7 +42,13 @@ from effcov import EffectiveCoverageEnv
 from effcov.controllers import with_connectivity
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, OBS_KEY, REWARD_KEY
 from effcov.params import make_params
-from trainers.config import RolloutChoiceConfig, RolloutTrainConfig, register_configs, with_budget
+from trainers.config import (
+    RolloutChoiceConfig,
+    RolloutTrainConfig,
+    check_run,
+    register_configs,
+    with_budget,
+)
 from trainers.loop import evaluate_run, finish_run, resumed_config
 from trainers.models.slot_choice import SLOT_FEATURES, LinearSlotChoice
 from trainers.run_io import RunState, make_logger, progress_bar, restored_checkpointer
@@ -246,6 +252,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     """Run rollout policy iteration as ``cfg`` says, writing everything under ``run_dir``;
     returns the summary (also written to ``run_dir/summary.json``)."""
     cfg = with_budget(cfg, RolloutChoiceConfig)
+    check_run(cfg)
     check_config(cfg)
     env_params = OmegaConf.to_container(cfg.env, resolve=True)
     scorer = LinearSlotChoice(make_params(**env_params)).to(cfg.device)  # checks the observation

@@ -1,8 +1,8 @@
 """The algorithms the trainers run, one module each, by name (``algo.name``).
 
-Each entry names the algorithm's learner (an :class:`~trainers.algorithms.base.Algorithm`),
-its config dataclass (the schema of ``conf/algo/<name>.yaml``) and the trainer that runs it
-(``python -m trainers.<trainer>``). A new algorithm is a module here, a YAML file in
+Each entry names the algorithm's learner (an :class:`~trainers.algorithms.base.Algorithm`, whose
+``CONFIG`` is its config dataclass: the schema of ``conf/algo/<name>.yaml``) and the trainer
+that runs it (``python -m trainers.<trainer>``). A new algorithm is a module here, a YAML file in
 ``conf/algo/`` and a line in :data:`ALGORITHMS`.
 
 Examples:
@@ -18,32 +18,37 @@ from typing import NamedTuple
 
 from omegaconf import DictConfig, OmegaConf
 
-from trainers.algorithms.base import AlgoConfig, Algorithm
-from trainers.algorithms.maddpg import MADDPGConfig, MADDPGLearner
-from trainers.algorithms.mappo import MAPPOConfig, MAPPOLearner
-from trainers.algorithms.masac import MASACConfig, MASACLearner
-from trainers.algorithms.matd3 import MATD3Config, MATD3Learner
+from trainers.algorithms.base import AlgoConfig, Algorithm, check_settings
+from trainers.algorithms.maddpg import MADDPGLearner
+from trainers.algorithms.mappo import MAPPOLearner
+from trainers.algorithms.masac import MASACLearner
+from trainers.algorithms.matd3 import MATD3Learner
 
 
 class AlgorithmEntry(NamedTuple):
-    """One registered algorithm: its learner, its config schema and the trainer running it."""
+    """One registered algorithm: its learner and the trainer running it."""
 
     learner: type[Algorithm]
-    config: type[AlgoConfig]
     trainer: str
+
+    @property
+    def config(self) -> type[AlgoConfig]:
+        """The algorithm's config dataclass (:attr:`Algorithm.CONFIG`)."""
+        return self.learner.CONFIG
 
 
 ALGORITHMS: dict[str, AlgorithmEntry] = {
-    "maddpg": AlgorithmEntry(MADDPGLearner, MADDPGConfig, "maddpg"),
-    "matd3": AlgorithmEntry(MATD3Learner, MATD3Config, "maddpg"),
-    "masac": AlgorithmEntry(MASACLearner, MASACConfig, "maddpg"),
-    "mappo": AlgorithmEntry(MAPPOLearner, MAPPOConfig, "mappo"),
+    "maddpg": AlgorithmEntry(MADDPGLearner, "maddpg"),
+    "matd3": AlgorithmEntry(MATD3Learner, "maddpg"),
+    "masac": AlgorithmEntry(MASACLearner, "maddpg"),
+    "mappo": AlgorithmEntry(MAPPOLearner, "mappo"),
 }
 
 
 def algorithm_for(algo: DictConfig, trainer: str) -> AlgorithmEntry:
-    """The entry of ``algo.name``, checked to be run by ``trainer`` and ``algo`` checked against
-    its schema; a ValueError names the trainer that runs it, or the allowed names.
+    """The entry of ``algo.name``, checked to be run by ``trainer``, with ``algo`` checked against
+    its schema and its settings' rules; a ValueError names the trainer that runs it, the allowed
+    names, or the setting out of range.
 
     Examples:
         >>> from omegaconf import OmegaConf
@@ -61,4 +66,5 @@ def algorithm_for(algo: DictConfig, trainer: str) -> AlgorithmEntry:
             f"not trainers.{trainer}."
         )
     OmegaConf.merge(OmegaConf.structured(entry.config), algo)  # a wrong key or type fails here
+    check_settings(algo, entry.config.RULES)  # so does a value out of its range
     return entry

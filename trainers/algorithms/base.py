@@ -19,8 +19,9 @@ an entry in :data:`trainers.algorithms.ALGORITHMS`:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import torch
 from omegaconf import MISSING, DictConfig
@@ -43,6 +44,38 @@ TRANSITION_KEYS = (
 """What a learner keeps of a collected transition (both critics read state or observations)."""
 
 
+Rule = tuple[Callable[[Any], bool], str]
+"""A setting's check and what it allows, in words."""
+
+
+def integer_at_least(low: int) -> Rule:
+    return (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low), (
+        f"an integer >= {low}"
+    )
+
+
+POSITIVE: Rule = (lambda v: v > 0, "> 0")
+NON_NEGATIVE: Rule = (lambda v: v >= 0, ">= 0")
+DISCOUNT: Rule = (lambda v: 0 <= v < 1, "in [0, 1)")
+SHARE: Rule = (lambda v: 0 <= v <= 1, "in [0, 1]")
+
+
+def check_settings(algo: DictConfig, rules: dict[str, Rule]) -> None:
+    """Raise a ValueError naming the first ``algo`` setting that breaks its rule.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> check_settings(OmegaConf.create({"gamma": 1.5}), {"gamma": DISCOUNT})
+        Traceback (most recent call last):
+        ...
+        ValueError: algo.gamma=1.5 is not allowed: it must be in [0, 1).
+    """
+    for key, (allowed, words) in rules.items():
+        value = algo[key]
+        if not allowed(value):
+            raise ValueError(f"algo.{key}={value!r} is not allowed: it must be {words}.")
+
+
 @dataclass
 class ShapingConfig:
     """The weights of the learner's reward shaping (:class:`trainers.reward.ShapingWeights`)."""
@@ -56,6 +89,18 @@ class AlgoConfig:
     """What every algorithm has. The values live in YAML, each written once:
     conf/algo/shared.yaml for those all algorithms share, conf/algo/<algo>.yaml for the rest;
     ``name`` is the algorithm's key in :data:`trainers.algorithms.ALGORITHMS`."""
+
+    RULES: ClassVar[dict[str, Rule]] = {
+        "n_envs": integer_at_least(1),
+        "total_frames": integer_at_least(1),
+        "gamma": DISCOUNT,
+        "hidden_units": integer_at_least(1),
+        "depth": integer_at_least(1),
+        "max_grad_norm": POSITIVE,
+        "reward_scale": POSITIVE,
+        "connectivity_ramp": SHARE,
+    }
+    """Each setting's allowed values, checked when a learner is built (subclasses add theirs)."""
 
     name: str = MISSING
     n_envs: int = MISSING
@@ -80,12 +125,16 @@ class Algorithm:
         env (EffectiveCoverageEnv): the training env (its specs size the networks).
     """
 
+    CONFIG: type[AlgoConfig] = AlgoConfig
+    """The algorithm's config dataclass: its schema, its settings' rules, its smoke budget."""
+
     explore: nn.Module
     actor: nn.Module
     model: dict
     loss: nn.Module
 
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
+        check_settings(cfg.algo, self.CONFIG.RULES)
         self.algo = cfg.algo
         self.params = env.params
 

@@ -47,7 +47,16 @@ from effcov.keys import (
     VALUE_KEY,
 )
 from effcov.metrics import completed_inside_mask
-from trainers.algorithms.base import TRANSITION_KEYS, AlgoConfig, Algorithm, actor_kwargs
+from trainers.algorithms.base import (
+    NON_NEGATIVE,
+    POSITIVE,
+    TRANSITION_KEYS,
+    AlgoConfig,
+    Algorithm,
+    Rule,
+    actor_kwargs,
+    integer_at_least,
+)
 from trainers.models import CRITIC_INPUTS, make_actor, make_critic
 from trainers.reward import learner_reward
 
@@ -67,6 +76,23 @@ class MADDPGConfig(AlgoConfig):
         "noise_annealing_frames": 1920,
     }
     """``budget=smoke``: two batches, the actor learning in the second."""
+
+    RULES: ClassVar[dict[str, Rule]] = {
+        **AlgoConfig.RULES,
+        "tau": (lambda v: 0 < v <= 1, "in (0, 1]"),
+        "lr_actor": POSITIVE,
+        "lr_critic": POSITIVE,
+        "batch_size": integer_at_least(1),
+        "updates_per_batch": integer_at_least(1),
+        "buffer_size": integer_at_least(1),
+        "actor_warmup_frames": integer_at_least(0),
+        "preactivation_penalty": NON_NEGATIVE,
+        "noise_sigma_init": NON_NEGATIVE,
+        "noise_sigma_end": NON_NEGATIVE,
+        "noise_annealing_frames": integer_at_least(1),
+        "random_frames": integer_at_least(0),
+        "n_steps": integer_at_least(1),
+    }
 
     share_critic: bool = MISSING
     offset_scale: float | None = MISSING
@@ -131,19 +157,13 @@ class MADDPGLearner(Algorithm):
     shared.
     """
 
+    CONFIG = MADDPGConfig
     policy_delay = 1
     """The actor steps every that many critic steps."""
 
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
         super().__init__(cfg, env)
         algo = self.algo
-        if algo.n_steps < 1:
-            raise ValueError(f"algo.n_steps={algo.n_steps} must be an integer >= 1 (1: TD(0)).")
-        if algo.noise_annealing_frames < 1:
-            raise ValueError(
-                f"algo.noise_annealing_frames={algo.noise_annealing_frames} must be >= 1 "
-                "(sigma_init = sigma_end keeps the noise constant)."
-            )
         architecture = cfg.model.architecture
         critic_input = algo.critic_input
         if critic_input not in CRITIC_INPUTS:

@@ -33,7 +33,17 @@ from effcov.keys import (
     STATE_VALUE_KEY,
     TERMINATED_KEY,
 )
-from trainers.algorithms.base import TRANSITION_KEYS, AlgoConfig, Algorithm, actor_kwargs
+from trainers.algorithms.base import (
+    NON_NEGATIVE,
+    POSITIVE,
+    SHARE,
+    TRANSITION_KEYS,
+    AlgoConfig,
+    Algorithm,
+    Rule,
+    actor_kwargs,
+    integer_at_least,
+)
 from trainers.models import CHOICE_KEYS, make_stochastic_actor, make_team_value
 from trainers.reward import learner_reward
 
@@ -46,6 +56,19 @@ class MAPPOConfig(AlgoConfig):
 
     SMOKE: ClassVar[dict] = {"n_envs": 8, "total_frames": 1920, "minibatch_size": 480}
     """``budget=smoke``: two batches of 8 episodes, two minibatches an epoch."""
+
+    RULES: ClassVar[dict[str, Rule]] = {
+        **AlgoConfig.RULES,
+        "gae_lambda": SHARE,
+        "critic_hidden_units": integer_at_least(1),
+        "lr": POSITIVE,
+        "epochs": integer_at_least(1),
+        "minibatch_size": integer_at_least(1),
+        "clip_epsilon": POSITIVE,
+        "entropy_coeff": NON_NEGATIVE,
+        "critic_coeff": POSITIVE,
+        "actor_warmup_frames": integer_at_least(0),
+    }
 
     gae_lambda: float = MISSING
     critic_hidden_units: int = MISSING
@@ -63,6 +86,8 @@ class MAPPOConfig(AlgoConfig):
 class MAPPOLearner(Algorithm):
     """Actor, team value, ClipPPOLoss with GAE and the optimiser of one MAPPO run
     (an :class:`~trainers.algorithms.base.Algorithm`)."""
+
+    CONFIG = MAPPOConfig
 
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
         super().__init__(cfg, env)
@@ -105,10 +130,6 @@ class MAPPOLearner(Algorithm):
             terminated=TERMINATED_KEY,
         )
         self.loss.make_value_estimator(ValueEstimators.GAE, gamma=algo.gamma, lmbda=algo.gae_lambda)
-        if not (isinstance(algo.actor_warmup_frames, int) and algo.actor_warmup_frames >= 0):
-            raise ValueError(
-                f"algo.actor_warmup_frames={algo.actor_warmup_frames!r} must be an integer >= 0."
-            )
         self.actor_params = list(self.actor.parameters())
         self.value_params = list(value.parameters())
         self.optimizer = torch.optim.Adam(self.actor_params + self.value_params, lr=algo.lr)

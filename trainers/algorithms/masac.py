@@ -30,6 +30,7 @@ reward, n-step targets and update loop.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import torch
 from omegaconf import MISSING, DictConfig
@@ -39,7 +40,7 @@ from torchrl.objectives import SACLoss
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, LOG_PROB_KEY, STATE_VALUE_KEY
-from trainers.algorithms.base import actor_kwargs
+from trainers.algorithms.base import NON_NEGATIVE, POSITIVE, Rule, actor_kwargs, integer_at_least
 from trainers.algorithms.maddpg import MADDPGConfig, MADDPGLearner
 from trainers.algorithms.matd3 import twin_critic_diagnostics
 from trainers.models import make_stochastic_actor
@@ -48,6 +49,13 @@ from trainers.models import make_stochastic_actor
 @dataclass
 class MASACConfig(MADDPGConfig):
     """MADDPG's settings and SAC's own; conf/algo/masac.yaml documents them."""
+
+    RULES: ClassVar[dict[str, Rule]] = {
+        **MADDPGConfig.RULES,
+        "alpha_init": POSITIVE,
+        "lr_alpha": NON_NEGATIVE,
+        "policy_delay": integer_at_least(1),
+    }
 
     alpha_init: float = MISSING
     lr_alpha: float = MISSING
@@ -69,12 +77,6 @@ def check_sac_config(algo: DictConfig) -> None:
         ...
         ValueError: algo.target_entropy='x' must be auto or a number (nats per agent).
     """
-    if not algo.alpha_init > 0:
-        raise ValueError(
-            f"algo.alpha_init={algo.alpha_init} must be > 0 (alpha is exp(log alpha))."
-        )
-    if not algo.lr_alpha >= 0:
-        raise ValueError(f"algo.lr_alpha={algo.lr_alpha} must be >= 0 (0: alpha stays alpha_init).")
     target = algo.target_entropy
     if isinstance(target, str) and target != "auto":
         raise ValueError(
@@ -97,12 +99,12 @@ class MASACLearner(MADDPGLearner):
         True
     """
 
+    CONFIG = MASACConfig
+
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
         check_sac_config(cfg.algo)
-        if cfg.algo.policy_delay < 1:
-            raise ValueError(f"algo.policy_delay={cfg.algo.policy_delay} must be an integer >= 1.")
-        self.policy_delay = cfg.algo.policy_delay
         super().__init__(cfg, env)
+        self.policy_delay = cfg.algo.policy_delay
         self.opt_alpha = torch.optim.Adam([self.loss.log_alpha], lr=self.algo.lr_alpha)
         self.optimisers.append(self.opt_alpha)
         self.actor_optimisers.append(self.opt_alpha)  # alpha follows the actor it tunes

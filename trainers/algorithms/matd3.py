@@ -9,6 +9,7 @@ every ``policy_delay`` critic steps.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from omegaconf import MISSING, DictConfig
 from tensordict import TensorDictBase
@@ -16,6 +17,7 @@ from torchrl.objectives import TD3Loss
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY
+from trainers.algorithms.base import NON_NEGATIVE, Rule, integer_at_least
 from trainers.algorithms.maddpg import MADDPGConfig, MADDPGLearner, critic_diagnostics
 from trainers.reward import learner_reward
 
@@ -23,6 +25,13 @@ from trainers.reward import learner_reward
 @dataclass
 class MATD3Config(MADDPGConfig):
     """MADDPG's settings and TD3's own; conf/algo/matd3.yaml documents them."""
+
+    RULES: ClassVar[dict[str, Rule]] = {
+        **MADDPGConfig.RULES,
+        "policy_noise": NON_NEGATIVE,
+        "noise_clip": NON_NEGATIVE,
+        "policy_delay": integer_at_least(1),
+    }
 
     policy_noise: float = MISSING
     noise_clip: float = MISSING
@@ -42,13 +51,12 @@ def twin_critic_diagnostics(learner: MADDPGLearner, batch: TensorDictBase) -> di
 class MATD3Learner(MADDPGLearner):
     """A :class:`~trainers.algorithms.maddpg.MADDPGLearner` with TD3Loss (module docstring)."""
 
+    CONFIG = MATD3Config
     critic_loss_key = "loss_qvalue"
 
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
-        if cfg.algo.policy_delay < 1:
-            raise ValueError(f"algo.policy_delay={cfg.algo.policy_delay} must be an integer >= 1.")
-        self.policy_delay = cfg.algo.policy_delay
         super().__init__(cfg, env)
+        self.policy_delay = cfg.algo.policy_delay
 
     def check_critic_input(self, critic_input: str) -> None:
         if critic_input == "state":

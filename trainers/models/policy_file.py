@@ -20,18 +20,52 @@ def save_policy(path: str | Path, actor: nn.Module, env_params: dict, model: dic
         torch.save({"env": env_params, "model": model, "state_dict": actor.state_dict()}, tmp)
 
 
+BUILDERS = {
+    "maddpg": make_actor,
+    "mappo": make_stochastic_actor,
+    "masac": make_stochastic_actor,
+    "rollout_choice": make_slot_choice,
+}
+"""The actor builder of each policy family (``model["family"]`` in the file)."""
+
+SIZED = ("n_agents", "n_pois", "n_nearest_pois")
+"""The task sizes an MLP actor's weights are tied to (a set actor runs on any N and M)."""
+
+
+def read_policy_file(path: str | Path, device="cpu") -> dict:
+    """The payload of a ``policy.pt`` (``env``, ``model``, ``state_dict``), read as tensors and
+    plain data only; a ValueError names the file when it is not one."""
+    try:
+        payload = torch.load(path, map_location=device, weights_only=True)
+    except FileNotFoundError:
+        raise
+    except Exception as error:  # a pickle that is no policy, or needs code to unpickle
+        raise ValueError(f"{path} is not a policy file of effcov: {error}") from None
+    if not isinstance(payload, dict) or set(payload) != {"env", "model", "state_dict"}:
+        raise ValueError(f"{path} is not a policy file of effcov: no env, model and state_dict.")
+    family = payload["model"].get("family", "maddpg")
+    if family not in BUILDERS:
+        raise ValueError(f"{path}: unknown policy family {family!r}; known: {sorted(BUILDERS)}.")
+    return payload
+
+
 def load_policy(path: str | Path, env) -> TensorDictSequential:
     """Rebuild the actor saved by :func:`save_policy` for ``env`` (the same observation; the
-    same N and M for MLP actors, any for set actors)."""
-    payload = torch.load(path, map_location=env.device, weights_only=True)
+    same N and M for MLP actors, any for set actors); a ValueError names the file and what of
+    ``env`` does not fit it."""
+    payload = read_policy_file(path, env.device)
     model = dict(payload["model"])
-    builders = {
-        "maddpg": make_actor,
-        "mappo": make_stochastic_actor,
-        "masac": make_stochastic_actor,
-        "rollout_choice": make_slot_choice,
-    }
-    build = builders[model.pop("family", "maddpg")]
+    trained, now = _interface(payload["env"]), _interface(vars(env.params))
+    changed = [k for k in ("observation", "action_mode") if trained.get(k) != now.get(k)]
+    if model.get("architecture", "mlp") != "set" and model.get("family") != "rollout_choice":
+        changed += [k for k in SIZED if k in trained and trained[k] != now.get(k)]
+    if changed:
+        diff = ", ".join(f"{k}={trained[k]!r} (the env has {now.get(k)!r})" for k in changed)
+        raise ValueError(
+            f"policy {path} was trained on {diff}: a {model.get('architecture', 'mlp')} policy "
+            "runs on its training observation and action (and, but for model=set, its N and M)."
+        )
+    build = BUILDERS[model.pop("family", "maddpg")]
     actor = build(env, **model)
     # the action box's bounds are the env's (rebuilt above for its N), not learned weights
     weights = {k: v for k, v in payload["state_dict"].items() if not k.endswith(_BOUNDS)}
@@ -44,6 +78,14 @@ def load_policy(path: str | Path, env) -> TensorDictSequential:
 _BOUNDS = ("action_low", "action_high")
 
 
+def _interface(params: dict) -> dict:
+    """``params`` with a list-valued observation as a tuple (a file stores lists)."""
+    out = dict(params)
+    if isinstance(out.get("observation"), list | tuple):
+        out["observation"] = tuple(out["observation"])
+    return out
+
+
 def policy_env_params(path: str | Path) -> dict:
     """The env parameters a saved policy was trained on."""
-    return torch.load(path, map_location="cpu", weights_only=True)["env"]
+    return read_policy_file(path)["env"]
