@@ -51,11 +51,21 @@ def merge_knowledge(knowledge: torch.Tensor, members: torch.Tensor) -> torch.Ten
     """Every agent's knowledge [B, N, N, M] after its component (``members`` [B, N, N], from
     :func:`effcov.geometry.reachability`) merged its rows by an element-wise max.
 
-    O(B N^2 M): each component is reduced once, at its lowest-indexed member."""
+    Contributions are >= 0, so the max over agent i's members is the max over every agent of
+    the rows times the 0/1 membership: one dense reduction, O(B N^3 M), for teams of up to
+    :data:`DENSE_MERGE_AGENTS`; larger teams reduce each component once, at its lowest-indexed
+    member, O(B N^2 M). Both give the same values to the bit."""
+    if knowledge.shape[1] <= DENSE_MERGE_AGENTS:
+        held = members[:, :, :, None, None].to(knowledge.dtype)  # [B, N(i), N(k), 1, 1]
+        return (knowledge.unsqueeze(1) * held).amax(2)
     label = members.to(knowledge.dtype).argmax(-1)  # [B, N]: the component's first agent
     index = label[:, :, None, None].expand_as(knowledge)
     merged = torch.zeros_like(knowledge).scatter_reduce_(1, index, knowledge, "amax")
     return merged.gather(1, index)
+
+
+DENSE_MERGE_AGENTS = 8
+"""Up to this many agents :func:`merge_knowledge` reduces densely (faster for small teams)."""
 
 
 def own_contribution(knowledge: torch.Tensor) -> torch.Tensor:

@@ -291,3 +291,29 @@ def test_leaving_the_boundary_costs_the_same_under_p_star_0_and_minus_1(trainer)
         out[experiment] = learner_reward(batch, params, cfg.algo)
     torch.testing.assert_close(out["cca"], out["nca"], rtol=0, atol=0)
     assert (out["cca"][0, 1] < out["cca"][0, 0]).all()  # an exit does cost something
+
+
+@pytest.mark.parametrize("n_agents", [3, 9, 12])
+def test_the_merged_maps_are_each_components_max_by_numpy_on_both_paths(n_agents, monkeypatch):
+    """Random layouts of up to 12 agents: each agent's merged row for agent j and PoI m is the
+    max over its component's members (components by networkx), on the dense path and on the
+    per-component one alike."""
+    import networkx as nx
+
+    from effcov import geometry, information
+
+    gen = torch.Generator().manual_seed(n_agents)
+    b, m = 16, 5
+    positions = torch.rand(b, n_agents, 2, generator=gen) * 6.0
+    knowledge = torch.rand(b, n_agents, n_agents, m, generator=gen)
+    members = geometry.reachability(geometry.adjacency(positions, 2.0))
+    expected = np.zeros(knowledge.shape, dtype=np.float32)
+    for e in range(b):
+        dist = np.linalg.norm(positions[e, :, None] - positions[e, None], axis=-1)
+        graph = nx.from_numpy_array((dist <= 2.0) & ~np.eye(n_agents, dtype=bool))
+        for component in nx.connected_components(graph):
+            rows = sorted(component)
+            expected[e, rows] = knowledge[e, rows].numpy().max(0)
+    for dense in (0, 64):
+        monkeypatch.setattr(information, "DENSE_MERGE_AGENTS", dense)
+        np.testing.assert_array_equal(information.merge_knowledge(knowledge, members), expected)
