@@ -240,7 +240,7 @@ def test_unknown_algo_or_delay_fails_naming_the_key():
 
 
 def test_a_bad_noise_annealing_fails_naming_the_key():
-    with pytest.raises(ValueError, match="algo.noise_annealing_frames=0 must be >= 1"):
+    with pytest.raises(ValueError, match="algo.noise_annealing_frames=0 is not allowed"):
         small_learner("algo.noise_annealing_frames=0")
 
 

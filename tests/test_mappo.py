@@ -561,7 +561,9 @@ def test_the_connectivity_ramp_eases_p_star_on_disconnected_steps_only():
 
 def test_a_connectivity_ramp_outside_0_1_is_named_and_one_inside_trains(tmp_path):
     cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, "algo.connectivity_ramp=1.5")
-    with pytest.raises(ValueError, match="algo.connectivity_ramp=1.5 must be in \\[0, 1\\]"):
+    with pytest.raises(
+        ValueError, match=r"algo.connectivity_ramp=1.5 is not allowed: it must be in \[0, 1\]"
+    ):
         train(cfg, tmp_path / "bad")
     assert not (tmp_path / "bad").exists()
     summary = train(

@@ -35,7 +35,6 @@ from trainers.algorithms.base import Algorithm
 from trainers.callbacks import Callback, run_callbacks
 from trainers.config import check_run
 from trainers.models import check_model, save_policy
-from trainers.reward import check_reward
 from trainers.run_io import (
     GeneratorState,
     RunState,
@@ -91,7 +90,6 @@ def run(
     algo = cfg.algo
     check_run(cfg)
     check_model(cfg.model)
-    check_reward(algo)
     batch_frames = algo.n_envs * cfg.env.max_steps
     if algo.total_frames < batch_frames:
         raise ValueError(

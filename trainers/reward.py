@@ -125,12 +125,3 @@ def learner_reward(
         apart = ~batch.get(("next", "connected"))  # [*B, 1]
         reward = reward + offset * apart.to(reward.dtype).unsqueeze(-2)
     return algo.reward_scale * reward
-
-
-def check_reward(algo: DictConfig) -> None:
-    """Raise a ValueError naming the key when ``algo.connectivity_ramp`` is out of [0, 1]."""
-    if not 0.0 <= algo.connectivity_ramp <= 1.0:
-        raise ValueError(
-            f"algo.connectivity_ramp={algo.connectivity_ramp} must be in [0, 1]: the share of "
-            "algo.total_frames over which the learner's p* grows from 0."
-        )
