@@ -7,5 +7,13 @@ its geometry, metrics, baseline controllers and rendering.
 from effcov.env import EffectiveCoverageEnv
 from effcov.params import TaskParams
 
-__all__ = ["EffectiveCoverageEnv", "TaskParams"]
+__all__ = ["EffectiveCoverageEnv", "TaskParams", "parallel_env"]
 __version__ = "0.1.0"
+
+
+def parallel_env(**task_params):
+    """The task as a PettingZoo ``ParallelEnv``, one episode at a time
+    (:mod:`effcov.parallel`; needs ``pip install -e ".[pettingzoo]"``)."""
+    from effcov.parallel import parallel_env as make
+
+    return make(**task_params)
