@@ -21,7 +21,12 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
-from torchrl.checkpoint import GlobalRNGState, resolve_checkpoint_path, resume_config
+from torchrl.checkpoint import (
+    GlobalRNGState,
+    StopOnSignal,
+    resolve_checkpoint_path,
+    resume_config,
+)
 from torchrl.collectors import Collector
 from torchrl.envs import Compose, DoneTransform, TransformedEnv
 
@@ -47,6 +52,11 @@ from trainers.run_io import (
 log = logging.getLogger(__name__)
 
 
+STOPPED_EXIT_CODE = 143
+"""The exit status of a run stopped by SIGTERM or SIGINT after its checkpoint (128 + SIGTERM, as
+a scheduler expects of a job it terminated)."""
+
+
 def collection_env(base_env: EffectiveCoverageEnv, safety: bool = False) -> TransformedEnv:
     """The env a learner collects from: ``base_env`` with the root done and reward keys its
     losses read (:class:`~torchrl.envs.DoneTransform`); with ``safety`` the connectivity layer
@@ -65,16 +75,36 @@ def collection_env(base_env: EffectiveCoverageEnv, safety: bool = False) -> Tran
     return TransformedEnv(base_env, Compose(*transforms))
 
 
-def resumed_config(cfg: DictConfig, schema: type) -> DictConfig:
+def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -> DictConfig:
     """``cfg`` itself, or with ``cfg.resume`` set, the config saved in that checkpoint merged
     onto ``cfg`` and ``schema`` (keys added since the checkpoint get ``cfg``'s values, the
-    defaults of the YAML files; types are checked)."""
+    defaults of the YAML files; types are checked). ``resume=auto`` continues from the latest
+    checkpoint of ``run_dir/checkpoints`` if there is one and starts afresh if not (a requeued
+    job run again with the same ``hydra.run.dir``)."""
+    if cfg.resume == "auto":
+        cfg = cfg.copy()
+        cfg.resume = latest_checkpoint(run_dir)
     if not cfg.resume:
         return cfg
     saved = resume_config(cfg, resolve_checkpoint_path(cfg.resume))
     merged = OmegaConf.merge(OmegaConf.structured(schema), cfg, saved)
     merged.resume = cfg.resume  # the checkpoint this run continues from, not the saved run's
     return merged
+
+
+def latest_checkpoint(run_dir: Path | None) -> str | None:
+    """The newest checkpoint under ``run_dir/checkpoints``, or None.
+
+    Examples:
+        >>> latest_checkpoint(Path("/nonexistent")) is None
+        True
+    """
+    if run_dir is None:
+        return None
+    try:
+        return str(resolve_checkpoint_path(Path(run_dir) / "checkpoints"))
+    except FileNotFoundError:
+        return None
 
 
 def run(
@@ -139,53 +169,62 @@ def run(
     if logger is not None:
         for key, value in setup_log.items():
             logger.log_scalar(key, value, step=0)
+    stop = StopOnSignal()  # SIGTERM or SIGINT: finish the batch, checkpoint, exit
     if state.frames < algo.total_frames:
-        bar = progress_bar(cfg, algo.total_frames, state.frames)
-        start = time.perf_counter() - state.wall_time_s
-        tick = time.perf_counter()
-        next_eval = (state.frames // cfg.eval.every_frames + 1) * cfg.eval.every_frames
-        for batch in collector:
-            state.collect_time_s += time.perf_counter() - tick
-            episodes = episode_metrics(batch, T, base_env.params.comm_range)
-            state.frames += batch.numel()
-            state.episodes += batch.shape[0]
-            train_log = _episode_log(episodes)
-            t_update = time.perf_counter()
-            losses = learner.update(batch, episodes, state.frames)
-            state.update_time_s += time.perf_counter() - t_update
-            state.updates += int(losses.pop("updates", 0))
-            train_log.update(losses)
-            train_log.update(learner.after_batch(batch.numel()))
-            for callback in callbacks:
-                train_log.update(callback.on_batch(learner, state.frames))
-            collector.update_policy_weights_()
-            state.wall_time_s = time.perf_counter() - start
-            train_log.update(
-                {
-                    "train/episodes": state.episodes,
-                    "train/updates": state.updates,
-                    "time/wall_s": state.wall_time_s,
-                }
-            )
-            if state.frames >= next_eval or state.frames >= algo.total_frames:
-                next_eval += cfg.eval.every_frames
-                tested = _tested_policy(learner, cfg, env_params)
-                train_log.update(
-                    evaluate_run(tested, env_params, cfg, run_dir, logger, state.frames)
-                )
-                train_log.update(learner.diagnostics(batch))
-            bar.set_postfix(_postfix(train_log))
-            if logger is not None:
-                for key, value in train_log.items():
-                    logger.log_scalar(key, value, step=state.frames)
-            bar.update(batch.numel())
-            checkpointer.save(state.frames)
+        with stop:
+            bar = progress_bar(cfg, algo.total_frames, state.frames)
+            start = time.perf_counter() - state.wall_time_s
             tick = time.perf_counter()
-            if state.frames >= algo.total_frames:
-                break
-        bar.close()
+            next_eval = (state.frames // cfg.eval.every_frames + 1) * cfg.eval.every_frames
+            for batch in collector:
+                state.collect_time_s += time.perf_counter() - tick
+                episodes = episode_metrics(batch, T, base_env.params.comm_range)
+                state.frames += batch.numel()
+                state.episodes += batch.shape[0]
+                train_log = _episode_log(episodes)
+                t_update = time.perf_counter()
+                losses = learner.update(batch, episodes, state.frames)
+                state.update_time_s += time.perf_counter() - t_update
+                state.updates += int(losses.pop("updates", 0))
+                train_log.update(losses)
+                train_log.update(learner.after_batch(batch.numel()))
+                for callback in callbacks:
+                    train_log.update(callback.on_batch(learner, state.frames))
+                collector.update_policy_weights_()
+                state.wall_time_s = time.perf_counter() - start
+                train_log.update(
+                    {
+                        "train/episodes": state.episodes,
+                        "train/updates": state.updates,
+                        "time/wall_s": state.wall_time_s,
+                    }
+                )
+                if state.frames >= next_eval or state.frames >= algo.total_frames:
+                    next_eval += cfg.eval.every_frames
+                    tested = _tested_policy(learner, cfg, env_params)
+                    train_log.update(
+                        evaluate_run(tested, env_params, cfg, run_dir, logger, state.frames)
+                    )
+                    train_log.update(learner.diagnostics(batch))
+                bar.set_postfix(_postfix(train_log))
+                if logger is not None:
+                    for key, value in train_log.items():
+                        logger.log_scalar(key, value, step=state.frames)
+                bar.update(batch.numel())
+                checkpointer.save(state.frames, force=stop.requested)
+                tick = time.perf_counter()
+                if state.frames >= algo.total_frames or stop.requested:
+                    break
+            bar.close()
         checkpointer.save(state.frames, force=True)
     collector.shutdown()
+    if stop.requested:
+        log.info(
+            "%s: stopped at %d frames; resume=auto continues the run",
+            stop.signal_name,
+            state.frames,
+        )
+        raise SystemExit(STOPPED_EXIT_CODE)
     safety = None if cfg.safety is None else cfg.safety.name
     tested = _tested_policy(learner, cfg, env_params)
     return finish_run(

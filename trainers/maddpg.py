@@ -33,8 +33,10 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="maddpg")
 def main(cfg: DictConfig) -> dict:
-    """Hydra entry point; ``resume=<checkpoint>`` continues a run with its saved config."""
-    return train(resumed_config(cfg, TrainConfig), Path(HydraConfig.get().runtime.output_dir))
+    """Hydra entry point; ``resume=<checkpoint>`` continues a run with its saved config,
+    ``resume=auto`` the run of this run folder if it has a checkpoint."""
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    return train(resumed_config(cfg, TrainConfig, run_dir), run_dir)
 
 
 if __name__ == "__main__":

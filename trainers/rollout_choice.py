@@ -304,8 +304,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
 @hydra.main(version_base="1.3", config_path="../conf", config_name="rollout_choice")
 def main(cfg: DictConfig) -> dict:
     """Hydra entry point; ``resume=<checkpoint>`` continues a run with its saved config."""
-    config = resumed_config(cfg, RolloutTrainConfig)
-    return train(config, Path(HydraConfig.get().runtime.output_dir))
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    return train(resumed_config(cfg, RolloutTrainConfig, run_dir), run_dir)
 
 
 if __name__ == "__main__":
