@@ -410,3 +410,19 @@ def test_a_terminated_run_checkpoints_its_batch_and_resume_auto_ends_it_as_an_un
         cfg.resume = "auto"
     fresh = resumed_config(cfg, TrainConfig, tmp_path / "empty")  # no checkpoint: a new run
     assert fresh.resume is None
+
+
+def test_the_tensorboard_logger_writes_the_runs_scalars(tmp_path):
+    pytest.importorskip("tensorboard")
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    cfg = compose_cfg("maddpg", "+experiment=nca", *MADDPG_TINY, "logger=tensorboard")
+    summary = train(cfg, tmp_path)
+    events = sorted((tmp_path / "tensorboard").rglob("events.out.tfevents.*"))
+    assert events
+    acc = EventAccumulator(str(events[0].parent))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"train/return", "eval/coverage_rate", "final/coverage_rate"} <= tags
+    final = acc.Scalars("final/coverage_rate")[-1].value
+    assert final == pytest.approx(summary["coverage_rate"]["mean"])

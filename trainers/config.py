@@ -46,7 +46,7 @@ class ModelConfig:
 
 @dataclass
 class LoggerConfig:
-    """Where metrics go: ``backend`` is ``csv``, ``wandb`` or ``none``."""
+    """Where metrics go: ``backend`` is ``csv``, ``wandb``, ``tensorboard`` or ``none``."""
 
     backend: str = "csv"
     project: str = "effcov"

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import logging
+import signal
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -52,8 +53,11 @@ from trainers.run_io import (
 log = logging.getLogger(__name__)
 
 
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGUSR1, signal.SIGINT)
+"""The signals that end a run after its batch, with a checkpoint."""
+
 STOPPED_EXIT_CODE = 143
-"""The exit status of a run stopped by SIGTERM or SIGINT after its checkpoint (128 + SIGTERM, as
+"""The exit status of a run stopped by one of :data:`STOP_SIGNALS` after its checkpoint (128 + SIGTERM, as
 a scheduler expects of a job it terminated)."""
 
 
@@ -169,7 +173,8 @@ def run(
     if logger is not None:
         for key, value in setup_log.items():
             logger.log_scalar(key, value, step=0)
-    stop = StopOnSignal()  # SIGTERM or SIGINT: finish the batch, checkpoint, exit
+    # SIGTERM, SIGUSR1 (SLURM's advance warning) or SIGINT: finish the batch, checkpoint, exit
+    stop = StopOnSignal(STOP_SIGNALS)
     if state.frames < algo.total_frames:
         with stop:
             bar = progress_bar(cfg, algo.total_frames, state.frames)
@@ -313,7 +318,10 @@ def finish_run(actor, model, tested, env_params, cfg, run_dir, state, logger, sa
     if logger is not None:
         for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
             logger.log_scalar(f"final/{key}", summary[key]["mean"], step=state.frames)
-        if hasattr(logger, "experiment") and hasattr(logger.experiment, "finish"):
-            logger.experiment.finish()
+        experiment = getattr(logger, "experiment", None)
+        for close in ("finish", "flush"):  # wandb's run ends; TensorBoard's events reach disk
+            if hasattr(experiment, close):
+                getattr(experiment, close)()
+                break
     log.info("summary: %s", json.dumps(summary))
     return summary

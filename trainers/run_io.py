@@ -65,7 +65,7 @@ def restored_checkpointer(cfg: DictConfig, run_dir: Path, **parts) -> RunCheckpo
 
 
 def make_logger(cfg: DictConfig, run_dir: Path):
-    """TorchRL's CSV or wandb logger from ``cfg.logger``, or ``None``."""
+    """TorchRL's CSV, wandb or TensorBoard logger from ``cfg.logger``, or ``None``."""
     backend = cfg.logger.backend
     if backend == "none":
         return None
@@ -85,7 +85,13 @@ def make_logger(cfg: DictConfig, run_dir: Path):
             mode=mode,
             config=_plain(cfg),
         )
-    raise ValueError(f"logger.backend={backend!r} is not one of ('csv', 'wandb', 'none').")
+    if backend == "tensorboard":
+        from torchrl.record.loggers import TensorboardLogger
+
+        return TensorboardLogger(exp_name=cfg.logger.run_name, log_dir=str(run_dir / "tensorboard"))
+    raise ValueError(
+        f"logger.backend={backend!r} is not one of ('csv', 'wandb', 'tensorboard', 'none')."
+    )
 
 
 def _plain(cfg: DictConfig) -> dict:
