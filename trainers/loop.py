@@ -57,8 +57,8 @@ STOP_SIGNALS = (signal.SIGTERM, signal.SIGUSR1, signal.SIGINT)
 """The signals that end a run after its batch, with a checkpoint."""
 
 STOPPED_EXIT_CODE = 143
-"""The exit status of a run stopped by one of :data:`STOP_SIGNALS` after its checkpoint (128 + SIGTERM, as
-a scheduler expects of a job it terminated)."""
+"""The exit status of a run stopped by one of :data:`STOP_SIGNALS` after its checkpoint
+(128 + SIGTERM, as a scheduler expects of a job it terminated)."""
 
 
 def collection_env(base_env: EffectiveCoverageEnv, safety: bool = False) -> TransformedEnv:
