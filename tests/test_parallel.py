@@ -24,11 +24,12 @@ def test_pettingzoos_seed_test_passes():
     parallel_seed_test(lambda: parallel_env(**TASK))
 
 
-def test_the_same_seed_and_actions_give_the_batched_envs_numbers():
-    gen = np.random.default_rng(0)
+@pytest.mark.parametrize("seed", [7, 8, 9])
+def test_the_same_seed_and_actions_give_the_batched_envs_numbers(seed):
+    gen = np.random.default_rng(seed)
     env = parallel_env(**TASK)
-    obs, _ = env.reset(seed=7)
-    batched = EffectiveCoverageEnv(n_envs=1, seed=7, **TASK)
+    obs, _ = env.reset(seed=seed)
+    batched = EffectiveCoverageEnv(n_envs=1, seed=seed, **TASK)
     td = batched.reset()
     np.testing.assert_array_equal(np.stack([obs[a] for a in env.possible_agents]), td[OBS_KEY][0])
     for _ in range(TASK["max_steps"]):
