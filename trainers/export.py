@@ -1,0 +1,136 @@
+"""A trained policy for a robot: ``python -m trainers.export policy=<run>/policy.pt format=onnx``.
+
+Writes one agent's actor (the agents share its weights, ``algo.share_actor``) as an ONNX graph,
+``<policy>.onnx``: input ``observation`` [batch, O] (float32, the agent's own observation, the
+features in the order ``<policy>.onnx.json`` lists), output ``action`` [batch, 2] (float32, in
+the action box; its meaning, ``action_mode``, is in the JSON too). The JSON holds what a robot
+needs to build the observation: the features with their slices, the scales the network divides
+by (applied inside the graph) and the task's parameters.
+
+What exports: the flat MLP actors (``model=mlp``) of every algorithm, deterministic (MADDPG,
+MATD3) or the deterministic action of a stochastic one (MAPPO, MASAC: ``tanh`` of the mean).
+What does not: the connectivity layer (it reads every agent's position and plans for the team,
+so a robot team running it needs that exchange), and the set, teammates and pointer actors.
+Each robot computes its own observation from what reaches it over its links
+(``env.information``), then runs the graph.
+
+Examples:
+    >>> # python -m trainers.export policy=outputs/runs/<date>/<time>_cca/policy.pt format=onnx
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import sys
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from effcov import EffectiveCoverageEnv
+from effcov.files import write_text
+from effcov.keys import ACTION_KEY, OBS_KEY
+from effcov.observations import feature_size
+from trainers.models import load_policy
+from trainers.models.common import InputScale
+from trainers.models.policy_file import read_policy_file
+
+FORMATS = ("onnx",)
+"""The formats :func:`export` writes."""
+
+
+class AgentActor(nn.Module):
+    """One agent's deterministic action from its own observation: [B, O] -> [B, 2]."""
+
+    def __init__(self, scale: torch.Tensor, mlp: nn.Module, low, high) -> None:
+        super().__init__()
+        self.register_buffer("inv_scale", 1.0 / scale.float())
+        self.mlp = mlp
+        self.register_buffer("center", (high + low) / 2)
+        self.register_buffer("radius", (high - low) / 2)
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        pre = self.mlp(observation * self.inv_scale)[..., :2]
+        return self.center + self.radius * torch.tanh(pre)
+
+
+def agent_actor(path: Path) -> tuple[AgentActor, EffectiveCoverageEnv, dict]:
+    """The :class:`AgentActor` of agent 0 of the policy file ``path``, its env and model; a
+    ValueError says what does not export."""
+    payload = read_policy_file(path)
+    model = payload["model"]
+    if model.get("architecture", "mlp") != "mlp" or model.get("family") == "rollout_choice":
+        raise ValueError(
+            f"{path}: a {model.get('architecture', model.get('family'))} policy does not export; "
+            "the flat MLP actors (model=mlp) of every algorithm do."
+        )
+    env = EffectiveCoverageEnv(n_envs=1, seed=0, **payload["env"])
+    policy = load_policy(path, env)
+    net = next(
+        m for m in policy.modules() if isinstance(m, nn.Sequential) and isinstance(m[0], InputScale)
+    )
+    scale_module, shared = net[0], net[1]
+    if not getattr(shared, "share_params", False):
+        raise ValueError(f"{path}: one actor per agent (share_actor=false) does not export.")
+    mlp = copy.deepcopy(shared._empty_net).to("cpu")  # the shared MLP, its weights put back
+    shared.params.detach().clone().to_module(mlp)
+    box = env.full_action_spec_unbatched[ACTION_KEY].space
+    actor = AgentActor(1.0 / scale_module.inv_scale, mlp, box.low[0], box.high[0])
+    return actor.eval(), env, model
+
+
+def observation_layout(env: EffectiveCoverageEnv) -> list[dict]:
+    """The observation's features in order, each with its slice of the vector."""
+    layout, start = [], 0
+    for name in env.params.observation_features:
+        size = feature_size(name, env.params)
+        layout.append({"feature": name, "start": start, "stop": start + size})
+        start += size
+    return layout
+
+
+def export(path: str | Path, fmt: str = "onnx") -> Path:
+    """Write ``<path>.onnx`` and ``<path>.onnx.json`` next to the policy file ``path``."""
+    if fmt not in FORMATS:
+        raise ValueError(f"format={fmt!r} is not one of {FORMATS}.")
+    path = Path(path)
+    actor, env, model = agent_actor(path)
+    width = env.observation_spec[OBS_KEY].shape[-1]
+    out = path.with_suffix(".onnx")
+    tmp = out.with_name(out.name + ".tmp")
+    torch.onnx.export(
+        actor,
+        (torch.zeros(1, width),),
+        str(tmp),
+        input_names=["observation"],
+        output_names=["action"],
+        dynamic_axes={"observation": {0: "batch"}, "action": {0: "batch"}},
+        dynamo=False,
+    )
+    tmp.replace(out)
+    info = {
+        "input": {"name": "observation", "width": width, "features": observation_layout(env)},
+        "output": {"name": "action", "width": 2, "action_mode": env.params.action_mode},
+        "scale": (1.0 / actor.inv_scale).tolist(),
+        "model": model,
+        "task": read_policy_file(path)["env"],
+    }
+    write_text(out.with_name(out.name + ".json"), json.dumps(info, indent=1, default=str))
+    return out
+
+
+def main(argv: list[str]) -> None:
+    """``policy=<policy.pt> [format=onnx]``."""
+    args = dict(arg.split("=", 1) for arg in argv if "=" in arg)
+    unknown = set(args) - {"policy", "format"} or [a for a in argv if "=" not in a]
+    if unknown or "policy" not in args:
+        raise SystemExit(
+            "usage: python -m trainers.export policy=<run>/policy.pt [format=onnx]"
+            + (f" (unknown: {sorted(unknown)})" if unknown else "")
+        )
+    print(export(args["policy"], args.get("format", "onnx")))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
