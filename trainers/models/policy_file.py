@@ -56,7 +56,7 @@ def load_policy(path: str | Path, env) -> TensorDictSequential:
     payload = read_policy_file(path, env.device)
     model = dict(payload["model"])
     trained, now = _interface(payload["env"]), _interface(vars(env.params))
-    changed = [k for k in ("observation", "action_mode") if trained.get(k) != now.get(k)]
+    changed = [k for k in ("observation", "action_mode") if k in trained and trained[k] != now[k]]
     if model.get("architecture", "mlp") != "set" and model.get("family") != "rollout_choice":
         changed += [k for k in SIZED if k in trained and trained[k] != now.get(k)]
     if changed:
