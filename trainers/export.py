@@ -56,8 +56,8 @@ class AgentActor(nn.Module):
 
 
 def agent_actor(path: Path) -> tuple[AgentActor, EffectiveCoverageEnv, dict]:
-    """The :class:`AgentActor` of agent 0 of the policy file ``path``, its env and model; a
-    ValueError says what does not export."""
+    """The :class:`AgentActor` of agent 0 of the policy file ``path``, its env and the file's
+    payload; a ValueError says what does not export."""
     payload = read_policy_file(path)
     model = payload["model"]
     if model.get("architecture", "mlp") != "mlp" or model.get("family") == "rollout_choice":
@@ -77,7 +77,7 @@ def agent_actor(path: Path) -> tuple[AgentActor, EffectiveCoverageEnv, dict]:
     shared.params.detach().clone().to_module(mlp)
     box = env.full_action_spec_unbatched[ACTION_KEY].space
     actor = AgentActor(1.0 / scale_module.inv_scale, mlp, box.low[0], box.high[0])
-    return actor.eval(), env, model
+    return actor.eval(), env, payload
 
 
 def observation_layout(env: EffectiveCoverageEnv) -> list[dict]:
@@ -95,7 +95,7 @@ def export(path: str | Path, fmt: str = "onnx") -> Path:
     if fmt not in FORMATS:
         raise ValueError(f"format={fmt!r} is not one of {FORMATS}.")
     path = Path(path)
-    actor, env, model = agent_actor(path)
+    actor, env, payload = agent_actor(path)
     width = env.observation_spec[OBS_KEY].shape[-1]
     out = path.with_suffix(".onnx")
     tmp = out.with_name(out.name + ".tmp")
@@ -113,8 +113,8 @@ def export(path: str | Path, fmt: str = "onnx") -> Path:
         "input": {"name": "observation", "width": width, "features": observation_layout(env)},
         "output": {"name": "action", "width": 2, "action_mode": env.params.action_mode},
         "scale": (1.0 / actor.inv_scale).tolist(),
-        "model": model,
-        "task": read_policy_file(path)["env"],
+        "model": payload["model"],
+        "task": payload["env"],
     }
     write_text(out.with_name(out.name + ".json"), json.dumps(info, indent=1, default=str))
     return out
