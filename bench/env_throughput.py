@@ -14,7 +14,9 @@ agents N (N > 6 leaves the exact lambda2 lookup table: the connected flag then c
 batched graph search, and the ``+lambda2`` rows add ``eigvalsh`` for ``report_lambda2``), then
 the observation presets under each ``information`` (``component`` adds the knowledge exchange
 of :mod:`effcov.information` and per-agent team features; ``memory`` the last-heard
-positions).
+positions), and ``team_local`` again with a team that is connected throughout (``together``:
+started within R of each other, every agent given the same action), where the exchange takes
+its closed form.
 Columns: env-steps/s (n_envs x steps / s), microseconds per ``step`` call, and nanoseconds per
 env-step per N*M agent-PoI pair (the sensing work's unit).
 
@@ -34,10 +36,11 @@ import time
 
 import torch
 from machine import machine_line
+from tensordict import TensorDict
 from torchrl.envs.utils import step_mdp
 
 from effcov import EffectiveCoverageEnv
-from effcov.keys import ACTION_KEY
+from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY
 
 # (config name, n_envs, env parameters)
 ROWS = [
@@ -48,6 +51,10 @@ ROWS = [
     *[
         (f"obs {o} {i}", 1024, {"observation": o, "information": i})
         for o in ("local", "team", "team_local")
+        for i in ("global", "component", "memory")
+    ],
+    *[
+        (f"obs team_local {i} together", 1024, {"observation": "team_local", "information": i})
         for i in ("global", "component", "memory")
     ],
     ("obs position", 1024, {"observation": "position"}),
@@ -74,15 +81,25 @@ def run_steps(env, td, actions, n_steps: int):
     return td
 
 
-def measure(n_envs: int, params: dict, seconds: float, compile_dynamics: bool) -> dict:
-    """Time one row: returns n_envs, N, M, steps run and the seconds they took."""
+def measure(
+    n_envs: int, params: dict, seconds: float, compile_dynamics: bool, together=False
+) -> dict:
+    """Time one row: returns n_envs, N, M, steps run and the seconds they took (``together``:
+    a team connected throughout)."""
     if compile_dynamics:
         torch._dynamo.reset()  # each row compiles afresh instead of exhausting the recompile limit
     env = EffectiveCoverageEnv(n_envs, seed=0, compile_dynamics=compile_dynamics, **params)
     gen = torch.Generator().manual_seed(0)
     action = torch.rand(n_envs, env.n_agents, 2, generator=gen) * 2 - 1
+    if together:  # one action for the whole team, from starts within R of each other
+        action = action[:, :1].expand_as(action).contiguous()
+        spread = env.params.comm_range / 4
+        start = torch.rand(n_envs, 1, 2, generator=gen) * (env.params.workspace_size - spread)
+        start = start + torch.rand(n_envs, env.n_agents, 2, generator=gen) * spread
+        td = env.reset(TensorDict({AGENT_POSITION_KEY: start}, [n_envs]))
+    else:
+        td = env.reset()
     actions = (action, reversed_polar(action))
-    td = env.reset()
     td = run_steps(env, td, actions, WARMUP_STEPS)  # with --compile, the first one compiles
 
     probe_steps, start = 0, time.perf_counter()
@@ -129,7 +146,8 @@ def main(argv: list[str] | None = None) -> None:
     if not rows:
         parser.error(f"--only {args.only!r} matches no row; configs: {[r[0] for r in ROWS]}")
     for config, n_envs, params in rows:
-        r = measure(n_envs, params, args.seconds, args.compile)
+        together = config.endswith("together")
+        r = measure(n_envs, params, args.seconds, args.compile, together)
         per_call = r["seconds"] / r["steps"]
         per_pair = per_call / (r["n_envs"] * r["N"] * r["M"])
         print(

@@ -442,14 +442,18 @@ class EffectiveCoverageEnv(EnvBase):
             deficit = (remaining / self._desired_col).t()  # [B, M]
             remaining = remaining.t()
         else:  # each agent's own belief [B, N, M], after its component's exchange
-            members = geometry.reachability(geometry.adjacency(agent_pos, self.params.comm_range))
-            knowledge = information.merge_knowledge(knowledge, members)
-            believed = information.believed_coverage(coverage.t(), knowledge)
+            members, knowledge, believed, heard = information.exchange(
+                agent_pos,
+                connected.squeeze(-1),
+                self.params.comm_range,
+                knowledge,
+                coverage.t(),
+                heard,
+            )
             desired = self._desired_col.squeeze(-1)
             remaining = (desired - believed).clamp_min(0.0)
             deficit = remaining / desired
         if heard is not None:  # the whole team, where each agent last heard of it
-            heard = information.merge_heard(heard, members)
             known_pos = heard[..., :2]
             members = torch.ones_like(members)
         state = [xy.transpose(0, 1).reshape(-1, self.n_envs), coverage]

@@ -38,6 +38,8 @@ from __future__ import annotations
 
 import torch
 
+from effcov import geometry
+
 
 def add_own(knowledge: torch.Tensor, increment: torch.Tensor) -> torch.Tensor:
     """``knowledge`` [B, N, N, M] with each agent's own contribution grown by ``increment``
@@ -105,3 +107,58 @@ def merge_heard(heard: torch.Tensor, members: torch.Tensor) -> torch.Tensor:
     fresh = stamp.masked_fill(~members.unsqueeze(2), -1.0)  # [B, N(i), N(j), N(k)]
     source = fresh.argmax(-1)  # [B, N(i), N(j)]: over the last dim (the fast reduction)
     return heard.gather(1, source.unsqueeze(-1).expand(-1, -1, -1, 3))
+
+
+def exchange(
+    positions: torch.Tensor,
+    connected: torch.Tensor,
+    comm_range: float,
+    knowledge: torch.Tensor,
+    coverage: torch.Tensor,
+    heard: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    """One step's exchange over the range graph of ``positions`` [B, N, 2]: the members
+    [B, N, N] of each agent's component, its knowledge [B, N, N, M] merged
+    (:func:`merge_knowledge`), its belief of E [B, N, M] (:func:`believed_coverage` of the
+    true ``coverage`` [B, M]) and, with ``heard``, its last-heard positions
+    (:func:`merge_heard`).
+
+    Where the team is ``connected`` [B] (the test of eq. 5) the exchange is closed-form: one
+    component, every row the column-wise max, the belief the true coverage, every position the
+    current one. When at most half the batch is split, only the split teams go through the
+    component search and the dense merges (a mostly connected batch costs little more than
+    ``global``); otherwise, and under ``torch.compile`` (static shapes), every env does. The
+    values are the dense path's to the bit either way (the max of the same numbers, a sum of
+    zeros).
+
+    Examples:
+        >>> pos = torch.tensor([[[0.0, 0.0], [1.0, 0.0]]])  # two agents 1 apart
+        >>> knowledge = torch.tensor([[[[2.0], [0.0]], [[0.0], [3.0]]]])  # each knows its own
+        >>> members, merged, believed, _ = exchange(
+        ...     pos, torch.tensor([True]), 2.0, knowledge, torch.tensor([[5.0]]))
+        >>> merged[0, :, :, 0].tolist(), believed[0, :, 0].tolist()
+        ([[2.0, 3.0], [2.0, 3.0]], [5.0, 5.0])
+    """
+    b, n = positions.shape[:2]
+    apart = None if torch.compiler.is_compiling() else (~connected).nonzero().squeeze(-1)
+    if apart is None or 2 * apart.numel() > b:  # mostly split: the dense path for every env
+        members = geometry.reachability(geometry.adjacency(positions, comm_range))
+        merged = merge_knowledge(knowledge, members)
+        heard = None if heard is None else merge_heard(heard, members)
+        return members, merged, believed_coverage(coverage, merged), heard
+    members = torch.ones(b, n, n, dtype=torch.bool, device=positions.device)
+    merged = knowledge.amax(1, keepdim=True).expand_as(knowledge).contiguous()
+    believed = coverage.unsqueeze(1).expand(b, n, coverage.shape[-1]).contiguous()
+    out_heard = None
+    if heard is not None:  # each agent's own entry, just stamped, is the freshest
+        own = heard.diagonal(dim1=1, dim2=2).transpose(1, 2)  # [B, N(j), 3]
+        out_heard = own.unsqueeze(1).expand_as(heard).contiguous()
+    if apart.numel() == 0:
+        return members, merged, believed, out_heard
+    split = geometry.reachability(geometry.adjacency(positions[apart], comm_range))
+    members[apart] = split
+    merged[apart] = merged_split = merge_knowledge(knowledge[apart], split)
+    believed[apart] = believed_coverage(coverage[apart], merged_split)
+    if heard is not None:
+        out_heard[apart] = merge_heard(heard[apart], split)
+    return members, merged, believed, out_heard

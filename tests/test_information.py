@@ -317,3 +317,36 @@ def test_the_merged_maps_are_each_components_max_by_numpy_on_both_paths(n_agents
     for dense in (0, 64):
         monkeypatch.setattr(information, "DENSE_MERGE_AGENTS", dense)
         np.testing.assert_array_equal(information.merge_knowledge(knowledge, members), expected)
+
+
+@pytest.mark.parametrize("split_share", [0.0, 0.25, 0.75, 1.0])
+def test_the_exchange_equals_the_dense_merges_to_the_bit_however_much_is_split(split_share):
+    """:func:`effcov.information.exchange` (closed form where the team is connected, dense for
+    the split teams) against every env through the component search and the dense merges,
+    for batches where none, a quarter, three quarters or all of the teams are split."""
+    from effcov import geometry, information
+
+    gen = torch.Generator().manual_seed(int(split_share * 4))
+    b, n, m = 16, 4, 5
+    n_split = int(split_share * b)
+    positions = torch.rand(b, 1, 2, generator=gen) * 6 + torch.rand(b, n, 2, generator=gen)
+    positions[:n_split, 0] += 5.0  # agent 0 out of range of the others
+    connected = geometry.graph_connected(geometry.adjacency(positions, 2.0))
+    assert int((~connected).sum()) == n_split
+    knowledge = torch.rand(b, n, n, m, generator=gen)
+    knowledge.diagonal(dim1=1, dim2=2).add_(1.0)  # each agent's own row is the largest
+    heard = torch.cat([torch.rand(b, n, n, 2, generator=gen), torch.zeros(b, n, n, 1)], -1)
+    heard[..., 2] = torch.randint(0, 5, (b, n, n), generator=gen).float()
+    heard.diagonal(dim1=1, dim2=2)[:, 2] = 7.0  # each agent's own entry is the freshest
+    coverage = knowledge.diagonal(dim1=1, dim2=2).sum(-1)  # [B, M]
+
+    members, merged, believed, merged_heard = information.exchange(
+        positions, connected, 2.0, knowledge, coverage, heard
+    )
+    expected_members = geometry.reachability(geometry.adjacency(positions, 2.0))
+    expected = information.merge_knowledge(knowledge, expected_members)
+    assert torch.equal(members, expected_members)
+    assert torch.equal(merged, expected)
+    assert torch.equal(believed, information.believed_coverage(coverage, expected))
+    assert torch.equal(merged_heard, information.merge_heard(heard, expected_members))
+    assert torch.equal(believed[n_split:], coverage[n_split:, None].expand(-1, n, -1))
