@@ -147,12 +147,12 @@ def exchange(
         heard = None if heard is None else merge_heard(heard, members)
         return members, merged, believed_coverage(coverage, merged), heard
     members = torch.ones(b, n, n, dtype=torch.bool, device=positions.device)
-    merged = knowledge.amax(1, keepdim=True).expand_as(knowledge).contiguous()
-    believed = coverage.unsqueeze(1).expand(b, n, coverage.shape[-1]).contiguous()
+    merged = knowledge.amax(1, keepdim=True).repeat(1, n, 1, 1)
+    believed = coverage.unsqueeze(1).repeat(1, n, 1)
     out_heard = None
     if heard is not None:  # each agent's own entry, just stamped, is the freshest
         own = heard.diagonal(dim1=1, dim2=2).transpose(1, 2)  # [B, N(j), 3]
-        out_heard = own.unsqueeze(1).expand_as(heard).contiguous()
+        out_heard = own.unsqueeze(1).repeat(1, n, 1, 1)
     if apart.numel() == 0:
         return members, merged, believed, out_heard
     split = geometry.reachability(geometry.adjacency(positions[apart], comm_range))

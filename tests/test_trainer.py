@@ -372,51 +372,13 @@ def test_maddpg_behind_the_connectivity_layer_stays_connected_in_training_and_te
     assert {float(row.split(",")[1]) for row in logged.split()} == {1.0}
 
 
-def test_a_terminated_run_checkpoints_its_batch_and_resume_auto_ends_it_as_an_unstopped_one(
-    tmp_path,
-):
-    """SIGTERM during the first batch: the run ends after that batch with a checkpoint and exit
-    status 143; the same command with resume=auto continues it to the numbers of a run never
-    stopped."""
-    import os
-    import signal
-
-    from trainers.algorithms import ALGORITHMS
-    from trainers.callbacks import Callback
-    from trainers.config import TrainConfig
-    from trainers.loop import resumed_config, run
-    from trainers.maddpg import train as train_maddpg
-
-    class Terminate(Callback):
-        def on_batch(self, learner, frames):
-            os.kill(os.getpid(), signal.SIGTERM)  # what a scheduler sends before its deadline
-            return {}
-
-    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY)
-    full = train_maddpg(cfg, tmp_path / "full")
-    with pytest.raises(SystemExit) as stopped:
-        run(cfg, tmp_path / "stopped", ALGORITHMS["maddpg"].learner, callbacks=[Terminate()])
-    assert stopped.value.code == 143
-    saved = sorted((tmp_path / "stopped" / "checkpoints").glob("checkpoint-*"))
-    assert [p.name for p in saved] == ["checkpoint-000000000040"]  # the first batch's
-    assert not (tmp_path / "stopped" / "summary.json").exists()
-    with open_dict(cfg):
-        cfg.resume = "auto"
-    stopped_dir = tmp_path / "stopped"
-    resumed = train_maddpg(resumed_config(cfg, TrainConfig, stopped_dir), stopped_dir)
-    for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
-        assert resumed[key] == full[key]
-    with open_dict(cfg):
-        cfg.resume = "auto"
-    fresh = resumed_config(cfg, TrainConfig, tmp_path / "empty")  # no checkpoint: a new run
-    assert fresh.resume is None
-
-
 def test_the_tensorboard_logger_writes_the_runs_scalars(tmp_path):
     pytest.importorskip("tensorboard")
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    cfg = compose_cfg("maddpg", "+experiment=nca", *MADDPG_TINY, "logger=tensorboard")
+    cfg = compose_cfg(
+        "maddpg", "+experiment=nca", *MADDPG_TINY, "logger=tensorboard", "logger.video=true"
+    )
     summary = train(cfg, tmp_path)
     events = sorted((tmp_path / "tensorboard").rglob("events.out.tfevents.*"))
     assert events
@@ -426,3 +388,7 @@ def test_the_tensorboard_logger_writes_the_runs_scalars(tmp_path):
     assert {"train/return", "eval/coverage_rate", "final/coverage_rate"} <= tags
     final = acc.Scalars("final/coverage_rate")[-1].value
     assert final == pytest.approx(summary["coverage_rate"]["mean"])
+    gifs = sorted((tmp_path / "videos").glob("eval_*.gif"))
+    episodes = acc.Images("eval/episode")  # TensorBoard's videos: animated GIFs
+    assert [e.step for e in episodes] == [40, 80]
+    assert episodes[-1].encoded_image_string == gifs[-1].read_bytes()

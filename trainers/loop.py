@@ -25,7 +25,6 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.checkpoint import (
     GlobalRNGState,
     StopOnSignal,
-    resolve_checkpoint_path,
     resume_config,
 )
 from torchrl.collectors import Collector
@@ -39,6 +38,11 @@ from effcov.keys import REWARD_KEY
 from effcov.metrics import episode_metrics
 from trainers.algorithms.base import Algorithm
 from trainers.callbacks import Callback, run_callbacks
+from trainers.checkpoint_files import (
+    CheckpointFileError,
+    check_checkpoint,
+    newest_complete_checkpoint,
+)
 from trainers.config import check_run
 from trainers.models import check_model, save_policy
 from trainers.run_io import (
@@ -53,8 +57,9 @@ from trainers.run_io import (
 log = logging.getLogger(__name__)
 
 
-STOP_SIGNALS = (signal.SIGTERM, signal.SIGUSR1, signal.SIGINT)
-"""The signals that end a run after its batch, with a checkpoint."""
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2, signal.SIGINT)
+"""The signals that end a run after its batch, with a checkpoint (SIGUSR2: submitit's warning
+ahead of a time limit or a preemption, ``hydra/launcher=slurm``)."""
 
 STOPPED_EXIT_CODE = 143
 """The exit status of a run stopped by one of :data:`STOP_SIGNALS` after its checkpoint
@@ -82,22 +87,34 @@ def collection_env(base_env: EffectiveCoverageEnv, safety: bool = False) -> Tran
 def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -> DictConfig:
     """``cfg`` itself, or with ``cfg.resume`` set, the config saved in that checkpoint merged
     onto ``cfg`` and ``schema`` (keys added since the checkpoint get ``cfg``'s values, the
-    defaults of the YAML files; types are checked). ``resume=auto`` continues from the latest
-    checkpoint of ``run_dir/checkpoints`` if there is one and starts afresh if not (a requeued
-    job run again with the same ``hydra.run.dir``)."""
+    defaults of the YAML files; types are checked). ``resume=auto`` continues from the newest
+    complete checkpoint of ``run_dir/checkpoints`` (saying which newer ones it passed over, and
+    why) and starts afresh if there is none (a requeued job run again with the same
+    ``hydra.run.dir``). A checkpoint that cannot be resumed from fails naming the file and
+    why (:func:`trainers.checkpoint_files.check_checkpoint`)."""
     if cfg.resume == "auto":
         cfg = cfg.copy()
         cfg.resume = latest_checkpoint(run_dir)
     if not cfg.resume:
         return cfg
-    saved = resume_config(cfg, resolve_checkpoint_path(cfg.resume))
+    path = Path(cfg.resume)
+    if path.is_dir() and not (path / "manifest.json").exists():  # a run's checkpoints folder
+        path, skipped = newest_complete_checkpoint(path)
+        if path is None:
+            raise ValueError(f"resume={cfg.resume}: no complete checkpoint there. {skipped}")
+    try:
+        check_checkpoint(path)
+    except CheckpointFileError as error:
+        raise ValueError(f"resume={cfg.resume}: {error}") from None
+    saved = resume_config(cfg, path)
     merged = OmegaConf.merge(OmegaConf.structured(schema), cfg, saved)
-    merged.resume = cfg.resume  # the checkpoint this run continues from, not the saved run's
+    merged.resume = str(path)  # the checkpoint this run continues from, not the saved run's
     return merged
 
 
 def latest_checkpoint(run_dir: Path | None) -> str | None:
-    """The newest checkpoint under ``run_dir/checkpoints``, or None.
+    """The newest complete checkpoint under ``run_dir/checkpoints``, or None; logs each newer
+    one passed over.
 
     Examples:
         >>> latest_checkpoint(Path("/nonexistent")) is None
@@ -105,10 +122,12 @@ def latest_checkpoint(run_dir: Path | None) -> str | None:
     """
     if run_dir is None:
         return None
-    try:
-        return str(resolve_checkpoint_path(Path(run_dir) / "checkpoints"))
-    except FileNotFoundError:
-        return None
+    path, skipped = newest_complete_checkpoint(Path(run_dir) / "checkpoints")
+    for reason in skipped:
+        log.warning("resume=auto passes over a checkpoint: %s", reason)
+    if path is not None and skipped:
+        log.warning("resume=auto continues from %s", path)
+    return None if path is None else str(path)
 
 
 def run(
@@ -229,12 +248,23 @@ def run(
             stop.signal_name,
             state.frames,
         )
+        pass_on(stop.signal_name)
         raise SystemExit(STOPPED_EXIT_CODE)
     safety = None if cfg.safety is None else cfg.safety.name
     tested = _tested_policy(learner, cfg, env_params)
     return finish_run(
         learner.actor, learner.model, tested, env_params, cfg, run_dir, state, logger, safety
     )
+
+
+def pass_on(signal_name: str) -> None:
+    """Hand a stop signal, once the run's checkpoint is written, to the handler that was there
+    before the run, if that is Python code (submitit's: it requeues the job on SIGUSR2, and logs
+    SIGTERM); the interpreter's own handlers are not called."""
+    number = signal.Signals[signal_name]
+    handler = signal.getsignal(number)
+    if callable(handler) and handler is not signal.default_int_handler:
+        handler(number, None)
 
 
 def _episode_log(episodes) -> dict:
@@ -283,7 +313,8 @@ def evaluate_run(tested, env_params, cfg, run_dir, logger, frames) -> dict:
     out = {f"eval/{k}": summary[k]["mean"] for k in SUMMARY_METRICS}
     out["eval/boundary_hit_rate"] = summary["boundary_hit_rate"]
     if cfg.logger.video and cfg.eval.gif_episodes > 0:
-        write_eval_gif(rollout, env_params, run_dir / "videos" / f"eval_{frames:09d}.gif", logger)
+        gif = run_dir / "videos" / f"eval_{frames:09d}.gif"
+        write_eval_gif(rollout, env_params, gif, logger, step=frames)
     return out
 
 

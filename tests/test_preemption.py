@@ -1,0 +1,217 @@
+"""Runs that survive a cluster: a stop signal at any point of a batch, then ``resume=auto``, gives
+the numbers of a run never stopped; a damaged or crafted checkpoint is passed over or refused,
+naming the file."""
+
+from __future__ import annotations
+
+import os
+import pickle
+import signal
+from pathlib import Path
+
+import pytest
+from omegaconf import open_dict
+
+from tests.tiny_runs import MADDPG_TINY, compose_cfg
+from trainers.algorithms import ALGORITHMS
+from trainers.config import TrainConfig
+from trainers.loop import resumed_config, run
+from trainers.maddpg import train
+
+KEYS = ("coverage_rate", "connection_rate", "min_steps", "return")
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The tiny MADDPG run (two batches of 40 frames, a checkpoint after each), never stopped."""
+    run_dir = tmp_path_factory.mktemp("full")
+    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY)
+    return train(cfg, run_dir), run_dir
+
+
+def _terminate():
+    os.kill(os.getpid(), signal.SIGTERM)  # what a scheduler sends before its deadline
+
+
+def _stopping_learner(phase: str, monkeypatch):
+    """The MADDPG learner, with SIGTERM sent once during ``phase`` of the first batch."""
+    import trainers.loop
+
+    def build(cfg, env):
+        learner = ALGORITHMS["maddpg"].learner(cfg, env)
+        if phase == "collection":  # the 3rd of the first batch's 10 steps
+            calls = []
+
+            def hook(module, args, out):
+                calls.append(1)
+                if len(calls) == 3:
+                    _terminate()
+
+            learner.explore.register_forward_hook(hook)
+        elif phase == "update":
+            original = learner.update
+
+            def update(*args, **kwargs):
+                _terminate()
+                return original(*args, **kwargs)
+
+            learner.update = update
+        return learner
+
+    if phase == "test":
+        original = trainers.loop.evaluate_run
+
+        def evaluate(*args, **kwargs):
+            _terminate()
+            return original(*args, **kwargs)
+
+        monkeypatch.setattr(trainers.loop, "evaluate_run", evaluate)
+    return build
+
+
+@pytest.mark.parametrize("phase", ["collection", "update", "test"])
+def test_a_signal_anywhere_in_a_batch_checkpoints_it_and_resume_auto_ends_as_unstopped(
+    phase, uninterrupted, tmp_path, monkeypatch
+):
+    """SIGTERM while the first batch is collected, updated on or tested: the run ends after
+    that batch with its checkpoint and exit status 143; the same command with resume=auto
+    continues to the numbers of the run never stopped."""
+    full, _ = uninterrupted
+    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY)
+    with pytest.raises(SystemExit) as stopped:
+        run(cfg, tmp_path, _stopping_learner(phase, monkeypatch))
+    assert stopped.value.code == 143
+    monkeypatch.undo()
+    saved = sorted((tmp_path / "checkpoints").glob("checkpoint-*"))
+    assert [p.name for p in saved] == ["checkpoint-000000000040"]  # the first batch's
+    assert not (tmp_path / "summary.json").exists()
+    with open_dict(cfg):
+        cfg.resume = "auto"
+    resumed = train(resumed_config(cfg, TrainConfig, tmp_path), tmp_path)
+    assert {k: resumed[k] for k in KEYS} == {k: full[k] for k in KEYS}
+
+
+def test_resume_auto_starts_afresh_where_there_is_no_checkpoint(tmp_path):
+    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY, "resume=auto")
+    assert resumed_config(cfg, TrainConfig, tmp_path).resume is None
+
+
+def test_the_stop_signal_is_passed_on_to_the_handler_before_the_run(tmp_path, monkeypatch):
+    """A scheduler's wrapper (submitit requeues on SIGUSR2) gets the signal once the
+    checkpoint is on disk."""
+    seen = []
+
+    def scheduler(number, frame):
+        seen.append((number, sorted(p.name for p in (tmp_path / "checkpoints").iterdir())))
+
+    previous = signal.signal(signal.SIGUSR2, scheduler)
+    try:
+        cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY)
+
+        def build(cfg, env):
+            learner = ALGORITHMS["maddpg"].learner(cfg, env)
+            original = learner.update
+
+            def update(*args, **kwargs):
+                os.kill(os.getpid(), signal.SIGUSR2)
+                return original(*args, **kwargs)
+
+            learner.update = update
+            return learner
+
+        with pytest.raises(SystemExit):
+            run(cfg, tmp_path, build)
+    finally:
+        signal.signal(signal.SIGUSR2, previous)
+    assert seen == [(signal.SIGUSR2, ["checkpoint-000000000040"])]
+
+
+def _copy_run(source: Path, dest: Path) -> Path:
+    import shutil
+
+    shutil.copytree(source / "checkpoints", dest / "checkpoints")
+    return dest
+
+
+def _first_memmap(checkpoint: Path) -> Path:
+    return sorted(checkpoint.rglob("*.memmap"))[0]
+
+
+def test_a_truncated_newest_checkpoint_falls_back_to_the_previous_one(
+    uninterrupted, tmp_path, caplog
+):
+    """The newest checkpoint cut short: resume=auto says so, continues from the one before it
+    and ends with the uninterrupted run's numbers."""
+    full, full_dir = uninterrupted
+    run_dir = _copy_run(full_dir, tmp_path)
+    newest = run_dir / "checkpoints" / "checkpoint-000000000080"
+    cut = _first_memmap(newest)
+    cut.write_bytes(cut.read_bytes()[:-4])
+    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY, "resume=auto")
+    with caplog.at_level("WARNING"):
+        resumed_cfg = resumed_config(cfg, TrainConfig, run_dir)
+    assert resumed_cfg.resume.endswith("checkpoint-000000000040")
+    assert "checkpoint-000000000080 is incomplete" in caplog.text and cut.name in caplog.text
+    resumed = train(resumed_cfg, run_dir)
+    assert {k: resumed[k] for k in KEYS} == {k: full[k] for k in KEYS}
+
+
+def _resume_error(path) -> str:
+    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY, f"resume={path}")
+    with pytest.raises(ValueError) as error:
+        resumed_config(cfg, TrainConfig)
+    return str(error.value)
+
+
+def test_a_file_that_is_not_a_checkpoint_fails_naming_it(tmp_path):
+    junk = tmp_path / "notes.txt"
+    junk.write_text("not a checkpoint")
+    message = _resume_error(junk)
+    assert message.startswith(f"resume={junk}: {junk} is not a checkpoint this version reads")
+    assert "does not exist" in _resume_error(tmp_path / "missing")
+
+
+def test_a_checkpoint_of_another_format_version_fails_naming_it(uninterrupted, tmp_path):
+    import json
+
+    run_dir = _copy_run(uninterrupted[1], tmp_path)
+    checkpoint = run_dir / "checkpoints" / "checkpoint-000000000040"
+    manifest = json.loads((checkpoint / "manifest.json").read_text())
+    manifest["format_version"] = 99
+    (checkpoint / "manifest.json").write_text(json.dumps(manifest))
+    message = _resume_error(checkpoint)
+    assert f"{checkpoint} is not a checkpoint this version reads" in message
+    assert "format version 99" in message
+
+
+def test_a_checkpoint_with_a_missing_file_fails_naming_it(uninterrupted, tmp_path):
+    run_dir = _copy_run(uninterrupted[1], tmp_path)
+    checkpoint = run_dir / "checkpoints" / "checkpoint-000000000040"
+    gone = _first_memmap(checkpoint)
+    gone.unlink()
+    assert f"{checkpoint} is incomplete: {gone} is missing" in _resume_error(checkpoint)
+
+
+class _RunsCode:
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.touch, (self.marker,))
+
+
+def test_a_crafted_pickle_in_a_checkpoint_is_refused_without_running_it(uninterrupted, tmp_path):
+    """The replay buffer's prefetch queue is a pickle: one that would call code (here: create a
+    file) is refused before TorchRL would unpickle it."""
+    run_dir = _copy_run(uninterrupted[1], tmp_path)
+    checkpoint = run_dir / "checkpoints" / "checkpoint-000000000080"
+    (pickled,) = checkpoint.rglob("*.pkl")
+    marker = tmp_path / "code_ran"
+    pickled.write_bytes(pickle.dumps({"version": 1, "queue": (_RunsCode(marker),)}))
+    message = _resume_error(checkpoint)
+    assert f"{pickled} is a pickle that is not plain data" in message
+    assert "refused without being loaded" in message
+    assert not marker.exists()
+    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY, "resume=auto")
+    assert resumed_config(cfg, TrainConfig, run_dir).resume.endswith("checkpoint-000000000040")
+    assert not marker.exists()

@@ -1,0 +1,126 @@
+"""Which checkpoint a run may continue from: a TorchRL checkpoint directory whose manifest this
+version reads, every file it lists present and whole, and no pickle that would run code.
+
+TorchRL publishes a checkpoint only once it is written (a staging folder renamed into place), so
+a write killed halfway leaves no checkpoint; a file cut short afterwards (a full disk, a partial
+copy) or a crafted one is what :func:`check_checkpoint` catches before anything is restored.
+Tensors are memory-mapped files whose size the folder's ``meta.json`` fixes; the one pickle of a
+replay buffer's checkpoint (its prefetch queue) is read with no global allowed first, the way
+Python's documentation restricts an unpickler, so a pickle that would call anything is refused
+unread.
+
+Examples:
+    >>> from pathlib import Path
+    >>> newest_complete_checkpoint(Path("/nonexistent"))
+    (None, [])
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import pickle
+from pathlib import Path
+
+import torch
+from torchrl.checkpoint import Checkpoint, CheckpointError
+
+PREFIX = "checkpoint-"
+"""The name of each checkpoint folder a run writes: ``checkpoint-<frames, 12 digits>``."""
+
+
+class CheckpointFileError(ValueError):
+    """A checkpoint that cannot be resumed from; the message names the file and why."""
+
+
+def check_checkpoint(path: str | Path) -> None:
+    """Raise :class:`CheckpointFileError` unless ``path`` is a checkpoint folder this version
+    can restore: its manifest readable and of this format version, every file it lists there,
+    each memory-mapped tensor of the size its ``meta.json`` records, every pickle free of code."""
+    path = Path(path)
+    if not path.exists():
+        raise CheckpointFileError(f"{path} does not exist.")
+    try:
+        manifest = Checkpoint.manifest(path)
+    except CheckpointError as error:
+        raise CheckpointFileError(
+            f"{path} is not a checkpoint this version reads: {error}"
+        ) from None
+    if not path.is_dir():
+        raise CheckpointFileError(
+            f"{path} is a checkpoint archive; runs resume from checkpoint folders."
+        )
+    for record in manifest["components"].values():
+        root = path / record["path"]
+        for name in record["files"]:
+            if not (root / name).is_file():
+                raise CheckpointFileError(f"{path} is incomplete: {root / name} is missing.")
+        for meta in root.rglob("meta.json"):
+            _check_tensor_files(path, meta)
+        for pickled in root.rglob("*.pkl"):
+            _check_no_code(path, pickled)
+
+
+def newest_complete_checkpoint(directory: Path) -> tuple[Path | None, list[str]]:
+    """The newest checkpoint under ``directory`` that :func:`check_checkpoint` passes (None if
+    there is none), and why each newer one was passed over."""
+    skipped = []
+    if not directory.is_dir():
+        return None, skipped
+    candidates = [
+        p
+        for p in directory.iterdir()
+        if p.name.startswith(PREFIX) and p.name[len(PREFIX) :].isdigit()
+    ]
+    for candidate in sorted(candidates, key=lambda p: int(p.name[len(PREFIX) :]), reverse=True):
+        try:
+            check_checkpoint(candidate)
+        except CheckpointFileError as error:
+            skipped.append(str(error))
+            continue
+        return candidate, skipped
+    return None, skipped
+
+
+def _check_tensor_files(checkpoint: Path, meta: Path) -> None:
+    """Each ``<name>.memmap`` beside ``meta`` holds the bytes its shape and dtype take."""
+    try:
+        entries = json.loads(meta.read_text())
+    except (OSError, ValueError) as error:
+        raise CheckpointFileError(
+            f"{checkpoint} is incomplete: {meta} is unreadable ({error})."
+        ) from None
+    for name, entry in entries.items():
+        if not isinstance(entry, dict) or "shape" not in entry or "dtype" not in entry:
+            continue
+        file = meta.parent / f"{name}.memmap"
+        if not file.is_file():
+            continue  # a tensor kept in the folder's other files, or none (empty)
+        dtype = getattr(torch, str(entry["dtype"]).removeprefix("torch."), None)
+        if not isinstance(dtype, torch.dtype):
+            raise CheckpointFileError(f"{checkpoint}: {meta} names an unknown dtype.")
+        expected = math.prod(entry["shape"]) * dtype.itemsize
+        size = file.stat().st_size
+        if size != expected:
+            raise CheckpointFileError(
+                f"{checkpoint} is incomplete: {file} holds {size} bytes where its shape "
+                f"{entry['shape']} takes {expected}."
+            )
+
+
+class _NoGlobals(pickle.Unpickler):
+    """An unpickler that refuses every class and function: plain data only."""
+
+    def find_class(self, module: str, name: str):
+        raise pickle.UnpicklingError(f"it needs {module}.{name}")
+
+
+def _check_no_code(checkpoint: Path, file: Path) -> None:
+    try:
+        _NoGlobals(io.BytesIO(file.read_bytes())).load()
+    except Exception as error:
+        raise CheckpointFileError(
+            f"{checkpoint}: {file} is a pickle that is not plain data ({error}); "
+            "it was refused without being loaded."
+        ) from None
