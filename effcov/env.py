@@ -18,10 +18,12 @@ documented shapes.
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import torch
 from tensordict import TensorDict, TensorDictBase
+from torchrl import timeit
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
@@ -285,6 +287,10 @@ class EffectiveCoverageEnv(EnvBase):
 
     # ------------------------------------------------------------------ step
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        with timeit("env/step"):  # a run's time split (trainers/timing.py)
+            return self._step_untimed(tensordict)
+
+    def _step_untimed(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get(ACTION_KEY)
         self._check_action(action)
         moving = self.params.poi_speed > 0
@@ -330,7 +336,8 @@ class EffectiveCoverageEnv(EnvBase):
         step_count = step_count + 1
         if heard is not None:
             heard = information.hear_own(heard, new_xy.permute(2, 1, 0), step_count)
-        out = self._observe(new_xy, pois, coverage, knowledge, heard)
+        with _timed("env/observation"):
+            out = self._observe(new_xy, pois, coverage, knowledge, heard)
         if velocity is not None:
             out["poi_velocity"] = velocity.permute(2, 1, 0)
         lo, hi = self._bounds
@@ -503,6 +510,11 @@ def _reflect(
     low, high = position < 0, position > size
     position = torch.where(low, -position, torch.where(high, 2 * size - position, position))
     return position, torch.where(low | high, -velocity, velocity)
+
+
+def _timed(name: str):
+    """TorchRL's ``timeit(name)``, or nothing while ``torch.compile`` traces the step."""
+    return contextlib.nullcontext() if torch.compiler.is_compiling() else timeit(name)
 
 
 def _batch_last(x: torch.Tensor) -> torch.Tensor:

@@ -26,7 +26,8 @@ from effcov.evaluation import evaluate_policy, summarize
 from tests.tiny_runs import CSV_LOGGER, QUIET_RUN, compose_cfg
 
 RECORD = Path(__file__).with_name("data") / "fingerprints.json"
-TIMINGS = ("_time_s", "_per_s")
+TIMINGS = ("_s", "_per_s")  # seconds, rates, the time split
+"""Summary keys of timings, which no fingerprint holds."""
 ROLLOUT_RUN = ["env.max_steps=30", "eval.episodes=4", "eval.final_episodes=4", "progress=false"]
 OFF_POLICY_TINY = ["algo.updates_per_batch=2", "algo.batch_size=16", "algo.random_frames=40"]
 TRAINERS = {
@@ -97,6 +98,7 @@ def _training_fingerprint(trainer: str, overrides: list[str], run_dir: Path) -> 
     policy = load_policy(run_dir / "policy.pt", env)
     action = policy(env.reset())[ACTION_KEY]
     kept = {k: v for k, v in summary.items() if not k.endswith(TIMINGS)}
+    kept.pop("time_to_quality")  # frames from the eval scalars below, and seconds
     return {"summary": kept, "actions": _floats(action), "scalars": _scalars(run_dir)}
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
+from torchrl import timeit
 from torchrl.checkpoint import (
     GlobalRNGState,
     StopOnSignal,
@@ -36,6 +37,7 @@ from effcov.evaluation import SUMMARY_METRICS, evaluate_policy, summarize
 from effcov.files import write_json
 from effcov.keys import REWARD_KEY
 from effcov.metrics import episode_metrics
+from trainers import timing
 from trainers.algorithms.base import Algorithm
 from trainers.callbacks import Callback, run_callbacks
 from trainers.checkpoint_files import (
@@ -53,6 +55,7 @@ from trainers.run_io import (
     restored_checkpointer,
     write_eval_gif,
 )
+from trainers.timing import CollectionClock, split
 
 log = logging.getLogger(__name__)
 
@@ -194,20 +197,26 @@ def run(
             logger.log_scalar(key, value, step=0)
     # SIGTERM, SIGUSR1 (SLURM's advance warning) or SIGINT: finish the batch, checkpoint, exit
     stop = StopOnSignal(STOP_SIGNALS)
+    clock = CollectionClock(learner.explore)
+    timing.reset()
     if state.frames < algo.total_frames:
         with stop:
             bar = progress_bar(cfg, algo.total_frames, state.frames)
             start = time.perf_counter() - state.wall_time_s
-            tick = time.perf_counter()
             next_eval = (state.frames // cfg.eval.every_frames + 1) * cfg.eval.every_frames
-            for batch in collector:
+            batches = iter(collector)
+            while True:
+                tick = time.perf_counter()
+                with clock.collecting():
+                    batch = next(batches)
                 state.collect_time_s += time.perf_counter() - tick
                 episodes = episode_metrics(batch, T, base_env.params.comm_range)
                 state.frames += batch.numel()
                 state.episodes += batch.shape[0]
                 train_log = _episode_log(episodes)
                 t_update = time.perf_counter()
-                losses = learner.update(batch, episodes, state.frames)
+                with timeit("update"):
+                    losses = learner.update(batch, episodes, state.frames)
                 state.update_time_s += time.perf_counter() - t_update
                 state.updates += int(losses.pop("updates", 0))
                 train_log.update(losses)
@@ -215,28 +224,38 @@ def run(
                 for callback in callbacks:
                     train_log.update(callback.on_batch(learner, state.frames))
                 collector.update_policy_weights_()
-                state.wall_time_s = time.perf_counter() - start
                 train_log.update(
                     {
                         "train/episodes": state.episodes,
                         "train/updates": state.updates,
-                        "time/wall_s": state.wall_time_s,
+                        "time/wall_s": time.perf_counter() - start,
                     }
                 )
                 if state.frames >= next_eval or state.frames >= algo.total_frames:
                     next_eval += cfg.eval.every_frames
-                    tested = _tested_policy(learner, cfg, env_params)
-                    train_log.update(
-                        evaluate_run(tested, env_params, cfg, run_dir, logger, state.frames)
-                    )
-                    train_log.update(learner.diagnostics(batch))
-                bar.set_postfix(_postfix(train_log))
-                if logger is not None:
-                    for key, value in train_log.items():
-                        logger.log_scalar(key, value, step=state.frames)
-                bar.update(batch.numel())
-                checkpointer.save(state.frames, force=stop.requested)
-                tick = time.perf_counter()
+                    state.add_times(timing.totals())
+                    timing.reset()
+                    with timeit("evaluation"):
+                        tested = _tested_policy(learner, cfg, env_params)
+                        tests = evaluate_run(tested, env_params, cfg, run_dir, logger, state.frames)
+                        train_log.update(tests)
+                        train_log.update(learner.diagnostics(batch))
+                    timing.discard("env/step", "env/observation")  # the test's own steps
+                    state.reached(tests, time.perf_counter() - start)
+                with timeit("logging_checkpoints"):
+                    state.wall_time_s = time.perf_counter() - start
+                    state.add_times(timing.totals())
+                    timing.reset()
+                    train_log.update(_time_log(state))
+                    bar.set_postfix(_postfix(train_log))
+                    if logger is not None:
+                        for key, value in train_log.items():
+                            logger.log_scalar(key, value, step=state.frames)
+                    bar.update(batch.numel())
+                    checkpointer.save(state.frames, force=stop.requested)
+                state.add_times(timing.totals())
+                timing.reset()
+                state.wall_time_s = time.perf_counter() - start
                 if state.frames >= algo.total_frames or stop.requested:
                     break
             bar.close()
@@ -265,6 +284,11 @@ def pass_on(signal_name: str) -> None:
     handler = signal.getsignal(number)
     if callable(handler) and handler is not signal.default_int_handler:
         handler(number, None)
+
+
+def _time_log(state: RunState) -> dict:
+    """The ``time/<part>`` seconds of the run so far (:func:`trainers.timing.split`)."""
+    return {f"time/{k}": v for k, v in split(state.time_totals, state.wall_time_s).items()}
 
 
 def _episode_log(episodes) -> dict:
@@ -323,6 +347,7 @@ def finish_run(actor, model, tested, env_params, cfg, run_dir, state, logger, sa
     ``tested`` (the actor as tested, behind the layer named ``safety`` if any) and write
     ``summary.json``."""
     save_policy(run_dir / "policy.pt", actor, env_params, model)
+    final_start = time.perf_counter()
     metrics, _ = evaluate_policy(
         tested,
         env_params,
@@ -335,6 +360,9 @@ def finish_run(actor, model, tested, env_params, cfg, run_dir, state, logger, sa
         frames=state.frames,
         updates=state.updates,
         wall_time_s=state.wall_time_s,
+        time_split_s=split(state.time_totals, state.wall_time_s),
+        final_test_s=time.perf_counter() - final_start,
+        time_to_quality=state.time_to_quality(),
         collect_time_s=state.collect_time_s,
         update_time_s=state.update_time_s,
         pretrain_time_s=state.pretrain_time_s,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import torch
@@ -15,17 +15,46 @@ from tqdm.auto import tqdm
 log = logging.getLogger(__name__)
 
 
+QUALITY = {"eval/coverage_rate": 0.97, "eval/connection_rate": 0.97}
+"""The test means a run's time-to-quality waits for (each at least its value)."""
+
+
 @dataclass
 class RunState:
-    """Counters of a run, checkpointed with it (``state_dict``/``load_state_dict``)."""
+    """Counters of a run, checkpointed with it (``state_dict``/``load_state_dict``).
+
+    Examples:
+        >>> state = RunState(frames=100)
+        >>> state.reached({"eval/coverage_rate": 0.99, "eval/connection_rate": 0.98}, 12.5)
+        >>> state.time_to_quality()
+        {'frames': 100, 'seconds': 12.5}
+    """
 
     frames: int = 0
     episodes: int = 0
     updates: int = 0
-    wall_time_s: float = 0.0
+    wall_time_s: float = 0.0  # the training loop's, the last batch's test and checkpoint included
     collect_time_s: float = 0.0
     update_time_s: float = 0.0
     pretrain_time_s: float = 0.0  # behaviour cloning before the first batch (not in wall_time_s)
+    time_totals: dict = field(default_factory=dict)  # timeit seconds by name (trainers/timing.py)
+    quality_frames: int = -1  # frames at the first test that met QUALITY (-1: none yet)
+    quality_time_s: float = -1.0  # the wall time at the end of that test
+
+    def add_times(self, totals: dict[str, float]) -> None:
+        for name, seconds in totals.items():
+            self.time_totals[name] = self.time_totals.get(name, 0.0) + seconds
+
+    def reached(self, tests: dict[str, float], wall_s: float) -> None:
+        """Record the first test whose means meet :data:`QUALITY`."""
+        if self.quality_frames < 0 and all(tests[k] >= v for k, v in QUALITY.items()):
+            self.quality_frames, self.quality_time_s = self.frames, wall_s
+
+    def time_to_quality(self) -> dict | None:
+        """Frames and seconds at the first test that met :data:`QUALITY`, or None."""
+        if self.quality_frames < 0:
+            return None
+        return {"frames": self.quality_frames, "seconds": self.quality_time_s}
 
     def state_dict(self) -> dict:
         return asdict(self)

@@ -27,6 +27,7 @@ import torch
 from omegaconf import MISSING, DictConfig
 from tensordict import TensorDictBase
 from torch import nn
+from torchrl import timeit
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, TERMINATED_KEY
@@ -180,12 +181,14 @@ class Algorithm:
         optimiser not in ``skip`` (an actor held during a warm-up or a policy delay)."""
         for optimiser in optimisers:
             optimiser.zero_grad(set_to_none=True)
-        total.backward()
-        for params in self.parameter_groups().values():
-            torch.nn.utils.clip_grad_norm_(params, self.algo.max_grad_norm)
-        for optimiser in optimisers:
-            if not any(optimiser is s for s in skip):
-                optimiser.step()
+        with timeit("update/backward"):
+            total.backward()
+        with timeit("update/optimiser"):
+            for params in self.parameter_groups().values():
+                torch.nn.utils.clip_grad_norm_(params, self.algo.max_grad_norm)
+            for optimiser in optimisers:
+                if not any(optimiser is s for s in skip):
+                    optimiser.step()
 
 
 def actor_kwargs(algo: DictConfig, architecture: str, *keys: str) -> dict:

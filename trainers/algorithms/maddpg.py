@@ -27,6 +27,7 @@ import torch
 from omegaconf import MISSING, DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
+from torchrl import timeit
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 from torchrl.data.postprocs import MultiStep
 from torchrl.modules import AdditiveGaussianModule
@@ -327,11 +328,15 @@ class MADDPGLearner(Algorithm):
             return out
         totals = names = None
         for step in range(algo.updates_per_batch):
-            total, parts = self.step_losses(self.buffer.sample())
+            with timeit("update/sample"):
+                sample = self.buffer.sample()
+            with timeit("update/loss"):
+                total, parts = self.step_losses(sample)
             actor_steps = frames > algo.actor_warmup_frames and step % self.policy_delay == 0
             held = () if actor_steps else self.actor_optimisers
             self.optimiser_step(total, self.optimisers, skip=held)
-            self.target_update.step()
+            with timeit("update/target"):
+                self.target_update.step()
             if totals is None:
                 names, totals = list(parts), torch.zeros(len(parts))
             totals += torch.stack([value.detach() for value in parts.values()])

@@ -21,6 +21,7 @@ import torch
 from omegaconf import MISSING, DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn.distributions import AddStateIndependentNormalScale
+from torchrl import timeit
 from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
@@ -174,7 +175,10 @@ class MAPPOLearner(Algorithm):
         steps = 0
         for _ in range(algo.epochs):
             for _ in range(self.steps_per_epoch):
-                out = self.loss(self.data.sample())
+                with timeit("update/sample"):
+                    sample = self.data.sample()
+                with timeit("update/loss"):
+                    out = self.loss(sample)
                 total = out["loss_critic"]
                 if actor_learns:
                     total = total + out["loss_objective"] + out["loss_entropy"]
