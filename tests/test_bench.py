@@ -56,6 +56,11 @@ TINY = {
     "episode_profile": ["{policy}", "team", "--episodes", "2"],
     "action_noise": ["{policy}", "--episodes", "2", "--sigmas", "0", "0.1"],
     "policy_motion": ["{policy}", "--episodes", "2"],
+    "time_split": [
+        *("--only", "maddpg", "--batches", "2", "--steps", "2", "--threads", "1"),
+        *(f"--set={o}" for o in ("algo.n_envs=4", "env.max_steps=10", "algo.batch_size=16")),
+        *(f"--set={o}" for o in ("algo.updates_per_batch=2", "algo.random_frames=0")),
+    ],
 }
 
 
