@@ -347,3 +347,16 @@ def test_a_sweep_of_evaluations_becomes_one_table_row_per_task_and_policy(tmp_pa
     assert lines[-1].split(" | ")[2] == f"{job['coverage_rate']['mean']:.3f} [" + (
         f"{job['coverage_rate']['ci_low']:.3f}, {job['coverage_rate']['ci_high']:.3f}]"
     )
+
+
+def test_the_report_marks_each_runs_time_to_quality_in_its_curves_units():
+    from trainers.report import _quality_marks
+
+    runs = {
+        "cca": [
+            {"summary": {"time_to_quality": {"frames": 1200, "seconds": 30.0}}, "max_steps": 120},
+            {"summary": {"time_to_quality": None}, "max_steps": 120},
+        ]
+    }
+    assert _quality_marks(runs, lambda q, run: q["frames"] / run["max_steps"]) == {"cca": [10.0]}
+    assert _quality_marks(runs, lambda q, run: q["seconds"]) == {"cca": [30.0]}

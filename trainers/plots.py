@@ -46,11 +46,13 @@ def curves(
     path: Path,
     panels: Sequence[tuple[str, str]],
     xlabel: str = "episodes",
+    marks: Mapping[str, Sequence[float]] | None = None,
 ) -> None:
     """Fig. 3: one panel per metric, one line per group with its min-max band over seeds.
 
     ``series[group]`` is a list (one per seed) of ``{metric: (x, y)}``-like mappings; the
-    seeds are interpolated onto the first seed's x.
+    seeds are interpolated onto the first seed's x. ``marks[group]``: x positions (each seed's
+    time-to-quality) drawn as dotted verticals in the group's colour.
     """
     fig = Figure(figsize=(4.0 * len(panels), 3.2))
     for i, (metric, ylabel) in enumerate(panels):
@@ -62,8 +64,10 @@ def curves(
             x0 = runs[0][0]
             ys = np.stack([np.interp(x0, x, y) for x, y in runs])
             seeds = f"{len(runs)} seed{'s' if len(runs) > 1 else ''}"
-            ax.plot(x0, ys.mean(0), label=f"{group} ({seeds})")
+            (line,) = ax.plot(x0, ys.mean(0), label=f"{group} ({seeds})")
             ax.fill_between(x0, ys.min(0), ys.max(0), alpha=0.25)
+            for x in (marks or {}).get(group, ()):
+                ax.axvline(x, color=line.get_color(), linestyle=":", linewidth=1)
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
         ax.set_title(f"({chr(97 + i)}) {ylabel}")

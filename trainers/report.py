@@ -12,6 +12,8 @@ folders holding runs. It writes, in the paper's layout:
 * ``learning_frames.png`` and ``learning_wall.png``: the evaluations' coverage and connection
   rate during training against frames and against wall time, one line per group (MADDPG and
   MAPPO side by side when the folders hold both);
+* on every curve, a dotted vertical at each run's time-to-quality (``summary.json``'s
+  ``time_to_quality``: its first test with coverage and connection both >= 0.97);
 * ``fig2_<key>.png``: final rates against any swept hyper-parameter (Fig. 2 a/b);
 * ``report.md``: one row per run and one per group (mean over seeds).
 
@@ -109,6 +111,20 @@ def load_run(run: Path) -> dict:
         "eval_by_wall": by_wall,
         "experiment": summary.get("experiment", config.get("experiment_name", run.name)),
         "algorithm": summary.get("algorithm", "maddpg"),
+        "max_steps": max_steps,
+    }
+
+
+def _quality_marks(by_experiment: dict, position) -> dict[str, list[float]]:
+    """Each group's time-to-quality marks: ``position(time_to_quality, run)`` of each run
+    that reached it."""
+    return {
+        group: [
+            position(run["summary"]["time_to_quality"], run)
+            for run in rs
+            if run["summary"].get("time_to_quality")
+        ]
+        for group, rs in by_experiment.items()
     }
 
 
@@ -195,7 +211,8 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
     written = []
     series = {name: [r["curves"] for r in rs] for name, rs in by_experiment.items()}
     if any(r["curves"] for r in runs):
-        curves(series, out / "fig3_training.png", CURVES)
+        marks = _quality_marks(by_experiment, lambda q, run: q["frames"] / run["max_steps"])
+        curves(series, out / "fig3_training.png", CURVES, marks=marks)
         written.append("fig3_training.png")
     bar_chart(groups, out / "fig4_test.png", title="final 100-episode test")
     written.append("fig4_test.png")
@@ -205,7 +222,9 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
     ):
         if any(r[key] for r in runs):
             series = {g: [r[key] for r in rs] for g, rs in by_experiment.items()}
-            curves(series, out / name, EVAL_CURVES, xlabel=xlabel)
+            unit = "frames" if key == "eval_by_frames" else "seconds"
+            marks = _quality_marks(by_experiment, lambda q, run, unit=unit: q[unit])
+            curves(series, out / name, EVAL_CURVES, xlabel=xlabel, marks=marks)
             written.append(name)
     for key in swept:
         points = defaultdict(list)
