@@ -427,6 +427,7 @@ GLOBAL_FEATURES = ("agents_all", "team_target")
 OBSERVATION_PRESETS = {
     "position": ("own_position",),
     "local": ("own_position", "agents_in_range", "pois_nearest"),
+    "sensing": ("own_position", "pois_nearest"),
     "full": ("own_position", "agents_all", "pois_all"),
     "team": ("own_position", "agents_in_range", "team_centroid", "team_pois_nearest"),
     "team_local": (

@@ -34,14 +34,15 @@ class PretrainConfig:
 class ModelConfig:
     """The networks' architecture (conf/model): one of :data:`trainers.models.ACTOR_NETS`,
     and the critic or value used in training (``flat`` or, with ``set``, ``set``);
-    ``correction``, ``mask_covered`` and ``choice_logits`` are set by ``pointer_choice`` alone
-    (``None``: the architecture has none)."""
+    ``correction``, ``mask_covered`` and ``choice_logits`` are set by ``pointer_choice`` alone,
+    ``rounds`` by ``gnn`` alone (``None``: the architecture has none)."""
 
     architecture: str = MISSING
     critic: str = MISSING
     correction: bool | None = None
     mask_covered: bool | None = None
     choice_logits: str | None = None
+    rounds: int | None = None
 
 
 @dataclass

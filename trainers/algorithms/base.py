@@ -31,6 +31,7 @@ from torchrl import timeit
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, TERMINATED_KEY
+from trainers.models.common import model_actor_settings
 
 TRANSITION_KEYS = (
     OBS_KEY,
@@ -138,6 +139,7 @@ class Algorithm:
         check_settings(cfg.algo, self.CONFIG.RULES)
         self.algo = cfg.algo
         self.params = env.params
+        self.model_settings = model_actor_settings(cfg.model)  # the architecture's own keys
 
     def parameter_groups(self) -> dict[str, list[nn.Parameter]]:
         """The trained parameters by group (``actor``, ``critic``, ``value``); each group's

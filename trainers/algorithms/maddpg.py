@@ -219,7 +219,10 @@ class MADDPGLearner(Algorithm):
 
     def build_actor(self, env: EffectiveCoverageEnv, architecture: str) -> TensorDictSequential:
         """The deterministic actors (:func:`trainers.models.make_actor`); sets :attr:`model`."""
-        actor_args = actor_kwargs(self.algo, architecture, "offset_scale")
+        actor_args = {
+            **actor_kwargs(self.algo, architecture, "offset_scale"),
+            **self.model_settings,
+        }
         self.model = {"family": "maddpg", **actor_args}
         return make_actor(env, **actor_args)
 

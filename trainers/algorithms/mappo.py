@@ -45,7 +45,7 @@ from trainers.algorithms.base import (
     actor_kwargs,
     integer_at_least,
 )
-from trainers.models import CHOICE_KEYS, make_stochastic_actor, make_team_value
+from trainers.models import make_stochastic_actor, make_team_value
 from trainers.reward import learner_reward
 
 BATCH_KEYS = (*TRANSITION_KEYS, LOG_PROB_KEY)
@@ -95,9 +95,7 @@ class MAPPOLearner(Algorithm):
         algo = self.algo
         architecture = cfg.model.architecture
         actor_args = actor_kwargs(algo, architecture, "init_scale", "min_scale")
-        for key in CHOICE_KEYS:
-            if cfg.model[key] is not None:
-                actor_args[key] = cfg.model[key]
+        actor_args.update(self.model_settings)
         self.model = {"family": "mappo", **actor_args}
         self.actor = make_stochastic_actor(env, **actor_args)
         self.explore = self.actor  # samples in the collector, tanh(loc) in evaluation

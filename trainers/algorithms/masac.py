@@ -112,7 +112,11 @@ class MASACLearner(MADDPGLearner):
     def build_actor(self, env: EffectiveCoverageEnv, architecture: str):
         """Stochastic actors with a state-dependent spread; sets :attr:`model`."""
         keys = ("init_scale", "min_scale", "offset_scale")
-        actor_args = {**actor_kwargs(self.algo, architecture, *keys), "state_dependent_scale": True}
+        actor_args = {
+            **actor_kwargs(self.algo, architecture, *keys),
+            **self.model_settings,
+            "state_dependent_scale": True,
+        }
         self.model = {"family": "masac", **actor_args}
         return make_stochastic_actor(env, **actor_args)
 

@@ -11,8 +11,8 @@ MASAC).
   :class:`~torchrl.modules.TanhNormal`, with a learned state-independent spread that has a
   floor (MAPPO), or a spread that depends on the observation (MASAC).
 
-The network of an architecture comes from :data:`ACTOR_NETS` (``mlp``, ``teammates``, ``set``)
-or, for the pointer families, from :mod:`trainers.models.pointer`.
+The network of an architecture comes from :data:`ACTOR_NETS` (``mlp``, ``teammates``, ``set``,
+``gnn``) or, for the pointer families, from :mod:`trainers.models.pointer`.
 """
 
 from __future__ import annotations
@@ -33,8 +33,9 @@ from effcov.keys import (
     PARAM_KEY,
     SCALE_KEY,
 )
-from effcov.observations import observation_scale
+from effcov.observations import OBSERVATION_PRESETS, feature_start, observation_scale
 from trainers.models.common import CHOICE_LOGITS, InputScale, shrink_output_layer
+from trainers.models.graph import GraphActorNet
 from trainers.models.pointer import (
     ChoiceSpread,
     PointerActorNet,
@@ -55,6 +56,7 @@ def make_actor(
     share_params: bool,
     offset_scale: float | None = None,
     architecture: str = "mlp",
+    rounds: int = 2,
 ) -> TensorDictSequential:
     """Decentralised deterministic actor writing ``("agents", "action")`` in [-1, 1]^2;
     ``offset_scale`` divides the observation's relative positions (default: the workspace
@@ -74,7 +76,9 @@ def make_actor(
         )
     return TensorDictSequential(
         TensorDictModule(
-            _actor_net(env, hidden_units, depth, share_params, offset_scale, architecture),
+            _actor_net(
+                env, hidden_units, depth, share_params, offset_scale, architecture, rounds=rounds
+            ),
             in_keys=[OBS_KEY],
             out_keys=[PARAM_KEY],
         ),
@@ -97,6 +101,7 @@ def _actor_net(
     correction: bool = True,
     mask_covered: bool = False,
     choice_logits: str = "flat",
+    rounds: int = 2,
 ) -> nn.Module:
     """Scaled own observation -> per-agent pre-activations (``outputs``, 2: the action's),
     small at initialisation (a set network, shared by the agents whatever ``share_params``,
@@ -115,6 +120,8 @@ def _actor_net(
     args = (env, hidden_units, depth, share_params, offset_scale, outputs)
     if architecture.startswith("pointer"):
         return pointer_net(*args, architecture, correction, mask_covered, choice_logits)
+    if architecture == "gnn":
+        return gnn_net(*args, rounds)
     return ACTOR_NETS[architecture](*args)
 
 
@@ -151,6 +158,30 @@ def teammates_net(env, hidden_units, depth, share_params, offset_scale, outputs)
     mlp = agent_mlp(env, width * n_agents, outputs, hidden_units, depth, share_params)
     scale = observation_scale(env.params, offset_scale)
     return nn.Sequential(InputScale(scale), TeammateView(n_agents), mlp).to(env.device)
+
+
+def gnn_net(env, hidden_units, depth, share_params, offset_scale, outputs, rounds=2):
+    """``model=gnn``: ``rounds`` rounds of message passing on the range graph
+    (:class:`~trainers.models.graph.GraphActorNet`), shared by the agents whatever
+    ``share_params``; it reads the N-free ``sensing`` observation."""
+    params = env.params
+    if params.observation_features != OBSERVATION_PRESETS["sensing"]:
+        raise ValueError(
+            f"model=gnn reads env.observation=sensing {OBSERVATION_PRESETS['sensing']} (its "
+            f"neighbours come over the links); got {params.observation_features}."
+        )
+    start = feature_start("own_position", params)
+    net = GraphActorNet(
+        env.observation_spec[OBS_KEY].shape[-1],
+        (start, start + 2),
+        params.comm_range,
+        1.0 / observation_scale(params, offset_scale),
+        hidden_units,
+        depth,
+        rounds,
+        outputs,
+    )
+    return net.to(env.device)
 
 
 def set_net(env, hidden_units, depth, share_params, offset_scale, outputs) -> nn.Module:
@@ -199,6 +230,7 @@ ACTOR_NETS = {
     "mlp": mlp_net,
     "set": set_net,
     "teammates": teammates_net,
+    "gnn": gnn_net,
     "pointer": pointer_net,
     "pointer_choice": pointer_net,
 }
@@ -227,6 +259,7 @@ def make_stochastic_actor(
     correction: bool = True,
     mask_covered: bool = False,
     choice_logits: str = "flat",
+    rounds: int = 2,
 ) -> ProbabilisticActor:
     """Decentralised stochastic actor: ``TanhNormal(loc_i(o_i), sigma)`` in [-1, 1]^2.
 
@@ -269,7 +302,16 @@ def make_stochastic_actor(
         raise ValueError("model=pointer_choice needs a state-independent spread (algo=mappo).")
     if state_dependent_scale:
         net = nn.Sequential(
-            _actor_net(env, hidden_units, depth, share_params, offset_scale, architecture, 4),
+            _actor_net(
+                env,
+                hidden_units,
+                depth,
+                share_params,
+                offset_scale,
+                architecture,
+                4,
+                rounds=rounds,
+            ),
             NormalParamExtractor(f"biased_softplus_{init_scale}_{min_scale}", min_scale),
         )
     else:
@@ -285,6 +327,7 @@ def make_stochastic_actor(
                 correction,
                 mask_covered,
                 choice_logits,
+                rounds,
             ),
             AddStateIndependentNormalScale(
                 2, scale_lb=min_scale, init_value=math.log(init_scale), device=env.device

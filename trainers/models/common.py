@@ -10,6 +10,22 @@ from torchrl.modules import MLP, MultiAgentMLP
 CHOICE_KEYS = ("correction", "mask_covered", "choice_logits")
 """The ``model`` keys that ``pointer_choice`` alone sets."""
 
+ACTOR_MODEL_KEYS = (*CHOICE_KEYS, "rounds")
+"""The ``model`` keys an actor is built with where its architecture sets them (``rounds``:
+``gnn`` alone)."""
+
+
+def model_actor_settings(model) -> dict:
+    """The :data:`ACTOR_MODEL_KEYS` that ``model`` sets (not None), for the actor builders.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> model_actor_settings(OmegaConf.create({"architecture": "gnn", "correction": None,
+        ...     "mask_covered": None, "choice_logits": None, "rounds": 2}))
+        {'rounds': 2}
+    """
+    return {key: model[key] for key in ACTOR_MODEL_KEYS if model[key] is not None}
+
 
 def check_model(model) -> None:
     """Raise a ValueError naming the key where a ``model`` config sets a key of another
@@ -29,6 +45,11 @@ def check_model(model) -> None:
                 f"model.{key}={model[key]} is for model=pointer_choice alone "
                 f"(got model={model.architecture})."
             )
+    rounds = model.get("rounds")
+    if (rounds is None) != (model.architecture != "gnn"):
+        raise ValueError(f"model.rounds={rounds} is for model=gnn alone, which needs it.")
+    if rounds is not None and (not isinstance(rounds, int) or rounds < 1):
+        raise ValueError(f"model.rounds={rounds}: rounds of message passing, an integer >= 1.")
 
 
 CHOICE_LOGITS = ("flat", "per_slot")

@@ -29,7 +29,11 @@ BUILDERS = {
 """The actor builder of each policy family (``model["family"]`` in the file)."""
 
 SIZED = ("n_agents", "n_pois", "n_nearest_pois")
-"""The task sizes an MLP actor's weights are tied to (a set actor runs on any N and M)."""
+"""The task sizes an MLP actor's weights are tied to."""
+
+SIZED_BY_ARCHITECTURE = {"set": (), "gnn": ("n_nearest_pois",)}
+"""The task sizes the size-free architectures are still tied to: a set actor runs on any N and
+M, a graph actor on any N and M with its K nearest PoIs."""
 
 
 def read_policy_file(path: str | Path, device="cpu") -> dict:
@@ -51,19 +55,21 @@ def read_policy_file(path: str | Path, device="cpu") -> dict:
 
 def load_policy(path: str | Path, env) -> TensorDictSequential:
     """Rebuild the actor saved by :func:`save_policy` for ``env`` (the same observation; the
-    same N and M for MLP actors, any for set actors); a ValueError names the file and what of
-    ``env`` does not fit it."""
+    same N and M for MLP actors, any for set and graph actors); a ValueError names the file
+    and what of ``env`` does not fit it."""
     payload = read_policy_file(path, env.device)
     model = dict(payload["model"])
     trained, now = _interface(payload["env"]), _interface(vars(env.params))
     changed = [k for k in ("observation", "action_mode") if k in trained and trained[k] != now[k]]
-    if model.get("architecture", "mlp") != "set" and model.get("family") != "rollout_choice":
-        changed += [k for k in SIZED if k in trained and trained[k] != now.get(k)]
+    architecture = model.get("architecture", "mlp")
+    if model.get("family") != "rollout_choice":
+        sized = SIZED_BY_ARCHITECTURE.get(architecture, SIZED)
+        changed += [k for k in sized if k in trained and trained[k] != now.get(k)]
     if changed:
         diff = ", ".join(f"{k}={trained[k]!r} (the env has {now.get(k)!r})" for k in changed)
         raise ValueError(
-            f"policy {path} was trained on {diff}: a {model.get('architecture', 'mlp')} policy "
-            "runs on its training observation and action (and, but for model=set, its N and M)."
+            f"policy {path} was trained on {diff}: a {architecture} policy runs on its "
+            "training observation and action (and, but for model=set or model=gnn, its N and M)."
         )
     build = BUILDERS[model.pop("family", "maddpg")]
     actor = build(env, **model)
