@@ -43,6 +43,8 @@ ROWS = [
     ("mappo", []),
     ("mappo", ["algo.critic_hidden_units=256"]),
     ("mappo", ["algo.minibatch_size=1024"]),
+    ("maddpg", ["model=gnn"]),  # the graph actor (message passing over the links), flat critic
+    ("mappo", ["model=gnn"]),
     ("maddpg", ["model=set"]),  # the entity actor (any N and M), the flat critic
     ("maddpg", ["model=set", "model.critic=set"]),  # and the DeepSets critic
     ("mappo", ["model=set"]),  # the entity actor, the flat value on the state

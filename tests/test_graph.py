@@ -42,9 +42,12 @@ def test_the_far_end_of_a_chain_hears_the_near_end_only_after_two_rounds():
 
 
 def test_the_links_are_the_range_graph_by_hand():
-    linked, offset = _net(1).links(_chain(0.0))
-    assert linked[0].tolist() == [[0, 1, 0], [1, 0, 1], [0, 1, 0]]
-    assert offset[0, 0, 1].tolist() == [0.75, 0.0]  # (x_1 - x_0) / R
+    two_chains = torch.cat([_chain(0.0), _chain(0.0)])  # graph 1's agents are 3, 4, 5
+    receiver, sender, offset = _net(1).edges(two_chains)
+    links = sorted(zip(receiver.tolist(), sender.tolist(), strict=True))
+    assert links == [(0, 1), (1, 0), (1, 2), (2, 1), (3, 4), (4, 3), (4, 5), (5, 4)]
+    first = (receiver == 0).nonzero().item()
+    assert offset[first].tolist() == [0.75, 0.0]  # (x_1 - x_0) / R
 
 
 def _env(n_agents: int = 4, n_envs: int = 2, **task) -> EffectiveCoverageEnv:

@@ -5,11 +5,15 @@ Agent i reads its own observation (the ``sensing`` preset: its position and its 
 under-covered PoIs, as it knows them) and, each round, the mean of its neighbours' messages: a
 message from j is an MLP of j's state and the link's offset ``(x_j - x_i) / R``, for every j
 within R of i (no self-loop). So after k rounds i's action depends on the agents within k hops
-of it and on no other, by construction; the weights are shared by the agents and the
-aggregation is a mean, so the same network runs on any N (and, with a fixed K, any M), and
-permuting the agents permutes the actions.
+of it and on no other, by construction (a message travels along a link only); the weights are
+shared by the agents and the aggregation is a mean, so the same network runs on any N (and,
+with a fixed K, any M), and permuting the agents permutes the actions.
 
-The message passing is dense masked aggregation over the batched [B, N, N] adjacency.
+The message passing runs on an edge list: the batch's graphs as one graph of B N agents, each
+link's message gathered from its sender and mean-reduced at its receiver (``index_add_``). At
+B = 512 it measured 2.1x, 10x and 26x faster than dense masked aggregation over the [B, N, N]
+adjacency at N = 4, 16 and 64, and as fast as torch_geometric's ``MessagePassing``
+(``bench/graph_message_passing.py``, docs/results.md).
 
 Examples:
     >>> import torch
@@ -59,23 +63,29 @@ class GraphActorNet(nn.Module):
             self.head[-1].weight.mul_(0.01)
             self.head[-1].bias.mul_(0.01)
 
-    def links(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The range graph [..., N, N] (float 0/1, no self-loop) and each link's offset
-        ``(x_j - x_i) / R`` [..., N, N, 2] of the observations' positions."""
+    def edges(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The range graph of observations [G, N, O] as one graph of G N agents: each link's
+        receiver and sender (flat indices, both directions) and its offset ``(x_j - x_i) / R``
+        [E, 2] (receiver i, sender j)."""
+        g, n, _ = obs.shape
         pos = obs[..., self.position[0] : self.position[1]]
-        offset = (pos.unsqueeze(-3) - pos.unsqueeze(-2)) / self.comm_range  # [..., N(i), N(j), 2]
-        n = obs.shape[-2]
+        offset = (pos.unsqueeze(-3) - pos.unsqueeze(-2)) / self.comm_range  # [G, N(i), N(j), 2]
         eye = torch.eye(n, dtype=torch.bool, device=obs.device)
-        linked = (offset.square().sum(-1) <= 1.0) & ~eye
-        return linked.to(obs.dtype), offset
+        graph, i, j = ((offset.square().sum(-1) <= 1.0) & ~eye).nonzero(as_tuple=True)
+        return graph * n + i, graph * n + j, offset[graph, i, j]
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        linked, offset = self.links(obs)
-        degree = linked.sum(-1, keepdim=True).clamp_min(1.0)  # [..., N, 1]
-        h = self.encode(obs * self.inv_scale)  # [..., N, H]
+        lead, (n, width) = obs.shape[:-2], obs.shape[-2:]
+        obs = obs.reshape(-1, n, width)
+        receiver, sender, offset = self.edges(obs)
+        h = self.encode(obs * self.inv_scale).flatten(0, 1)  # [G N, H]
+        ones = torch.ones_like(receiver, dtype=h.dtype)
+        degree = torch.zeros(h.shape[0], device=h.device, dtype=h.dtype).index_add_(
+            0, receiver, ones
+        )
+        degree = degree.clamp_min(1.0).unsqueeze(-1)
         for _ in range(self.rounds):
-            sender = h.unsqueeze(-3).expand(*offset.shape[:-1], h.shape[-1])  # h_j at [i, j]
-            messages = self.message(torch.cat([sender, offset], -1))  # [..., N, N, H]
-            heard = (messages * linked.unsqueeze(-1)).sum(-2) / degree  # mean over neighbours
+            messages = self.message(torch.cat([h[sender], offset], -1))  # [E, H]
+            heard = torch.zeros_like(h).index_add_(0, receiver, messages) / degree  # the mean
             h = h + self.update(torch.cat([h, heard], -1))
-        return self.head(h)
+        return self.head(h).view(*lead, n, -1)

@@ -1,0 +1,168 @@
+"""Message passing of ``model=gnn`` on the range graph: dense masked aggregation over the
+batched [B, N, N] adjacency (what :class:`trainers.models.graph.GraphActorNet` does) against an
+edge list (the graphs of the batch as one graph of B N nodes, edges i-j within R, messages
+gathered per edge and mean-reduced per receiver), by plain torch scatter and, when it is
+installed, by torch_geometric's ``MessagePassing``.
+
+Each row times the forward and backward of ``--rounds`` rounds (the same message and update
+MLPs in every variant) on B graphs of N agents laid out uniformly in a square sized for a mean
+degree of about 3, so the edge count grows with N as in a spread-out team. The edge list is
+built from the positions in every call, as a policy would on each step.
+
+Usage::
+
+    python bench/graph_message_passing.py                    # B = 512, N in 4, 16, 64
+    python bench/graph_message_passing.py --n 4 16 --batch 64 --threads 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import torch
+from machine import machine_line
+from torch import nn
+from torchrl.modules import MLP
+
+R = 2.0
+
+
+def layout(batch: int, n: int, gen: torch.Generator) -> torch.Tensor:
+    """Positions [B, N, 2], uniform in a square holding about 3 neighbours per agent."""
+    side = math.sqrt(n * math.pi * R * R / 3.0)
+    return torch.rand(batch, n, 2, generator=gen) * side
+
+
+class Layers(nn.Module):
+    """The message and update MLPs every variant shares."""
+
+    def __init__(self, hidden: int) -> None:
+        super().__init__()
+        cells = {"num_cells": hidden, "depth": 1, "activation_class": nn.Tanh}
+        self.message = MLP(in_features=hidden + 2, out_features=hidden, **cells)
+        self.update = MLP(in_features=2 * hidden, out_features=hidden, **cells)
+
+
+def dense(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> torch.Tensor:
+    offset = (pos.unsqueeze(-3) - pos.unsqueeze(-2)) / R
+    eye = torch.eye(pos.shape[-2], dtype=torch.bool)
+    linked = ((offset.square().sum(-1) <= 1.0) & ~eye).to(h.dtype)
+    degree = linked.sum(-1, keepdim=True).clamp_min(1.0)
+    for _ in range(rounds):
+        sender = h.unsqueeze(-3).expand(*offset.shape[:-1], h.shape[-1])
+        heard = (layers.message(torch.cat([sender, offset], -1)) * linked.unsqueeze(-1)).sum(-2)
+        h = h + layers.update(torch.cat([h, heard / degree], -1))
+    return h
+
+
+def edge_list(pos: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(receivers, senders) of the B graphs as one of B N nodes, and each edge's offset / R."""
+    b, n, _ = pos.shape
+    d2 = (pos.unsqueeze(-3) - pos.unsqueeze(-2)).square().sum(-1)
+    linked = (d2 <= R * R) & ~torch.eye(n, dtype=torch.bool)
+    env, i, j = linked.nonzero(as_tuple=True)
+    receiver, sender = env * n + i, env * n + j
+    flat = pos.reshape(-1, 2)
+    return receiver, sender, (flat[sender] - flat[receiver]) / R
+
+
+def scatter(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> torch.Tensor:
+    b, n, width = h.shape
+    receiver, sender, offset = edge_list(pos)
+    degree = torch.zeros(b * n).index_add_(0, receiver, torch.ones_like(receiver, dtype=h.dtype))
+    degree = degree.clamp_min(1.0).unsqueeze(-1)
+    h = h.reshape(b * n, width)
+    for _ in range(rounds):
+        messages = layers.message(torch.cat([h[sender], offset], -1))
+        heard = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
+        h = h + layers.update(torch.cat([h, heard], -1))
+    return h.view(b, n, width)
+
+
+def geometric(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> torch.Tensor:
+    b, n, width = h.shape
+    receiver, sender, offset = edge_list(pos)
+    edge_index = torch.stack([sender, receiver])  # torch_geometric: source to target
+    conv = _geometric_conv(layers)
+    h = h.reshape(b * n, width)
+    for _ in range(rounds):
+        h = h + layers.update(torch.cat([h, conv(h, edge_index, offset)], -1))
+    return h.view(b, n, width)
+
+
+def _geometric_conv(layers: Layers):
+    from torch_geometric.nn import MessagePassing
+
+    class Conv(MessagePassing):
+        def __init__(self) -> None:
+            super().__init__(aggr="mean")
+
+        def forward(self, x, edge_index, edge_attr):
+            return self.propagate(edge_index, x=x, edge_attr=edge_attr)
+
+        def message(self, x_j, edge_attr):
+            return layers.message(torch.cat([x_j, edge_attr], -1))
+
+    return Conv()
+
+
+def measure(variant, layers, batch: int, n: int, rounds: int, seconds: float) -> float:
+    """Milliseconds per forward and backward of ``variant``."""
+    gen = torch.Generator().manual_seed(n)
+    pos = layout(batch, n, gen)
+    h0 = torch.randn(batch, n, layers.update[-1].out_features, generator=gen)
+
+    def call() -> None:
+        h = h0.clone().requires_grad_(True)
+        variant(layers, h, pos, rounds).square().mean().backward()
+
+    call()
+    calls, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds or calls < 3:
+        call()
+        calls += 1
+    return 1e3 * (time.perf_counter() - start) / calls
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--batch", type=int, default=512, help="graphs per call (envs)")
+    parser.add_argument("--n", type=int, nargs="+", default=[4, 16, 64], help="agents N")
+    parser.add_argument("--hidden", type=int, default=64, help="hidden units")
+    parser.add_argument("--rounds", type=int, default=2, help="rounds of message passing")
+    parser.add_argument("--seconds", type=float, default=2.0, help="timed seconds per cell")
+    parser.add_argument("--threads", type=int, default=None, help="torch.set_num_threads")
+    args = parser.parse_args(argv)
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
+    variants = {"dense [B, N, N]": dense, "edge list, torch scatter": scatter}
+    try:
+        import torch_geometric  # noqa: F401
+
+        variants["edge list, torch_geometric"] = geometric
+    except ImportError:
+        pass
+    torch.manual_seed(0)
+    layers = Layers(args.hidden)
+    print(machine_line())
+    print(f"B = {args.batch}, {args.rounds} rounds, {args.hidden} hidden units; ms per forward")
+    print("and backward (torch_geometric: a column only where it is installed)")
+    print()
+    print("| variant | " + " | ".join(f"N = {n}" for n in args.n) + " | max diff from dense |")
+    print("|---|" + "---:|" * (len(args.n) + 1))
+    gen = torch.Generator().manual_seed(1)
+    pos, h = layout(8, max(args.n), gen), torch.randn(8, max(args.n), args.hidden, generator=gen)
+    with torch.no_grad():
+        reference = dense(layers, h, pos, args.rounds)
+    for name, variant in variants.items():
+        cells = [measure(variant, layers, args.batch, n, args.rounds, args.seconds) for n in args.n]
+        with torch.no_grad():
+            diff = float((variant(layers, h, pos, args.rounds) - reference).abs().max())
+        row = " | ".join(f"{c:.2f}" for c in cells)
+        print(f"| {name} | {row} | {diff:.1e} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
