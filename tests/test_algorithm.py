@@ -115,11 +115,12 @@ MODEL_TASKS = {
     "mlp": {"observation": "team_local"},
     "teammates": {"observation": "team_local"},
     "set": {"observation": "entities"},
+    "gnn": {"observation": "sensing"},
     "pointer": {"observation": "team", "action_mode": "waypoint"},
     "pointer_choice": {"observation": "team", "action_mode": "waypoint"},
 }
 """A task each registered actor network reads (the pointer families need a PoI list and a
-waypoint to head for; the set family the entities observation)."""
+waypoint to head for; the set family the entities observation, the graph family sensing)."""
 
 
 def test_the_model_registry_builds_every_architecture_on_a_tiny_task():
