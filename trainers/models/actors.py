@@ -300,35 +300,15 @@ def make_stochastic_actor(
         )
     if choice and state_dependent_scale:
         raise ValueError("model=pointer_choice needs a state-independent spread (algo=mappo).")
+    shared = (env, hidden_units, depth, share_params, offset_scale, architecture)
     if state_dependent_scale:
         net = nn.Sequential(
-            _actor_net(
-                env,
-                hidden_units,
-                depth,
-                share_params,
-                offset_scale,
-                architecture,
-                4,
-                rounds=rounds,
-            ),
+            _actor_net(*shared, 4, rounds=rounds),
             NormalParamExtractor(f"biased_softplus_{init_scale}_{min_scale}", min_scale),
         )
     else:
         net = nn.Sequential(
-            _actor_net(
-                env,
-                hidden_units,
-                depth,
-                share_params,
-                offset_scale,
-                architecture,
-                2,
-                correction,
-                mask_covered,
-                choice_logits,
-                rounds,
-            ),
+            _actor_net(*shared, 2, correction, mask_covered, choice_logits, rounds),
             AddStateIndependentNormalScale(
                 2, scale_lb=min_scale, init_value=math.log(init_scale), device=env.device
             ),
