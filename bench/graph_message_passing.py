@@ -1,7 +1,7 @@
 """Message passing of ``model=gnn`` on the range graph: dense masked aggregation over the
-batched [B, N, N] adjacency (what :class:`trainers.models.graph.GraphActorNet` does) against an
-edge list (the graphs of the batch as one graph of B N nodes, edges i-j within R, messages
-gathered per edge and mean-reduced per receiver), by plain torch scatter and, when it is
+batched [B, N, N] adjacency against an edge list (the graphs of the batch as one graph of B N
+nodes, edges i-j within R, messages gathered per edge and mean-reduced per receiver: what
+:class:`trainers.models.graph.GraphActorNet` does), by plain torch scatter and, when it is
 installed, by torch_geometric's ``MessagePassing``.
 
 Each row times the forward and backward of ``--rounds`` rounds (the same message and update

@@ -319,17 +319,19 @@ def test_the_merged_maps_are_each_components_max_by_numpy_on_both_paths(n_agents
         np.testing.assert_array_equal(information.merge_knowledge(knowledge, members), expected)
 
 
+@pytest.mark.parametrize("n", [4, 12])  # 12: above DENSE_MERGE_AGENTS, the per-component merge
 @pytest.mark.parametrize("split_share", [0.0, 0.25, 0.75, 1.0])
-def test_the_exchange_equals_the_dense_merges_to_the_bit_however_much_is_split(split_share):
+def test_the_exchange_equals_the_dense_merges_to_the_bit_however_much_is_split(split_share, n):
     """:func:`effcov.information.exchange` (closed form where the team is connected, dense for
     the split teams) against every env through the component search and the dense merges,
     for batches where none, a quarter, three quarters or all of the teams are split."""
     from effcov import geometry, information
 
     gen = torch.Generator().manual_seed(int(split_share * 4))
-    b, n, m = 16, 4, 5
+    b, m = 16, 5
     n_split = int(split_share * b)
-    positions = torch.rand(b, 1, 2, generator=gen) * 6 + torch.rand(b, n, 2, generator=gen)
+    spread = 0.5 if n > 4 else 1.0  # every agent within R of every other
+    positions = torch.rand(b, 1, 2, generator=gen) * 6 + torch.rand(b, n, 2, generator=gen) * spread
     positions[:n_split, 0] += 5.0  # agent 0 out of range of the others
     connected = geometry.graph_connected(geometry.adjacency(positions, 2.0))
     assert int((~connected).sum()) == n_split

@@ -14,6 +14,7 @@ from omegaconf import open_dict
 
 from tests.tiny_runs import MADDPG_TINY, compose_cfg
 from trainers.algorithms import ALGORITHMS
+from trainers.checkpoint_files import check_checkpoint
 from trainers.config import TrainConfig
 from trainers.loop import resumed_config, run
 from trainers.maddpg import train
@@ -152,8 +153,22 @@ def test_a_truncated_newest_checkpoint_falls_back_to_the_previous_one(
         resumed_cfg = resumed_config(cfg, TrainConfig, run_dir)
     assert resumed_cfg.resume.endswith("checkpoint-000000000040")
     assert "checkpoint-000000000080 is incomplete" in caplog.text and cut.name in caplog.text
+    assert (run_dir / "checkpoints" / "damaged-checkpoint-000000000080").is_dir()  # set aside
     resumed = train(resumed_cfg, run_dir)
     assert {k: resumed[k] for k in KEYS} == {k: full[k] for k in KEYS}
+    check_checkpoint(newest)  # the run wrote its step again, whole
+
+
+@pytest.mark.parametrize("given", ["checkpoints", "run", "home"])
+def test_resume_from_a_run_or_its_checkpoints_folder_takes_its_newest(
+    given, uninterrupted, tmp_path, monkeypatch
+):
+    run_dir = _copy_run(uninterrupted[1], tmp_path / "run")
+    path = {"checkpoints": run_dir / "checkpoints", "run": run_dir, "home": "~/run"}[given]
+    monkeypatch.setenv("HOME", str(tmp_path))
+    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY, f"resume='{path}'")
+    resumed = resumed_config(cfg, TrainConfig)
+    assert resumed.resume == str(run_dir / "checkpoints" / "checkpoint-000000000080")
 
 
 def _resume_error(path) -> str:

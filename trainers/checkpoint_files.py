@@ -5,9 +5,9 @@ TorchRL publishes a checkpoint only once it is written (a staging folder renamed
 a write killed halfway leaves no checkpoint; a file cut short afterwards (a full disk, a partial
 copy) or a crafted one is what :func:`check_checkpoint` catches before anything is restored.
 Tensors are memory-mapped files whose size the folder's ``meta.json`` fixes; the one pickle of a
-replay buffer's checkpoint (its prefetch queue) is read with no global allowed first, the way
-Python's documentation restricts an unpickler, so a pickle that would call anything is refused
-unread.
+replay buffer's checkpoint (its prefetch queue), and any other file that is neither JSON nor a
+tensor, is read with no global allowed first, the way Python's documentation restricts an
+unpickler, so a pickle that would call anything is refused unread.
 
 Examples:
     >>> from pathlib import Path
@@ -26,6 +26,9 @@ from pathlib import Path
 import torch
 from torchrl.checkpoint import Checkpoint, CheckpointError
 
+DATA_SUFFIXES = (".json", ".memmap")
+"""The files a checkpoint holds as plain data; every other file must unpickle without code."""
+
 PREFIX = "checkpoint-"
 """The name of each checkpoint folder a run writes: ``checkpoint-<frames, 12 digits>``."""
 
@@ -43,7 +46,8 @@ def check_checkpoint(path: str | Path) -> None:
         raise CheckpointFileError(f"{path} does not exist.")
     try:
         manifest = Checkpoint.manifest(path)
-    except CheckpointError as error:
+        records = [(path / r["path"], list(r["files"])) for r in manifest["components"].values()]
+    except (CheckpointError, OSError, ValueError, KeyError, TypeError) as error:
         raise CheckpointFileError(
             f"{path} is not a checkpoint this version reads: {error}"
         ) from None
@@ -51,15 +55,23 @@ def check_checkpoint(path: str | Path) -> None:
         raise CheckpointFileError(
             f"{path} is a checkpoint archive; runs resume from checkpoint folders."
         )
-    for record in manifest["components"].values():
-        root = path / record["path"]
-        for name in record["files"]:
+    for root, files in records:
+        for name in files:
             if not (root / name).is_file():
                 raise CheckpointFileError(f"{path} is incomplete: {root / name} is missing.")
         for meta in root.rglob("meta.json"):
             _check_tensor_files(path, meta)
-        for pickled in root.rglob("*.pkl"):
-            _check_no_code(path, pickled)
+        for file in root.rglob("*"):
+            if file.is_file() and file.suffix not in DATA_SUFFIXES:
+                _check_no_code(path, file)  # a pickle (prefetch.pkl, other.pickle), or junk
+
+
+def set_aside(checkpoint: Path) -> Path:
+    """Rename a checkpoint that failed :func:`check_checkpoint` to ``damaged-<name>``, out of
+    the rotation (its newer step would otherwise outrank, and prune, the run's next saves)."""
+    target = checkpoint.with_name(f"damaged-{checkpoint.name}")
+    checkpoint.rename(target)
+    return target
 
 
 def newest_complete_checkpoint(directory: Path) -> tuple[Path | None, list[str]]:

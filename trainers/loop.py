@@ -41,9 +41,11 @@ from trainers import timing
 from trainers.algorithms.base import Algorithm
 from trainers.callbacks import Callback, run_callbacks
 from trainers.checkpoint_files import (
+    PREFIX,
     CheckpointFileError,
     check_checkpoint,
     newest_complete_checkpoint,
+    set_aside,
 )
 from trainers.config import check_run
 from trainers.models import check_model, save_policy
@@ -100,11 +102,17 @@ def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -
         cfg.resume = latest_checkpoint(run_dir)
     if not cfg.resume:
         return cfg
-    path = Path(cfg.resume)
+    path = Path(cfg.resume).expanduser()
+    if (path / "checkpoints").is_dir():  # a run folder: its checkpoints
+        path = path / "checkpoints"
     if path.is_dir() and not (path / "manifest.json").exists():  # a run's checkpoints folder
-        path, skipped = newest_complete_checkpoint(path)
+        folder = path
+        path, skipped = newest_complete_checkpoint(folder)
         if path is None:
-            raise ValueError(f"resume={cfg.resume}: no complete checkpoint there. {skipped}")
+            raise ValueError(
+                f"resume={cfg.resume}: no complete checkpoint-<frames> folder in {folder}. "
+                + " ".join(skipped)
+            )
     try:
         check_checkpoint(path)
     except CheckpointFileError as error:
@@ -125,11 +133,15 @@ def latest_checkpoint(run_dir: Path | None) -> str | None:
     """
     if run_dir is None:
         return None
-    path, skipped = newest_complete_checkpoint(Path(run_dir) / "checkpoints")
+    folder = Path(run_dir) / "checkpoints"
+    path, skipped = newest_complete_checkpoint(folder)
     for reason in skipped:
         log.warning("resume=auto passes over a checkpoint: %s", reason)
-    if path is not None and skipped:
-        log.warning("resume=auto continues from %s", path)
+    for damaged in sorted(folder.glob(f"{PREFIX}*")):
+        if damaged != path and (path is None or damaged.name > path.name):
+            log.warning("resume=auto sets %s aside as %s", damaged.name, set_aside(damaged).name)
+    if skipped:
+        log.warning("resume=auto continues from %s", path or "the start (no complete checkpoint)")
     return None if path is None else str(path)
 
 
@@ -360,7 +372,7 @@ def finish_run(actor, model, tested, env_params, cfg, run_dir, state, logger, sa
         frames=state.frames,
         updates=state.updates,
         wall_time_s=state.wall_time_s,
-        time_split_s=split(state.time_totals, state.wall_time_s),
+        time_split_s=split(state.time_totals, state.wall_time_s) if state.time_totals else None,
         final_test_s=time.perf_counter() - final_start,
         time_to_quality=state.time_to_quality(),
         collect_time_s=state.collect_time_s,

@@ -289,6 +289,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         if state.frames >= next_eval or state.updates == algo.iterations:
             next_eval = (state.frames // cfg.eval.every_frames + 1) * cfg.eval.every_frames
             logs.update(evaluate_run(tested, env_params, cfg, run_dir, logger, state.frames))
+            state.reached(logs, time.perf_counter() - start)
             bar.set_postfix({"eval_min_steps": f"{logs['eval/min_steps']:.2f}"})
         if logger is not None:
             for key, value in logs.items():

@@ -219,10 +219,8 @@ class MADDPGLearner(Algorithm):
 
     def build_actor(self, env: EffectiveCoverageEnv, architecture: str) -> TensorDictSequential:
         """The deterministic actors (:func:`trainers.models.make_actor`); sets :attr:`model`."""
-        actor_args = {
-            **actor_kwargs(self.algo, architecture, "offset_scale"),
-            **self.model_settings,
-        }
+        rounds = {k: v for k, v in self.model_settings.items() if k == "rounds"}  # model=gnn
+        actor_args = {**actor_kwargs(self.algo, architecture, "offset_scale"), **rounds}
         self.model = {"family": "maddpg", **actor_args}
         return make_actor(env, **actor_args)
 

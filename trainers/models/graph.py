@@ -30,6 +30,8 @@ import torch
 from torch import nn
 from torchrl.modules import MLP
 
+from effcov import geometry
+
 
 class GraphActorNet(nn.Module):
     """``[..., N, O]`` observations to ``[..., N, outputs]`` pre-activations through ``rounds``
@@ -67,15 +69,17 @@ class GraphActorNet(nn.Module):
         """The range graph of observations [G, N, O] as one graph of G N agents: each link's
         receiver and sender (flat indices, both directions) and its offset ``(x_j - x_i) / R``
         [E, 2] (receiver i, sender j)."""
-        g, n, _ = obs.shape
+        n = obs.shape[1]
         pos = obs[..., self.position[0] : self.position[1]]
-        offset = (pos.unsqueeze(-3) - pos.unsqueeze(-2)) / self.comm_range  # [G, N(i), N(j), 2]
-        eye = torch.eye(n, dtype=torch.bool, device=obs.device)
-        graph, i, j = ((offset.square().sum(-1) <= 1.0) & ~eye).nonzero(as_tuple=True)
-        return graph * n + i, graph * n + j, offset[graph, i, j]
+        linked = geometry.adjacency(pos, self.comm_range)  # the env's own range test
+        graph, i, j = linked.nonzero(as_tuple=True)
+        offset = (pos[graph, j] - pos[graph, i]) / self.comm_range
+        return graph * n + i, graph * n + j, offset
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         lead, (n, width) = obs.shape[:-2], obs.shape[-2:]
+        if obs.numel() == 0:
+            return obs.new_zeros(*lead, n, self.head[-1].out_features)
         obs = obs.reshape(-1, n, width)
         receiver, sender, offset = self.edges(obs)
         h = self.encode(obs * self.inv_scale).flatten(0, 1)  # [G N, H]
