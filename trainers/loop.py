@@ -245,8 +245,7 @@ def run(
                 )
                 if state.frames >= next_eval or state.frames >= algo.total_frames:
                     next_eval += cfg.eval.every_frames
-                    state.add_times(timing.totals())
-                    timing.reset()
+                    state.add_times(timing.take())
                     with timeit("evaluation"):
                         tested = _tested_policy(learner, cfg, env_params)
                         tests = evaluate_run(tested, env_params, cfg, run_dir, logger, state.frames)
@@ -256,8 +255,7 @@ def run(
                     state.reached(tests, time.perf_counter() - start)
                 with timeit("logging_checkpoints"):
                     state.wall_time_s = time.perf_counter() - start
-                    state.add_times(timing.totals())
-                    timing.reset()
+                    state.add_times(timing.take())
                     train_log.update(_time_log(state))
                     bar.set_postfix(_postfix(train_log))
                     if logger is not None:
@@ -265,8 +263,7 @@ def run(
                             logger.log_scalar(key, value, step=state.frames)
                     bar.update(batch.numel())
                     checkpointer.save(state.frames, force=stop.requested)
-                state.add_times(timing.totals())
-                timing.reset()
+                state.add_times(timing.take())
                 state.wall_time_s = time.perf_counter() - start
                 if state.frames >= algo.total_frames or stop.requested:
                     break

@@ -78,6 +78,13 @@ def reset() -> None:
     timeit._REG.clear()
 
 
+def take() -> dict[str, float]:
+    """:func:`totals`, then :func:`reset`: the seconds recorded since the last take."""
+    out = totals()
+    reset()
+    return out
+
+
 def discard(*names: str) -> None:
     """Forget the ``timeit`` records of ``names`` (time already counted in another part)."""
     for name in names:
