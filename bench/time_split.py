@@ -67,7 +67,7 @@ def short_run(app: str, batches: int, threads: int, extra: list[str]) -> dict:
 def maddpg_floor(steps: int, extra: list[str]) -> float:
     """Seconds per gradient step of the default MADDPG networks in a bare torch loop: target
     actor and critic on the next observation, the critic on the stored action (TD loss), the
-    critic on the actor's action (actor loss), the pre-activation penalty, one backward, two
+    critic on the actor's action (actor loss), the penalty on its pre-activations, one backward, two
     Adam steps, a soft target update."""
     cfg = compose_cfg("maddpg", extra)
     env = EffectiveCoverageEnv(n_envs=2, seed=0, **dict(cfg.env))
@@ -96,7 +96,7 @@ def maddpg_floor(steps: int, extra: list[str]) -> float:
         actor_loss = -critic(obs, torch.tanh(pre)).mean()
         for p in critic.parameters():
             p.requires_grad_(True)
-        penalty = actor(obs).square().mean()
+        penalty = pre.square().mean()
         opt_actor.zero_grad()
         opt_critic.zero_grad()
         (critic_loss + actor_loss + cfg.algo.preactivation_penalty * penalty).backward()

@@ -148,6 +148,39 @@ class RandomActions(TensorDictModuleBase):
         self.active = bool(state["active"])
 
 
+class LatestPreactivation:
+    """A forward hook on the actor's network keeping the pre-activations ``("agents",
+    "param")`` of its latest forward that carries gradients: the actor loss's, on the
+    replayed observations (target actors run on detached parameters), so the pre-activation
+    penalty reads them instead of running the actor again.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> from tensordict.nn import TensorDictModule
+        >>> net = TensorDictModule(torch.nn.Linear(3, 2), in_keys=["x"], out_keys=[PARAM_KEY])
+        >>> latest = LatestPreactivation()
+        >>> _ = net.register_forward_hook(latest)
+        >>> _ = net(TensorDict({"x": torch.ones(5, 3)}, [5]))
+        >>> latest.value.shape
+        torch.Size([5, 2])
+    """
+
+    def __init__(self) -> None:
+        self.value: torch.Tensor | None = None
+
+    def __call__(self, module, args, output: TensorDictBase) -> None:
+        param = output.get(PARAM_KEY, None)
+        if param is not None and param.requires_grad:
+            self.value = param
+
+    def take(self) -> torch.Tensor:
+        """The kept pre-activations, forgotten here (a ValueError if none were kept)."""
+        value, self.value = self.value, None
+        if value is None:
+            raise ValueError("the loss ran no actor forward with gradients to penalise")
+        return value
+
+
 class MADDPGLearner(Algorithm):
     """Actors, critics, DDPGLoss, replay buffer and exploration noise of one MADDPG run (an
     :class:`~trainers.algorithms.base.Algorithm`).
@@ -171,6 +204,8 @@ class MADDPGLearner(Algorithm):
             raise ValueError(f"algo.critic_input={critic_input!r} is not one of {CRITIC_INPUTS}.")
         self.check_critic_input(critic_input)
         self.actor = self.build_actor(env, architecture)
+        self.preactivation = LatestPreactivation()
+        self.actor[0].register_forward_hook(self.preactivation)
         critic = make_critic(
             env,
             algo.hidden_units,
@@ -302,7 +337,7 @@ class MADDPGLearner(Algorithm):
         algo = self.algo
         losses = self.loss(sample)
         value_key = self.critic_loss_key
-        penalty = self.actor[0](sample.select(OBS_KEY)).get(PARAM_KEY).square().mean()
+        penalty = self.preactivation.take().square().mean()  # the actor loss's forward
         total = losses[value_key] + losses["loss_actor"] + algo.preactivation_penalty * penalty
         parts = {
             "loss/critic": losses[value_key],

@@ -140,6 +140,15 @@ class MAPPOLearner(Algorithm):
         )
         self.steps_per_epoch = max(frames // self.data.batch_size, 1)
         self.value = value
+        keys = self.loss.tensor_keys
+        self.minibatch_keys = tuple(
+            dict.fromkeys(
+                [*self.actor.in_keys, *value.in_keys, ACTION_KEY, LOG_PROB_KEY]
+                + [keys.advantage, keys.value_target]
+            )
+        )
+        """What a minibatch holds: the networks' inputs, the action and its log-probability,
+        the advantage and the value target (after GAE the next step's entries are not read)."""
 
     def checkpoint_parts(self) -> dict:
         return {"loss": self.loss, "optimizer": self.optimizer}
@@ -148,7 +157,8 @@ class MAPPOLearner(Algorithm):
         return {"actor": self.actor_params, "value": self.value_params}
 
     def process_batch(self, batch: TensorDictBase, frames: int | None = None) -> TensorDictBase:
-        """The batch's transitions with the learner's reward and GAE advantages."""
+        """The batch's transitions with the learner's reward and GAE advantages: what the
+        clipped loss reads of them (:attr:`minibatch_keys`)."""
         data = batch.select(*BATCH_KEYS)
         data.set(("next", *REWARD_KEY), learner_reward(batch, self.params, self.algo, frames))
         with torch.no_grad():
@@ -157,7 +167,7 @@ class MAPPOLearner(Algorithm):
                 params=self.loss.critic_network_params,
                 target_params=self.loss.target_critic_network_params,
             )
-        return data
+        return data.select(*self.minibatch_keys)
 
     def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
         """GAE on the batch, then ``epochs`` passes of clipped-PPO minibatch steps; until

@@ -34,7 +34,7 @@ from effcov.keys import (
     SCALE_KEY,
 )
 from effcov.observations import OBSERVATION_PRESETS, feature_start, observation_scale
-from trainers.models.common import CHOICE_LOGITS, InputScale, shrink_output_layer
+from trainers.models.common import CHOICE_LOGITS, InputScale, Tanh, shrink_output_layer
 from trainers.models.graph import GraphActorNet
 from trainers.models.pointer import (
     ChoiceSpread,
@@ -135,7 +135,7 @@ def agent_mlp(env, in_features: int, outputs: int, hidden_units: int, depth: int
         share_params=share_params,
         depth=depth,
         num_cells=hidden_units,
-        activation_class=nn.Tanh,
+        activation_class=Tanh,
         device=env.device,
     )
     shrink_output_layer(mlp)

@@ -69,6 +69,42 @@ def check_critic(critic: str, architecture: str) -> None:
         )
 
 
+class _LogisticTanh(torch.autograd.Function):
+    """tanh(x) = 2 sigmoid(2x) - 1, with tanh's own backward 1 - y^2 on the saved output."""
+
+    generate_vmap_rule = True  # MultiAgentMLP runs unshared agents' networks under vmap
+
+    @staticmethod
+    def forward(x: torch.Tensor) -> torch.Tensor:
+        return torch.sigmoid(x * 2.0).mul_(2.0).sub_(1.0)
+
+    @staticmethod
+    def setup_context(ctx, inputs, output) -> None:
+        ctx.save_for_backward(output)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:
+        (y,) = ctx.saved_tensors
+        return torch.ops.aten.tanh_backward(grad, y)
+
+
+class Tanh(nn.Module):
+    """The hidden layers' tanh, computed as ``2 sigmoid(2x) - 1``: PyTorch's CPU sigmoid
+    kernel is several times faster than its tanh (``bench/activation.py``); the two agree to
+    2e-7. The networks' hidden activations; the actions' squash stays ``torch.tanh``.
+
+    Examples:
+        >>> x = torch.linspace(-5, 5, 11)
+        >>> bool((Tanh()(x) - torch.tanh(x)).abs().max() < 1e-6)
+        True
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if torch.is_grad_enabled() and x.requires_grad:
+            return _LogisticTanh.apply(x)
+        return torch.sigmoid(x * 2.0).mul_(2.0).sub_(1.0)
+
+
 class InputScale(nn.Module):
     """Divides its input by a fixed per-entry scale (a buffer, saved with the network)."""
 

@@ -22,6 +22,7 @@ from effcov.keys import (
 from effcov.observations import observation_scale, state_scale
 from trainers.models.actors import check_architecture
 from trainers.models.common import (
+    Tanh,
     check_critic,
     shrink_output_layer,
     small_output_mlp,
@@ -52,7 +53,7 @@ class TeamValue(nn.Module):
             out_features=1,
             depth=depth,
             num_cells=hidden_units,
-            activation_class=nn.Tanh,
+            activation_class=Tanh,
         )
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:

@@ -31,6 +31,7 @@ from torch import nn
 from torchrl.modules import MLP
 
 from effcov import geometry
+from trainers.models.common import Tanh
 
 
 class GraphActorNet(nn.Module):
@@ -56,7 +57,7 @@ class GraphActorNet(nn.Module):
         self.comm_range = comm_range
         self.rounds = rounds
         self.register_buffer("inv_scale", inv_scale.float())
-        mlp = {"num_cells": hidden_units, "depth": depth, "activation_class": nn.Tanh}
+        mlp = {"num_cells": hidden_units, "depth": depth, "activation_class": Tanh}
         self.encode = MLP(in_features=obs_width, out_features=hidden_units, **mlp)
         self.message = MLP(in_features=hidden_units + 2, out_features=hidden_units, **mlp)
         self.update = MLP(in_features=2 * hidden_units, out_features=hidden_units, **mlp)

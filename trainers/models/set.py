@@ -23,6 +23,7 @@ from torch import nn
 from torchrl.modules import MLP
 
 from effcov.observations import OBSERVATION_PRESETS
+from trainers.models.common import Tanh
 
 ENTITY_FEATURES = OBSERVATION_PRESETS["entities"]
 """The features of the ``entities`` observation preset, in order."""
@@ -96,7 +97,7 @@ def _element_net(in_features: int, units: int) -> nn.Sequential:
     """Each set element's encoding: one linear layer and a tanh (bounded, so an agent far
     outside the field reads no larger features; one layer keeps the [..., K, units] tensors
     few)."""
-    return nn.Sequential(nn.Linear(in_features, units), nn.Tanh())
+    return nn.Sequential(nn.Linear(in_features, units), Tanh())
 
 
 class EntityEncoder(nn.Module):
@@ -186,7 +187,7 @@ class SetActorNet(nn.Module):
     ):
         super().__init__()
         self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale, n_nearest)
-        self.head = _head(self.encoder.out_features, outputs, hidden_units, depth, nn.Tanh)
+        self.head = _head(self.encoder.out_features, outputs, hidden_units, depth, Tanh)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.head(self.encoder(obs))
@@ -256,7 +257,7 @@ class SetTeamValue(nn.Module):
             out_features=1,
             depth=depth,
             num_cells=hidden_units,
-            activation_class=nn.Tanh,
+            activation_class=Tanh,
         )
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
