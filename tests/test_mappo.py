@@ -22,7 +22,7 @@ from effcov.keys import (
 )
 from effcov.observations import feature_start
 from tests.tiny_runs import CONF, MAPPO_TINY, compose_cfg
-from trainers.algorithms.mappo import MAPPOLearner
+from trainers.algorithms.mappo import BATCH_KEYS, MAPPOLearner
 from trainers.loop import collection_env
 from trainers.mappo import train
 from trainers.models import load_policy, make_actor, make_stochastic_actor, make_team_value
@@ -613,3 +613,33 @@ def test_a_negative_actor_warmup_is_named():
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
     with pytest.raises(ValueError, match="algo.actor_warmup_frames=-1"):
         MAPPOLearner(cfg, env)
+
+
+class _Drift(torch.nn.Module):
+    """Every agent steps the same way each step (towards +x, +y): episodes leave the
+    boundary at different steps, from different starts."""
+
+    def forward(self, td):
+        shape = td.get(OBS_KEY).shape[:-1]
+        td.set(ACTION_KEY, torch.ones(*shape, 2))
+        return td.set(LOG_PROB_KEY, torch.zeros(shape))
+
+
+@pytest.mark.parametrize("max_steps, one_call", [(60, True), (8, False)])
+def test_gae_from_one_value_call_equals_the_two_calls_of_the_loss(max_steps, one_call):
+    cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, f"env.max_steps={max_steps}")
+    env = EffectiveCoverageEnv(n_envs=6, seed=0, **OmegaConf.to_container(cfg.env))
+    learner = MAPPOLearner(cfg, env)
+    with torch.no_grad():  # episodes that end inside the rows: at the boundary or at 8 steps
+        batch = collection_env(env).rollout(40, _Drift(), break_when_any_done=False)
+    ends = batch.get(("next", "terminated")) if one_call else batch.get(("next", "truncated"))
+    assert ends[:, :-1].any()
+    data = batch.select(*BATCH_KEYS)
+    data.set(("next", "agents", "reward"), learner_reward(batch, learner.params, learner.algo))
+    two = data.clone()
+    with torch.no_grad():
+        learner.loss.value_estimator(two, params=learner.loss.critic_network_params)
+        assert learner.values_in_one_call(data) == one_call
+    out = learner.process_batch(batch)
+    for key in ("advantage", "value_target"):
+        torch.testing.assert_close(out.get(key), two.get(key), rtol=1e-6, atol=1e-6)

@@ -19,11 +19,12 @@ from typing import ClassVar
 
 import torch
 from omegaconf import MISSING, DictConfig
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn.distributions import AddStateIndependentNormalScale
 from torchrl import timeit
 from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
+from torchrl.objectives.value import GAE
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import (
@@ -129,6 +130,11 @@ class MAPPOLearner(Algorithm):
             terminated=TERMINATED_KEY,
         )
         self.loss.make_value_estimator(ValueEstimators.GAE, gamma=algo.gamma, lmbda=algo.gae_lambda)
+        # the same GAE on values computed beforehand (:meth:`values_in_one_call`)
+        self.gae = GAE(gamma=algo.gamma, lmbda=algo.gae_lambda, value_network=None)
+        self.gae.set_keys(
+            value=STATE_VALUE_KEY, reward=REWARD_KEY, done=DONE_KEY, terminated=TERMINATED_KEY
+        )
         self.actor_params = list(self.actor.parameters())
         self.value_params = list(value.parameters())
         self.optimizer = torch.optim.Adam(self.actor_params + self.value_params, lr=algo.lr)
@@ -162,12 +168,36 @@ class MAPPOLearner(Algorithm):
         data = batch.select(*BATCH_KEYS)
         data.set(("next", *REWARD_KEY), learner_reward(batch, self.params, self.algo, frames))
         with torch.no_grad():
-            self.loss.value_estimator(
-                data,
-                params=self.loss.critic_network_params,
-                target_params=self.loss.target_critic_network_params,
-            )
+            if self.values_in_one_call(data):
+                self.gae(data)
+            else:
+                self.loss.value_estimator(
+                    data,
+                    params=self.loss.critic_network_params,
+                    target_params=self.loss.target_critic_network_params,
+                )
         return data.select(*self.minibatch_keys)
+
+    def values_in_one_call(self, data: TensorDictBase) -> bool:
+        """Set ``V(s_t)`` and ``V(s_t+1)`` of a batch [B, T] from one call of the value on
+        its T + 1 states, where that is exact, and say whether it was.
+
+        Within a row the next state of step t is the state of step t + 1, except after an
+        episode's end: where it terminated, GAE does not read the next value; a truncation
+        (an episode cut by ``max_steps``) before the row's last step would need its own next
+        state, and then nothing is set (False: the loss's estimator calls the value on both).
+        Half the value's work of the two calls, and the same advantages.
+        """
+        done = data.get(("next", *DONE_KEY))[:, :-1]
+        terminated = data.get(("next", *TERMINATED_KEY))[:, :-1]
+        if (done & ~terminated).any():
+            return False
+        (key,) = self.value.in_keys
+        states = torch.cat([data.get(key), data.get(("next", key))[:, -1:]], 1)
+        values = self.value(TensorDict({key: states}, states.shape[:2])).get(STATE_VALUE_KEY)
+        data.set(STATE_VALUE_KEY, values[:, :-1])
+        data.set(("next", *STATE_VALUE_KEY), values[:, 1:])
+        return True
 
     def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
         """GAE on the batch, then ``epochs`` passes of clipped-PPO minibatch steps; until
