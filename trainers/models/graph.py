@@ -2,15 +2,20 @@
 message passing over the range graph of the step carry what its neighbours know, hop by hop.
 
 Agent i reads its own observation (the ``sensing`` preset: its position and its K nearest
-under-covered PoIs, as it knows them) and, each round, the mean of its neighbours' messages: a
-message from j is an MLP of j's state and the link's offset ``(x_j - x_i) / R``, for every j
-within R of i (no self-loop). So after k rounds i's action depends on the agents within k hops
-of it and on no other, by construction (a message travels along a link only); the weights are
-shared by the agents and the aggregation is a mean, so the same network runs on any N (and,
-with a fixed K, any M), and permuting the agents permutes the actions.
+under-covered PoIs, as it knows them) and, each round, the mean and the element-wise maximum of
+its neighbours' messages: a message from j is a layer on j's state, the link's offset
+``(x_j - x_i) / R`` and its length, for every j within R of i (no self-loop); the maximum keeps
+what the mean dilutes, such as the one link about to break. So after k rounds i's action
+depends on the agents within k hops of it and on no other, by construction (a message travels
+along a link only); the weights are shared by the agents and both reductions are over the
+neighbours, whatever their number, so the same network runs on any N (and, with a fixed K, any
+M), and permuting the agents permutes the actions.
 
+Each part is one layer (encode, message, update) but the head, an MLP of ``depth`` - 1 hidden
+layers: the path from observation to action is as deep as the MLP actor's plus a layer a round.
 The message passing runs on an edge list: the batch's graphs as one graph of B N agents, each
-link's message gathered from its sender and mean-reduced at its receiver (``index_add_``). At
+link's message gathered from its sender and reduced at its receiver (``index_add_``,
+``scatter_reduce_``). At
 B = 512 it measured 2.1x, 10x and 26x faster than dense masked aggregation over the [B, N, N]
 adjacency at N = 4, 16 and 64, and as fast as torch_geometric's ``MessagePassing``
 (``bench/graph_message_passing.py``, docs/results.md).
@@ -36,8 +41,8 @@ from trainers.models.common import Tanh
 
 class GraphActorNet(nn.Module):
     """``[..., N, O]`` observations to ``[..., N, outputs]`` pre-activations through ``rounds``
-    rounds of mean message passing on the range graph of the observations' own positions
-    (columns ``position``, absolute, within ``comm_range`` of each other)."""
+    rounds of message passing (mean and maximum) on the range graph of the observations' own
+    positions (columns ``position``, absolute, within ``comm_range`` of each other)."""
 
     def __init__(
         self,
@@ -57,11 +62,20 @@ class GraphActorNet(nn.Module):
         self.comm_range = comm_range
         self.rounds = rounds
         self.register_buffer("inv_scale", inv_scale.float())
-        mlp = {"num_cells": hidden_units, "depth": depth, "activation_class": Tanh}
-        self.encode = MLP(in_features=obs_width, out_features=hidden_units, **mlp)
-        self.message = MLP(in_features=hidden_units + 2, out_features=hidden_units, **mlp)
-        self.update = MLP(in_features=2 * hidden_units, out_features=hidden_units, **mlp)
-        self.head = MLP(in_features=hidden_units, out_features=outputs, **mlp)
+
+        def layer(inputs: int) -> nn.Sequential:
+            return nn.Sequential(nn.Linear(inputs, hidden_units), Tanh())
+
+        self.encode = layer(obs_width)
+        self.message = layer(hidden_units + 3)  # j's state, the offset to j, its length
+        self.update = layer(3 * hidden_units)  # i's state, the mean and the maximum heard
+        self.head = MLP(
+            in_features=hidden_units,
+            out_features=outputs,
+            num_cells=hidden_units,
+            depth=depth - 1,
+            activation_class=Tanh,
+        )
         with torch.no_grad():  # small first actions, as the MLP actors
             self.head[-1].weight.mul_(0.01)
             self.head[-1].bias.mul_(0.01)
@@ -83,14 +97,20 @@ class GraphActorNet(nn.Module):
             return obs.new_zeros(*lead, n, self.head[-1].out_features)
         obs = obs.reshape(-1, n, width)
         receiver, sender, offset = self.edges(obs)
+        link = torch.cat([offset, offset.norm(dim=-1, keepdim=True)], -1)  # [E, 3]
         h = self.encode(obs * self.inv_scale).flatten(0, 1)  # [G N, H]
         ones = torch.ones_like(receiver, dtype=h.dtype)
         degree = torch.zeros(h.shape[0], device=h.device, dtype=h.dtype).index_add_(
             0, receiver, ones
         )
         degree = degree.clamp_min(1.0).unsqueeze(-1)
+        slots = receiver.unsqueeze(-1).expand(-1, h.shape[-1])  # [E, H]: each message's row
         for _ in range(self.rounds):
-            messages = self.message(torch.cat([h[sender], offset], -1))  # [E, H]
-            heard = torch.zeros_like(h).index_add_(0, receiver, messages) / degree  # the mean
-            h = h + self.update(torch.cat([h, heard], -1))
+            messages = self.message(torch.cat([h[sender], link], -1))  # [E, H]
+            mean = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
+            # messages lie in (-1, 1): an agent without links hears zeros from both
+            most = torch.zeros_like(h).scatter_reduce_(
+                0, slots, messages, "amax", include_self=False
+            )
+            h = h + self.update(torch.cat([h, mean, most], -1))
         return self.head(h).view(*lead, n, -1)
