@@ -141,8 +141,20 @@ def test_model_gnn_on_an_observation_it_cannot_read_fails_at_start():
     from trainers.maddpg import train
 
     cfg = compose_cfg("maddpg", "+experiment=cca", "model=gnn", "env.observation=local")
-    with pytest.raises(ValueError, match="model=gnn reads env.observation=sensing"):
+    with pytest.raises(ValueError, match=r"model=gnn .* whose \['agents_in_range'\] grow with N"):
         train(cfg, "/nonexistent/never-written")
+
+
+def test_the_graph_actor_reads_the_team_features_that_travel_over_links():
+    obs = "[own_position,team_centroid,team_pois_nearest,pois_nearest]"
+    cfg = compose_cfg("maddpg", "+experiment=cca", "model=gnn", f"env.observation={obs}")
+    trained = make_actor(
+        EffectiveCoverageEnv(n_envs=2, seed=0, **dict(cfg.env)), 16, 2, True, None, "gnn", 1
+    )
+    other = EffectiveCoverageEnv(n_envs=2, seed=0, **{**dict(cfg.env), "n_agents": 7})
+    actor = make_actor(other, 16, 2, True, None, "gnn", 1)
+    actor.load_state_dict(trained.state_dict())  # the same weights at another N
+    assert actor(other.reset())[ACTION_KEY].shape == (2, 7, 2)
 
 
 @pytest.mark.parametrize("rounds", [0, -1])

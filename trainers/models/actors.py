@@ -17,6 +17,7 @@ The network of an architecture comes from :data:`ACTOR_NETS` (``mlp``, ``teammat
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
@@ -33,7 +34,11 @@ from effcov.keys import (
     PARAM_KEY,
     SCALE_KEY,
 )
-from effcov.observations import OBSERVATION_PRESETS, feature_start, observation_scale
+from effcov.observations import (
+    feature_size,
+    feature_start,
+    observation_scale,
+)
 from trainers.models.common import CHOICE_LOGITS, InputScale, Tanh, shrink_output_layer
 from trainers.models.graph import GraphActorNet
 from trainers.models.pointer import (
@@ -163,12 +168,17 @@ def teammates_net(env, hidden_units, depth, share_params, offset_scale, outputs)
 def gnn_net(env, hidden_units, depth, share_params, offset_scale, outputs, rounds=2):
     """``model=gnn``: ``rounds`` rounds of message passing on the range graph
     (:class:`~trainers.models.graph.GraphActorNet`), shared by the agents whatever
-    ``share_params``; it reads the N-free ``sensing`` observation."""
+    ``share_params``; it reads an observation with ``own_position`` and no feature whose width
+    depends on N (``sensing``: its neighbours come over the links)."""
     params = env.params
-    if params.observation_features != OBSERVATION_PRESETS["sensing"]:
+    features = params.observation_features
+    more = dataclasses.replace(params, n_agents=params.n_agents + 1)
+    sized = [f for f in features if feature_size(f, params) != feature_size(f, more)]
+    if "own_position" not in features or sized:
         raise ValueError(
-            f"model=gnn reads env.observation=sensing {OBSERVATION_PRESETS['sensing']} (its "
-            f"neighbours come over the links); got {params.observation_features}."
+            f"model=gnn reads an observation with own_position and no feature sized by N (its "
+            f"neighbours come over the links: env.observation=sensing); got {features}"
+            + (f", whose {sized} grow with N." if sized else ".")
         )
     start = feature_start("own_position", params)
     net = GraphActorNet(
