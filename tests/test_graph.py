@@ -153,7 +153,7 @@ def test_the_graph_actor_reads_the_team_features_that_travel_over_links():
     )
     other = EffectiveCoverageEnv(n_envs=2, seed=0, **{**dict(cfg.env), "n_agents": 7})
     actor = make_actor(other, 16, 2, True, None, "gnn", 1)
-    actor.load_state_dict(trained.state_dict())  # the same weights at another N
+    actor[0].load_state_dict(trained[0].state_dict())  # the same network at another N
     assert actor(other.reset())[ACTION_KEY].shape == (2, 7, 2)
 
 
