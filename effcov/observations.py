@@ -428,6 +428,7 @@ OBSERVATION_PRESETS = {
     "position": ("own_position",),
     "local": ("own_position", "agents_in_range", "pois_nearest"),
     "sensing": ("own_position", "pois_nearest"),
+    "team_sensing": ("own_position", "team_centroid", "team_pois_nearest", "pois_nearest"),
     "full": ("own_position", "agents_all", "pois_all"),
     "team": ("own_position", "agents_in_range", "team_centroid", "team_pois_nearest"),
     "team_local": (

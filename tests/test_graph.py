@@ -122,8 +122,8 @@ def test_a_tiny_run_writes_its_files_and_resumes_to_the_same_numbers(app, gnn_ru
 def test_a_policy_trained_at_four_agents_acts_on_larger_teams(n_agents, gnn_runs):
     policy_file = gnn_runs["maddpg"][2] / "policy.pt"
     record = torch.load(policy_file, weights_only=True)
-    assert record["model"]["rounds"] == 2  # the file says how far an agent hears
-    assert record["env"]["observation"] == "sensing"
+    assert record["model"]["rounds"] == 1  # the file says how far an agent hears
+    assert record["env"]["observation"] == "team_sensing"
     task = {**record["env"], "n_agents": n_agents, "n_pois": 40}
     env = EffectiveCoverageEnv(n_envs=2, seed=0, **task)
     action = load_policy(policy_file, env)(env.reset())[ACTION_KEY]
@@ -133,7 +133,7 @@ def test_a_policy_trained_at_four_agents_acts_on_larger_teams(n_agents, gnn_runs
 def test_a_policy_file_whose_features_the_env_does_not_give_fails_naming_them(gnn_runs):
     task = {**torch.load(gnn_runs["maddpg"][2] / "policy.pt", weights_only=True)["env"]}
     env = EffectiveCoverageEnv(n_envs=1, seed=0, **{**task, "observation": "local"})
-    with pytest.raises(ValueError, match="observation='sensing'"):
+    with pytest.raises(ValueError, match="observation=.team_sensing."):
         load_policy(gnn_runs["maddpg"][2] / "policy.pt", env)
 
 

@@ -61,7 +61,7 @@ def make_actor(
     share_params: bool,
     offset_scale: float | None = None,
     architecture: str = "mlp",
-    rounds: int = 2,
+    rounds: int = 1,
 ) -> TensorDictSequential:
     """Decentralised deterministic actor writing ``("agents", "action")`` in [-1, 1]^2;
     ``offset_scale`` divides the observation's relative positions (default: the workspace
@@ -106,7 +106,7 @@ def _actor_net(
     correction: bool = True,
     mask_covered: bool = False,
     choice_logits: str = "flat",
-    rounds: int = 2,
+    rounds: int = 1,
 ) -> nn.Module:
     """Scaled own observation -> per-agent pre-activations (``outputs``, 2: the action's),
     small at initialisation (a set network, shared by the agents whatever ``share_params``,
@@ -165,7 +165,7 @@ def teammates_net(env, hidden_units, depth, share_params, offset_scale, outputs)
     return nn.Sequential(InputScale(scale), TeammateView(n_agents), mlp).to(env.device)
 
 
-def gnn_net(env, hidden_units, depth, share_params, offset_scale, outputs, rounds=2):
+def gnn_net(env, hidden_units, depth, share_params, offset_scale, outputs, rounds=1):
     """``model=gnn``: ``rounds`` rounds of message passing on the range graph
     (:class:`~trainers.models.graph.GraphActorNet`), shared by the agents whatever
     ``share_params``; it reads an observation with ``own_position`` and no feature whose width
@@ -269,7 +269,7 @@ def make_stochastic_actor(
     correction: bool = True,
     mask_covered: bool = False,
     choice_logits: str = "flat",
-    rounds: int = 2,
+    rounds: int = 1,
 ) -> ProbabilisticActor:
     """Decentralised stochastic actor: ``TanhNormal(loc_i(o_i), sigma)`` in [-1, 1]^2.
 
