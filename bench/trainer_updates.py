@@ -13,6 +13,7 @@ Usage::
 
     python bench/trainer_updates.py               # the full table (use a quiet machine)
     python bench/trainer_updates.py --threads 1
+    python bench/trainer_updates.py --threads 1 --only defaults gnn   # the graph actor's rows
 """
 
 from __future__ import annotations
@@ -93,7 +94,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=128, help="gradient steps timed per row")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
-    parser.add_argument("--only", default="", help="only the rows whose overrides contain this")
+    parser.add_argument(
+        "--only",
+        nargs="*",
+        default=[],
+        help="only the rows whose overrides (or 'defaults') contain one of these",
+    )
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -102,7 +108,8 @@ def main() -> None:
     print("| trainer | overrides | ms / step | transitions / s | s / training batch |")
     print("|---|---|---|---|---|")
     for app, overrides in ROWS:
-        if args.only not in " ".join(overrides):
+        label = " ".join(overrides) or "defaults"
+        if args.only and not any(part in label for part in args.only):
             continue
         cfg, learner, batch = _learner(app, overrides)
         timer = _time_maddpg if app == "maddpg" else _time_mappo
@@ -113,8 +120,7 @@ def main() -> None:
         else:
             per_batch = per_step * algo.epochs * learner.steps_per_epoch
         print(
-            f"| {app} | {' '.join(overrides) or 'defaults'} | {1e3 * per_step:.1f} | "
-            f"{size / per_step:,.0f} | {per_batch:.2f} |"
+            f"| {app} | {label} | {1e3 * per_step:.1f} | {size / per_step:,.0f} | {per_batch:.2f} |"
         )
 
 
