@@ -100,7 +100,7 @@ class Tanh(nn.Module):
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if torch.is_grad_enabled() and x.requires_grad:
+        if torch.is_grad_enabled():  # (under vmap x may track gradients unseen)
             return _LogisticTanh.apply(x)
         return torch.sigmoid(x * 2.0).mul_(2.0).sub_(1.0)
 
