@@ -90,8 +90,8 @@ class _LogisticTanh(torch.autograd.Function):
 
 class Tanh(nn.Module):
     """The hidden layers' tanh, computed as ``2 sigmoid(2x) - 1``: PyTorch's CPU sigmoid
-    kernel is several times faster than its tanh (``bench/activation.py``); the two agree to
-    2e-7. The networks' hidden activations; the actions' squash stays ``torch.tanh``.
+    kernel runs about twice as fast as its tanh (``bench/activation.py``); the two agree to
+    2e-7. The actions' squash stays ``torch.tanh``.
 
     Examples:
         >>> x = torch.linspace(-5, 5, 11)
