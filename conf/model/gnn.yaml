@@ -7,7 +7,7 @@ model:
   critic: flat                 # the critic or value, used in training only: flat (tied to the
                                #   training N: MADDPG's algo.critic_input, MAPPO's MLP on it)
   rounds: 1                    # rounds of message passing: agent i hears agents up to this many hops
-                               #   away (1: as good as 2 and cheaper, docs/results.md)
+                               #   away (1: as good as 2 and cheaper, docs/beyond/graph_policy.md)
 env:
   observation: team_sensing    # own position, its K nearest under-covered PoIs, the team's centroid
                                #   and PoIs as they reached it over links (sensing: the first two)
