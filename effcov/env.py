@@ -254,13 +254,7 @@ class EffectiveCoverageEnv(EnvBase):
         if self._remembers:  # every start position is known (docs/design.md)
             heard = torch.cat([agents, torch.zeros_like(agents[..., :1])], -1)
             heard = heard.unsqueeze(1).expand(-1, self.n_agents, -1, -1).contiguous()
-        out = self._observe(
-            _batch_last(agents),
-            _batch_last(pois),
-            torch.zeros(self.n_pois, self.n_envs, device=self.device),
-            knowledge,
-            heard,
-        )
+        out = self._observe_reset(_reset_rows(tensordict), agents, pois, knowledge, heard)
         zeros = torch.zeros(self.n_envs, 1, dtype=torch.bool, device=self.device)
         out.update(
             step_count=torch.zeros(self.n_envs, 1, dtype=torch.int64, device=self.device),
@@ -272,6 +266,38 @@ class EffectiveCoverageEnv(EnvBase):
         if velocity is not None:
             out["poi_velocity"] = velocity
         return self._pack(out)
+
+    def _observe_reset(
+        self,
+        rows: torch.Tensor | None,
+        agents: torch.Tensor,
+        pois: torch.Tensor,
+        knowledge: torch.Tensor | None,
+        heard: torch.Tensor | None,
+    ) -> dict[str, torch.Tensor]:
+        """:meth:`_observe` of fresh episodes, agents [B, N, 2] and PoIs [B, M, 2] with no
+        coverage yet; with ``rows`` (the envs a partial reset restarts) only those rows are
+        computed and the others are zeros: TorchRL keeps the running episodes' own values there.
+        Every env's layout is drawn either way, so the random stream does not depend on which
+        envs restart."""
+        if rows is not None:
+            agents, pois = agents[rows], pois[rows]
+            knowledge = None if knowledge is None else knowledge[rows]
+            heard = None if heard is None else heard[rows]
+        out = self._observe(
+            _batch_last(agents),
+            _batch_last(pois),
+            torch.zeros(self.n_pois, agents.shape[0], device=self.device),
+            knowledge,
+            heard,
+        )
+        if rows is None:
+            return out
+        full = {}
+        for key, value in out.items():
+            full[key] = value.new_zeros((self.n_envs, *value.shape[1:]))
+            full[key][rows] = value
+        return full
 
     def _check_layout(self, value: torch.Tensor, group: str) -> torch.Tensor:
         count = self.n_agents if group == "agents" else self.n_pois
@@ -408,10 +434,10 @@ class EffectiveCoverageEnv(EnvBase):
         """lambda2 [B, 1] (float32; None where not reported) and connected [B, 1] of agents
         laid out [2, N, B]. Above the lookup table's size, without ``report_lambda2``, the
         flag comes from a graph search (:func:`effcov.geometry.edges_connected`)."""
-        n = self.n_agents
+        n, b = self.n_agents, xy.shape[-1]
         if n == 1:
-            lam = torch.zeros(self.n_envs, 1, device=self.device)
-            return lam, torch.ones(self.n_envs, 1, dtype=torch.bool, device=self.device)
+            lam = torch.zeros(b, 1, device=self.device)
+            return lam, torch.ones(b, 1, dtype=torch.bool, device=self.device)
         if self._use_table:
             d = xy.index_select(1, self._pairs[0]).sub_(xy.index_select(1, self._pairs[1]))
             sq = d[0].square_().add_(d[1].square_())  # [P, B]
@@ -463,9 +489,10 @@ class EffectiveCoverageEnv(EnvBase):
         if heard is not None:  # the whole team, where each agent last heard of it
             known_pos = heard[..., :2]
             members = torch.ones_like(members)
-        state = [xy.transpose(0, 1).reshape(-1, self.n_envs), coverage]
+        b = xy.shape[-1]
+        state = [xy.transpose(0, 1).reshape(-1, b), coverage]
         if self.params.state == "positions_coverage_pois":
-            state.append(pois.transpose(0, 1).reshape(-1, self.n_envs))
+            state.append(pois.transpose(0, 1).reshape(-1, b))
         return {
             "position": agent_pos,
             "observation": observe(
@@ -510,6 +537,15 @@ def _reflect(
     low, high = position < 0, position > size
     position = torch.where(low, -position, torch.where(high, 2 * size - position, position))
     return position, torch.where(low | high, -velocity, velocity)
+
+
+def _reset_rows(tensordict: TensorDictBase | None) -> torch.Tensor | None:
+    """The envs a partial reset restarts (indices), or None when every env does."""
+    mask = None if tensordict is None else tensordict.get("_reset", None)
+    if mask is None:
+        return None
+    mask = mask.reshape(-1)
+    return None if bool(mask.all()) else mask.nonzero().squeeze(-1)
 
 
 def _timed(name: str):

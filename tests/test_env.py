@@ -614,6 +614,22 @@ def test_partial_reset_keeps_other_envs_bit_for_bit_and_restarts_the_masked_ones
             assert after["step_count"][b].item() == 3
 
 
+@pytest.mark.parametrize("information", ["global", "component", "memory"])
+def test_partial_reset_restarts_the_masked_envs_as_a_full_reset_of_a_twin_does(information):
+    # only the restarted rows are observed; they match a same-seeded twin's full reset
+    kw = dict(n_envs=5, observation="team_local", information=information, n_agents=3)
+    env, twin = make_env(seed=7, **kw), make_env(seed=7, **kw)
+    td = _run(env, env.reset(), 4, seed=2)
+    _run(twin, twin.reset(), 4, seed=2)
+    before = td.clone()
+    mask = torch.tensor([False, True, False, False, True])
+    td["_reset"] = mask.unsqueeze(-1)
+    after, full = env.reset(td), twin.reset()
+    for key in full.keys(True, True):
+        assert torch.equal(after.get(key)[mask], full.get(key)[mask]), key
+        assert torch.equal(after.get(key)[~mask], before.get(key)[~mask]), key
+
+
 def test_partial_reset_with_a_layout_starts_only_the_masked_envs_from_it():
     env = make_env(n_envs=3, seed=4, n_agents=2, n_pois=2)
     td = _run(env, env.reset(), 2, seed=1)
