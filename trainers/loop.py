@@ -192,6 +192,9 @@ def run(
         reset_at_each_iter=True,
         device=base_env.device,
         auto_register_policy_transforms=False,
+        # each batch is consumed (stored, or turned into minibatches) before the next one is
+        # collected into the same buffers: no copy of the batch, its coverage maps included
+        return_same_td=True,
     )
     state = RunState(pretrain_time_s=pretrain_time_s)  # a resume restores the saved one
     checkpointer = restored_checkpointer(
