@@ -114,6 +114,12 @@ class _Scene:
         return self.poi_pos.unsqueeze(1) - self.agent_pos.unsqueeze(2)
 
     @cached_property
+    def poi_d2(self) -> torch.Tensor:
+        """||p_j - x_i||^2 [B, N, M], coordinate by coordinate (the values of ``poi_rel``'s
+        squared norms, without reducing over its pairs)."""
+        return geometry.pairwise_sq_distances(self.agent_pos, self.poi_pos)
+
+    @cached_property
     def poi_def(self) -> torch.Tensor:
         """deficit_j as agent i knows it [B, N, M, 1]."""
         return self.deficit.unsqueeze(-1)
@@ -130,7 +136,7 @@ class _Scene:
         ``team_pois_radius`` > 0 those farther than it from the first (the team's goal) get
         deficit and remaining 0 and move after the others, shown as covered."""
         order = _under_covered_nearest(
-            (self.poi_pos.unsqueeze(1) - self.centroid.unsqueeze(2)).square().sum(-1),
+            geometry.pairwise_sq_distances(self.centroid, self.poi_pos),
             self.deficit <= 0,
             self.params.n_nearest_pois,
         )  # [B, N, K]
@@ -210,18 +216,16 @@ def _agents_in_range(s: _Scene) -> torch.Tensor:
 
 
 def _pois_in_radius(s: _Scene) -> torch.Tensor:
-    seen = (s.poi_rel.square().sum(-1, keepdim=True) <= s.params.perception_radius**2).to(
-        s.agent_pos.dtype
-    )
+    seen = (s.poi_d2.unsqueeze(-1) <= s.params.perception_radius**2).to(s.agent_pos.dtype)
     return s.flat(torch.cat([s.poi_rel * seen, s.poi_def * seen, seen], -1))
 
 
 def _pois_nearest(s: _Scene) -> torch.Tensor:
-    order = _under_covered_nearest(
-        s.poi_rel.square().sum(-1), s.poi_def.squeeze(-1) <= 0, s.params.n_nearest_pois
-    )
-    rel = s.poi_rel.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))
-    dfc = s.poi_def.gather(2, order.unsqueeze(-1))
+    order = _under_covered_nearest(s.poi_d2, s.deficit <= 0, s.params.n_nearest_pois)
+    chosen = s.poi_pos.unsqueeze(1).expand(-1, s.n, -1, -1)
+    chosen = chosen.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))  # [B, N, K, 2]
+    rel = chosen - s.agent_pos.unsqueeze(2)
+    dfc = s.deficit.gather(2, order).unsqueeze(-1)
     return s.flat(torch.cat([rel, dfc], -1))
 
 
