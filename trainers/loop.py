@@ -66,6 +66,11 @@ STOP_SIGNALS = (signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2, signal.SIGINT)
 """The signals that end a run after its batch, with a checkpoint (SIGUSR2: submitit's warning
 ahead of a time limit or a preemption, ``hydra/launcher=slurm``)."""
 
+DIAGNOSTIC_ENVS = 64
+"""The learners' diagnostics at each test read the episodes of the latest batch's first that
+many envs (7,680 transitions at T = 120): estimates of means, at an eighth of the cost of the
+whole 512-env batch."""
+
 STOPPED_EXIT_CODE = 143
 """The exit status of a run stopped by one of :data:`STOP_SIGNALS` after its checkpoint
 (128 + SIGTERM, as a scheduler expects of a job it terminated)."""
@@ -253,7 +258,7 @@ def run(
                         tested = _tested_policy(learner, cfg, env_params)
                         tests = evaluate_run(tested, env_params, cfg, run_dir, logger, state.frames)
                         train_log.update(tests)
-                        train_log.update(learner.diagnostics(batch))
+                        train_log.update(learner.diagnostics(batch[:DIAGNOSTIC_ENVS]))
                     timing.discard("env/step", "env/observation")  # the test's own steps
                     state.reached(tests, time.perf_counter() - start)
                 with timeit("logging_checkpoints"):
