@@ -15,7 +15,13 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from effcov.controllers.random_policy import RandomController
 from effcov.env import EffectiveCoverageEnv
+from effcov.keys import HEARD_KEY, KNOWLEDGE_KEY
 from effcov.metrics import episode_metrics
+
+KNOWLEDGE_KEYS = (KNOWLEDGE_KEY, HEARD_KEY, ("next", *KNOWLEDGE_KEY), ("next", *HEARD_KEY))
+"""What each agent knows (its coverage map [N, N, M], its last-heard positions): carried from
+step to step, left out of an evaluation's rollout (at N = 32, M = 80 it is 32 MB a step for 100
+episodes)."""
 
 SUMMARY_METRICS = ("coverage_rate", "connection_rate", "min_steps", "components", "return")
 LOWER_IS_BETTER = ("min_steps", "components")
@@ -50,7 +56,7 @@ def evaluate_policy(
 
     Returns:
         the per-episode metrics [episodes] (see :func:`effcov.metrics.episode_metrics`) and
-        the rollout [episodes, T].
+        the rollout [episodes, T], without the agents' knowledge (:data:`KNOWLEDGE_KEYS`).
 
     Examples:
         >>> metrics, rollout = evaluate_policy(None, {"max_steps": 5}, episodes=4, seed=1)
@@ -63,9 +69,20 @@ def evaluate_policy(
     mode = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
     with set_exploration_type(mode):
         rollout = env.rollout(
-            env.params.max_steps, policy, break_when_any_done=False, auto_cast_to_device=True
+            env.params.max_steps,
+            policy,
+            callback=_forget_knowledge,
+            break_when_any_done=False,
+            auto_cast_to_device=True,
+            return_contiguous=False,
         )
+    rollout = rollout.exclude(*KNOWLEDGE_KEYS)
     return episode_metrics(rollout, env.params.max_steps, env.params.comm_range), rollout
+
+
+def _forget_knowledge(env, step: TensorDictBase) -> None:
+    """Drop a stored step's knowledge (the next step reads its own reference to it)."""
+    step.exclude(*KNOWLEDGE_KEYS, inplace=True)
 
 
 def format_interval(stat: dict) -> str:

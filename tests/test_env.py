@@ -1325,3 +1325,20 @@ def test_static_pois_keep_the_spec_without_velocity():
 def test_bad_poi_speed_raises_naming_it(speed):
     with pytest.raises(ValueError, match="poi_speed"):
         EffectiveCoverageEnv(n_envs=1, poi_speed=speed)
+
+
+def test_evaluation_rollouts_leave_out_the_knowledge_and_keep_everything_else():
+    from effcov.controllers.random_policy import RandomController
+    from effcov.evaluation import evaluate_policy
+
+    params = dict(n_agents=5, n_pois=6, observation="team_local", information="memory")
+    metrics, rollout = evaluate_policy(None, params, episodes=3, seed=4)
+    env = EffectiveCoverageEnv(n_envs=3, seed=4, **params)
+    full = env.rollout(120, RandomController(env.params, seed=4), break_when_any_done=False)
+    assert ("agents", "knowledge") in full.keys(True) and ("agents", "heard") in full.keys(True)
+    kept = set(full.keys(True, True)) - {
+        k for k in full.keys(True, True) if k[-1] in ("knowledge", "heard")
+    }
+    assert set(rollout.keys(True, True)) == kept
+    for key in kept:
+        assert torch.equal(rollout.get(key), full.get(key)), key
