@@ -13,6 +13,6 @@ defaults:
 experiment_name: maddpg  # names the run folder and the logger's run
 
 eval:
-  every_frames: 614400   # evaluate every 10 batches (and at the end)
+  every_frames: 153600   # evaluate every 10 batches (and at the end)
 checkpoint:
-  every_frames: 614400
+  every_frames: 153600   # checkpoint every 10 batches (and at the end)

@@ -6,8 +6,8 @@ defaults:
   - shared                     # conf/algo/shared.yaml: what every algorithm shares
   - _self_
 name: maddpg                   # the algorithm (trainers.algorithms.ALGORITHMS)
-n_envs: 512                    # envs collected in parallel; a batch is one episode of each
-total_frames: 6144000          # env-steps of training (512 envs x 120 steps x 100 batches)
+n_envs: 128                    # envs collected in parallel; a batch is one episode of each
+total_frames: 1536000          # env-steps of training (128 envs x 120 steps x 100 batches)
 gamma: 0.95                    # discount (paper: best at 0.95-0.96)
 hidden_units: 64               # per hidden layer (paper: best at 64)
 depth: 2                       # hidden layers of actors and critics
@@ -23,15 +23,16 @@ tau: 0.01                      # soft target update (paper)
 lr_actor: 0.0001               # Adam learning rate of the actors
 lr_critic: 0.001               # Adam learning rate of the critics
 batch_size: 256                # transitions per gradient step
-updates_per_batch: 128         # gradient steps per collected batch (61440 frames)
-buffer_size: 200000            # replay capacity (transitions, about 1700 episodes: 3.3 batches)
-actor_warmup_frames: 61440     # only the critics learn until that many frames (1 batch)
+updates_per_batch: 128         # gradient steps per collected batch (15360 frames): each
+                               #   transition sampled about twice (docs/results.md#budgets)
+buffer_size: 200000            # replay capacity (transitions, about 1700 episodes: 13 batches)
+actor_warmup_frames: 15360     # only the critics learn until that many frames (1 batch)
 preactivation_penalty: 0.01    # weight of mean(pre-tanh actor output^2) (MADDPG's code: 1e-3)
 noise_sigma_init: 0.8          # the Gaussian exploration noise's standard deviation, annealed
                                #   linearly ... (paper: 0.9)
 noise_sigma_end: 0.1           # ... to this (paper: 0.1) ...
 noise_annealing_frames: 150000 # ... over that many frames
-random_frames: 122880          # uniform random actions for the first that many frames (2 batches)
+random_frames: 30720           # uniform random actions for the first that many frames (2 batches)
 n_steps: 1                     # n-step returns in the critics' targets (1: TD(0), the paper)
 drop_boundary_episodes: false  # keep boundary episodes as terminal (paper: true, drop them)
 reward_scale: 1.0              # the learner's reward is multiplied by this
