@@ -230,3 +230,28 @@ def test_a_crafted_pickle_in_a_checkpoint_is_refused_without_running_it(uninterr
     cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY, "resume=auto")
     assert resumed_config(cfg, TrainConfig, run_dir).resume.endswith("checkpoint-000000000040")
     assert not marker.exists()
+
+
+def test_resume_auto_on_the_command_line_keeps_its_group_choices(tmp_path):
+    # under Hydra, +experiment=... and model=... choose config groups: the resumed run must not
+    # try to set them as keys of the saved config (it failed naming 'experiment')
+    import json
+    import shutil
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    cmd = [sys.executable, "-m", "trainers.maddpg", "+experiment=nca", "model=gnn"]
+    cmd += ["budget=smoke", "logger=none", "progress=false", f"hydra.run.dir={tmp_path}"]
+    first = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr[-2000:]
+    uninterrupted = json.loads((tmp_path / "summary.json").read_text())
+    newest = max((tmp_path / "checkpoints").glob("checkpoint-*"))
+    shutil.rmtree(newest)  # as if stopped before the last batch's checkpoint
+    again = subprocess.run(
+        cmd + ["resume=auto"], cwd=root, capture_output=True, text=True, timeout=300
+    )
+    assert again.returncode == 0, again.stderr[-2000:]
+    resumed = json.loads((tmp_path / "summary.json").read_text())
+    for key in ("coverage_rate", "connection_rate", "min_steps", "frames", "updates"):
+        assert resumed[key] == uninterrupted[key], key

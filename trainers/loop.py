@@ -122,10 +122,35 @@ def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -
         check_checkpoint(path)
     except CheckpointFileError as error:
         raise ValueError(f"resume={cfg.resume}: {error}") from None
-    saved = resume_config(cfg, path)
+    saved = resume_config(cfg, path, overrides=value_overrides())
     merged = OmegaConf.merge(OmegaConf.structured(schema), cfg, saved)
     merged.resume = str(path)  # the checkpoint this run continues from, not the saved run's
     return merged
+
+
+def value_overrides(task: list[str] | None = None, groups=None) -> list[str] | None:
+    """The command line's ``key=value`` overrides that a resumed run applies over its saved
+    config: the Hydra task overrides (or ``task``) without the config-group choices among them
+    (``+experiment=cca``, ``model=gnn``: the saved config holds what they chose; a changed one is
+    ignored, with a warning). None outside a Hydra application.
+
+    Examples:
+        >>> value_overrides(["+experiment=cca", "model=gnn", "seed=1"], {"experiment", "model"})
+        ['seed=1']
+    """
+    if task is None:
+        from hydra.core.hydra_config import HydraConfig
+
+        if not HydraConfig.initialized():
+            return None
+        task, groups = list(HydraConfig.get().overrides.task), HydraConfig.get().runtime.choices
+    kept = []
+    for override in task:
+        if override.partition("=")[0].lstrip("+~") in groups:
+            log.info("resume: %r chose a config group; the saved config's choice stays", override)
+        else:
+            kept.append(override)
+    return kept
 
 
 def latest_checkpoint(run_dir: Path | None) -> str | None:
