@@ -13,6 +13,6 @@ defaults:
 experiment_name: mappo   # names the run folder and the logger's run
 
 eval:
-  every_frames: 1228800  # evaluate every 20 batches (and at the end)
+  every_frames: 614400   # evaluate every 20 batches (and at the end)
 checkpoint:
-  every_frames: 1228800
+  every_frames: 614400   # checkpoint every 20 batches (and at the end)
