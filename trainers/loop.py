@@ -17,7 +17,7 @@ import json
 import logging
 import signal
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from pathlib import Path
 
 import torch
@@ -68,8 +68,7 @@ ahead of a time limit or a preemption, ``hydra/launcher=slurm``)."""
 
 DIAGNOSTIC_ENVS = 64
 """The learners' diagnostics at each test read the episodes of the latest batch's first that
-many envs (7,680 transitions at T = 120): estimates of means, at an eighth of the cost of the
-whole 512-env batch."""
+many envs (7,680 transitions at T = 120): estimates of means, whatever ``algo.n_envs``."""
 
 STOPPED_EXIT_CODE = 143
 """The exit status of a run stopped by one of :data:`STOP_SIGNALS` after its checkpoint
@@ -128,11 +127,13 @@ def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -
     return merged
 
 
-def value_overrides(task: list[str] | None = None, groups=None) -> list[str] | None:
+def value_overrides(
+    task: list[str] | None = None, groups: Collection[str] = ()
+) -> list[str] | None:
     """The command line's ``key=value`` overrides that a resumed run applies over its saved
     config: the Hydra task overrides (or ``task``) without the config-group choices among them
     (``+experiment=cca``, ``model=gnn``: the saved config holds what they chose; a changed one is
-    ignored, with a warning). None outside a Hydra application.
+    ignored, and logged). None outside a Hydra application.
 
     Examples:
         >>> value_overrides(["+experiment=cca", "model=gnn", "seed=1"], {"experiment", "model"})
