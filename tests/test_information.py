@@ -352,3 +352,40 @@ def test_the_exchange_equals_the_dense_merges_to_the_bit_however_much_is_split(s
     assert torch.equal(believed, information.believed_coverage(coverage, expected))
     assert torch.equal(merged_heard, information.merge_heard(heard, expected_members))
     assert torch.equal(believed[n_split:], coverage[n_split:, None].expand(-1, n, -1))
+
+
+@pytest.mark.parametrize("information", ["global", "component", "memory"])
+@pytest.mark.parametrize("split_share", [0.0, 0.25, 0.75])
+@pytest.mark.parametrize("radius", [0.0, 2.0])
+def test_team_features_once_per_connected_team_equal_every_agents_own_to_the_bit(
+    information, split_share, radius, monkeypatch
+):
+    """The team features of an env whose agents all hold one team view are computed once for
+    it (:meth:`effcov.observations._Scene.per_team`): the observations over a rollout equal a
+    twin's that computes them for every agent, with none, a quarter or three quarters of the
+    teams split (teams that split, drift and rejoin)."""
+    from effcov import observations
+
+    b, n = 16, 4
+    kw = dict(
+        n_envs=b, information=information, n_agents=n, n_pois=6, n_nearest_pois=4,
+        observation=EVERY_FEATURE, team_pois_radius=radius, action_mode="cartesian",
+    )  # fmt: skip
+    env, twin = EffectiveCoverageEnv(seed=1, **kw), EffectiveCoverageEnv(seed=1, **kw)
+    gen = torch.Generator().manual_seed(int(4 * split_share))
+    start = torch.rand(b, 1, 2, generator=gen) * 6 + 2 + torch.rand(b, n, 2, generator=gen)
+    n_split = int(split_share * b)
+    start[:n_split, 0] += 3.0  # agent 0 out of range of the others
+    td, twin_td = env.reset(layout(start, env.reset()["pois", "position"])), None
+    twin_td = twin.reset(td.select(AGENT_POSITION_KEY, ("pois", "position")).clone())
+    assert int((~td["connected"]).sum()) == n_split
+    per_agent = observations._Scene.per_team
+    for t in range(8):
+        moves = (torch.rand(b, n, 2, generator=gen) * 2 - 1) * (0.3 if t < 4 else 1.0)
+        td[ACTION_KEY], twin_td[ACTION_KEY] = moves, moves.clone()
+        out = env.step(td)
+        monkeypatch.setattr(observations._Scene, "per_team", lambda s, f, *views: f(*views))
+        twin_out = twin.step(twin_td)
+        monkeypatch.setattr(observations._Scene, "per_team", per_agent)
+        assert torch.equal(out["next", *OBS_KEY], twin_out["next", *OBS_KEY]), t
+        td, twin_td = step_mdp(out), step_mdp(twin_out)
