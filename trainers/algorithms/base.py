@@ -187,7 +187,7 @@ class Algorithm:
             total.backward()
         with timeit("update/optimiser"):
             for params in self.parameter_groups().values():
-                torch.nn.utils.clip_grad_norm_(params, self.algo.max_grad_norm)
+                torch.nn.utils.clip_grad_norm_(params, self.algo.max_grad_norm, foreach=True)
             for optimiser in optimisers:
                 if not any(optimiser is s for s in skip):
                     optimiser.step()

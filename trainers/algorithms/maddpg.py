@@ -238,8 +238,8 @@ class MADDPGLearner(Algorithm):
             self.loss.value_estimator.set_keys(steps_to_next_obs=STEPS_KEY)
         self.target_update = SoftUpdate(self.loss, tau=algo.tau)
         self.actor_params = list(self.actor.parameters())
-        self.opt_actor = torch.optim.Adam(self.actor_params, lr=algo.lr_actor)
-        self.opt_critic = torch.optim.Adam(self.critic_params, lr=algo.lr_critic)
+        self.opt_actor = torch.optim.Adam(self.actor_params, lr=algo.lr_actor, foreach=True)
+        self.opt_critic = torch.optim.Adam(self.critic_params, lr=algo.lr_critic, foreach=True)
         self.optimisers = [self.opt_actor, self.opt_critic]
         self.actor_optimisers = [self.opt_actor]  # held in the warm-up and the policy delay
         self.replay_keys = REPLAY_KEYS + ((STEPS_KEY,) if self.multistep is not None else ())

@@ -137,7 +137,9 @@ class MAPPOLearner(Algorithm):
         )
         self.actor_params = list(self.actor.parameters())
         self.value_params = list(value.parameters())
-        self.optimizer = torch.optim.Adam(self.actor_params + self.value_params, lr=algo.lr)
+        self.optimizer = torch.optim.Adam(
+            self.actor_params + self.value_params, lr=algo.lr, foreach=True
+        )
         frames = algo.n_envs * env.params.max_steps
         self.data = ReplayBuffer(
             storage=LazyTensorStorage(frames, device=env.device),
