@@ -80,8 +80,8 @@ def maddpg_floor(steps: int, extra: list[str]) -> float:
     obs, next_obs = torch.randn(b, n, width), torch.randn(b, n, width)
     action = torch.rand(b, n, 2) * 2 - 1
     reward = torch.randn(b, n, 1)
-    opt_actor = torch.optim.Adam(actor.parameters(), lr=cfg.algo.lr_actor)
-    opt_critic = torch.optim.Adam(critic.parameters(), lr=cfg.algo.lr_critic)
+    opt_actor = torch.optim.Adam(actor.parameters(), lr=cfg.algo.lr_actor, foreach=True)
+    opt_critic = torch.optim.Adam(critic.parameters(), lr=cfg.algo.lr_critic, foreach=True)
     sources = list(actor.parameters()) + list(critic.parameters())
     targets = list(target_actor.parameters()) + list(target_critic.parameters())
     gamma, tau = cfg.algo.gamma, cfg.algo.tau
@@ -126,7 +126,7 @@ def mappo_floor(steps: int, extra: list[str]) -> float:
     action = torch.rand(b, n, 2) * 1.8 - 0.9
     old_log_prob, advantage, returns = torch.randn(b, n), torch.randn(b, n), torch.randn(b, n, 1)
     params = [*actor.parameters(), *value.parameters()]
-    opt = torch.optim.Adam(params, lr=cfg.algo.lr)
+    opt = torch.optim.Adam(params, lr=cfg.algo.lr, foreach=True)
     eps = cfg.algo.clip_epsilon
 
     def step() -> None:
