@@ -469,7 +469,7 @@ class EffectiveCoverageEnv(EnvBase):
         lam, connected = self._connectivity(xy)
         agent_pos = xy.permute(2, 1, 0)  # [B, N, 2] views of the batch-last tensors
         poi_pos = pois.permute(2, 1, 0)
-        members = known_pos = agree = None
+        members = known_pos = None
         if knowledge is None:
             remaining = (self._desired_col - coverage).clamp_min(0.0)  # max(E*_j - E_j, 0)
             deficit = (remaining / self._desired_col).t()  # [B, M]
@@ -483,7 +483,6 @@ class EffectiveCoverageEnv(EnvBase):
                 coverage.t(),
                 heard,
             )
-            agree = connected.squeeze(-1)  # one component: every agent knows the same
             desired = self._desired_col.squeeze(-1)
             remaining = (desired - believed).clamp_min(0.0)
             deficit = remaining / desired
@@ -497,7 +496,7 @@ class EffectiveCoverageEnv(EnvBase):
         return {
             "position": agent_pos,
             "observation": observe(
-                self.params, agent_pos, poi_pos, deficit, remaining, members, known_pos, agree
+                self.params, agent_pos, poi_pos, deficit, remaining, members, known_pos
             ),
             **({} if knowledge is None else {"knowledge": knowledge}),
             **({} if heard is None else {"heard": heard}),

@@ -66,7 +66,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cached_property, partial
+from functools import cached_property
 from typing import Any
 
 import torch
@@ -91,34 +91,11 @@ class _Scene:
     the same way under both, so that they agree to the bit where the knowledge agrees.
     """
 
-    def __init__(
-        self, params, agent_pos, poi_pos, deficit, remaining, members, known_pos, agree=None
-    ):
+    def __init__(self, params, agent_pos, poi_pos, deficit, remaining, members, known_pos):
         self.params, self.agent_pos, self.poi_pos = params, agent_pos, poi_pos
         self.deficit, self.remaining, self.members = deficit, remaining, members
         self.known_pos = known_pos
         self.b, self.n, _ = agent_pos.shape
-        self.agree = agree
-
-    def per_team(self, compute: Callable[..., tuple[torch.Tensor, ...]], *views: torch.Tensor):
-        """``compute`` of per-agent team views [B, N, ...] (outputs [B, N, ...]), evaluated
-        once per env where every agent holds the same view (``agree`` [B], None: none does;
-        agent 0's row, expanded) and per agent elsewhere: the same values, computed on N times
-        fewer rows in a mostly connected batch."""
-        if self.agree is None or self.n == 1 or torch.compiler.is_compiling():
-            return compute(*views)
-        split = (~self.agree).nonzero().squeeze(-1)
-        if 2 * split.numel() > self.b:  # mostly split: every agent's row
-            return compute(*views)
-        shared = compute(*(v[:, :1] for v in views))
-        shared = tuple(x.expand(-1, self.n, *x.shape[2:]) for x in shared)
-        if split.numel() == 0:
-            return shared
-        apart = compute(*(v[split] for v in views))
-        out = tuple(x.contiguous() for x in shared)
-        for whole, part in zip(out, apart, strict=True):
-            whole[split] = part
-        return out
 
     @staticmethod
     def own(x: torch.Tensor) -> torch.Tensor:
@@ -149,8 +126,7 @@ class _Scene:
 
     @cached_property
     def centroid(self) -> torch.Tensor:
-        """The centroid of the agents each agent knows [B, N, 2] (for every agent: a sum over
-        fewer rows may add in another order)."""
+        """The centroid of the agents each agent knows [B, N, 2]."""
         return geometry.masked_centroid(self.known_pos, self.members)
 
     @cached_property
@@ -159,14 +135,22 @@ class _Scene:
         [B, N, K, 2], deficits [B, N, K] and remaining coverage [B, N, K]; with
         ``team_pois_radius`` > 0 those farther than it from the first (the team's goal) get
         deficit and remaining 0 and move after the others, shown as covered."""
-        pois = self.poi_pos.unsqueeze(1).expand(-1, self.n, -1, -1)  # [B, N, M, 2]
-        return self.per_team(
-            partial(_team_pois, self.params),
-            self.centroid,
-            pois,
-            self.deficit,
-            self.remaining,
-        )
+        order = _under_covered_nearest(
+            geometry.pairwise_sq_distances(self.centroid, self.poi_pos),
+            self.deficit <= 0,
+            self.params.n_nearest_pois,
+        )  # [B, N, K]
+        chosen = self.poi_pos.unsqueeze(1).expand(-1, self.n, -1, -1)
+        chosen = chosen.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))
+        deficit, remaining = self.deficit.gather(2, order), self.remaining.gather(2, order)
+        radius = self.params.team_pois_radius
+        if radius > 0:
+            far = (chosen - chosen[:, :, :1]).square().sum(-1) > radius**2  # [B, N, K]
+            deficit, remaining = deficit.masked_fill(far, 0.0), remaining.masked_fill(far, 0.0)
+            rank = (deficit <= 0).to(torch.uint8).argsort(dim=-1, stable=True)
+            chosen = chosen.gather(2, rank.unsqueeze(-1).expand(-1, -1, -1, 2))
+            deficit, remaining = deficit.gather(2, rank), remaining.gather(2, rank)
+        return chosen, deficit, remaining
 
     @cached_property
     def team_own_order(self) -> torch.Tensor:
@@ -204,30 +188,6 @@ class Feature:
     size: Callable[[TaskParams], int]
     scale: Callable[[TaskParams, float, float], list[float]]
     compute: Callable[[_Scene], torch.Tensor]
-
-
-def _team_pois(
-    params: TaskParams,
-    centroid: torch.Tensor,
-    pois: torch.Tensor,
-    deficit: torch.Tensor,
-    remaining: torch.Tensor,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """:attr:`_Scene.team_pois` of team views: centroids [B, N, 2], PoIs [B, N, M, 2],
-    deficits and remaining coverage [B, N, M]."""
-    order = _under_covered_nearest(
-        geometry.pairwise_sq_distances(centroid, pois[:, 0]), deficit <= 0, params.n_nearest_pois
-    )  # [B, N, K]
-    chosen = pois.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))
-    deficit, remaining = deficit.gather(2, order), remaining.gather(2, order)
-    radius = params.team_pois_radius
-    if radius > 0:
-        far = (chosen - chosen[:, :, :1]).square().sum(-1) > radius**2  # [B, N, K]
-        deficit, remaining = deficit.masked_fill(far, 0.0), remaining.masked_fill(far, 0.0)
-        rank = (deficit <= 0).to(torch.uint8).argsort(dim=-1, stable=True)
-        chosen = chosen.gather(2, rank.unsqueeze(-1).expand(-1, -1, -1, 2))
-        deficit, remaining = deficit.gather(2, rank), remaining.gather(2, rank)
-    return chosen, deficit, remaining
 
 
 def _others(n: int, device: torch.device) -> torch.Tensor:
@@ -533,7 +493,6 @@ def observe(
     remaining: torch.Tensor,
     members: torch.Tensor | None = None,
     known_pos: torch.Tensor | None = None,
-    agree: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Observations [B, N, obs] from agent positions [B, N, 2], PoIs [B, M, 2], deficits
     ``max(E* - E, 0) / E*`` and the remaining coverage ``max(E* - E, 0)`` (the ``team`` plan's
@@ -543,10 +502,7 @@ def observe(
     [B, M] and ``members`` is None. Under ``"component"`` they are each agent's own belief
     [B, N, M] and ``members`` [B, N, N] marks the agents of each agent's connected component.
     Under ``"memory"`` ``members`` is every agent and ``known_pos`` [B, N, N, 2] where each
-    agent last heard each agent was (None: where they are). ``agree`` [B] marks the envs where
-    every agent holds the same team view (the same ``members``, ``known_pos``, deficits and
-    remaining coverage: a connected team, after its exchange), whose team features are then
-    computed once per env (the same values); under ``global`` every env agrees.
+    agent last heard each agent was (None: where they are).
 
     Examples:
         >>> from effcov.params import make_params
@@ -570,10 +526,9 @@ def observe(
         deficit = deficit.unsqueeze(1).expand(b, n, -1).contiguous()
         remaining = remaining.unsqueeze(1).expand(b, n, -1).contiguous()
         members = torch.ones(b, n, n, dtype=torch.bool, device=agent_pos.device)
-        agree = torch.ones(b, dtype=torch.bool, device=agent_pos.device)
     if known_pos is None:
         known_pos = agent_pos.unsqueeze(1).expand(-1, agent_pos.shape[1], -1, -1)
-    scene = _Scene(params, agent_pos, poi_pos, deficit, remaining, members, known_pos, agree)
+    scene = _Scene(params, agent_pos, poi_pos, deficit, remaining, members, known_pos)
     return torch.cat([FEATURES[name].compute(scene) for name in features], -1)
 
 
