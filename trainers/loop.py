@@ -132,8 +132,8 @@ def value_overrides(
 ) -> list[str] | None:
     """The command line's ``key=value`` overrides that a resumed run applies over its saved
     config: the Hydra task overrides (or ``task``) without the config-group choices among them
-    (``+experiment=cca``, ``model=gnn``: the saved config holds what they chose; a changed one is
-    ignored, and logged). None outside a Hydra application.
+    (``+experiment=cca``, ``model=gnn``: the saved config holds what they chose; each is left
+    out and logged). None outside a Hydra application.
 
     Examples:
         >>> value_overrides(["+experiment=cca", "model=gnn", "seed=1"], {"experiment", "model"})
@@ -144,7 +144,8 @@ def value_overrides(
 
         if not HydraConfig.initialized():
             return None
-        task, groups = list(HydraConfig.get().overrides.task), HydraConfig.get().runtime.choices
+        hydra = HydraConfig.get()
+        task, groups = list(hydra.overrides.task), hydra.runtime.choices
     kept = []
     for override in task:
         if override.partition("=")[0].lstrip("+~") in groups:
