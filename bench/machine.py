@@ -26,10 +26,20 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def machine_line() -> str:
-    """One line naming the CPU, its cores, torch's threads, the load and the versions."""
+def synchronize(device: torch.device | str) -> None:
+    """Wait for ``device``'s queued kernels (a GPU runs them asynchronously); nothing on CPU."""
+    if torch.device(device).type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def machine_line(device: torch.device | str = "cpu") -> str:
+    """One line naming the CPU, its cores, torch's threads, the load and the versions (and
+    the GPU, for a cuda ``device``)."""
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return (
+    gpu = ""
+    if torch.device(device).type == "cuda":
+        gpu = f"GPU: {torch.cuda.get_device_name(device)}; "
+    return gpu + (
         f"CPU: {cpu_model()}, {os.cpu_count()} cores, torch threads {torch.get_num_threads()}, "
         f"load average {load:.1f} (a busy machine skews the rows); torch {torch.__version__}, "
         f"torchrl {torchrl.__version__}, Python {platform.python_version()}"

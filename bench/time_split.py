@@ -13,6 +13,7 @@ Usage::
     python bench/time_split.py                  # both trainers (a few minutes: a quiet machine)
     python bench/time_split.py --only maddpg --batches 3 --threads 1
     python bench/time_split.py --only maddpg --set algo.batch_size=1024
+    python bench/time_split.py --set device=cuda   # on a GPU (the floor too)
 """
 
 from __future__ import annotations
@@ -26,9 +27,10 @@ from pathlib import Path
 
 import torch
 from hydra import compose, initialize_config_dir
-from machine import machine_line
+from machine import machine_line, synchronize
 
 from effcov import EffectiveCoverageEnv
+from effcov.env import check_device
 from effcov.keys import OBS_KEY
 from trainers.algorithms import ALGORITHMS
 from trainers.config import register_configs
@@ -70,16 +72,17 @@ def maddpg_floor(steps: int, extra: list[str]) -> float:
     critic on the actor's action (actor loss), the penalty on its pre-activations, one backward, two
     Adam steps, a soft target update."""
     cfg = compose_cfg("maddpg", extra)
-    env = EffectiveCoverageEnv(n_envs=2, seed=0, **dict(cfg.env))
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, device=cfg.device, **dict(cfg.env))
     learner = ALGORITHMS["maddpg"].learner(cfg, env)
     actor = learner.actor[0].module  # the per-agent MLP (pre-activations)
     critic = learner.critic.module  # the agent-sum critic on (observation, action)
     target_actor, target_critic = copy.deepcopy(actor), copy.deepcopy(critic)
     b, n = cfg.algo.batch_size, env.n_agents
     width = env.observation_spec[OBS_KEY].shape[-1]
-    obs, next_obs = torch.randn(b, n, width), torch.randn(b, n, width)
-    action = torch.rand(b, n, 2) * 2 - 1
-    reward = torch.randn(b, n, 1)
+    on = {"device": env.device}
+    obs, next_obs = torch.randn(b, n, width, **on), torch.randn(b, n, width, **on)
+    action = torch.rand(b, n, 2, **on) * 2 - 1
+    reward = torch.randn(b, n, 1, **on)
     opt_actor = torch.optim.Adam(actor.parameters(), lr=cfg.algo.lr_actor, foreach=True)
     opt_critic = torch.optim.Adam(critic.parameters(), lr=cfg.algo.lr_critic, foreach=True)
     sources = list(actor.parameters()) + list(critic.parameters())
@@ -105,7 +108,7 @@ def maddpg_floor(steps: int, extra: list[str]) -> float:
         with torch.no_grad():
             torch._foreach_lerp_(targets, sources, tau)
 
-    return _time(step, steps)
+    return _time(step, steps, env.device)
 
 
 def mappo_floor(steps: int, extra: list[str]) -> float:
@@ -113,7 +116,7 @@ def mappo_floor(steps: int, extra: list[str]) -> float:
     actor's Gaussian log-probability and the value on the minibatch, the clipped objective,
     the value loss, one backward, one Adam step."""
     cfg = compose_cfg("mappo", extra)
-    env = EffectiveCoverageEnv(n_envs=2, seed=0, **dict(cfg.env))
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, device=cfg.device, **dict(cfg.env))
     learner = ALGORITHMS["mappo"].learner(cfg, env)
     actor = learner.actor.module[0].module  # the per-agent MLP and its scale: (loc, scale)
     value = learner.value.module  # the team value on the critic's input
@@ -121,10 +124,12 @@ def mappo_floor(steps: int, extra: list[str]) -> float:
     width = env.observation_spec[OBS_KEY].shape[-1]
     value_in = learner.value.in_keys[0]
     value_width = env.observation_spec[value_in].shape[-1]
-    obs = torch.randn(b, n, width)
-    value_obs = torch.randn(b, value_width)
-    action = torch.rand(b, n, 2) * 1.8 - 0.9
-    old_log_prob, advantage, returns = torch.randn(b, n), torch.randn(b, n), torch.randn(b, n, 1)
+    on = {"device": env.device}
+    obs = torch.randn(b, n, width, **on)
+    value_obs = torch.randn(b, value_width, **on)
+    action = torch.rand(b, n, 2, **on) * 1.8 - 0.9
+    old_log_prob, advantage = torch.randn(b, n, **on), torch.randn(b, n, **on)
+    returns = torch.randn(b, n, 1, **on)
     params = [*actor.parameters(), *value.parameters()]
     opt = torch.optim.Adam(params, lr=cfg.algo.lr, foreach=True)
     eps = cfg.algo.clip_epsilon
@@ -140,15 +145,17 @@ def mappo_floor(steps: int, extra: list[str]) -> float:
         loss.backward()
         opt.step()
 
-    return _time(step, steps)
+    return _time(step, steps, env.device)
 
 
-def _time(step, steps: int) -> float:
+def _time(step, steps: int, device: torch.device) -> float:
     for _ in range(5):
         step()
+    synchronize(device)
     start = time.perf_counter()
     for _ in range(steps):
         step()
+    synchronize(device)
     return (time.perf_counter() - start) / steps
 
 
@@ -166,7 +173,7 @@ def main(argv: list[str] | None = None) -> None:
     apps = [a for a in ("maddpg", "mappo") if args.only in ("", a)]
     if not apps:
         parser.error(f"--only {args.only!r}: choose maddpg or mappo")
-    print(machine_line())
+    print(machine_line(check_device(compose_cfg(apps[0], args.set).device)))
     summaries = {app: short_run(app, args.batches, args.threads, args.set) for app in apps}
     print()
     print("| part | " + " | ".join(f"{app} s | {app} %" for app in apps) + " |")

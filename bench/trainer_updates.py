@@ -14,6 +14,7 @@ Usage::
     python bench/trainer_updates.py               # the full table (use a quiet machine)
     python bench/trainer_updates.py --threads 1
     python bench/trainer_updates.py --threads 1 --only defaults gnn   # the graph actor's rows
+    python bench/trainer_updates.py --device cuda                     # on a GPU
 """
 
 from __future__ import annotations
@@ -24,9 +25,10 @@ from pathlib import Path
 
 import torch
 from hydra import compose, initialize_config_dir
-from machine import machine_line
+from machine import machine_line, synchronize
 
 from effcov import EffectiveCoverageEnv
+from effcov.env import check_device
 from trainers.algorithms import ALGORITHMS
 from trainers.algorithms.maddpg import REPLAY_KEYS
 from trainers.config import register_configs
@@ -53,10 +55,10 @@ ROWS = [
 ]
 
 
-def _learner(app: str, overrides: list[str]):
+def _learner(app: str, overrides: list[str], device: str):
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose(app, overrides=["+experiment=cca", *overrides])
-    base = EffectiveCoverageEnv(n_envs=cfg.algo.n_envs, seed=0, **dict(cfg.env))
+    base = EffectiveCoverageEnv(n_envs=cfg.algo.n_envs, seed=0, device=device, **dict(cfg.env))
     env = collection_env(base)
     learner = ALGORITHMS[cfg.algo.name].learner(cfg, base)
     with torch.no_grad():
@@ -64,28 +66,32 @@ def _learner(app: str, overrides: list[str]):
     return cfg, learner, batch
 
 
-def _time_maddpg(learner, batch, steps: int) -> tuple[float, int]:
+def _time_maddpg(learner, batch, steps: int, device: str) -> tuple[float, int]:
     algo = learner.algo
     learner.buffer.extend(batch.select(*REPLAY_KEYS).reshape(-1))
     algo_steps = algo.updates_per_batch
     # time whole update() calls without storing more data: an empty batch stores nothing
     empty = batch[:0]
     learner.update(empty, None, frames=10**12)  # warm-up
+    synchronize(device)
     t = time.perf_counter()
     calls = max(steps // algo_steps, 1)
     for _ in range(calls):
         learner.update(empty, None, frames=10**12)
+    synchronize(device)
     per_step = (time.perf_counter() - t) / (calls * algo_steps)
     return per_step, algo.batch_size
 
 
-def _time_mappo(learner, batch, steps: int) -> tuple[float, int]:
+def _time_mappo(learner, batch, steps: int, device: str) -> tuple[float, int]:
     learner.update(batch, None, frames=0)  # fills the minibatch buffer, warm-up
+    synchronize(device)
     t = time.perf_counter()
     done = 0
     while done < steps:
         out = learner.update(batch, None, frames=0)
         done += out["updates"]
+    synchronize(device)
     per_step = (time.perf_counter() - t) / done  # includes GAE once per batch
     return per_step, learner.data.batch_size
 
@@ -94,6 +100,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=128, help="gradient steps timed per row")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
+    parser.add_argument("--device", default="cpu", help="cpu, or cuda where there is a GPU")
     parser.add_argument(
         "--only",
         nargs="*",
@@ -104,16 +111,17 @@ def main() -> None:
     if args.threads:
         torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    print(machine_line())
+    check_device(args.device)
+    print(machine_line(args.device))
     print("| trainer | overrides | ms / step | transitions / s | s / training batch |")
     print("|---|---|---|---|---|")
     for app, overrides in ROWS:
         label = " ".join(overrides) or "defaults"
         if args.only and not any(part in label for part in args.only):
             continue
-        cfg, learner, batch = _learner(app, overrides)
+        cfg, learner, batch = _learner(app, [*overrides, f"device={args.device}"], args.device)
         timer = _time_maddpg if app == "maddpg" else _time_mappo
-        per_step, size = timer(learner, batch, args.steps)
+        per_step, size = timer(learner, batch, args.steps, args.device)
         algo = cfg.algo
         if app == "maddpg":
             per_batch = per_step * algo.updates_per_batch

@@ -41,6 +41,36 @@ from effcov.observations import observation_size, observe, state_size
 from effcov.params import TaskParams, make_params
 
 
+def check_device(device: torch.device | str) -> torch.device:
+    """``device`` as a ``torch.device`` if this machine has it; a ValueError naming ``device``
+    and what is allowed otherwise (``cpu``, or ``cuda`` / ``cuda:<index>`` of a GPU torch sees).
+
+    Examples:
+        >>> check_device("cpu")
+        device(type='cpu')
+        >>> check_device("gpu")
+        Traceback (most recent call last):
+        ...
+        ValueError: device='gpu' is not a device: allowed are 'cpu' and 'cuda' or 'cuda:<index>'.
+    """
+    allowed = "allowed are 'cpu' and 'cuda' or 'cuda:<index>'"
+    try:
+        dev = torch.device(device)
+    except (RuntimeError, TypeError):
+        raise ValueError(f"device={device!r} is not a device: {allowed}.") from None
+    if dev.type == "cpu":
+        return dev
+    if dev.type != "cuda":
+        raise ValueError(f"device={device!r} is not supported: {allowed}.")
+    count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+    if (dev.index or 0) >= count:
+        raise ValueError(
+            f"device={device!r} is not on this machine: torch sees {count} CUDA device(s) "
+            f"(torch {torch.__version__}); use device=cpu."
+        )
+    return dev
+
+
 class EffectiveCoverageEnv(EnvBase):
     """N agents cover M PoIs to a desired level while keeping their range graph connected.
 
@@ -93,7 +123,7 @@ class EffectiveCoverageEnv(EnvBase):
         if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
             raise ValueError(f"n_envs={n_envs!r} must be an integer >= 1.")
         self.params: TaskParams = make_params(**parameters)
-        super().__init__(device=device, batch_size=torch.Size([n_envs]))
+        super().__init__(device=check_device(device), batch_size=torch.Size([n_envs]))
         p = self.params
         self.n_envs = n_envs
         self.n_agents = p.n_agents

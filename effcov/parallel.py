@@ -44,7 +44,7 @@ class EffectiveCoverageParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         width = self._env.observation_spec[OBS_KEY].shape[-1]
         box = self._env.full_action_spec_unbatched[ACTION_KEY].space
-        low, high = box.low.numpy(), box.high.numpy()
+        low, high = box.low.cpu().numpy(), box.high.cpu().numpy()
         self._observation_spaces = {
             a: spaces.Box(-np.inf, np.inf, (width,), np.float32) for a in self.possible_agents
         }
@@ -96,7 +96,7 @@ class EffectiveCoverageParallelEnv(ParallelEnv):
         )
 
     def _observations(self, td) -> dict:
-        obs = td.get(OBS_KEY)[0].numpy().astype(np.float32)
+        obs = td.get(OBS_KEY)[0].cpu().numpy().astype(np.float32)
         return {a: obs[i] for i, a in enumerate(self.possible_agents)}
 
     def _infos(self, td) -> dict:

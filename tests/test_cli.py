@@ -10,11 +10,9 @@ import pytest
 import torch
 
 from effcov.evaluation import SUMMARY_METRICS, compare, evaluate_policy
-from tests.tiny_runs import CONF, compose_cfg
+from tests.tiny_runs import CONF, TINY_EVAL, compose_cfg
 from trainers.evaluate import build_policy, evaluate
 from trainers.report import load_run, report
-
-TINY_EVAL = ["episodes=6", "env.max_steps=15", "gif_episodes=1"]
 
 
 def test_same_seed_gives_every_policy_the_same_layouts():
@@ -92,6 +90,14 @@ def test_unknown_policy_fails_with_its_name(tmp_path):
     cfg = compose_cfg("evaluate", *TINY_EVAL, "policy=teleport")
     with pytest.raises((ValueError, KeyError), match="teleport"):
         evaluate(cfg, tmp_path)
+
+
+@pytest.mark.parametrize("device", ["gpu", "cuda:99"])
+def test_an_unknown_or_absent_device_fails_naming_it_before_writing(tmp_path, device):
+    cfg = compose_cfg("evaluate", *TINY_EVAL, "policy=greedy", f"device={device}")
+    with pytest.raises(ValueError, match=f"device='{device}' is not"):
+        evaluate(cfg, tmp_path / "eval")
+    assert not (tmp_path / "eval").exists()
 
 
 def test_controller_arguments_in_a_policy_spec_reach_the_controller():

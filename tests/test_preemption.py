@@ -255,3 +255,17 @@ def test_resume_auto_on_the_command_line_keeps_its_group_choices(tmp_path):
     resumed = json.loads((tmp_path / "summary.json").read_text())
     for key in ("coverage_rate", "connection_rate", "min_steps", "frames", "updates"):
         assert resumed[key] == uninterrupted[key], key
+
+
+def test_resuming_on_another_device_than_the_checkpoints_fails_naming_both(
+    uninterrupted, monkeypatch
+):
+    import trainers.loop
+
+    _, run_dir = uninterrupted
+    monkeypatch.setattr(trainers.loop, "value_overrides", lambda: ["device=cuda"])
+    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY, f"resume={run_dir}")
+    with pytest.raises(ValueError, match="written with device=cpu and this run asks for device="):
+        resumed_config(cfg, TrainConfig, run_dir)
+    monkeypatch.setattr(trainers.loop, "value_overrides", lambda: ["device=cpu"])
+    assert resumed_config(cfg, TrainConfig, run_dir).device == "cpu"

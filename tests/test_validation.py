@@ -160,6 +160,8 @@ def test_set_state_reset_without_a_layout_raises_value_error():
             "algo.gae_lambda=1.5",
             "algo.gae_lambda=1.5 is not allowed: it must be in [0, 1]",
         ),
+        ("maddpg", "device=gpu", "device='gpu' is not a device: allowed are 'cpu' and 'cuda'"),
+        ("mappo", "device=cuda:99", "device='cuda:99' is not on this machine: torch sees"),
         ("rollout_choice", "seed=-1", "seed=-1 is not allowed"),
     ],
 )

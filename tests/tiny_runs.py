@@ -37,6 +37,7 @@ TINY_RUN = [
     "progress=false",
 ]
 QUIET_RUN = [*TINY_RUN, "logger=none"]
+TINY_EVAL = ["episodes=6", "env.max_steps=15", "gif_episodes=1"]  # python -m trainers.evaluate
 CSV_LOGGER = ["logger=csv", "logger.video=false"]
 MADDPG_TINY = [
     *TINY_RUN,

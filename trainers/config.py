@@ -13,6 +13,7 @@ from typing import Any, ClassVar
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 
+from effcov.env import check_device
 from effcov.params import TaskParams
 from trainers.algorithms import ALGORITHMS
 
@@ -161,7 +162,8 @@ RUN_RULES = {
 
 
 def check_run(cfg: DictConfig) -> None:
-    """Raise a ValueError naming the first run setting of ``cfg`` that breaks its rule.
+    """Raise a ValueError naming the first run setting of ``cfg`` that breaks its rule
+    (``device`` too: :func:`effcov.env.check_device`).
 
     Examples:
         >>> from omegaconf import OmegaConf
@@ -175,6 +177,8 @@ def check_run(cfg: DictConfig) -> None:
         value = OmegaConf.select(cfg, key)
         if value is not None and not allowed(value):
             raise ValueError(f"{key}={value!r} is not allowed: it must be {words}.")
+    if "device" in cfg:
+        check_device(cfg.device)
 
 
 BUDGETS = ("full", "smoke")

@@ -31,6 +31,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from effcov import EffectiveCoverageEnv
+from effcov.env import check_device
 from effcov.evaluation import (
     SUMMARY_METRICS,
     compare,
@@ -73,11 +74,12 @@ def build_policy(spec: str, env_params: dict, safety: bool, device: str = "cpu")
         policy = make_controller(name, make_params(**params))
     if suffix or safety:
         policy = with_connectivity(policy, make_params(**params))
-    return policy, params
+    return policy.to(device), params
 
 
 def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
     """Evaluate ``cfg.compare`` (or ``[cfg.policy]``) and write the CSV, table, chart, GIFs."""
+    check_device(cfg.device)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     specs = list(cfg.compare) or [cfg.policy]

@@ -100,7 +100,8 @@ def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -
     complete checkpoint of ``run_dir/checkpoints`` (saying which newer ones it passed over, and
     why) and starts afresh if there is none (a requeued job run again with the same
     ``hydra.run.dir``). A checkpoint that cannot be resumed from fails naming the file and
-    why (:func:`trainers.checkpoint_files.check_checkpoint`)."""
+    why (:func:`trainers.checkpoint_files.check_checkpoint`); so does one written on another
+    ``device`` than the run asks for."""
     if cfg.resume == "auto":
         cfg = cfg.copy()
         cfg.resume = latest_checkpoint(run_dir)
@@ -122,9 +123,21 @@ def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -
     except CheckpointFileError as error:
         raise ValueError(f"resume={cfg.resume}: {error}") from None
     saved = resume_config(cfg, path, overrides=value_overrides())
+    written_on = resume_config(cfg, path, overrides=[]).get("device", "cpu")
+    if _device_name(written_on) != _device_name(saved.device):
+        raise ValueError(
+            f"resume={cfg.resume}: the checkpoint was written with device={written_on} and this "
+            f"run asks for device={saved.device}: resume it on the device it was written on."
+        )
     merged = OmegaConf.merge(OmegaConf.structured(schema), cfg, saved)
     merged.resume = str(path)  # the checkpoint this run continues from, not the saved run's
     return merged
+
+
+def _device_name(device: str) -> str:
+    """``cuda`` and ``cuda:0`` are one device."""
+    device = torch.device(device)
+    return f"{device.type}:{device.index or 0}"
 
 
 def value_overrides(
@@ -364,7 +377,7 @@ def _tested_policy(learner: Algorithm, cfg: DictConfig, env_params: dict):
     it (``cfg.safety``)."""
     if cfg.safety is None:
         return learner.actor
-    return with_connectivity(learner.actor, env_params)
+    return with_connectivity(learner.actor, env_params).to(cfg.device)
 
 
 def evaluate_run(tested, env_params, cfg, run_dir, logger, frames) -> dict:

@@ -374,7 +374,7 @@ class MADDPGLearner(Algorithm):
             with timeit("update/target"):
                 self.target_update.step()
             if totals is None:
-                names, totals = list(parts), torch.zeros(len(parts))
+                names, totals = list(parts), torch.zeros(len(parts), device=total.device)
             totals += torch.stack([value.detach() for value in parts.values()])
         totals /= algo.updates_per_batch
         out["updates"] = algo.updates_per_batch

@@ -211,7 +211,7 @@ class MAPPOLearner(Algorithm):
         self.data.empty()
         self.data.extend(data.reshape(-1))
         keys = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx")
-        totals = torch.zeros(len(keys))
+        totals = torch.zeros(len(keys), device=batch.device)
         steps = 0
         for _ in range(algo.epochs):
             for _ in range(self.steps_per_epoch):

@@ -15,9 +15,11 @@ from trainers.models.slot_choice import make_slot_choice
 
 
 def save_policy(path: str | Path, actor: nn.Module, env_params: dict, model: dict) -> None:
-    """Write a trained actor that :func:`load_policy` rebuilds (atomically)."""
+    """Write a trained actor that :func:`load_policy` rebuilds (atomically); its weights are
+    stored on the CPU (a file from a GPU run loads on any machine)."""
+    weights = {name: value.cpu() for name, value in actor.state_dict().items()}
     with atomic_path(path) as tmp:
-        torch.save({"env": env_params, "model": model, "state_dict": actor.state_dict()}, tmp)
+        torch.save({"env": env_params, "model": model, "state_dict": weights}, tmp)
 
 
 BUILDERS = {

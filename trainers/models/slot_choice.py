@@ -108,4 +108,4 @@ class LinearSlotChoice(TensorDictModuleBase):
 
 def make_slot_choice(env, **_) -> LinearSlotChoice:
     """The scorer for ``env`` (weights zero until a policy file's are loaded)."""
-    return LinearSlotChoice(env.params)
+    return LinearSlotChoice(env.params).to(env.device)

@@ -6,6 +6,7 @@ defaults:
 timeout_min: 60        # per run
 cpus_per_task: 4       # set threads=4 to match
 mem_gb: 8
+gpus_per_node: null    # 1 with device=cuda (hydra.launcher.gpus_per_node=1)
 nodes: 1
 tasks_per_node: 1
 partition: null        # your cluster's partition
