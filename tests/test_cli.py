@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -92,10 +93,19 @@ def test_unknown_policy_fails_with_its_name(tmp_path):
         evaluate(cfg, tmp_path)
 
 
-@pytest.mark.parametrize("device", ["gpu", "cuda:99"])
-def test_an_unknown_or_absent_device_fails_naming_it_before_writing(tmp_path, device):
-    cfg = compose_cfg("evaluate", *TINY_EVAL, "policy=greedy", f"device={device}")
-    with pytest.raises(ValueError, match=f"device='{device}' is not"):
+@pytest.mark.parametrize(
+    "override,message",
+    [
+        ("device=gpu", "device='gpu' is not a device"),
+        ("device=cuda:99", "device='cuda:99' is not on this machine"),
+        ("episodes=0", "episodes=0 is not allowed: it must be an integer >= 1"),
+        ("seed=-1", "seed=-1 is not allowed: it must be an integer >= 0"),
+        ("gif_episodes=-1", "gif_episodes=-1 is not allowed: it must be an integer >= 0"),
+    ],
+)
+def test_a_bad_setting_fails_naming_it_before_writing(tmp_path, override, message):
+    cfg = compose_cfg("evaluate", *TINY_EVAL, "policy=greedy", override)
+    with pytest.raises(ValueError, match=re.escape(message)):
         evaluate(cfg, tmp_path / "eval")
     assert not (tmp_path / "eval").exists()
 

@@ -151,6 +151,7 @@ def test_set_state_reset_without_a_layout_raises_value_error():
         ("maddpg", "algo.total_frames=39", "algo.total_frames=39 is less than one batch"),
         ("maddpg", "seed=-3", "seed=-3 is not allowed: it must be an integer >= 0"),
         ("maddpg", "eval.episodes=0", "eval.episodes=0 is not allowed"),
+        ("maddpg", "eval.seed=-1", "eval.seed=-1 is not allowed: it must be an integer >= 0"),
         ("maddpg", "algo=matd3 algo.policy_delay=0", "algo.policy_delay=0 is not allowed"),
         ("maddpg", "algo=masac algo.alpha_init=0", "algo.alpha_init=0.0 is not allowed"),
         ("mappo", "algo.clip_epsilon=0", "algo.clip_epsilon=0.0 is not allowed"),

@@ -155,14 +155,22 @@ RUN_RULES = {
     "eval.final_episodes": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
     "eval.every_frames": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
     "eval.gif_episodes": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0"),
+    "eval.seed": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0"),
     "checkpoint.every_frames": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
     "checkpoint.keep_last": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
 }
 """The run settings' allowed values (:func:`check_run`)."""
 
+EVALUATE_RULES = {
+    "episodes": RUN_RULES["eval.episodes"],
+    "seed": RUN_RULES["seed"],
+    "gif_episodes": RUN_RULES["eval.gif_episodes"],
+}
+"""The allowed values of ``python -m trainers.evaluate``'s settings."""
 
-def check_run(cfg: DictConfig) -> None:
-    """Raise a ValueError naming the first run setting of ``cfg`` that breaks its rule
+
+def check_run(cfg: DictConfig, rules: dict = RUN_RULES) -> None:
+    """Raise a ValueError naming the first setting of ``cfg`` that breaks its rule in ``rules``
     (``device`` too: :func:`effcov.env.check_device`).
 
     Examples:
@@ -173,7 +181,7 @@ def check_run(cfg: DictConfig) -> None:
         ...
         ValueError: seed=-3 is not allowed: it must be an integer >= 0.
     """
-    for key, (allowed, words) in RUN_RULES.items():
+    for key, (allowed, words) in rules.items():
         value = OmegaConf.select(cfg, key)
         if value is not None and not allowed(value):
             raise ValueError(f"{key}={value!r} is not allowed: it must be {words}.")

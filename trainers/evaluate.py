@@ -31,7 +31,6 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from effcov import EffectiveCoverageEnv
-from effcov.env import check_device
 from effcov.evaluation import (
     SUMMARY_METRICS,
     compare,
@@ -42,7 +41,7 @@ from effcov.evaluation import (
 from effcov.files import atomic_path, write_text
 from effcov.metrics import METRICS
 from effcov.params import make_params, policy_interface
-from trainers.config import register_configs
+from trainers.config import EVALUATE_RULES, check_run, register_configs
 from trainers.models import load_policy, policy_env_params
 from trainers.plots import bar_chart
 
@@ -79,7 +78,7 @@ def build_policy(spec: str, env_params: dict, safety: bool, device: str = "cpu")
 
 def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
     """Evaluate ``cfg.compare`` (or ``[cfg.policy]``) and write the CSV, table, chart, GIFs."""
-    check_device(cfg.device)
+    check_run(cfg, EVALUATE_RULES)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     specs = list(cfg.compare) or [cfg.policy]
