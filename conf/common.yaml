@@ -1,6 +1,6 @@
 # Run settings shared by the trainers (included by maddpg.yaml, mappo.yaml, rollout_choice.yaml).
 seed: 0                  # seeds torch (networks, noise, sampling) and the training envs' layouts
-device: cpu              # where the env, networks and buffers live
+device: cpu              # cpu | cuda | cuda:<index>: where the env, networks and buffers live
 threads: 0               # torch intra-op threads; 0 keeps torch's default
 resume: null             # path of a checkpoint (or its folder) to continue from
 progress: true           # progress bar with ETA and the latest metrics

@@ -9,7 +9,7 @@ policy: greedy           # random | greedy | effective_coverage | team ('team:sp
 compare: []              # several policies in one table ([team, greedy+connectivity]), not policy
 episodes: 100            # paired episodes (one env each)
 seed: 12345              # layouts: the same seed gives every policy the same episodes
-device: cpu
+device: cpu              # cpu | cuda | cuda:<index>: where the episodes and policies run
 gif_episodes: 2          # episodes drawn to GIF/PNG per policy (0: none)
 
 hydra:
