@@ -26,6 +26,7 @@ Usage::
     python bench/env_throughput.py --quick         # two rows, a smoke test
     python bench/env_throughput.py --only obs      # the rows whose config starts with "obs"
     python bench/env_throughput.py --compile --threads 8
+    python bench/env_throughput.py --only "agents N=" --threads 1 --seconds 0.5 --repeats 10
 """
 
 from __future__ import annotations
@@ -82,10 +83,15 @@ def run_steps(env, td, actions, n_steps: int):
 
 
 def measure(
-    n_envs: int, params: dict, seconds: float, compile_dynamics: bool, together=False
+    n_envs: int,
+    params: dict,
+    seconds: float,
+    compile_dynamics: bool,
+    together=False,
+    repeats: int = 1,
 ) -> dict:
-    """Time one row: returns n_envs, N, M, steps run and the seconds they took (``together``:
-    a team connected throughout)."""
+    """Time one row: returns n_envs, N, M, the steps of a timed window and the seconds the
+    fastest of ``repeats`` windows took (``together``: a team connected throughout)."""
     if compile_dynamics:
         torch._dynamo.reset()  # each row compiles afresh instead of exhausting the recompile limit
     env = EffectiveCoverageEnv(n_envs, seed=0, compile_dynamics=compile_dynamics, **params)
@@ -109,9 +115,11 @@ def measure(
     per_step = (time.perf_counter() - start) / probe_steps
     n_steps = max(2 * math.ceil(seconds / per_step / 2), 4)
 
-    start = time.perf_counter()
-    run_steps(env, td, actions, n_steps)
-    elapsed = time.perf_counter() - start
+    elapsed = math.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        td = run_steps(env, td, actions, n_steps)
+        elapsed = min(elapsed, time.perf_counter() - start)
     return {
         "n_envs": n_envs,
         "N": env.n_agents,
@@ -130,7 +138,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=None, help="torch.set_num_threads")
     parser.add_argument("--seconds", type=float, default=1.5, help="timed seconds per row")
     parser.add_argument("--only", default="", help="only the rows whose config starts with this")
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=1,
+        help="timed windows of --seconds per row; the fastest is reported (robust to other load)",
+    )
     args = parser.parse_args(argv)
+    if args.repeats < 1:
+        parser.error(f"--repeats {args.repeats}: at least 1")
     if args.threads is not None:
         torch.set_num_threads(args.threads)
 
@@ -147,7 +163,7 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"--only {args.only!r} matches no row; configs: {[r[0] for r in ROWS]}")
     for config, n_envs, params in rows:
         together = config.endswith("together")
-        r = measure(n_envs, params, args.seconds, args.compile, together)
+        r = measure(n_envs, params, args.seconds, args.compile, together, args.repeats)
         per_call = r["seconds"] / r["steps"]
         per_pair = per_call / (r["n_envs"] * r["N"] * r["M"])
         print(

@@ -152,18 +152,20 @@ def shift_pairs(n_agents: int, device: torch.device | str = "cpu") -> torch.Tens
 
 
 def range_edges(xy: torch.Tensor, comm_range: float) -> torch.Tensor:
-    """Whether each pair of :func:`shift_pairs` is within ``comm_range``: uint8 0/1 [S N, B].
+    """Whether each pair of :func:`shift_pairs` is within ``comm_range``: bool [S N, B]
+    (uint8 0/1 under ``torch.compile``).
 
     ``xy`` is agents laid out [2, N, B] (batch last). Agent i + s is row i of a strided
     window on ``xy`` with its first S rows appended, so the differences take one subtraction
-    and no gather. The indicators are bytes, not bools: a float compare that writes bools is
-    4x slower on CPU, and ``torch.compile`` cannot vectorise bool reinterpretation.
+    and no gather. The compare runs in place on the floats (one that writes bools is 4x slower
+    on CPU), and their 0/1 become bools (5x faster on CPU than becoming bytes);
+    ``torch.compile`` cannot vectorise bool reinterpretation, so it gets bytes.
 
     Examples:
         >>> import torch
         >>> xy = torch.tensor([[0.0, 1.0, 5.0], [0.0, 0.0, 0.0]]).unsqueeze(-1)  # [2, 3, 1]
         >>> range_edges(xy, 2.0).squeeze(-1).tolist()  # pairs (0, 1), (1, 2), (2, 0)
-        [1, 0, 0]
+        [True, False, False]
     """
     _, n, b = xy.shape
     s = n // 2
@@ -172,10 +174,10 @@ def range_edges(xy: torch.Tensor, comm_range: float) -> torch.Tensor:
     if torch.compiler.is_compiling():  # functional, so the differences fuse and are not stored
         d = ahead - xy.unsqueeze(1)
         sq = d[0] * d[0] + d[1] * d[1]
-    else:
-        d = torch.sub(ahead, xy.unsqueeze(1), out=xy.new_empty(2, s, n, b))
-        sq = d[0].square_().add_(d[1].square_())
-    return sq.le_(comm_range * comm_range).to(torch.uint8).reshape(s * n, b)
+        return sq.le_(comm_range * comm_range).to(torch.uint8).reshape(s * n, b)
+    d = torch.sub(ahead, xy.unsqueeze(1), out=xy.new_empty(2, s, n, b))
+    sq = d[0].square_().add_(d[1].square_())
+    return sq.le_(comm_range * comm_range).to(torch.bool).reshape(s * n, b)
 
 
 @functools.lru_cache(maxsize=8)
@@ -293,7 +295,7 @@ def edges_connected(edges: torch.Tensor, pairs: torch.Tensor, n_agents: int) -> 
         reached = _reached_fixed_rounds(adj, n_agents)
     else:
         reached = _reached_until_stable(adj, n_agents)
-    return unpack_bits(_fold(reached[:n_agents], torch.bitwise_and), b)
+    return _every_row_set(reached[:n_agents], b)
 
 
 def _reached_until_stable(adj: torch.Tensor, n_agents: int) -> torch.Tensor:
@@ -364,7 +366,18 @@ def pack_bits(x: torch.Tensor) -> torch.Tensor:
     return (lanes.view(*lanes.shape[:-1], n_words, 8) << shifts).sum(-1)  # distinct bits: OR
 
 
+def _every_row_set(words: torch.Tensor, b: int) -> torch.Tensor:
+    """Whether graph ``b``'s bit is set in every row of ``words`` [R, W]: bool [b] (the rows'
+    bytes of :func:`unpack_bits`, their minimum over the rows)."""
+    return _lanes(words)[..., :b].amin(0) != 0
+
+
+def _lanes(words: torch.Tensor) -> torch.Tensor:
+    """int64 [..., W] -> uint8 0/1 [..., 64 W], graph ``b`` at ``b`` (:func:`pack_bits`)."""
+    lanes = (words.unsqueeze(-1) >> _LANE_SHIFTS.to(words.device)) & _LANE_BITS
+    return lanes.view(torch.uint8).flatten(-2)
+
+
 def unpack_bits(words: torch.Tensor, b: int) -> torch.Tensor:
     """The inverse of :func:`pack_bits`: int64 [..., W] -> bool [..., b]."""
-    lanes = (words.unsqueeze(-1) >> _LANE_SHIFTS.to(words.device)) & _LANE_BITS
-    return lanes.view(torch.uint8).flatten(-2)[..., :b] != 0  # not a bool view: compilable
+    return _lanes(words)[..., :b] != 0  # not a bool view: compilable

@@ -317,7 +317,8 @@ def test_compiled_code_branches_of_the_search_equal_the_lambda2_test(n, monkeypa
     expected = is_connected(lambda2_eig(adjacency(positions, 2.0)), n)
     edges = geometry.range_edges(positions.permute(2, 1, 0), 2.0)
     monkeypatch.setattr(torch.compiler, "is_compiling", lambda: True)
-    assert torch.equal(geometry.range_edges(positions.permute(2, 1, 0), 2.0), edges)
+    compiled = geometry.range_edges(positions.permute(2, 1, 0), 2.0)
+    assert compiled.dtype == torch.uint8 and torch.equal(compiled.bool(), edges)
     fixed = geometry.edges_connected(edges, geometry.shift_pairs(n), n)
     assert torch.equal(fixed, expected)
     if n > 2:
@@ -356,8 +357,8 @@ def test_range_edges_cover_every_pair_and_match_the_adjacency(n):
     adj = adjacency(positions, 2.0)  # [B, N, N], from the same float32 positions
     pairs = geometry.shift_pairs(n)
     edges = geometry.range_edges(positions.permute(2, 1, 0), 2.0)  # [S N, B]
-    assert edges.dtype == torch.uint8 and set(edges.unique().tolist()) <= {0, 1}
-    assert torch.equal(edges.bool(), adj[:, pairs[0], pairs[1]].t())
+    assert edges.dtype == torch.bool and set(edges.view(torch.uint8).unique().tolist()) <= {0, 1}
+    assert torch.equal(edges, adj[:, pairs[0], pairs[1]].t())
     seen = {tuple(sorted(p)) for p in pairs.t().tolist()}
     assert seen == {(i, k) for i in range(n) for k in range(i + 1, n)}
 
