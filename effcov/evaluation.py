@@ -23,8 +23,16 @@ KNOWLEDGE_KEYS = (KNOWLEDGE_KEY, HEARD_KEY, ("next", *KNOWLEDGE_KEY), ("next", *
 step to step, left out of an evaluation's rollout (at N = 32, M = 80 it is 32 MB a step for 100
 episodes)."""
 
-SUMMARY_METRICS = ("coverage_rate", "connection_rate", "min_steps", "components", "return")
-LOWER_IS_BETTER = ("min_steps", "components")
+SUMMARY_METRICS = (
+    "coverage_rate",
+    "connection_rate",
+    "min_steps",
+    "components",
+    "return",
+    "join_steps",  # the connection's two parts, last: the others' intervals keep their draws
+    "split_steps",
+)
+LOWER_IS_BETTER = ("join_steps", "split_steps", "min_steps", "components")
 
 
 @torch.no_grad()

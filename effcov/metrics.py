@@ -17,6 +17,8 @@ from effcov.keys import AGENT_POSITION_KEY, REWARD_KEY
 METRICS = (
     "coverage_rate",
     "connection_rate",
+    "join_steps",
+    "split_steps",
     "min_steps",
     "components",
     "completed",
@@ -37,7 +39,10 @@ def episode_metrics(rollout: TensorDictBase, max_steps: int, comm_range: float) 
 
     Returns:
         a :class:`~tensordict.TensorDict` [B] with float entries ``coverage_rate`` (M*/M at
-        the last step), ``connection_rate`` (T_c / T), ``min_steps`` (first step with every
+        the last step), ``connection_rate`` (T_c / T), ``join_steps`` (the steps before the
+        range graph is first connected: T if never) and ``split_steps`` (the disconnected
+        steps after that, those after a boundary exit included: ``connection_rate`` is
+        1 - (``join_steps`` + ``split_steps``) / T), ``min_steps`` (first step with every
         PoI covered, T if none), ``components`` (the mean number of connected components of
         the range graph after each of the episode's steps; 1: connected), ``completed`` (1 if
         that step exists), ``return`` (sum of the eq. (6) reward) and ``boundary_hit`` (1 if
@@ -65,6 +70,8 @@ def episode_metrics(rollout: TensorDictBase, max_steps: int, comm_range: float) 
     full = (coverage >= 1.0) & in_episode
     steps = torch.arange(1, t + 1, device=done.device).expand_as(full)
     first_full = torch.where(full, steps, torch.full_like(steps, max_steps)).amin(-1)
+    joined = torch.where(connected, steps - 1, torch.full_like(steps, max_steps)).amin(-1)
+    apart = max_steps - connected.sum(-1)
     reward = nxt.get(REWARD_KEY)[..., 0, 0]
     members = geometry.reachability(geometry.adjacency(nxt.get(AGENT_POSITION_KEY), comm_range))
     agents = torch.arange(members.shape[-1], device=members.device)
@@ -73,6 +80,8 @@ def episode_metrics(rollout: TensorDictBase, max_steps: int, comm_range: float) 
     return TensorDict(
         coverage_rate=gather(coverage),
         connection_rate=connected.sum(-1).float() / max_steps,
+        join_steps=joined.float(),
+        split_steps=(apart - joined).float(),
         min_steps=first_full.float(),
         components=(count * in_episode).sum(-1).float() / steps_in,
         completed=full.any(-1).float(),

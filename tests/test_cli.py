@@ -44,6 +44,8 @@ def test_paired_comparison_counts_fewer_min_steps_as_the_improvement():
                 "connection_rate": torch.ones(n),
                 "components": torch.ones(n),
                 "return": torch.zeros(n),
+                "join_steps": torch.tensor(min_steps) / 10,  # fewer is better, as min-steps
+                "split_steps": torch.zeros(n),
             },
             batch_size=[n],
         )
@@ -56,6 +58,7 @@ def test_paired_comparison_counts_fewer_min_steps_as_the_improvement():
     assert out["min_steps"]["probability_of_improvement"] == pytest.approx((2 + 0.5) / 4)
     assert out["coverage_rate"]["probability_of_improvement"] == 1.0
     assert out["connection_rate"]["probability_of_improvement"] == 0.5  # all ties
+    assert out["join_steps"]["probability_of_improvement"] == pytest.approx((2 + 0.5) / 4)
 
 
 def test_evaluate_compares_policies_and_writes_every_file(tmp_path):
