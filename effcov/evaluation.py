@@ -33,6 +33,16 @@ SUMMARY_METRICS = (
     "split_steps",
 )
 LOWER_IS_BETTER = ("join_steps", "split_steps", "min_steps", "components")
+METRIC_LABELS = {
+    "coverage_rate": "coverage rate",
+    "connection_rate": "connection rate",
+    "min_steps": "min-steps",
+    "components": "components",
+    "return": "return",
+    "join_steps": "join steps",
+    "split_steps": "split steps",
+}
+"""The column heading of each of :data:`SUMMARY_METRICS` in the tables."""
 
 
 @torch.no_grad()

@@ -135,6 +135,7 @@ def _fake_run(
     algorithm="maddpg",
     config="",
     choices="",
+    metrics=SUMMARY_METRICS,
 ) -> None:
     (folder / ".hydra").mkdir(parents=True)
     overrides = [f"+experiment={experiment}", f"seed={seed}", *extra]
@@ -145,7 +146,7 @@ def _fake_run(
             f"hydra:\n  runtime:\n    choices:\n{choices}"
         )
     stat = {"mean": coverage, "ci_low": coverage - 0.1, "ci_high": coverage + 0.1}
-    summary = {k: stat for k in SUMMARY_METRICS}
+    summary = {k: stat for k in metrics}
     summary.update(experiment=experiment, frames=100, wall_time_s=3.0, algorithm=algorithm)
     (folder / "summary.json").write_text(json.dumps(summary))
     scalars = folder / experiment / "scalars" / "train"
@@ -174,6 +175,16 @@ def test_report_draws_figures_and_tables_matching_its_inputs(tmp_path):
         assert (tmp_path / "out" / name).stat().st_size > 1000
     table = (tmp_path / "out" / "report.md").read_text()
     assert "| cca algo.gamma=0.9 | 2 | 0.500 [0.300, 0.700]" in table
+
+
+def test_report_leaves_out_a_metric_that_a_runs_summary_lacks(tmp_path):
+    _fake_run(tmp_path / "a", "cca", 0, 0.4)
+    _fake_run(tmp_path / "b", "cca", 1, 0.6, metrics=SUMMARY_METRICS[:-2])  # no join/split
+    result = report([tmp_path / "a", tmp_path / "b"], tmp_path / "out")
+    assert "join_steps" not in result["groups"]["cca"]
+    assert result["groups"]["cca"]["return"]["mean"] == pytest.approx(0.5)
+    header = (tmp_path / "out" / "report.md").read_text().splitlines()[0]
+    assert "| return | frames |" in header and "join steps" not in header
 
 
 def test_report_keeps_algorithms_apart(tmp_path):

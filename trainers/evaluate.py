@@ -32,6 +32,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from effcov import EffectiveCoverageEnv
 from effcov.evaluation import (
+    METRIC_LABELS,
     SUMMARY_METRICS,
     compare,
     evaluate_policy,
@@ -124,11 +125,9 @@ def _label(spec: str, parents: int = 1) -> str:
 
 def markdown_table(results: dict, comparisons: dict, reference: str) -> str:
     """Mean [95% CI] per metric and policy, then the paired differences to ``reference``."""
-    lines = [
-        "| policy | coverage rate | connection rate | min-steps | components | return | "
-        "completed | boundary hits |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
+    headings = ["policy", *(METRIC_LABELS[k] for k in SUMMARY_METRICS), "completed"]
+    headings.append("boundary hits")
+    lines = ["| " + " | ".join(headings) + " |", "|---" * len(headings) + "|"]
     for label, r in results.items():
         cells = [format_interval(r[k]) for k in SUMMARY_METRICS]
         cells += [f"{r['completed_rate']:.2f}", f"{r['boundary_hit_rate']:.2f}"]

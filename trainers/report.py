@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from effcov.evaluation import SUMMARY_METRICS, format_interval
+from effcov.evaluation import METRIC_LABELS, SUMMARY_METRICS, format_interval
 from effcov.files import write_text
 from trainers.plots import bar_chart, curves, sweep_chart
 
@@ -178,9 +178,10 @@ def _is_number(text: str) -> bool:
 
 
 def group_stats(runs: list[dict]) -> dict:
-    """Per metric: mean over runs, and the lowest/highest of their 95% interval bounds."""
+    """Per metric: mean over runs, and the lowest/highest of their 95% interval bounds (the
+    metrics every run's summary holds)."""
     out = {}
-    for key in SUMMARY_METRICS:
+    for key in _metrics(runs):
         stats = [r["summary"][key] for r in runs]
         out[key] = {
             "mean": float(np.mean([s["mean"] for s in stats])),
@@ -245,14 +246,19 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
     return {"groups": groups, "figures": written, "runs": len(runs)}
 
 
+def _metrics(runs: list[dict]) -> list[str]:
+    """The :data:`SUMMARY_METRICS` that every run's summary holds (one that a run's
+    summary.json lacks is left out)."""
+    return [k for k in SUMMARY_METRICS if all(k in r["summary"] for r in runs)]
+
+
 def _markdown(runs: list[dict], groups: dict, figures: list[str]) -> str:
-    lines = [
-        "| experiment | seeds | coverage rate | connection rate | min-steps | components | return "
-        "| frames | wall time (s) |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
+    keys = _metrics(runs)
+    headings = ["experiment", "seeds", *(METRIC_LABELS[k] for k in keys), "frames"]
+    headings.append("wall time (s)")
+    lines = ["| " + " | ".join(headings) + " |", "|---" * len(headings) + "|"]
     for name, g in groups.items():
-        cells = [format_interval(g[k]) for k in SUMMARY_METRICS]
+        cells = [format_interval(g[k]) for k in keys]
         lines.append(
             f"| {name} | {g['seeds']} | " + " | ".join(cells) + f" | {g['frames']} | "
             f"{g['wall_time_s']:.0f} |"
