@@ -7,11 +7,10 @@ import json
 
 import pytest
 import torch
-from omegaconf import open_dict
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, OBS_KEY
-from tests.tiny_runs import MADDPG_TINY, MAPPO_TINY, TINY_EVAL, compose_cfg
+from tests.tiny_runs import MADDPG_TINY, MAPPO_TINY, TINY_EVAL, compose_cfg, train_and_resume
 from trainers.evaluate import evaluate
 
 pytestmark = pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
@@ -37,14 +36,10 @@ def test_a_tiny_run_on_the_gpu_writes_its_files_and_resumes_to_the_same_numbers(
 ):
     train = __import__(f"trainers.{trainer}", fromlist=["train"]).train
     cfg = compose_cfg(trainer, "+experiment=cca", *tiny, "device=cuda")
-    full = train(cfg, tmp_path / "full")
+    full, resumed = train_and_resume(train, cfg, tmp_path)
     assert json.loads((tmp_path / "full" / "summary.json").read_text())["frames"] == 80
     state = torch.load(tmp_path / "full" / "policy.pt", map_location="cpu", weights_only=True)
     assert state["state_dict"]
-    first = sorted((tmp_path / "full" / "checkpoints").glob("checkpoint-*"))[0]
-    with open_dict(cfg):
-        cfg.resume = str(first)
-    resumed = train(cfg, tmp_path / "resumed")
     for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
         assert resumed[key] == full[key]
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 import torch.distributions as D
-from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
@@ -21,7 +21,7 @@ from effcov.keys import (
     STATE_VALUE_KEY,
 )
 from effcov.observations import feature_start
-from tests.tiny_runs import CONF, MAPPO_TINY, compose_cfg
+from tests.tiny_runs import CONF, MAPPO_TINY, compose_cfg, train_and_resume
 from trainers.algorithms.mappo import BATCH_KEYS, MAPPOLearner
 from trainers.loop import collection_env
 from trainers.mappo import train
@@ -63,11 +63,7 @@ def test_mappo_trains_end_to_end_and_writes_what_maddpg_writes(tmp_path, experim
 def test_mappo_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path, extra):
     # with the ramp the resumed run charges its second batch the same share of p* (1/2)
     cfg = compose_cfg("mappo", "+experiment=cca", *MAPPO_TINY, *extra)
-    full = train(cfg, tmp_path / "full")
-    first_ckpt = sorted((tmp_path / "full" / "checkpoints").glob("checkpoint-*"))[0]
-    with open_dict(cfg):
-        cfg.resume = str(first_ckpt)
-    resumed = train(cfg, tmp_path / "resumed")
+    full, resumed = train_and_resume(train, cfg, tmp_path)
     for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
         assert resumed[key] == full[key]
     a = torch.load(tmp_path / "full" / "policy.pt", weights_only=False)["state_dict"]

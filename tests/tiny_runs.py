@@ -14,6 +14,7 @@ from pathlib import Path
 
 import torch
 from hydra import compose, initialize_config_dir
+from omegaconf import open_dict
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY
@@ -54,6 +55,17 @@ MAPPO_TINY = [
     "algo.critic_hidden_units=16",
     *CSV_LOGGER,
 ]
+
+
+def train_and_resume(train, cfg, run_dir: Path) -> tuple[dict, dict]:
+    """The summaries of ``train(cfg)`` in ``run_dir/full`` and of the same run resumed from its
+    first checkpoint in ``run_dir/resumed``."""
+    full = train(cfg, run_dir / "full")
+    first = sorted((run_dir / "full" / "checkpoints").glob("checkpoint-*"))[0]
+    resumed = cfg.copy()
+    with open_dict(resumed):
+        resumed.resume = str(first)
+    return full, train(resumed, run_dir / "resumed")
 
 
 def compose_cfg(app: str, *overrides: str, hydra_cfg: bool = False):
