@@ -11,6 +11,8 @@ episodes: 100            # paired episodes (one env each)
 seed: 12345              # layouts: the same seed gives every policy the same episodes
 device: cpu              # cpu | cuda | cuda:<index>: where the episodes and policies run
 gif_episodes: 2          # episodes drawn to GIF/PNG per policy (0: none)
+information: null        # null: each policy file runs on the env.information it was trained
+                         #   on; memory | component | global: every policy file on that one
 
 hydra:
   run:

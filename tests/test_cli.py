@@ -238,6 +238,29 @@ def test_evaluate_loads_a_trained_policy_file_with_its_own_observation(tmp_path)
     assert list((tmp_path / "eval" / "episodes").glob("run7+connectivity_ep0.gif"))
 
 
+def test_information_runs_every_policy_file_on_what_it_says_the_agents_know(tmp_path):
+    from effcov import EffectiveCoverageEnv
+    from trainers.models import make_actor, save_policy
+
+    trained = {"observation": "team_local", "information": "memory", "max_steps": 15}
+    env = EffectiveCoverageEnv(n_envs=1, seed=0, **trained)
+    model = {"hidden_units": 8, "depth": 1, "share_params": True}
+    policy_file = tmp_path / "run" / "policy.pt"
+    save_policy(policy_file, make_actor(env, **model), trained, model)
+    _, own = build_policy(str(policy_file), {"information": "global"}, safety=False)
+    assert own["information"] == "memory" and own["observation"] == "team_local"  # the file's
+    _, told = build_policy(str(policy_file), {}, safety=False, information="global")
+    assert told["information"] == "global" and told["observation"] == "team_local"
+    cfg = compose_cfg("evaluate", *TINY_EVAL, f"policy={policy_file}", "information=global")
+    assert evaluate(cfg, tmp_path / "eval")["results"]["run"]["episodes"] == 6
+    actions = {}
+    for information in ("memory", "global"):
+        policy, params = build_policy(str(policy_file), {}, False, information=information)
+        _, rollout = evaluate_policy(policy, params, episodes=6, seed=0)
+        actions[information] = rollout["agents", "action"]
+    assert not torch.equal(actions["memory"], actions["global"])  # the same weights, told more
+
+
 def test_report_separates_runs_that_keep_a_default_from_runs_that_override_it(tmp_path):
     _fake_run(tmp_path / "a", "cca", 0, 0.4)
     _fake_run(tmp_path / "b", "cca", 0, 0.8, ["algo.drop_boundary_episodes=false"])

@@ -145,6 +145,7 @@ class EvaluateConfig:
     seed: int = MISSING
     device: str = MISSING
     gif_episodes: int = MISSING
+    information: str | None = MISSING
     safety: SafetyConfig | None = None
 
 

@@ -52,8 +52,16 @@ log = logging.getLogger(__name__)
 register_configs()
 
 
-def build_policy(spec: str, env_params: dict, safety: bool, device: str = "cpu"):
-    """The policy named by ``spec`` and the env parameters it runs on.
+def build_policy(
+    spec: str,
+    env_params: dict,
+    safety: bool,
+    device: str = "cpu",
+    information: str | None = None,
+):
+    """The policy named by ``spec`` and the env parameters it runs on: a policy file's own
+    interface (its observation, its ``information``), with ``information`` in place of the
+    file's if given.
 
     Returns ``(policy, env_params)``: a controller or a loaded actor (wrapped in the
     connectivity layer if ``spec`` ends with ``+connectivity`` or ``safety``).
@@ -68,6 +76,8 @@ def build_policy(spec: str, env_params: dict, safety: bool, device: str = "cpu")
         if not Path(name).is_file():
             raise ValueError(f"policy file {name!r} does not exist.")
         params.update(policy_interface(policy_env_params(name)))
+        if information is not None:
+            params["information"] = information
         env = EffectiveCoverageEnv(n_envs=1, seed=0, device=device, **params)
         policy = load_policy(name, env)
     else:
@@ -91,7 +101,7 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
         label = _label(spec) + layer
         if label in results:  # two runs of the same folder name: say which sweep each is from
             label = _label(spec, parents=2) + layer
-        policy, params = build_policy(spec, env_params, safety, cfg.device)
+        policy, params = build_policy(spec, env_params, safety, cfg.device, cfg.information)
         metrics, rollout = evaluate_policy(
             policy, params, episodes=cfg.episodes, seed=cfg.seed, device=cfg.device
         )
