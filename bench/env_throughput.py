@@ -26,7 +26,7 @@ Usage::
     python bench/env_throughput.py --quick         # two rows, a smoke test
     python bench/env_throughput.py --only obs      # the rows whose config starts with "obs"
     python bench/env_throughput.py --compile --threads 8
-    python bench/env_throughput.py --only "agents N=" --threads 1 --seconds 0.5 --repeats 10
+    python bench/env_throughput.py --only "agents N=" --threads 1 --seconds 0.4 --repeats 8
 """
 
 from __future__ import annotations

@@ -55,10 +55,10 @@ ROWS = [
 ]
 
 
-def _learner(app: str, overrides: list[str], device: str):
+def _learner(app: str, overrides: list[str]):
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose(app, overrides=["+experiment=cca", *overrides])
-    base = EffectiveCoverageEnv(n_envs=cfg.algo.n_envs, seed=0, device=device, **dict(cfg.env))
+    base = EffectiveCoverageEnv(n_envs=cfg.algo.n_envs, seed=0, device=cfg.device, **dict(cfg.env))
     env = collection_env(base)
     learner = ALGORITHMS[cfg.algo.name].learner(cfg, base)
     with torch.no_grad():
@@ -119,7 +119,7 @@ def main() -> None:
         label = " ".join(overrides) or "defaults"
         if args.only and not any(part in label for part in args.only):
             continue
-        cfg, learner, batch = _learner(app, [*overrides, f"device={args.device}"], args.device)
+        cfg, learner, batch = _learner(app, [*overrides, f"device={args.device}"])
         timer = _time_maddpg if app == "maddpg" else _time_mappo
         per_step, size = timer(learner, batch, args.steps, args.device)
         algo = cfg.algo

@@ -66,7 +66,7 @@ def check_device(device: torch.device | str) -> torch.device:
     if (dev.index or 0) >= count:
         raise ValueError(
             f"device={device!r} is not on this machine: torch sees {count} CUDA device(s) "
-            f"(torch {torch.__version__}); use device=cpu."
+            f"(torch {torch.__version__})."
         )
     return dev
 

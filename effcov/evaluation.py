@@ -23,26 +23,19 @@ KNOWLEDGE_KEYS = (KNOWLEDGE_KEY, HEARD_KEY, ("next", *KNOWLEDGE_KEY), ("next", *
 step to step, left out of an evaluation's rollout (at N = 32, M = 80 it is 32 MB a step for 100
 episodes)."""
 
-SUMMARY_METRICS = (
-    "coverage_rate",
-    "connection_rate",
-    "min_steps",
-    "components",
-    "return",
-    "join_steps",  # the connection's two parts, last: the others' intervals keep their draws
-    "split_steps",
-)
-LOWER_IS_BETTER = ("join_steps", "split_steps", "min_steps", "components")
 METRIC_LABELS = {
     "coverage_rate": "coverage rate",
     "connection_rate": "connection rate",
     "min_steps": "min-steps",
     "components": "components",
     "return": "return",
+    # the connection's two parts, bootstrapped last: the intervals above do not depend on them
     "join_steps": "join steps",
     "split_steps": "split steps",
 }
-"""The column heading of each of :data:`SUMMARY_METRICS` in the tables."""
+"""The metrics an evaluation summarises, in order, and each one's column heading."""
+SUMMARY_METRICS = tuple(METRIC_LABELS)
+LOWER_IS_BETTER = ("join_steps", "split_steps", "min_steps", "components")
 
 
 @torch.no_grad()

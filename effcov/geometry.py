@@ -171,13 +171,15 @@ def range_edges(xy: torch.Tensor, comm_range: float) -> torch.Tensor:
     s = n // 2
     ring = torch.cat([xy, xy[:, :s]], 1)  # [2, N + S, B], contiguous
     ahead = ring.as_strided((2, s, n, b), (ring.stride(0), b, b, 1), b)  # [c, s, i] = x_{i+s+1}
-    if torch.compiler.is_compiling():  # functional, so the differences fuse and are not stored
+    compiling = torch.compiler.is_compiling()
+    if compiling:  # functional, so the differences fuse and are not stored
         d = ahead - xy.unsqueeze(1)
         sq = d[0] * d[0] + d[1] * d[1]
-        return sq.le_(comm_range * comm_range).to(torch.uint8).reshape(s * n, b)
-    d = torch.sub(ahead, xy.unsqueeze(1), out=xy.new_empty(2, s, n, b))
-    sq = d[0].square_().add_(d[1].square_())
-    return sq.le_(comm_range * comm_range).to(torch.bool).reshape(s * n, b)
+    else:
+        d = torch.sub(ahead, xy.unsqueeze(1), out=xy.new_empty(2, s, n, b))
+        sq = d[0].square_().add_(d[1].square_())
+    indicator = torch.uint8 if compiling else torch.bool
+    return sq.le_(comm_range * comm_range).to(indicator).reshape(s * n, b)
 
 
 @functools.lru_cache(maxsize=8)

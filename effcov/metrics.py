@@ -41,12 +41,13 @@ def episode_metrics(rollout: TensorDictBase, max_steps: int, comm_range: float) 
         a :class:`~tensordict.TensorDict` [B] with float entries ``coverage_rate`` (M*/M at
         the last step), ``connection_rate`` (T_c / T), ``join_steps`` (the steps before the
         range graph is first connected: T if never) and ``split_steps`` (the disconnected
-        steps after that, those after a boundary exit included: ``connection_rate`` is
-        1 - (``join_steps`` + ``split_steps``) / T), ``min_steps`` (first step with every
-        PoI covered, T if none), ``components`` (the mean number of connected components of
-        the range graph after each of the episode's steps; 1: connected), ``completed`` (1 if
-        that step exists), ``return`` (sum of the eq. (6) reward) and ``boundary_hit`` (1 if
-        the episode ended at the boundary).
+        steps after that; the T steps an episode ends short of, at a boundary exit or with the
+        rollout, count as split once the team has joined and as join before:
+        ``connection_rate`` is 1 - (``join_steps`` + ``split_steps``) / T), ``min_steps``
+        (first step with every PoI covered, T if none), ``components`` (the mean number of
+        connected components of the range graph after each of the episode's steps; 1:
+        connected), ``completed`` (1 if that step exists), ``return`` (sum of the eq. (6)
+        reward) and ``boundary_hit`` (1 if the episode ended at the boundary).
 
     Examples:
         >>> from effcov import EffectiveCoverageEnv

@@ -45,7 +45,7 @@ def test_paired_comparison_counts_fewer_min_steps_as_the_improvement():
                 "components": torch.ones(n),
                 "return": torch.zeros(n),
                 "join_steps": torch.tensor(min_steps) / 10,  # fewer is better, as min-steps
-                "split_steps": torch.zeros(n),
+                "split_steps": torch.tensor(coverage) * 2,  # more coverage here, more split
             },
             batch_size=[n],
         )
@@ -59,6 +59,7 @@ def test_paired_comparison_counts_fewer_min_steps_as_the_improvement():
     assert out["coverage_rate"]["probability_of_improvement"] == 1.0
     assert out["connection_rate"]["probability_of_improvement"] == 0.5  # all ties
     assert out["join_steps"]["probability_of_improvement"] == pytest.approx((2 + 0.5) / 4)
+    assert out["split_steps"]["probability_of_improvement"] == 0.0  # first splits more in all
 
 
 def test_evaluate_compares_policies_and_writes_every_file(tmp_path):
@@ -251,8 +252,23 @@ def test_information_runs_every_policy_file_on_what_it_says_the_agents_know(tmp_
     assert own["information"] == "memory" and own["observation"] == "team_local"  # the file's
     _, told = build_policy(str(policy_file), {}, safety=False, information="global")
     assert told["information"] == "global" and told["observation"] == "team_local"
-    cfg = compose_cfg("evaluate", *TINY_EVAL, f"policy={policy_file}", "information=global")
-    assert evaluate(cfg, tmp_path / "eval")["results"]["run"]["episodes"] == 6
+    import trainers.evaluate
+
+    seen = []
+    real = trainers.evaluate.evaluate_policy
+
+    def spy(policy, params, **kwargs):
+        seen.append(params["information"])
+        return real(policy, params, **kwargs)
+
+    for information in ("global", "null"):
+        cfg = compose_cfg(
+            "evaluate", *TINY_EVAL, f"policy={policy_file}", f"information={information}"
+        )
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(trainers.evaluate, "evaluate_policy", spy)
+            evaluate(cfg, tmp_path / information)
+    assert seen == ["global", "memory"]  # told, then the file's own
     actions = {}
     for information in ("memory", "global"):
         policy, params = build_policy(str(policy_file), {}, False, information=information)

@@ -38,8 +38,8 @@ def test_a_tiny_run_on_the_gpu_writes_its_files_and_resumes_to_the_same_numbers(
     cfg = compose_cfg(trainer, "+experiment=cca", *tiny, "device=cuda")
     full, resumed = train_and_resume(train, cfg, tmp_path)
     assert json.loads((tmp_path / "full" / "summary.json").read_text())["frames"] == 80
-    state = torch.load(tmp_path / "full" / "policy.pt", map_location="cpu", weights_only=True)
-    assert state["state_dict"]
+    state = torch.load(tmp_path / "full" / "policy.pt", weights_only=True)  # no map_location
+    assert state["state_dict"] and all(v.device.type == "cpu" for v in state["state_dict"].values())
     for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
         assert resumed[key] == full[key]
 

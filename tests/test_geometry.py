@@ -319,7 +319,7 @@ def test_compiled_code_branches_of_the_search_equal_the_lambda2_test(n, monkeypa
     monkeypatch.setattr(torch.compiler, "is_compiling", lambda: True)
     compiled = geometry.range_edges(positions.permute(2, 1, 0), 2.0)
     assert compiled.dtype == torch.uint8 and torch.equal(compiled.bool(), edges)
-    fixed = geometry.edges_connected(edges, geometry.shift_pairs(n), n)
+    fixed = geometry.edges_connected(compiled, geometry.shift_pairs(n), n)
     assert torch.equal(fixed, expected)
     if n > 2:
         assert 0.05 < fixed.float().mean() < 0.95

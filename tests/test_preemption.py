@@ -10,6 +10,7 @@ import signal
 from pathlib import Path
 
 import pytest
+import torch
 from omegaconf import open_dict
 
 from tests.tiny_runs import MADDPG_TINY, compose_cfg
@@ -265,6 +266,9 @@ def test_resuming_on_another_device_than_the_checkpoints_fails_naming_both(
     _, run_dir = uninterrupted
     monkeypatch.setattr(trainers.loop, "value_overrides", lambda: ["device=cuda"])
     cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY, f"resume={run_dir}")
+    with pytest.raises(ValueError, match="device='cuda' is not on this machine"):
+        resumed_config(cfg, TrainConfig, run_dir)  # no GPU here: the device's own error
+    monkeypatch.setattr(trainers.loop, "check_device", torch.device)  # as if a GPU were here
     with pytest.raises(ValueError, match="written with device=cpu and this run asks for device="):
         resumed_config(cfg, TrainConfig, run_dir)
     monkeypatch.setattr(trainers.loop, "value_overrides", lambda: ["device=cpu"])

@@ -14,7 +14,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 
 from effcov.env import check_device
-from effcov.params import TaskParams
+from effcov.params import INFORMATIONS, TaskParams
 from trainers.algorithms import ALGORITHMS
 
 
@@ -166,6 +166,7 @@ EVALUATE_RULES = {
     "episodes": RUN_RULES["eval.episodes"],
     "seed": RUN_RULES["seed"],
     "gif_episodes": RUN_RULES["eval.gif_episodes"],
+    "information": (lambda v: v is None or v in INFORMATIONS, f"null or one of {INFORMATIONS}"),
 }
 """The allowed values of ``python -m trainers.evaluate``'s settings."""
 

@@ -65,6 +65,11 @@ def build_policy(
 
     Returns ``(policy, env_params)``: a controller or a loaded actor (wrapped in the
     connectivity layer if ``spec`` ends with ``+connectivity`` or ``safety``).
+
+    Examples:
+        >>> policy, params = build_policy("team:spread=0+connectivity", {"max_steps": 5}, False)
+        >>> type(policy).__name__, params["max_steps"]
+        ('TensorDictSequential', 5)
     """
     from effcov.controllers import make_controller, with_connectivity
 

@@ -33,6 +33,7 @@ from torchrl.envs import Compose, DoneTransform, TransformedEnv
 
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import ConnectivityRepair, with_connectivity
+from effcov.env import check_device
 from effcov.evaluation import SUMMARY_METRICS, evaluate_policy, summarize
 from effcov.files import write_json
 from effcov.keys import REWARD_KEY
@@ -124,10 +125,11 @@ def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -
         raise ValueError(f"resume={cfg.resume}: {error}") from None
     saved = resume_config(cfg, path, overrides=value_overrides())
     written_on = resume_config(cfg, path, overrides=[]).get("device", "cpu")
-    if _device_name(written_on) != _device_name(saved.device):
+    asked = saved.get("device", written_on)
+    if _device_name(written_on) != _device_name(asked):
         raise ValueError(
             f"resume={cfg.resume}: the checkpoint was written with device={written_on} and this "
-            f"run asks for device={saved.device}: resume it on the device it was written on."
+            f"run asks for device={asked}: resume it on the device it was written on."
         )
     merged = OmegaConf.merge(OmegaConf.structured(schema), cfg, saved)
     merged.resume = str(path)  # the checkpoint this run continues from, not the saved run's
@@ -135,9 +137,10 @@ def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -
 
 
 def _device_name(device: str) -> str:
-    """``cuda`` and ``cuda:0`` are one device."""
-    device = torch.device(device)
-    return f"{device.type}:{device.index or 0}"
+    """One name per device (``cuda`` and ``cuda:0`` are one, so are ``cpu`` and ``cpu:1``);
+    a device this machine lacks fails naming it (:func:`effcov.env.check_device`)."""
+    device = check_device(device)
+    return "cpu" if device.type == "cpu" else f"cuda:{device.index or 0}"
 
 
 def value_overrides(

@@ -211,7 +211,7 @@ class MAPPOLearner(Algorithm):
         self.data.empty()
         self.data.extend(data.reshape(-1))
         keys = ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx")
-        totals = torch.zeros(len(keys), device=batch.device)
+        totals = None
         steps = 0
         for _ in range(algo.epochs):
             for _ in range(self.steps_per_epoch):
@@ -223,7 +223,8 @@ class MAPPOLearner(Algorithm):
                 if actor_learns:
                     total = total + out["loss_objective"] + out["loss_entropy"]
                 self.optimiser_step(total, [self.optimizer])
-                totals += torch.stack([out[k].detach() for k in keys])
+                step_values = torch.stack([out[k].detach() for k in keys])
+                totals = step_values if totals is None else totals + step_values
                 steps += 1
         totals /= steps
         logs = {
