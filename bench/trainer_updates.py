@@ -48,7 +48,6 @@ ROWS = [
     ("mappo", ["algo.minibatch_size=1024"]),
     ("maddpg", ["model=gnn"]),  # the graph actor (message passing over the links), flat critic
     ("mappo", ["model=gnn"]),
-    ("mappo", ["model=gnn", "algo.hidden_units=64"]),
     ("maddpg", ["model=set"]),  # the entity actor (any N and M), the flat critic
     ("maddpg", ["model=set", "model.critic=set"]),  # and the DeepSets critic
     ("mappo", ["model=set"]),  # the entity actor, the flat value on the state

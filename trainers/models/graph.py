@@ -105,12 +105,8 @@ class GraphActorNet(nn.Module):
         )
         degree = degree.clamp_min(1.0).unsqueeze(-1)
         slots = receiver.unsqueeze(-1).expand(-1, h.shape[-1])  # [E, H]: each message's row
-        # the message layer on [h_j, link]: h_j's part once per agent, gathered per link
-        linear, activation = self.message
-        w_state, w_link = linear.weight.split([h.shape[-1], 3], dim=1)
-        from_link = nn.functional.linear(link, w_link, linear.bias)  # [E, H]
         for _ in range(self.rounds):
-            messages = activation(nn.functional.linear(h, w_state)[sender] + from_link)  # [E, H]
+            messages = self.message(torch.cat([h[sender], link], -1))  # [E, H]
             mean = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
             # messages lie in (-1, 1): an agent without links hears zeros from both
             most = torch.zeros_like(h).scatter_reduce_(
