@@ -140,8 +140,8 @@ def _label(spec: str, parents: int = 1) -> str:
 
 def markdown_table(results: dict, comparisons: dict, reference: str) -> str:
     """Mean [95% CI] per metric and policy, then the paired differences to ``reference``."""
-    headings = ["policy", *(METRIC_LABELS[k] for k in SUMMARY_METRICS), "completed"]
-    headings.append("boundary hits")
+    labels = [METRIC_LABELS[k] for k in SUMMARY_METRICS]
+    headings = ["policy", *labels, "completed", "boundary hits"]
     lines = ["| " + " | ".join(headings) + " |", "|---" * len(headings) + "|"]
     for label, r in results.items():
         cells = [format_interval(r[k]) for k in SUMMARY_METRICS]

@@ -254,8 +254,8 @@ def _metrics(runs: list[dict]) -> list[str]:
 
 def _markdown(runs: list[dict], groups: dict, figures: list[str]) -> str:
     keys = _metrics(runs)
-    headings = ["experiment", "seeds", *(METRIC_LABELS[k] for k in keys), "frames"]
-    headings.append("wall time (s)")
+    labels = [METRIC_LABELS[k] for k in keys]
+    headings = ["experiment", "seeds", *labels, "frames", "wall time (s)"]
     lines = ["| " + " | ".join(headings) + " |", "|---" * len(headings) + "|"]
     for name, g in groups.items():
         cells = [format_interval(g[k]) for k in keys]
