@@ -201,11 +201,33 @@ def _under_covered_nearest(dist: torch.Tensor, covered: torch.Tensor, k: int) ->
     with every covered PoI (``covered`` [..., M]) after every under-covered one and ties in
     index order: the k least of one int64 key per PoI, ``covered`` in bit 62, the distance's
     float32 bits (ordered as the values are, for values >= 0) in bits 31-61 and the index below,
-    so every key differs and ``topk`` picks exactly what a stable sort would."""
+    so every key differs and the pick is exactly what a stable sort would give.
+
+    Up to :data:`ARGMIN_ROUNDS_MAX` picks take that many rounds of a batched ``argmin`` (each
+    round masks the key it picked), more take one ``topk``: on CPU the rounds are 1.4-3x
+    faster for k <= 8, and ``topk`` for larger k (docs/results.md, "Env throughput").
+
+    Examples:
+        >>> dist = torch.tensor([[3.0, 1.0, 2.0, 1.0]])
+        >>> _under_covered_nearest(dist, torch.tensor([[False, True, False, False]]), 3)
+        tensor([[3, 2, 0]])
+    """
     bits = dist.float().contiguous().view(torch.int32).long()
     index = torch.arange(dist.shape[-1], device=dist.device)
     key = (covered.long() << 62) | (bits << 31) | index
-    return key.topk(min(k, dist.shape[-1]), dim=-1, largest=False, sorted=True).indices
+    k = min(k, dist.shape[-1])
+    if k > ARGMIN_ROUNDS_MAX:
+        return key.topk(k, dim=-1, largest=False, sorted=True).indices
+    picked = key.new_empty((*key.shape[:-1], k))
+    for rank in range(k):  # k rounds, each over every env, agent and PoI at once
+        nearest = key.argmin(-1, keepdim=True)
+        picked[..., rank : rank + 1] = nearest
+        key.scatter_(-1, nearest, torch.iinfo(torch.int64).max)
+    return picked
+
+
+ARGMIN_ROUNDS_MAX = 8
+"""Up to this many nearest PoIs :func:`_under_covered_nearest` picks by rounds of ``argmin``."""
 
 
 def _agents_in_range(s: _Scene) -> torch.Tensor:

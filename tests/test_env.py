@@ -1226,6 +1226,21 @@ def test_pois_nearest_orders_covered_pois_by_distance_too():
     assert obs[:, 2].tolist() == pytest.approx([1.0, 1.0, 0.0, 0.0, 0.0])
 
 
+@pytest.mark.parametrize("k", [1, 5, 8, 9, 20])
+def test_nearest_pois_are_what_a_stable_sort_puts_first(k):
+    # both ways of picking (rounds of argmin up to ARGMIN_ROUNDS_MAX, topk above) against
+    # numpy's stable lexsort: under-covered first, then by distance, ties in index order
+    from effcov.observations import ARGMIN_ROUNDS_MAX, _under_covered_nearest
+
+    assert 5 <= ARGMIN_ROUNDS_MAX < 9  # the cases cover both ways
+    rng = np.random.default_rng(0)
+    dist = rng.integers(0, 6, (3, 16, 20)).astype(np.float32) / 4  # many ties, some at 0
+    covered = rng.random((3, 16, 20)) < 0.3
+    expected = np.lexsort((dist, covered), axis=-1)[..., :k]
+    picked = _under_covered_nearest(torch.from_numpy(dist), torch.from_numpy(covered), k)
+    np.testing.assert_array_equal(picked.numpy(), expected)
+
+
 def test_deficit_is_the_remaining_fraction_of_desired_coverage():
     obs = _hand_layout_env(["pois_all"])["agents", "observation"][0].view(3, 4, 3)
     for i in range(3):
