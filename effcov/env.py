@@ -392,8 +392,7 @@ class EffectiveCoverageEnv(EnvBase):
         step_count = step_count + 1
         if heard is not None:
             heard = information.hear_own(heard, new_xy.permute(2, 1, 0), step_count)
-        with _timed("env/observation"):
-            out = self._observe(new_xy, pois, coverage, knowledge, heard)
+        out = self._observe(new_xy, pois, coverage, knowledge, heard, timed=True)
         if velocity is not None:
             out["poi_velocity"] = velocity.permute(2, 1, 0)
         lo, hi = self._bounds
@@ -489,12 +488,14 @@ class EffectiveCoverageEnv(EnvBase):
         coverage: torch.Tensor,
         knowledge: torch.Tensor | None = None,
         heard: torch.Tensor | None = None,
+        timed: bool = False,
     ) -> dict[str, torch.Tensor]:
         """What the agents and the critic see of agents [2, N, B], PoIs [2, M, B] and
         coverage [M, B] (and, under ``component`` or ``memory`` information, the agents'
         knowledge [B, N, N, M] and, under ``memory``, their last-heard positions
         [B, N, N, 3], before this step's exchange): the tensors of reset's and step's output,
-        by key."""
+        by key. With ``timed`` (a step's) the exchange over links and the observation
+        features are timed as ``env/exchange`` and ``env/observation`` (a run's time split)."""
         n_covered = (coverage >= self._desired_col).sum(0, dtype=torch.float32)  # [B]
         lam, connected = self._connectivity(xy)
         agent_pos = xy.permute(2, 1, 0)  # [B, N, 2] views of the batch-last tensors
@@ -505,14 +506,15 @@ class EffectiveCoverageEnv(EnvBase):
             deficit = (remaining / self._desired_col).t()  # [B, M]
             remaining = remaining.t()
         else:  # each agent's own belief [B, N, M], after its component's exchange
-            members, knowledge, believed, heard = information.exchange(
-                agent_pos,
-                connected.squeeze(-1),
-                self.params.comm_range,
-                knowledge,
-                coverage.t(),
-                heard,
-            )
+            with _timed("env/exchange", timed):
+                members, knowledge, believed, heard = information.exchange(
+                    agent_pos,
+                    connected.squeeze(-1),
+                    self.params.comm_range,
+                    knowledge,
+                    coverage.t(),
+                    heard,
+                )
             desired = self._desired_col.squeeze(-1)
             remaining = (desired - believed).clamp_min(0.0)
             deficit = remaining / desired
@@ -523,11 +525,13 @@ class EffectiveCoverageEnv(EnvBase):
         state = [xy.transpose(0, 1).reshape(-1, b), coverage]
         if self.params.state == "positions_coverage_pois":
             state.append(pois.transpose(0, 1).reshape(-1, b))
+        with _timed("env/observation", timed):
+            observation = observe(
+                self.params, agent_pos, poi_pos, deficit, remaining, members, known_pos
+            )
         return {
             "position": agent_pos,
-            "observation": observe(
-                self.params, agent_pos, poi_pos, deficit, remaining, members, known_pos
-            ),
+            "observation": observation,
             **({} if knowledge is None else {"knowledge": knowledge}),
             **({} if heard is None else {"heard": heard}),
             "poi_position": poi_pos,
@@ -578,9 +582,12 @@ def _reset_rows(tensordict: TensorDictBase | None) -> torch.Tensor | None:
     return None if bool(mask.all()) else mask.nonzero().squeeze(-1)
 
 
-def _timed(name: str):
-    """TorchRL's ``timeit(name)``, or nothing while ``torch.compile`` traces the step."""
-    return contextlib.nullcontext() if torch.compiler.is_compiling() else timeit(name)
+def _timed(name: str, on: bool):
+    """TorchRL's ``timeit(name)``, or nothing when not ``on`` or while ``torch.compile``
+    traces the step."""
+    if not on or torch.compiler.is_compiling():
+        return contextlib.nullcontext()
+    return timeit(name)
 
 
 def _batch_last(x: torch.Tensor) -> torch.Tensor:

@@ -21,7 +21,8 @@ def test_the_time_split_adds_up_to_the_wall_time_with_every_part_timed(app, tmp_
     assert list(parts) == list(PARTS)
     assert all(seconds >= 0 for seconds in parts.values()), parts  # no part counted twice
     assert parts["other"] < 0.05 * wall  # the timed parts add up to the wall time within 5%
-    for part in ("env_physics", "env_observation", "policy", "loss_forward", "loss_backward"):
+    timed = ("env_physics", "env_exchange", "env_observation", "policy", "loss_forward")
+    for part in (*timed, "loss_backward"):  # the default env exchanges over links (memory)
         assert parts[part] > 0, part
     assert summary["final_test_s"] > 0
 
@@ -30,7 +31,8 @@ def test_the_split_of_hand_made_totals():
     totals = {
         "collect": 10.0,
         "env/step": 6.0,
-        "env/observation": 4.0,
+        "env/exchange": 1.5,
+        "env/observation": 2.5,
         "policy": 3.0,
         "update": 8.0,
         "update/sample": 1.0,

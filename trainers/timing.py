@@ -1,5 +1,5 @@
 """Where a training run's wall time goes: the parts of :data:`PARTS`, timed with TorchRL's
-``timeit`` where the work happens (the env's step and observation, the learners' sampling,
+``timeit`` where the work happens (the env's step, exchange and observation, the learners' sampling,
 loss, backward, optimiser and target update) and by the loop (collection, the policy in
 collection, updates, tests, logging and checkpoints), written to ``summary.json`` as
 ``time_split_s`` and logged as ``time/<part>``.
@@ -10,8 +10,9 @@ the wall time outside collection, updates, tests, logging and checkpoints.
 
 Examples:
     >>> from trainers.timing import split
-    >>> parts = split({"collect": 10.0, "env/step": 6.0, "env/observation": 4.0,
-    ...                "policy": 2.0, "update": 5.0, "update/loss": 3.0}, wall_s=16.0)
+    >>> parts = split({"collect": 10.0, "env/step": 6.0, "env/exchange": 1.0,
+    ...                "env/observation": 3.0, "policy": 2.0, "update": 5.0, "update/loss": 3.0},
+    ...               wall_s=16.0)
     >>> parts["env_physics"], parts["collector"], parts["update_other"], parts["other"]
     (2.0, 2.0, 2.0, 1.0)
 """
@@ -24,8 +25,9 @@ import torch
 from torchrl import timeit
 
 PARTS = (
-    "env_physics",  # the env's step less its observation features: motion, coverage, lambda2
-    "env_observation",  # the observation features and the information exchange
+    "env_physics",  # the env's step less the two below: motion, coverage, lambda2, reward
+    "env_exchange",  # what the agents exchange over their links (component and memory information)
+    "env_observation",  # the observation features
     "policy",  # the collection policy's forward and exploration noise
     "collector",  # the rest of collection: transforms, step_mdp, writing the batch
     "replay_sample",  # sampling minibatches from the buffer
@@ -41,6 +43,7 @@ PARTS = (
 """The parts of a run's wall time, in the order they are reported."""
 
 _TIMED = {
+    "env_exchange": "env/exchange",
     "env_observation": "env/observation",
     "replay_sample": "update/sample",
     "loss_forward": "update/loss",
@@ -58,7 +61,7 @@ def split(totals: dict[str, float], wall_s: float) -> dict[str, float]:
     time."""
     get = totals.get
     parts = {part: get(name, 0.0) for part, name in _TIMED.items()}
-    parts["env_physics"] = get("env/step", 0.0) - parts["env_observation"]
+    parts["env_physics"] = get("env/step", 0.0) - parts["env_exchange"] - parts["env_observation"]
     parts["collector"] = get("collect", 0.0) - get("env/step", 0.0) - parts["policy"]
     steps = ("replay_sample", "loss_forward", "loss_backward", "optimiser", "target_update")
     parts["update_other"] = get("update", 0.0) - sum(parts[p] for p in steps)
