@@ -10,8 +10,11 @@ a team gathers; the later columns how fast it covers.
 The last three explain the pace, per step while a PoI is under-covered: the mean move as a
 share of d_max, the coverage delivered that counts (towards E*_j of under-covered PoIs) and
 the overshoot (what a PoI receives beyond E*_j in the step that completes it, e.g. from more
-agents on it than it still needs); and the share of PoI completions with all N agents within
-r of the PoI (a team that moves as one stack from PoI to PoI scores 1).
+agents on it than it still needs); the share of PoI completions with all N agents within
+r of the PoI (a team that moves as one stack from PoI to PoI scores 1); and the full-step
+reversals: of an agent's consecutive moves both longer than 0.8 d_max while a PoI is
+under-covered, the share whose second turns back by more than 120 degrees (an agent that
+zigzags or hovers by stepping back and forth scores near 1, one that travels straight 0).
 
 Usage::
 
@@ -51,7 +54,8 @@ def profile(spec: str, env_params: dict, episodes: int, seed: int, first: int) -
 
 
 def pace(rollout, params: dict) -> dict:
-    """Mean move / d_max, useful coverage and overshoot per step before completion."""
+    """Mean move / d_max, useful coverage and overshoot per step before completion, stacked
+    completions and full-step reversals (module docstring)."""
     p = TaskParams(**params)
     position = rollout.get(("agents", "position"))  # [E, T, N, 2]
     after_move = rollout.get(("next", "agents", "position"))
@@ -67,11 +71,19 @@ def pace(rollout, params: dict) -> dict:
     pois = rollout.get(("pois", "position")).unsqueeze(-3)  # [E, T, 1, M, 2]
     sensing = ((after_move.unsqueeze(-2) - pois).norm(dim=-1) < p.sensing_radius).sum(-2)
     completed = (before < target) & (after >= target)
+    move = after_move - position  # [E, T, N, 2]
+    first, second = move[:, :-1], move[:, 1:]
+    full = (first.norm(dim=-1) > 0.8 * p.max_distance) & (
+        second.norm(dim=-1) > 0.8 * p.max_distance
+    )
+    full &= (active[:, :-1] * active[:, 1:]).bool().unsqueeze(-1)  # both while covering
+    back = torch.nn.functional.cosine_similarity(first, second, dim=-1) < -0.5
     return {
         "move / d_max": float((moved * active).sum() / steps) / p.max_distance,
         "useful coverage / step": float((useful * active).sum() / steps),
         "overshoot / step": float((overshoot * active).sum() / steps),
         "stacked completions": float((sensing[completed] == p.n_agents).float().mean()),
+        "full-step reversals": float(back[full].float().mean()),
     }
 
 

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 
 from tests.tiny_runs import MADDPG_TINY, compose_cfg
 
@@ -71,3 +72,34 @@ def test_each_benchmark_prints_its_table_on_a_tiny_size(script, policy_file):
     args = [a.replace("{policy}", policy_file) for a in TINY[script]]
     out = run(script, *args)
     assert "|" in out and "---" in out  # a markdown table
+
+
+@pytest.mark.parametrize("straight_step, expected", [(0.5, 1.0), (1.0, 0.5)])
+def test_full_step_reversals_count_an_agent_stepping_back_and_forth(straight_step, expected):
+    # agent 0 steps +d_max, -d_max, ... along x; agent 1 walks straight along y by
+    # straight_step (a half step is not a full step and is not counted)
+    from tensordict import TensorDict
+
+    sys.path.insert(0, str(BENCH))
+    from episode_profile import pace
+
+    t = 6
+    sign = torch.tensor([1.0, -1.0]).repeat(t // 2)  # [T]
+    zigzag = torch.stack([sign, torch.zeros(t)], -1)
+    straight = torch.tensor([0.0, straight_step]).expand(t, 2)
+    move = torch.stack([zigzag, straight], 1).unsqueeze(0)  # [1, T, 2 agents, 2]
+    start = torch.tensor([[5.0, 5.0], [2.0, 1.0]])
+    position = start + torch.cat([torch.zeros(1, 1, 2, 2), move.cumsum(1)[:, :-1]], 1)
+    coverage = torch.zeros(1, t, 1)  # the PoI stays under-covered throughout
+    rollout = TensorDict(
+        {
+            ("agents", "position"): position,
+            ("next", "agents", "position"): position + move,
+            ("pois", "coverage"): coverage,
+            ("next", "pois", "coverage"): coverage,
+            ("pois", "position"): torch.full((1, t, 1, 2), 9.0),
+        },
+        [1, t],
+    )
+    row = pace(rollout, {"n_agents": 2, "n_pois": 1})
+    assert row["full-step reversals"] == pytest.approx(expected)
