@@ -204,8 +204,8 @@ def _under_covered_nearest(dist: torch.Tensor, covered: torch.Tensor, k: int) ->
     so every key differs and the pick is exactly what a stable sort would give.
 
     Up to :data:`ARGMIN_ROUNDS_MAX` picks take that many rounds of a batched ``argmin`` (each
-    round masks the key it picked), more take one ``topk``: on CPU the rounds are 1.4-3x
-    faster for k <= 8, and ``topk`` for larger k (docs/results.md, "Env throughput").
+    round masks the key it picked), more take one ``topk``: on CPU the rounds are 1.1-3x
+    faster up to k = 8, ``topk`` from k = 16 (docs/results.md, "Env throughput").
 
     Examples:
         >>> dist = torch.tensor([[3.0, 1.0, 2.0, 1.0]])

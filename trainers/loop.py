@@ -302,9 +302,8 @@ def run(
                         tests = evaluate_run(tested, env_params, cfg, run_dir, logger, state.frames)
                         train_log.update(tests)
                         train_log.update(learner.diagnostics(batch[:DIAGNOSTIC_ENVS]))
-                    timing.discard(
-                        "env/step", "env/exchange", "env/observation"
-                    )  # the test's own steps
+                    # the test's own steps
+                    timing.discard("env/step", "env/exchange", "env/observation")
                     state.reached(tests, time.perf_counter() - start)
                 with timeit("logging_checkpoints"):
                     state.wall_time_s = time.perf_counter() - start

@@ -1,8 +1,8 @@
 """Where a training run's wall time goes: the parts of :data:`PARTS`, timed with TorchRL's
-``timeit`` where the work happens (the env's step, exchange and observation, the learners' sampling,
-loss, backward, optimiser and target update) and by the loop (collection, the policy in
-collection, updates, tests, logging and checkpoints), written to ``summary.json`` as
-``time_split_s`` and logged as ``time/<part>``.
+``timeit`` where the work happens (the env's step, exchange and observation, the learners'
+sampling, loss, backward, optimiser and target update) and by the loop (collection, the
+policy in collection, updates, tests, logging and checkpoints), written to ``summary.json``
+as ``time_split_s`` and logged as ``time/<part>``.
 
 The parts are disjoint and add up to the loop's wall time: ``collector`` is collection less
 the env and the collection policy, ``update_other`` an update less its timed steps, ``other``
