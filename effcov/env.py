@@ -36,6 +36,7 @@ from effcov.keys import (
     HEARD_KEY,
     KNOWLEDGE_KEY,
     POI_POSITION_KEY,
+    RENDEZVOUS_KEY,
 )
 from effcov.observations import observation_size, observe, state_size
 from effcov.params import TaskParams, make_params
@@ -133,6 +134,7 @@ class EffectiveCoverageEnv(EnvBase):
         )  # E*, [M, 1] (batch-last)
         self._keeps_knowledge = p.keeps_knowledge
         self._remembers = p.remembers_positions
+        self._keeps_rendezvous = p.keeps_rendezvous
         half = p.boundary_size / 2
         centre = p.workspace_size / 2
         self._bounds = (centre - half, centre + half)
@@ -196,6 +198,8 @@ class EffectiveCoverageEnv(EnvBase):
             )
         if self._remembers:
             self.observation_spec["agents", "heard"] = Unbounded((b, n, n, 3), device=self.device)
+        if self._keeps_rendezvous:
+            self.observation_spec[RENDEZVOUS_KEY] = Unbounded((b, 2), device=self.device)
         if self.params.poi_speed > 0:
             self.observation_spec["pois", "velocity"] = Unbounded((b, m, 2), device=self.device)
         if self._report_lambda2:
@@ -284,7 +288,10 @@ class EffectiveCoverageEnv(EnvBase):
         if self._remembers:  # every start position is known (docs/design.md)
             heard = torch.cat([agents, torch.zeros_like(agents[..., :1])], -1)
             heard = heard.unsqueeze(1).expand(-1, self.n_agents, -1, -1).contiguous()
-        out = self._observe_reset(_reset_rows(tensordict), agents, pois, knowledge, heard)
+        rendezvous = agents.mean(1) if self._keeps_rendezvous else None  # the start centroid
+        out = self._observe_reset(
+            _reset_rows(tensordict), agents, pois, knowledge, heard, rendezvous
+        )
         zeros = torch.zeros(self.n_envs, 1, dtype=torch.bool, device=self.device)
         out.update(
             step_count=torch.zeros(self.n_envs, 1, dtype=torch.int64, device=self.device),
@@ -304,6 +311,7 @@ class EffectiveCoverageEnv(EnvBase):
         pois: torch.Tensor,
         knowledge: torch.Tensor | None,
         heard: torch.Tensor | None,
+        rendezvous: torch.Tensor | None,
     ) -> dict[str, torch.Tensor]:
         """:meth:`_observe` of fresh episodes, agents [B, N, 2] and PoIs [B, M, 2] with no
         coverage yet; with ``rows`` (the envs a partial reset restarts) only those rows are
@@ -314,12 +322,14 @@ class EffectiveCoverageEnv(EnvBase):
             agents, pois = agents[rows], pois[rows]
             knowledge = None if knowledge is None else knowledge[rows]
             heard = None if heard is None else heard[rows]
+            rendezvous = None if rendezvous is None else rendezvous[rows]
         out = self._observe(
             _batch_last(agents),
             _batch_last(pois),
             torch.zeros(self.n_pois, agents.shape[0], device=self.device),
             knowledge,
             heard,
+            rendezvous,
         )
         if rows is None:
             return out
@@ -353,6 +363,7 @@ class EffectiveCoverageEnv(EnvBase):
         velocity = _batch_last(tensordict.get(("pois", "velocity"))) if moving else None
         knowledge = tensordict.get(KNOWLEDGE_KEY) if self._keeps_knowledge else None
         heard = tensordict.get(HEARD_KEY) if self._remembers else None
+        rendezvous = tensordict.get(RENDEZVOUS_KEY) if self._keeps_rendezvous else None
         out = self._advance(
             _batch_last(tensordict.get(AGENT_POSITION_KEY)),
             _batch_last(action),
@@ -362,6 +373,7 @@ class EffectiveCoverageEnv(EnvBase):
             velocity,
             knowledge,
             heard,
+            rendezvous,
         )
         return self._pack(out)
 
@@ -375,12 +387,13 @@ class EffectiveCoverageEnv(EnvBase):
         velocity: torch.Tensor | None = None,
         knowledge: torch.Tensor | None = None,
         heard: torch.Tensor | None = None,
+        rendezvous: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
         """One step on batch-last tensors: agents [2, N, B], action [2, N, B], PoIs [2, M, B],
         coverage [M, B], step_count [B, 1] (and the PoIs' velocity [2, M, B] if they move, the
         agents' knowledge [B, N, N, M] under ``component`` or ``memory`` information, their
-        last-heard positions [B, N, N, 3] under ``memory``). Returns the output tensors by
-        key."""
+        last-heard positions [B, N, N, 3] under ``memory``, the team's rendezvous point [B, 2]
+        with ``team_rendezvous``). Returns the output tensors by key."""
         p = self.params
         if velocity is not None:  # the PoIs move first; the agents sense them where they went
             pois, velocity = _reflect(pois + velocity * p.dt, velocity, p.workspace_size)
@@ -392,7 +405,7 @@ class EffectiveCoverageEnv(EnvBase):
         step_count = step_count + 1
         if heard is not None:
             heard = information.hear_own(heard, new_xy.permute(2, 1, 0), step_count)
-        out = self._observe(new_xy, pois, coverage, knowledge, heard, timed=True)
+        out = self._observe(new_xy, pois, coverage, knowledge, heard, rendezvous, timed=True)
         if velocity is not None:
             out["poi_velocity"] = velocity.permute(2, 1, 0)
         lo, hi = self._bounds
@@ -488,17 +501,21 @@ class EffectiveCoverageEnv(EnvBase):
         coverage: torch.Tensor,
         knowledge: torch.Tensor | None = None,
         heard: torch.Tensor | None = None,
+        rendezvous: torch.Tensor | None = None,
         timed: bool = False,
     ) -> dict[str, torch.Tensor]:
         """What the agents and the critic see of agents [2, N, B], PoIs [2, M, B] and
         coverage [M, B] (and, under ``component`` or ``memory`` information, the agents'
         knowledge [B, N, N, M] and, under ``memory``, their last-heard positions
-        [B, N, N, 3], before this step's exchange): the tensors of reset's and step's output,
-        by key. With ``timed`` (a step's) the exchange over links and the observation
-        features are timed as ``env/exchange`` and ``env/observation`` (a run's time split)."""
+        [B, N, N, 3], before this step's exchange; with ``team_rendezvous``, the team's
+        rendezvous point [B, 2] before this step): the tensors of reset's and step's output, by
+        key. With ``timed`` (a step's) the exchange over links and the observation features are
+        timed as ``env/exchange`` and ``env/observation`` (a run's time split)."""
         n_covered = (coverage >= self._desired_col).sum(0, dtype=torch.float32)  # [B]
         lam, connected = self._connectivity(xy)
         agent_pos = xy.permute(2, 1, 0)  # [B, N, 2] views of the batch-last tensors
+        if rendezvous is not None:  # a connected team meets at its centroid
+            rendezvous = torch.where(connected, agent_pos.mean(1), rendezvous)
         poi_pos = pois.permute(2, 1, 0)
         members = known_pos = None
         if knowledge is None:
@@ -527,13 +544,14 @@ class EffectiveCoverageEnv(EnvBase):
             state.append(pois.transpose(0, 1).reshape(-1, b))
         with _timed("env/observation", timed):
             observation = observe(
-                self.params, agent_pos, poi_pos, deficit, remaining, members, known_pos
+                self.params, agent_pos, poi_pos, deficit, remaining, members, known_pos, rendezvous
             )
         return {
             "position": agent_pos,
             "observation": observation,
             **({} if knowledge is None else {"knowledge": knowledge}),
             **({} if heard is None else {"heard": heard}),
+            **({} if rendezvous is None else {RENDEZVOUS_KEY: rendezvous}),
             "poi_position": poi_pos,
             "coverage": coverage.t(),
             "state": torch.cat(state, 0).t(),  # (x_0, y_0, x_1, ...), E_j, (PoIs)

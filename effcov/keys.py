@@ -23,6 +23,9 @@ cumulative contribution to PoI m [B, N, N, M] (:mod:`effcov.information`)."""
 HEARD_KEY = ("agents", "heard")
 """Under ``information="memory"``: the last position (x, y) agent i heard of agent j and the
 step it heard it at [B, N, N, 3] (:mod:`effcov.information`)."""
+RENDEZVOUS_KEY = "rendezvous"
+"""With the ``team_rendezvous`` feature: the team's centroid at the last step its range graph
+was connected, the start centroid before that [B, 2] (every agent holds the same point)."""
 ACTION_KEY = ("agents", "action")
 """The agents' actions in [-1, 1]^2 [B, N, 2] (the env's ``action_mode`` maps them to moves)."""
 OBS_KEY = ("agents", "observation")

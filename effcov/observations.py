@@ -27,6 +27,7 @@ coverage. The three agree to the bit wherever the team is connected.
 | ``team_pois_open`` | per PoI of ``team_pois_own_order``: 1 if more agents still help it | K |
 | ``team_pois_outer`` | per PoI of ``team_pois_own_order``: its distance from ``u`` | K |
 | ``team_connected`` | 1 if the team's range graph is connected (eq. 5), else 0 | 1 |
+| ``team_rendezvous`` | v - x_i, v the team's centroid when it was last connected | 2 |
 | ``agent_toward_goal`` | x_l - x_i, ``|x_l - x_i| / R``, root flag; l: link to the goal | 4 |
 | ``agent_id`` | one-hot of the agent's index i | N |
 | ``team_target`` | t_i - x_i, the agent's target in the ``team`` controller's plan | 2 |
@@ -53,6 +54,12 @@ that goal than itself (ties to the lower index), or zeros and a root flag of 1 f
 nearest the goal. Those links form a spanning tree whenever each is within R, so a team whose
 every agent keeps its own link within R is connected, and a disconnected team always has an
 agent whose link is longer than R: a geometric fact of the positions, no plan.
+
+``team_rendezvous`` points each agent at the team's centroid at the last step its range graph
+was connected (eq. 5), and at the start centroid before the team first connects: a point every
+agent knows alike, since at that step every agent heard every position over its links (and at
+the start every agent knows every start position), so a team that split has one place to meet
+where the last-heard positions of ``team_centroid`` differ from agent to agent.
 
 ``team_target`` hands each agent its role in the plan of the model-based ``team`` controller
 (:func:`effcov.planning.team_targets`, spread 1.5 R): the under-covered PoI it is
@@ -89,12 +96,15 @@ class _Scene:
     component and its own coverage map; under ``"memory"``, every agent at its last-heard
     position and its own coverage map. Team quantities are per agent, [B, N, ...], computed
     the same way under both, so that they agree to the bit where the knowledge agrees.
+    ``rendezvous`` [B, 2] (or None) is the team's point of the ``team_rendezvous`` feature.
     """
 
-    def __init__(self, params, agent_pos, poi_pos, deficit, remaining, members, known_pos):
+    def __init__(
+        self, params, agent_pos, poi_pos, deficit, remaining, members, known_pos, rendezvous
+    ):
         self.params, self.agent_pos, self.poi_pos = params, agent_pos, poi_pos
         self.deficit, self.remaining, self.members = deficit, remaining, members
-        self.known_pos = known_pos
+        self.known_pos, self.rendezvous = known_pos, rendezvous
         self.b, self.n, _ = agent_pos.shape
 
     @staticmethod
@@ -398,6 +408,11 @@ FEATURES: dict[str, Feature] = {
         scale=lambda p, w, o: [1.0],
         compute=_team_connected,
     ),
+    "team_rendezvous": Feature(
+        size=lambda p: 2,
+        scale=lambda p, w, o: [o, o],
+        compute=lambda s: s.rendezvous.unsqueeze(1) - s.agent_pos,
+    ),
     "agent_toward_goal": Feature(
         size=lambda p: 4,
         scale=lambda p, w, o: [o, o, 1.0, 1.0],
@@ -432,7 +447,14 @@ the range graph and its own coverage map (what reached it over its links); ``mem
 whole team at the positions last heard over links, and the same coverage map; ``global``, the
 whole team and the true coverage."""
 
-MAP_FREE_FEATURES = ("own_position", "agents_all", "agents_in_range", "agent_id", "team_connected")
+MAP_FREE_FEATURES = (
+    "own_position",
+    "agents_all",
+    "agents_in_range",
+    "agent_id",
+    "team_connected",
+    "team_rendezvous",
+)
 """The features that read no coverage map (so, under ``component``, no knowledge to keep)."""
 
 TEAM_POSITION_FEATURES = (
@@ -515,6 +537,7 @@ def observe(
     remaining: torch.Tensor,
     members: torch.Tensor | None = None,
     known_pos: torch.Tensor | None = None,
+    rendezvous: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Observations [B, N, obs] from agent positions [B, N, 2], PoIs [B, M, 2], deficits
     ``max(E* - E, 0) / E*`` and the remaining coverage ``max(E* - E, 0)`` (the ``team`` plan's
@@ -524,7 +547,8 @@ def observe(
     [B, M] and ``members`` is None. Under ``"component"`` they are each agent's own belief
     [B, N, M] and ``members`` [B, N, N] marks the agents of each agent's connected component.
     Under ``"memory"`` ``members`` is every agent and ``known_pos`` [B, N, N, 2] where each
-    agent last heard each agent was (None: where they are).
+    agent last heard each agent was (None: where they are). ``rendezvous`` [B, 2] is the
+    point of the ``team_rendezvous`` feature (required by it).
 
     Examples:
         >>> from effcov.params import make_params
@@ -550,7 +574,9 @@ def observe(
         members = torch.ones(b, n, n, dtype=torch.bool, device=agent_pos.device)
     if known_pos is None:
         known_pos = agent_pos.unsqueeze(1).expand(-1, agent_pos.shape[1], -1, -1)
-    scene = _Scene(params, agent_pos, poi_pos, deficit, remaining, members, known_pos)
+    if rendezvous is None and "team_rendezvous" in features:
+        raise ValueError("the team_rendezvous feature needs the rendezvous point [B, 2].")
+    scene = _Scene(params, agent_pos, poi_pos, deficit, remaining, members, known_pos, rendezvous)
     return torch.cat([FEATURES[name].compute(scene) for name in features], -1)
 
 

@@ -103,6 +103,11 @@ class TaskParams:
         )
 
     @property
+    def keeps_rendezvous(self) -> bool:
+        """Whether the env keeps the team's rendezvous point (the ``team_rendezvous`` feature)."""
+        return "team_rendezvous" in self.observation_features
+
+    @property
     def remembers_positions(self) -> bool:
         """Whether the env keeps each agent's last-heard positions of the others (``memory``
         information with a feature that reads the team's positions)."""
@@ -187,6 +192,12 @@ class TaskParams:
                 f"observation feature {needs_global[0]!r} needs information='global' (got "
                 f"information={self.information!r}): no agent can compute it from what reaches "
                 "it over its links."
+            )
+        if "team_rendezvous" in self.observation_features and self.information == "component":
+            raise ValueError(
+                "observation feature 'team_rendezvous' needs information='memory' or 'global' "
+                "(got information='component'): under 'component' an agent knows no start "
+                "position beyond its component, so it has no rendezvous before its team connects."
             )
         nearest = set(NEAREST_FEATURES) & set(self.observation_features)
         if nearest and self.n_nearest_pois > self.n_pois:

@@ -614,10 +614,20 @@ def test_partial_reset_keeps_other_envs_bit_for_bit_and_restarts_the_masked_ones
             assert after["step_count"][b].item() == 3
 
 
-@pytest.mark.parametrize("information", ["global", "component", "memory"])
-def test_partial_reset_restarts_the_masked_envs_as_a_full_reset_of_a_twin_does(information):
+@pytest.mark.parametrize(
+    "observation, information",
+    [
+        ("team_local", "global"),
+        ("team_local", "component"),
+        ("team_local", "memory"),
+        (["own_position", "team_centroid", "team_rendezvous"], "memory"),
+    ],
+)
+def test_partial_reset_restarts_the_masked_envs_as_a_full_reset_of_a_twin_does(
+    observation, information
+):
     # only the restarted rows are observed; they match a same-seeded twin's full reset
-    kw = dict(n_envs=5, observation="team_local", information=information, n_agents=3)
+    kw = dict(n_envs=5, observation=observation, information=information, n_agents=3)
     env, twin = make_env(seed=7, **kw), make_env(seed=7, **kw)
     td = _run(env, env.reset(), 4, seed=2)
     _run(twin, twin.reset(), 4, seed=2)

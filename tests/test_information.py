@@ -352,3 +352,36 @@ def test_the_exchange_equals_the_dense_merges_to_the_bit_however_much_is_split(s
     assert torch.equal(believed, information.believed_coverage(coverage, expected))
     assert torch.equal(merged_heard, information.merge_heard(heard, expected_members))
     assert torch.equal(believed[n_split:], coverage[n_split:, None].expand(-1, n, -1))
+
+
+@pytest.mark.parametrize("information", ["memory", "global"])
+def test_team_rendezvous_is_the_centroid_at_the_last_connected_step_by_hand(information):
+    # agent 1 hovers at (7, 5); agent 0 walks from (1, 5) toward it, within R = 2 at step 4,
+    # then back: the start centroid (4, 5) until step 4, the centroid there (6, 5) after
+    env = env_of(
+        information=information,
+        n_agents=2,
+        n_pois=1,
+        observation=["own_position", "team_rendezvous"],
+    )
+    td = env.reset(layout([[1.0, 5.0], [7.0, 5.0]], [[5.0, 0.0]]))
+    points, connected = [td["rendezvous"][0].tolist()], [bool(td["connected"])]
+    for move in [1.0] * 4 + [-1.0] * 2:
+        td = step(env, td, [[move, 0.0], [0.0, 0.0]])
+        points.append(td["rendezvous"][0].tolist())
+        connected.append(bool(td["connected"]))
+        own = td[AGENT_POSITION_KEY][0]
+        assert torch.equal(td[OBS_KEY][0, :, 2:], td["rendezvous"][0] - own)
+    assert connected == [False] * 4 + [True] + [False] * 2
+    assert points == [[4.0, 5.0]] * 4 + [[6.0, 5.0]] * 3
+
+
+def test_team_rendezvous_needs_what_every_agent_knew_and_refuses_component():
+    with pytest.raises(ValueError, match="team_rendezvous.*information='component'"):
+        env_of(information="component", observation=["own_position", "team_rendezvous"])
+    from effcov.observations import observe
+
+    params = TaskParams(n_agents=2, n_pois=1, observation=["team_rendezvous"])
+    one = torch.ones(1, 1)
+    with pytest.raises(ValueError, match="needs the rendezvous point"):
+        observe(params, torch.zeros(1, 2, 2), torch.zeros(1, 1, 2), one, one)
