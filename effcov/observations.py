@@ -574,7 +574,7 @@ def observe(
         members = torch.ones(b, n, n, dtype=torch.bool, device=agent_pos.device)
     if known_pos is None:
         known_pos = agent_pos.unsqueeze(1).expand(-1, agent_pos.shape[1], -1, -1)
-    if rendezvous is None and "team_rendezvous" in features:
+    if rendezvous is None and params.keeps_rendezvous:
         raise ValueError("the team_rendezvous feature needs the rendezvous point [B, 2].")
     scene = _Scene(params, agent_pos, poi_pos, deficit, remaining, members, known_pos, rendezvous)
     return torch.cat([FEATURES[name].compute(scene) for name in features], -1)

@@ -193,7 +193,7 @@ class TaskParams:
                 f"information={self.information!r}): no agent can compute it from what reaches "
                 "it over its links."
             )
-        if "team_rendezvous" in self.observation_features and self.information == "component":
+        if self.keeps_rendezvous and self.information == "component":
             raise ValueError(
                 "observation feature 'team_rendezvous' needs information='memory' or 'global' "
                 "(got information='component'): under 'component' an agent knows no start "
