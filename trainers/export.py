@@ -27,6 +27,7 @@ from pathlib import Path
 
 import torch
 from torch import nn
+from torchrl.modules import MultiAgentMLP
 
 from effcov import EffectiveCoverageEnv
 from effcov.files import write_text
@@ -71,10 +72,9 @@ def agent_actor(path: Path) -> tuple[AgentActor, EffectiveCoverageEnv, dict]:
         m for m in policy.modules() if isinstance(m, nn.Sequential) and isinstance(m[0], InputScale)
     )
     scale_module, shared = net[0], net[1]
-    if not getattr(shared, "share_params", False):
+    if isinstance(shared, MultiAgentMLP):
         raise ValueError(f"{path}: one actor per agent (share_actor=false) does not export.")
-    mlp = copy.deepcopy(shared._empty_net).to("cpu")  # the shared MLP, its weights put back
-    shared.params.detach().clone().to_module(mlp)
+    mlp = copy.deepcopy(shared).to("cpu")  # the MLP every agent shares
     box = env.full_action_spec_unbatched[ACTION_KEY].space
     actor = AgentActor(1.0 / scale_module.inv_scale, mlp, box.low[0], box.high[0])
     return actor.eval(), env, payload

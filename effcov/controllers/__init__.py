@@ -81,30 +81,29 @@ def make_controller(
 ) -> TensorDictModuleBase:
     """Build the controller ``name`` for the task ``params``, optionally with the layer.
 
-        Args:
-            name (str): a key of :data:`CONTROLLERS`, optionally followed by the controller's
-                own arguments as ``:key=value`` parts (``"team:spread=0"``; values read as YAML,
-                so ``0`` is a number and ``matching`` a string).
-            params (TaskParams or mapping): the task (``env.params``).
+    Args:
+        name (str): a key of :data:`CONTROLLERS`, optionally followed by the controller's
+            own arguments as ``:key=value`` parts (``"team:spread=0"``; values read as YAML,
+            so ``0`` is a number and ``matching`` a string).
+        params (TaskParams or mapping): the task (``env.params``).
 
-        Keyword Args:
-            connectivity (bool or mapping, optional): wrap the controller with
-                :func:`with_connectivity`; a mapping is passed to
-                :class:`ConnectivityFilter` as keyword arguments. Defaults to ``False``.
-            **kwargs: the controller's own keyword arguments (e.g. ``seed`` for ``random``,
-                ``assignment`` for ``greedy``, ``gain`` for ``effective_coverage``); they win
-                over the same key in ``name``.
+    Keyword Args:
+        connectivity (bool or mapping, optional): wrap the controller with
+            :func:`with_connectivity`; a mapping is passed to
+            :class:`ConnectivityFilter` as keyword arguments. Defaults to ``False``.
+        **kwargs: the controller's own keyword arguments (e.g. ``seed`` for ``random``,
+            ``assignment`` for ``greedy``, ``gain`` for ``effective_coverage``); they win
+            over the same key in ``name``.
 
-        Returns:
-            a TensorDict module writing ``("agents", "action")``.
+    Returns:
+        a TensorDict module writing ``("agents", "action")``.
 
-        Examples:
-            >>> from effcov.params import TaskParams
-    from effcov.planning import greedy_matching
-            >>> make_controller("random", TaskParams(), seed=3).seed
-            3
-            >>> make_controller("team:spread=0", TaskParams()).spread
-            0
+    Examples:
+        >>> from effcov.params import TaskParams
+        >>> make_controller("random", TaskParams(), seed=3).seed
+        3
+        >>> make_controller("team:spread=0", TaskParams()).spread
+        0
     """
     name, *options = name.split(":")
     kwargs = {**dict(_controller_option(option, name) for option in options), **kwargs}

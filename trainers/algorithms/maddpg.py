@@ -4,8 +4,9 @@ Decentralised deterministic actors ``mu_i(o_i)`` and centralised critics (``trai
 trained by :class:`~torchrl.objectives.DDPGLoss` with a TD(0) target (n-step with
 ``n_steps`` > 1, TorchRL's :class:`~torchrl.data.postprocs.MultiStep`), a
 :class:`~torchrl.data.TensorDictReplayBuffer`, :class:`~torchrl.objectives.SoftUpdate`
-(tau = 0.01) and annealed :class:`~torchrl.modules.AdditiveGaussianModule` exploration after
-``random_frames`` of uniform actions.
+(tau = 0.01, all parameters in one fused step: :class:`FusedSoftUpdate`) and annealed
+:class:`~torchrl.modules.AdditiveGaussianModule` exploration after ``random_frames`` of uniform
+actions.
 
 The actor objective is DDPGLoss's: every agent's critic on the joint action of the current
 actors, ``-mean_i Q_i(S, mu_1(o_1), ..., mu_N(o_N))``. Eq. (7) keeps the other agents'
@@ -119,6 +120,7 @@ class RandomActions(TensorDictModuleBase):
     is checkpointed.
 
     Examples:
+        >>> from tensordict import TensorDict
         >>> from torchrl.data import Bounded
         >>> warmup = RandomActions(Bounded(-1.0, 1.0, (4, 2)), active=True)
         >>> td = TensorDict({ACTION_KEY: torch.zeros(3, 4, 2)}, [3])
@@ -181,6 +183,39 @@ class LatestPreactivation:
         return value
 
 
+class FusedSoftUpdate(SoftUpdate):
+    """TorchRL's :class:`~torchrl.objectives.SoftUpdate` whose step moves every target
+    parameter in one ``torch._foreach_lerp_`` (the same values as its per-parameter
+    ``lerp_``, without a Python call per tensor).
+
+    Examples:
+        >>> from tensordict.nn import TensorDictModule
+        >>> actor = TensorDictModule(torch.nn.Linear(3, 2), in_keys=["obs"], out_keys=["action"])
+        >>> critic = TensorDictModule(torch.nn.Linear(5, 1), in_keys=["obs", "action"],
+        ...                           out_keys=["state_action_value"])
+        >>> loss = DDPGLoss(actor, critic, delay_actor=True, delay_value=True)
+        >>> update = FusedSoftUpdate(loss, tau=0.5)
+        >>> with torch.no_grad():
+        ...     _ = loss.actor_network_params.apply(lambda p: p.add_(1.0))
+        >>> update.step()  # the targets move half-way
+        >>> source = loss.actor_network_params["module", "bias"]
+        >>> target = loss.target_actor_network_params["module", "bias"]
+        >>> bool(torch.allclose(source - target, torch.full((2,), 0.5)))
+        True
+    """
+
+    def step(self) -> None:
+        if not self.initialized:
+            raise RuntimeError(f"{type(self).__name__} must be initialized before step().")
+        sources, targets = [], []
+        for key, source in self._sources.items():
+            target = self._targets.get(f"target_{key}")
+            for name in source.keys(True, True):
+                sources.append(source.get(name).data)
+                targets.append(target.get(name).data)
+        torch._foreach_lerp_(targets, sources, 1.0 - self.eps)
+
+
 class MADDPGLearner(Algorithm):
     """Actors, critics, DDPGLoss, replay buffer and exploration noise of one MADDPG run (an
     :class:`~trainers.algorithms.base.Algorithm`).
@@ -236,7 +271,7 @@ class MADDPGLearner(Algorithm):
             # only the root done splits trajectories; terminated is read at the window's end
             self.multistep.done_keys = ("done",)
             self.loss.value_estimator.set_keys(steps_to_next_obs=STEPS_KEY)
-        self.target_update = SoftUpdate(self.loss, tau=algo.tau)
+        self.target_update = FusedSoftUpdate(self.loss, tau=algo.tau)
         self.actor_params = list(self.actor.parameters())
         self.opt_actor = torch.optim.Adam(self.actor_params, lr=algo.lr_actor, foreach=True)
         self.opt_critic = torch.optim.Adam(self.critic_params, lr=algo.lr_critic, foreach=True)

@@ -1,8 +1,9 @@
 """Decentralised actors of every family: deterministic (MADDPG, MATD3) and stochastic (MAPPO,
 MASAC).
 
-* Actor ``mu_i(o_i)``: a :class:`~torchrl.modules.MultiAgentMLP` (``centralized=False``) on
-  each agent's own ``("agents", "observation")`` (divided by
+* Actor ``mu_i(o_i)``: an MLP on each agent's own ``("agents", "observation")`` (one
+  :class:`~torchrl.modules.MLP` that every agent shares, or a
+  :class:`~torchrl.modules.MultiAgentMLP` of one network per agent) (divided by
   :func:`effcov.observations.observation_scale`), giving pre-activations ``("agents", "param")``
   that a :class:`~torchrl.modules.TanhModule` squashes into the action box. Agent i's action
   depends on o_i only. The output layers start 100x smaller than PyTorch's default, so a fresh
@@ -23,7 +24,7 @@ import math
 from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
 from tensordict.nn.distributions import AddStateIndependentNormalScale
 from torch import nn
-from torchrl.modules import MultiAgentMLP, ProbabilisticActor, TanhModule, TanhNormal
+from torchrl.modules import MLP, MultiAgentMLP, ProbabilisticActor, TanhModule, TanhNormal
 
 from effcov.keys import (
     ACTION_KEY,
@@ -131,18 +132,23 @@ def _actor_net(
 
 
 def agent_mlp(env, in_features: int, outputs: int, hidden_units: int, depth: int, share_params):
-    """A decentralised :class:`~torchrl.modules.MultiAgentMLP`, its output layer small."""
-    mlp = MultiAgentMLP(
-        n_agent_inputs=in_features,
-        n_agent_outputs=outputs,
-        n_agents=env.params.n_agents,
-        centralized=False,
-        share_params=share_params,
-        depth=depth,
-        num_cells=hidden_units,
-        activation_class=Tanh,
-        device=env.device,
-    )
+    """A decentralised MLP on the last dimension, its output layer small: one
+    :class:`~torchrl.modules.MLP` for every agent (``share_params``: an agent's output depends
+    on its own input row only), else a :class:`~torchrl.modules.MultiAgentMLP` of one network
+    per agent."""
+    layers = {"depth": depth, "num_cells": hidden_units, "activation_class": Tanh}
+    if share_params:  # the same weights as a shared MultiAgentMLP, without its parameter swap
+        mlp = MLP(in_features=in_features, out_features=outputs, device=env.device, **layers)
+    else:
+        mlp = MultiAgentMLP(
+            n_agent_inputs=in_features,
+            n_agent_outputs=outputs,
+            n_agents=env.params.n_agents,
+            centralized=False,
+            share_params=False,
+            device=env.device,
+            **layers,
+        )
     shrink_output_layer(mlp)
     return mlp
 

@@ -116,8 +116,8 @@ class InputScale(nn.Module):
         return x * self.inv_scale
 
 
-def shrink_output_layer(mlp: MultiAgentMLP, factor: float = 0.01) -> None:
-    """Scale the last layer's initial weights and biases by ``factor``."""
+def shrink_output_layer(mlp: MLP | MultiAgentMLP, factor: float = 0.01) -> None:
+    """Scale the last layer's initial weights and biases (every agent's) by ``factor``."""
     params = dict(mlp.named_parameters())
     last = max({name.rsplit(".", 2)[-2] for name in params}, key=int)
     with torch.no_grad():
