@@ -4,9 +4,10 @@ Runs a short training run of each trainer at its defaults (``+experiment=cca``, 
 batches, one test at the end) and prints its ``summary.json`` time split
 (:mod:`trainers.timing`): seconds and shares of the loop's wall time per part. Then the
 gradient-step floor: the same networks (the run's own modules, copied) on a minibatch of the
-same size, forward and backward with the same loss terms and Adam steps in a bare torch loop
-(tensors only: no tensordict, no loss module, no replay buffer), beside the run's measured step
-(sampling, loss forward, backward, optimiser and target update, per gradient step).
+same size, forward and backward with the same loss terms, gradient clipping and Adam steps in
+a bare torch loop (tensors only: no tensordict, no loss module, no replay buffer), beside the
+run's measured step (sampling, loss forward, backward, optimiser and target update, per
+gradient step).
 
 Usage::
 
@@ -69,7 +70,8 @@ def short_run(app: str, batches: int, threads: int, extra: list[str]) -> dict:
 def maddpg_floor(steps: int, extra: list[str]) -> float:
     """Seconds per gradient step of the default MADDPG networks in a bare torch loop: target
     actor and critic on the next observation, the critic on the stored action (TD loss), the
-    critic on the actor's action (actor loss), the penalty on its pre-activations, one backward, two
+    critic on the actor's action (actor loss), the penalty on its pre-activations, one backward,
+    each network's gradients clipped to ``algo.max_grad_norm`` (as the run's step does), two
     Adam steps, a soft target update."""
     cfg = compose_cfg("maddpg", extra)
     env = EffectiveCoverageEnv(n_envs=2, seed=0, device=cfg.device, **dict(cfg.env))
@@ -103,6 +105,8 @@ def maddpg_floor(steps: int, extra: list[str]) -> float:
         opt_actor.zero_grad()
         opt_critic.zero_grad()
         (critic_loss + actor_loss + cfg.algo.preactivation_penalty * penalty).backward()
+        for group in (actor.parameters(), critic.parameters()):  # each clipped on its own
+            torch.nn.utils.clip_grad_norm_(group, cfg.algo.max_grad_norm, foreach=True)
         opt_actor.step()
         opt_critic.step()
         with torch.no_grad():
@@ -114,7 +118,7 @@ def maddpg_floor(steps: int, extra: list[str]) -> float:
 def mappo_floor(steps: int, extra: list[str]) -> float:
     """Seconds per minibatch step of the default MAPPO networks in a bare torch loop: the
     actor's Gaussian log-probability and the value on the minibatch, the clipped objective,
-    the value loss, one backward, one Adam step."""
+    the value loss, one backward, each network's gradients clipped, one Adam step."""
     cfg = compose_cfg("mappo", extra)
     env = EffectiveCoverageEnv(n_envs=2, seed=0, device=cfg.device, **dict(cfg.env))
     learner = ALGORITHMS["mappo"].learner(cfg, env)
@@ -143,6 +147,8 @@ def mappo_floor(steps: int, extra: list[str]) -> float:
         loss = loss - cfg.algo.entropy_coeff * dist.entropy().mean()
         opt.zero_grad()
         loss.backward()
+        for group in (actor.parameters(), value.parameters()):  # each clipped on its own
+            torch.nn.utils.clip_grad_norm_(group, cfg.algo.max_grad_norm, foreach=True)
         opt.step()
 
     return _time(step, steps, env.device)
