@@ -1,5 +1,5 @@
 """MADDPG's parts checked against hand computations: n-step targets, the team critic, random
-warm-up actions and the critic diagnostics."""
+warm-up actions, the critic diagnostics, the target update and the shared actor."""
 
 from __future__ import annotations
 
@@ -255,3 +255,60 @@ def test_noise_anneals_linearly_in_frames_one_batch_at_a_time():
     )
     sigmas = [learner.after_batch(40)["train/sigma"] for _ in range(4)]
     assert sigmas == pytest.approx([0.52, 0.24, 0.1, 0.1], abs=1e-6)
+
+
+def test_the_target_update_moves_every_target_tau_of_the_way_to_its_source():
+    learner, _ = small_learner()
+    loss, tau = learner.loss, learner.algo.tau
+    pairs = [
+        (loss.actor_network_params, loss.target_actor_network_params),
+        (loss.value_network_params, loss.target_value_network_params),
+    ]
+    with torch.no_grad():  # the parameters away from their targets (buffers are fixed)
+        for source, _ in pairs:
+            for name in source.keys(True, True):
+                if isinstance(source[name], torch.nn.Parameter):
+                    source[name].add_(torch.randn_like(source[name]))
+    before = [t.detach().clone() for _, t in pairs]
+    learner.target_update.step()
+    moved = 0
+    for (source, target), old in zip(pairs, before, strict=True):
+        for name in source.keys(True, True):
+            if isinstance(source[name], torch.nn.Parameter):
+                expected = old[name] + tau * (source[name].detach() - old[name])
+                torch.testing.assert_close(target[name], expected, rtol=0, atol=1e-6)
+                moved += 1
+            else:
+                torch.testing.assert_close(target[name], old[name], rtol=0, atol=0)
+    assert moved == len(list(learner.actor.parameters())) + len(learner.critic_params)
+
+
+def test_the_shared_actor_is_an_mlp_on_each_agents_own_row():
+    from torchrl.modules import MLP, MultiAgentMLP
+
+    from trainers.models.actors import agent_mlp
+    from trainers.models.common import Tanh
+
+    env = EffectiveCoverageEnv(n_envs=3, seed=0)
+    torch.manual_seed(0)
+    shared = agent_mlp(env, 5, 2, 16, 2, share_params=True)
+    assert isinstance(shared, MLP)
+    reference = MultiAgentMLP(
+        5,
+        2,
+        env.params.n_agents,
+        centralized=False,
+        share_params=True,
+        depth=2,
+        num_cells=16,
+        activation_class=Tanh,
+    )
+    reference.params.update_(TensorDict.from_module(shared).data)  # the same weights
+    obs = torch.randn(7, env.params.n_agents, 5)
+    torch.testing.assert_close(shared(obs), reference(obs), rtol=0, atol=0)
+    moved = obs.clone()
+    moved[:, 1] += 1.0  # agent 1's input alone changes: agent 1's output alone changes
+    changed = (shared(moved) != shared(obs)).any(-1)
+    assert changed[:, 1].all() and not changed[:, [0, 2, 3]].any()
+    unshared = agent_mlp(env, 5, 2, 16, 2, share_params=False)
+    assert isinstance(unshared, MultiAgentMLP) and not unshared.share_params
