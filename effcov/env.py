@@ -543,8 +543,17 @@ class EffectiveCoverageEnv(EnvBase):
         if self.params.state == "positions_coverage_pois":
             state.append(pois.transpose(0, 1).reshape(-1, b))
         with _timed("env/observation", timed):
+            shared = None if knowledge is None else connected.squeeze(-1)  # one view a team
             observation = observe(
-                self.params, agent_pos, poi_pos, deficit, remaining, members, known_pos, rendezvous
+                self.params,
+                agent_pos,
+                poi_pos,
+                deficit,
+                remaining,
+                members,
+                known_pos,
+                rendezvous,
+                shared,
             )
         return {
             "position": agent_pos,

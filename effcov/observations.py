@@ -97,14 +97,26 @@ class _Scene:
     position and its own coverage map. Team quantities are per agent, [B, N, ...], computed
     the same way under both, so that they agree to the bit where the knowledge agrees.
     ``rendezvous`` [B, 2] (or None) is the team's point of the ``team_rendezvous`` feature.
+    ``shared`` [B] (or None: none known) marks the envs where every agent holds the same view
+    (members, their positions, the deficits): there the team's PoIs are found once, from agent
+    0's view, and are the same for every agent to the bit.
     """
 
     def __init__(
-        self, params, agent_pos, poi_pos, deficit, remaining, members, known_pos, rendezvous
+        self,
+        params,
+        agent_pos,
+        poi_pos,
+        deficit,
+        remaining,
+        members,
+        known_pos,
+        rendezvous,
+        shared=None,
     ):
         self.params, self.agent_pos, self.poi_pos = params, agent_pos, poi_pos
         self.deficit, self.remaining, self.members = deficit, remaining, members
-        self.known_pos, self.rendezvous = known_pos, rendezvous
+        self.known_pos, self.rendezvous, self.shared = known_pos, rendezvous, shared
         self.b, self.n, _ = agent_pos.shape
 
     @staticmethod
@@ -144,23 +156,28 @@ class _Scene:
         """The K PoIs nearest each agent's team centroid, under-covered first: positions
         [B, N, K, 2], deficits [B, N, K] and remaining coverage [B, N, K]; with
         ``team_pois_radius`` > 0 those farther than it from the first (the team's goal) get
-        deficit and remaining 0 and move after the others, shown as covered."""
-        order = _under_covered_nearest(
-            geometry.pairwise_sq_distances(self.centroid, self.poi_pos),
-            self.deficit <= 0,
-            self.params.n_nearest_pois,
-        )  # [B, N, K]
-        chosen = self.poi_pos.unsqueeze(1).expand(-1, self.n, -1, -1)
-        chosen = chosen.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))
-        deficit, remaining = self.deficit.gather(2, order), self.remaining.gather(2, order)
-        radius = self.params.team_pois_radius
-        if radius > 0:
-            far = (chosen - chosen[:, :, :1]).square().sum(-1) > radius**2  # [B, N, K]
-            deficit, remaining = deficit.masked_fill(far, 0.0), remaining.masked_fill(far, 0.0)
-            rank = (deficit <= 0).to(torch.uint8).argsort(dim=-1, stable=True)
-            chosen = chosen.gather(2, rank.unsqueeze(-1).expand(-1, -1, -1, 2))
-            deficit, remaining = deficit.gather(2, rank), remaining.gather(2, rank)
-        return chosen, deficit, remaining
+        deficit and remaining 0 and move after the others, shown as covered. Found once per
+        env where the agents share their view (``shared``) and per agent elsewhere, or per
+        agent in every env when most are split (no gathering of the split envs then)."""
+        p, centroid, pois, deficit, remaining = (
+            self.params,
+            self.centroid,
+            self.poi_pos,
+            self.deficit,
+            self.remaining,
+        )
+        split = None if self.shared is None else (~self.shared).nonzero().squeeze(-1)
+        if split is None or 2 * split.numel() > self.b:  # mostly split: every agent's own
+            return _team_pois(p, centroid, pois, deficit, remaining)
+        once = _team_pois(p, centroid[:, :1], pois, deficit[:, :1], remaining[:, :1])
+        found = [x.expand(-1, self.n, *x.shape[2:]) for x in once]
+        if split.numel() == 0:
+            return tuple(found)
+        apart = _team_pois(p, centroid[split], pois[split], deficit[split], remaining[split])
+        found = [x.contiguous() for x in found]
+        for x, y in zip(found, apart, strict=True):
+            x[split] = y
+        return tuple(found)
 
     @cached_property
     def team_own_order(self) -> torch.Tensor:
@@ -198,6 +215,26 @@ class Feature:
     size: Callable[[TaskParams], int]
     scale: Callable[[TaskParams, float, float], list[float]]
     compute: Callable[[_Scene], torch.Tensor]
+
+
+def _team_pois(params, centroid, poi_pos, deficit, remaining):
+    """:attr:`_Scene.team_pois` of centroids [B, R, 2] (R views), PoIs [B, M, 2] and each
+    view's deficits and remaining coverage [B, R, M]."""
+    rows = centroid.shape[1]
+    order = _under_covered_nearest(
+        geometry.pairwise_sq_distances(centroid, poi_pos), deficit <= 0, params.n_nearest_pois
+    )  # [B, R, K]
+    chosen = poi_pos.unsqueeze(1).expand(-1, rows, -1, -1)
+    chosen = chosen.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))
+    deficit, remaining = deficit.gather(2, order), remaining.gather(2, order)
+    radius = params.team_pois_radius
+    if radius > 0:
+        far = (chosen - chosen[:, :, :1]).square().sum(-1) > radius**2  # [B, R, K]
+        deficit, remaining = deficit.masked_fill(far, 0.0), remaining.masked_fill(far, 0.0)
+        rank = (deficit <= 0).to(torch.uint8).argsort(dim=-1, stable=True)
+        chosen = chosen.gather(2, rank.unsqueeze(-1).expand(-1, -1, -1, 2))
+        deficit, remaining = deficit.gather(2, rank), remaining.gather(2, rank)
+    return chosen, deficit, remaining
 
 
 def _others(n: int, device: torch.device) -> torch.Tensor:
@@ -538,6 +575,7 @@ def observe(
     members: torch.Tensor | None = None,
     known_pos: torch.Tensor | None = None,
     rendezvous: torch.Tensor | None = None,
+    shared: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Observations [B, N, obs] from agent positions [B, N, 2], PoIs [B, M, 2], deficits
     ``max(E* - E, 0) / E*`` and the remaining coverage ``max(E* - E, 0)`` (the ``team`` plan's
@@ -548,7 +586,9 @@ def observe(
     [B, N, M] and ``members`` [B, N, N] marks the agents of each agent's connected component.
     Under ``"memory"`` ``members`` is every agent and ``known_pos`` [B, N, N, 2] where each
     agent last heard each agent was (None: where they are). ``rendezvous`` [B, 2] is the
-    point of the ``team_rendezvous`` feature (required by it).
+    point of the ``team_rendezvous`` feature (required by it). ``shared`` [B] marks the envs
+    whose agents all hold the same view (under ``component`` and ``memory``: a connected team;
+    under ``global``: every env), where the team's PoIs are found once; the values are the same.
 
     Examples:
         >>> from effcov.params import make_params
@@ -572,11 +612,14 @@ def observe(
         deficit = deficit.unsqueeze(1).expand(b, n, -1).contiguous()
         remaining = remaining.unsqueeze(1).expand(b, n, -1).contiguous()
         members = torch.ones(b, n, n, dtype=torch.bool, device=agent_pos.device)
+        shared = torch.ones(b, dtype=torch.bool, device=agent_pos.device)
     if known_pos is None:
         known_pos = agent_pos.unsqueeze(1).expand(-1, agent_pos.shape[1], -1, -1)
     if rendezvous is None and params.keeps_rendezvous:
         raise ValueError("the team_rendezvous feature needs the rendezvous point [B, 2].")
-    scene = _Scene(params, agent_pos, poi_pos, deficit, remaining, members, known_pos, rendezvous)
+    scene = _Scene(
+        params, agent_pos, poi_pos, deficit, remaining, members, known_pos, rendezvous, shared
+    )
     return torch.cat([FEATURES[name].compute(scene) for name in features], -1)
 
 

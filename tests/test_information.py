@@ -216,6 +216,35 @@ def test_links_equal_global_to_the_bit_wherever_the_team_is_connected(
     assert not same[~connected].all()
 
 
+@pytest.mark.parametrize("information", ["global", "component", "memory"])
+@pytest.mark.parametrize("radius", [0.0, 4.0])
+def test_the_team_pois_found_once_a_connected_team_equal_every_agents_own(
+    information, radius, monkeypatch
+):
+    from effcov.observations import _Scene
+
+    features = [f for f in EVERY_FEATURE if information != "component" or f != "pois_all"]
+    scene_init = _Scene.__init__
+    rollouts = {}
+    for once in (True, False):
+        if not once:  # no view known to be shared: every agent's computed on its own
+            monkeypatch.setattr(_Scene, "__init__", lambda self, *a: scene_init(self, *a[:8]))
+        env = EffectiveCoverageEnv(
+            n_envs=48,
+            seed=0,
+            observation=features,
+            information=information,
+            team_pois_radius=radius,
+            agent_init="connected",
+            action_mode="cartesian",
+        )
+        torch.manual_seed(1)
+        rollouts[once] = env.rollout(20)
+    connected = rollouts[True]["next", "connected"].squeeze(-1)  # [B, T]
+    assert (connected.any(0) & (~connected).any(0)).sum() >= 5  # split and connected at once
+    assert torch.equal(rollouts[True]["next", OBS_KEY], rollouts[False]["next", OBS_KEY])
+
+
 def test_own_knowledge_is_the_true_contribution_by_numpy():
     env = env_of(n_envs=8, n_agents=4, n_pois=6, observation="team", n_nearest_pois=3)
     torch.manual_seed(0)
