@@ -544,17 +544,8 @@ class EffectiveCoverageEnv(EnvBase):
             state.append(pois.transpose(0, 1).reshape(-1, b))
         with _timed("env/observation", timed):
             shared = None if knowledge is None else connected.squeeze(-1)  # one view a team
-            observation = observe(
-                self.params,
-                agent_pos,
-                poi_pos,
-                deficit,
-                remaining,
-                members,
-                known_pos,
-                rendezvous,
-                shared,
-            )
+            views = (agent_pos, poi_pos, deficit, remaining, members, known_pos, rendezvous)
+            observation = observe(self.params, *views, shared=shared)
         return {
             "position": agent_pos,
             "observation": observation,

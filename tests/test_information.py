@@ -69,6 +69,21 @@ def env_of(n_envs=1, information="component", **params):
     )
 
 
+def connected_start_env(n_envs, information, observation, radius, **params):
+    """Teams that start connected, under random cartesian actions (the global seed set)."""
+    torch.manual_seed(1)  # the same random actions
+    return EffectiveCoverageEnv(
+        n_envs=n_envs,
+        seed=0,
+        observation=observation,
+        information=information,
+        team_pois_radius=radius,
+        agent_init="connected",
+        action_mode="cartesian",
+        **params,
+    )
+
+
 # Two components of two agents: {0, 1} around PoI 0 and {2, 3} around PoI 1, 6.4 apart.
 APART_AGENTS = [[1.0, 1.0], [2.0, 1.0], [6.0, 6.0], [7.0, 6.0]]
 APART_POIS = [[1.4, 1.0], [6.5, 6.0]]
@@ -195,17 +210,7 @@ def test_links_equal_global_to_the_bit_wherever_the_team_is_connected(
 ):
     rollouts = {}
     for kind in ("global", information):
-        env = EffectiveCoverageEnv(
-            n_envs=64,
-            seed=0,
-            n_agents=n_agents,
-            observation=observation,
-            information=kind,
-            team_pois_radius=radius,
-            agent_init="connected",
-            action_mode="cartesian",
-        )
-        torch.manual_seed(1)  # the same random actions
+        env = connected_start_env(64, kind, observation, radius, n_agents=n_agents)
         rollouts[kind] = env.rollout(40)
     g, c = rollouts["global"], rollouts[information]
     assert torch.equal(g["next", AGENT_POSITION_KEY], c["next", AGENT_POSITION_KEY])
@@ -229,17 +234,7 @@ def test_the_team_pois_found_once_a_connected_team_equal_every_agents_own(
     for once in (True, False):
         if not once:  # no view known to be shared: every agent's computed on its own
             monkeypatch.setattr(_Scene, "__init__", lambda self, *a: scene_init(self, *a[:8]))
-        env = EffectiveCoverageEnv(
-            n_envs=48,
-            seed=0,
-            observation=features,
-            information=information,
-            team_pois_radius=radius,
-            agent_init="connected",
-            action_mode="cartesian",
-        )
-        torch.manual_seed(1)
-        rollouts[once] = env.rollout(20)
+        rollouts[once] = connected_start_env(48, information, features, radius).rollout(20)
     connected = rollouts[True]["next", "connected"].squeeze(-1)  # [B, T]
     assert (connected.any(0) & (~connected).any(0)).sum() >= 5  # split and connected at once
     assert torch.equal(rollouts[True]["next", OBS_KEY], rollouts[False]["next", OBS_KEY])
