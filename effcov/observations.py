@@ -159,24 +159,23 @@ class _Scene:
         deficit and remaining 0 and move after the others, shown as covered. Found once per
         env where the agents share their view (``shared``) and per agent elsewhere, or per
         agent in every env when most are split (no gathering of the split envs then)."""
-        p, centroid, pois, deficit, remaining = (
-            self.params,
-            self.centroid,
-            self.poi_pos,
-            self.deficit,
-            self.remaining,
-        )
+        p, centroid, pois = self.params, self.centroid, self.poi_pos
+        deficit, remaining = self.deficit, self.remaining
         split = None if self.shared is None else (~self.shared).nonzero().squeeze(-1)
         if split is None or 2 * split.numel() > self.b:  # mostly split: every agent's own
             return _team_pois(p, centroid, pois, deficit, remaining)
-        once = _team_pois(p, centroid[:, :1], pois, deficit[:, :1], remaining[:, :1])
-        found = [x.expand(-1, self.n, *x.shape[2:]) for x in once]
-        if split.numel() == 0:
-            return tuple(found)
-        apart = _team_pois(p, centroid[split], pois[split], deficit[split], remaining[split])
-        found = [x.contiguous() for x in found]
-        for x, y in zip(found, apart, strict=True):
-            x[split] = y
+        if split.numel() == 0:  # every team connected: agent 0's view is every agent's
+            once = _team_pois(p, centroid[:, :1], pois, deficit[:, :1], remaining[:, :1])
+            return tuple(x.expand(-1, self.n, *x.shape[2:]) for x in once)
+        # one search over agent 0's view in every env and the other agents' in the split envs
+        first, others = torch.arange(self.b, device=split.device), torch.arange(1, self.n).to(split)
+        env = torch.cat([first, split.repeat_interleave(self.n - 1)])
+        agent = torch.cat([torch.zeros_like(first), others.repeat(len(split))])
+        views = [x[env, agent].unsqueeze(1) for x in (centroid, deficit, remaining)]
+        rows = _team_pois(p, views[0], pois[env], views[1], views[2])  # [B + S (N - 1), 1, ...]
+        found = [x[: self.b].expand(-1, self.n, *x.shape[2:]).contiguous() for x in rows]
+        for x, y in zip(found, rows, strict=True):
+            x[env[self.b :], agent[self.b :]] = y[self.b :, 0]
         return tuple(found)
 
     @cached_property
