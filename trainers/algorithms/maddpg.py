@@ -388,7 +388,9 @@ class MADDPGLearner(Algorithm):
         algo = self.algo
         data, keep = self.process_batch(batch, frames - batch.numel()), self.kept(batch)
         out = {"train/stored_fraction": float(keep.float().mean())}
-        if keep.any():  # a batch whose every episode hit the boundary stores nothing
+        if keep.all():  # the batch as it is, its transitions in the mask's order
+            self.buffer.extend(data.reshape(-1))
+        elif keep.any():  # a batch whose every episode hit the boundary stores nothing
             self.buffer.extend(data[keep])
         elif not self.buffer.storage.initialized:
             # a checkpoint needs an initialised storage: shape it on this batch, keep nothing
