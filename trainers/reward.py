@@ -66,8 +66,8 @@ def potential(
     if weights.distance:
         sq_dist = pairwise_sq_distances(agents, pois)  # [..., N, M]
         open_ = (deficit > 0).unsqueeze(-2)
-        # the root of the least squared distance: the least distance (the root is monotone)
-        nearest = sq_dist.masked_fill_(~open_, torch.inf).amin(-1).clamp_min(0).sqrt()  # [..., N]
+        # the root of the least squared distance (>= 0): the least distance (roots are monotone)
+        nearest = sq_dist.masked_fill_(~open_, torch.inf).amin(-1).sqrt()  # [..., N]
         nearest = torch.where(open_.any(-1), nearest, torch.zeros_like(nearest))
         phi = phi - weights.distance * nearest.mean(-1) / params.workspace_size
     return phi
