@@ -30,7 +30,6 @@ from machine import machine_line, synchronize
 from effcov import EffectiveCoverageEnv
 from effcov.env import check_device
 from trainers.algorithms import ALGORITHMS
-from trainers.algorithms.maddpg import REPLAY_KEYS
 from trainers.config import register_configs
 from trainers.loop import collection_env
 
@@ -68,7 +67,7 @@ def _learner(app: str, overrides: list[str]):
 
 def _time_maddpg(learner, batch, steps: int, device: str) -> tuple[float, int]:
     algo = learner.algo
-    learner.buffer.extend(batch.select(*REPLAY_KEYS).reshape(-1))
+    learner.buffer.extend(learner.process_batch(batch, 0).reshape(-1))
     algo_steps = algo.updates_per_batch
     # time whole update() calls without storing more data: an empty batch stores nothing
     empty = batch[:0]

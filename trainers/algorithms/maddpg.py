@@ -277,7 +277,10 @@ class MADDPGLearner(Algorithm):
         self.opt_critic = torch.optim.Adam(self.critic_params, lr=algo.lr_critic, foreach=True)
         self.optimisers = [self.opt_actor, self.opt_critic]
         self.actor_optimisers = [self.opt_actor]  # held in the warm-up and the policy delay
-        self.replay_keys = REPLAY_KEYS + ((STEPS_KEY,) if self.multistep is not None else ())
+        # the state (a quarter of a stored transition) only for a critic that reads it
+        unread = () if "state" in self.loss.in_keys else ("state", ("next", "state"))
+        self.replay_keys = tuple(key for key in REPLAY_KEYS if key not in unread)
+        self.replay_keys += (STEPS_KEY,) if self.multistep is not None else ()
         self.buffer = TensorDictReplayBuffer(
             storage=LazyTensorStorage(algo.buffer_size, device=env.device),
             sampler=RandomSampler(),

@@ -69,14 +69,37 @@ def check_critic(critic: str, architecture: str) -> None:
         )
 
 
-class _LogisticTanh(torch.autograd.Function):
-    """tanh(x) = 2 sigmoid(2x) - 1, with tanh's own backward 1 - y^2 on the saved output."""
+def _logistic_tanh(x: torch.Tensor) -> torch.Tensor:
+    return torch.sigmoid(x * 2.0).mul_(2.0).sub_(1.0)
 
-    generate_vmap_rule = True  # MultiAgentMLP runs unshared agents' networks under vmap
+
+class _LogisticTanh(torch.autograd.Function):
+    """tanh(x) = 2 sigmoid(2x) - 1, with tanh's own backward 1 - y^2 on the saved output.
+
+    ``forward`` takes ``ctx`` itself: a function with a separate ``setup_context`` binds its
+    arguments through ``inspect.signature`` at every call (tens of microseconds)."""
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor) -> torch.Tensor:
+        y = _logistic_tanh(x)
+        ctx.save_for_backward(y)
+        return y
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:
+        (y,) = ctx.saved_tensors
+        return torch.ops.aten.tanh_backward(grad, y)
+
+
+class _VmapLogisticTanh(torch.autograd.Function):
+    """:class:`_LogisticTanh` under ``vmap`` (MultiAgentMLP's unshared networks), which needs
+    ``setup_context`` for its generated batching rule."""
+
+    generate_vmap_rule = True
 
     @staticmethod
     def forward(x: torch.Tensor) -> torch.Tensor:
-        return torch.sigmoid(x * 2.0).mul_(2.0).sub_(1.0)
+        return _logistic_tanh(x)
 
     @staticmethod
     def setup_context(ctx, inputs, output) -> None:
@@ -100,9 +123,11 @@ class Tanh(nn.Module):
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if torch.is_grad_enabled():  # (under vmap x may track gradients unseen)
+        if torch._C._functorch.is_functorch_wrapped_tensor(x):  # under vmap: may track gradients unseen
+            return _VmapLogisticTanh.apply(x) if torch.is_grad_enabled() else _logistic_tanh(x)
+        if x.requires_grad:
             return _LogisticTanh.apply(x)
-        return torch.sigmoid(x * 2.0).mul_(2.0).sub_(1.0)
+        return _logistic_tanh(x)
 
 
 class InputScale(nn.Module):
