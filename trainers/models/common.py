@@ -123,7 +123,8 @@ class Tanh(nn.Module):
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if torch._C._functorch.is_functorch_wrapped_tensor(x):  # under vmap: may track gradients unseen
+        # under vmap x is a wrapper that may track gradients unseen
+        if torch._C._functorch.is_functorch_wrapped_tensor(x):
             return _VmapLogisticTanh.apply(x) if torch.is_grad_enabled() else _logistic_tanh(x)
         if x.requires_grad:
             return _LogisticTanh.apply(x)
