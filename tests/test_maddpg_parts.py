@@ -66,6 +66,21 @@ def test_one_step_stores_the_batch_unchanged():
     assert STEPS_KEY not in data.keys(True)
 
 
+@pytest.mark.parametrize(
+    "overrides, stores_state",
+    [((), False), (("algo.critic_input=state",), True), (("algo=matd3",), False)],
+)
+def test_the_buffer_keeps_the_state_only_for_a_critic_that_reads_it(overrides, stores_state):
+    learner, env = small_learner(*overrides)
+    batch = zero_action_episode(env, [1.0, 2.0, 3.0], [False, False, False])
+    learner.update(batch, None, frames=batch.numel())
+    keys = set(learner.buffer.storage._storage.keys(True, True))
+    assert (("state" in keys) and (("next", "state") in keys)) == stores_state
+    assert ("next", *OBS_KEY) in keys and ACTION_KEY in keys
+    total, _ = learner.step_losses(learner.buffer.sample(2))  # the loss finds what it reads
+    assert torch.isfinite(total)
+
+
 def test_team_critic_is_one_q_for_every_agent_and_reads_every_action():
     env = EffectiveCoverageEnv(n_envs=5, seed=0, observation="team")
     critic = make_critic(env, 16, 2, share_params=True)
@@ -312,3 +327,21 @@ def test_the_shared_actor_is_an_mlp_on_each_agents_own_row():
     assert changed[:, 1].all() and not changed[:, [0, 2, 3]].any()
     unshared = agent_mlp(env, 5, 2, 16, 2, share_params=False)
     assert isinstance(unshared, MultiAgentMLP) and not unshared.share_params
+
+
+def test_the_hidden_tanh_and_its_gradient_match_torch_tanh_plain_and_under_vmap():
+    from trainers.models.common import Tanh
+
+    x = torch.linspace(-6.0, 6.0, 24, dtype=torch.float32).reshape(2, 12)
+    grad = torch.linspace(-1.0, 1.0, 24).reshape(2, 12)
+    reference = x.clone().requires_grad_(True)
+    torch.tanh(reference).backward(grad)
+    plain = x.clone().requires_grad_(True)
+    Tanh()(plain).backward(grad)
+    batched = x.clone().requires_grad_(True)
+    torch.vmap(Tanh())(batched).backward(grad)  # the unshared agents' networks run so
+    for ours in (plain, batched):
+        torch.testing.assert_close(ours.grad, reference.grad, rtol=0, atol=1e-6)
+    with torch.no_grad():
+        torch.testing.assert_close(Tanh()(x), torch.tanh(x), rtol=0, atol=1e-6)
+    assert not Tanh()(x).requires_grad  # an input without gradient records no graph
