@@ -5,7 +5,7 @@ defaults:
   - env: team_cartesian  # the task: conf/env/*.yaml (paper: the paper's interface)
   - algo: maddpg         # learning hyper-parameters
   - model: mlp           # mlp | set (entity networks for any N and M)
-  - logger: csv          # csv | wandb | none
+  - logger: csv          # csv | tensorboard | wandb | none
   - common               # eval, checkpoint and run-folder settings (conf/common.yaml)
   - _self_
   - budget: full         # full | smoke (a few batches: conf/budget/smoke.yaml)

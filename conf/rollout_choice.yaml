@@ -5,7 +5,7 @@
 defaults:
   - rollout_choice_schema  # typed schema (trainers/config.py): typos fail at start
   - env: team              # the task: conf/env/*.yaml
-  - logger: csv            # csv | wandb | none
+  - logger: csv            # csv | tensorboard | wandb | none
   - common                 # seed, eval, checkpoint and run-folder settings (conf/common.yaml)
   - _self_
   - budget: full         # full | smoke (a few batches: conf/budget/smoke.yaml)

@@ -281,6 +281,18 @@ def test_bad_env_value_fails_with_the_parameter_name(tmp_path):
         train(cfg, tmp_path)
 
 
+def test_each_evaluation_draws_gif_episodes_episodes_one_file_each(tmp_path):
+    cfg = compose_cfg(
+        "maddpg", "+experiment=nca", *MADDPG_TINY, "logger.video=true", "eval.gif_episodes=2"
+    )
+    train(cfg, tmp_path)
+    gifs = sorted(path.name for path in (tmp_path / "videos").glob("eval_*.gif"))
+    frames = sorted({name.split("_")[1] for name in gifs})
+    assert gifs == [f"eval_{f}_ep{i}.gif" for f in frames for i in (0, 1)]
+    first = [(tmp_path / "videos" / name).read_bytes() for name in gifs[:2]]
+    assert first[0] != first[1]  # two episodes of other layouts
+
+
 @pytest.mark.parametrize("backend", ["wandb", "none"])
 def test_other_logger_backends_train(tmp_path, backend, monkeypatch):
     monkeypatch.setenv("WANDB_MODE", "offline")
@@ -389,6 +401,6 @@ def test_the_tensorboard_logger_writes_the_runs_scalars(tmp_path):
     final = acc.Scalars("final/coverage_rate")[-1].value
     assert final == pytest.approx(summary["coverage_rate"]["mean"])
     gifs = sorted((tmp_path / "videos").glob("eval_*.gif"))
-    episodes = acc.Images("eval/episode")  # TensorBoard's videos: animated GIFs
+    episodes = acc.Images("eval/episode_0")  # TensorBoard's videos: animated GIFs
     assert [e.step for e in episodes] == [40, 80]
     assert episodes[-1].encoded_image_string == gifs[-1].read_bytes()

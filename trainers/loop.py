@@ -386,7 +386,7 @@ def _tested_policy(learner: Algorithm, cfg: DictConfig, env_params: dict):
 
 def evaluate_run(tested, env_params, cfg, run_dir, logger, frames) -> dict:
     """The test during training: ``tested`` on ``cfg.eval``'s episodes, its ``eval/`` means
-    (and a GIF of the first episode if the logger draws them)."""
+    (and GIFs of its first ``eval.gif_episodes`` episodes if the logger draws them)."""
     metrics, rollout = evaluate_policy(
         tested,
         env_params,
@@ -397,9 +397,10 @@ def evaluate_run(tested, env_params, cfg, run_dir, logger, frames) -> dict:
     summary = summarize(metrics, seed=cfg.seed)
     out = {f"eval/{k}": summary[k]["mean"] for k in SUMMARY_METRICS}
     out["eval/boundary_hit_rate"] = summary["boundary_hit_rate"]
-    if cfg.logger.video and cfg.eval.gif_episodes > 0:
-        gif = run_dir / "videos" / f"eval_{frames:09d}.gif"
-        write_eval_gif(rollout, env_params, gif, logger, step=frames)
+    if cfg.logger.video:
+        for episode in range(min(cfg.eval.gif_episodes, rollout.shape[0])):
+            gif = run_dir / "videos" / f"eval_{frames:09d}_ep{episode}.gif"
+            write_eval_gif(rollout, env_params, gif, logger, step=frames, episode=episode)
     return out
 
 

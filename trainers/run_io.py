@@ -140,15 +140,17 @@ def progress_bar(cfg: DictConfig, total: int, initial: int, unit: str = "frame")
     )
 
 
-def write_eval_gif(rollout, env_params: dict, path: Path, logger, step: int = 0) -> None:
-    """Draw evaluation episode 0 to ``path`` (GIF) and hand it, as ``eval/episode`` at
-    ``step``, to a wandb logger (a video) or a TensorBoard one (the animated GIF as an image
-    summary, the form TensorBoard shows videos in)."""
+def write_eval_gif(
+    rollout, env_params: dict, path: Path, logger, step: int = 0, episode: int = 0
+) -> None:
+    """Draw evaluation episode ``episode`` to ``path`` (GIF) and hand it, as
+    ``eval/episode_<episode>`` at ``step``, to a wandb logger (a video) or a TensorBoard one
+    (the animated GIF as an image summary, the form TensorBoard shows videos in)."""
     from effcov.params import make_params
     from effcov.render import render_rollout, save_gif
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    frames = render_rollout(rollout, make_params(**env_params), env_index=0, every=2)
+    frames = render_rollout(rollout, make_params(**env_params), env_index=episode, every=2)
     save_gif(frames, path)
     experiment = getattr(logger, "experiment", None)
     if experiment is None:
@@ -156,7 +158,7 @@ def write_eval_gif(rollout, env_params: dict, path: Path, logger, step: int = 0)
     if type(logger).__name__ == "WandbLogger":
         import wandb
 
-        experiment.log({"eval/episode": wandb.Video(str(path), format="gif")})
+        experiment.log({f"eval/episode_{episode}": wandb.Video(str(path), format="gif")})
     elif type(logger).__name__ == "TensorboardLogger":
         from tensorboard.compat.proto.summary_pb2 import Summary
 
@@ -164,5 +166,5 @@ def write_eval_gif(rollout, env_params: dict, path: Path, logger, step: int = 0)
         image = Summary.Image(
             height=height, width=width, colorspace=channels, encoded_image_string=path.read_bytes()
         )
-        summary = Summary(value=[Summary.Value(tag="eval/episode", image=image)])
+        summary = Summary(value=[Summary.Value(tag=f"eval/episode_{episode}", image=image)])
         experiment.file_writer.add_summary(summary, step)

@@ -3,4 +3,4 @@ defaults:
   - schema
 backend: csv
 run_name: ${experiment_name}   # the logger's experiment name
-video: true                    # also write an evaluation GIF at each evaluation
+video: true                    # also write evaluation GIFs (eval.gif_episodes) at each evaluation

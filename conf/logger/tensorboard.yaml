@@ -1,8 +1,8 @@
 # TensorBoard event files under <run>/tensorboard (TorchRL's TensorboardLogger; the tensorboard
 # extra): `tensorboard --logdir outputs/runs` shows every run's scalars, and each evaluation's
-# GIF (files under <run>/videos too) in its Images tab as eval/episode.
+# GIF (files under <run>/videos too) in its Images tab as eval/episode_<i>.
 defaults:
   - schema
 backend: tensorboard
 run_name: ${experiment_name}   # the logger's experiment name
-video: true                    # an evaluation GIF at each evaluation, in the events and a file
+video: true                    # evaluation GIFs (eval.gif_episodes), in the events and as files

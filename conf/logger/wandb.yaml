@@ -6,4 +6,4 @@ backend: wandb
 project: effcov                # wandb project
 run_name: ${experiment_name}   # wandb run name
 wandb_mode: offline            # offline | online | disabled
-video: true                    # log an evaluation GIF at each evaluation
+video: true                    # log evaluation GIFs (eval.gif_episodes) at each evaluation

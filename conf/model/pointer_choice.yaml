@@ -1,7 +1,7 @@
 # MAPPO actors that choose one of the K PoI slots in view (trainers/models/pointer.py PointerChoice): the
 # slot is sampled from the MLP's logits and the action is a squashed Gaussian around that slot's
 # waypoint (plus the MLP's correction, if any); the test takes the likeliest slot.
-architecture: pointer_choice   # mlp | set | teammates | pointer | pointer_choice
+architecture: pointer_choice   # mlp | set | teammates | pointer | pointer_choice | gnn
 critic: flat                   # the critic or value of training: flat (MLPs)
 correction: true               # the MLP also corrects the chosen slot's waypoint (false: the
                                #   waypoint is the chosen PoI itself; the MLP gives the logits)

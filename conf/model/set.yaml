@@ -3,7 +3,7 @@
 # (position, centroid, the K nearest PoIs), its neighbours and the PoIs as masked sets pooled
 # by DeepSets, so one policy.pt runs on any N and M. They read the entities observation.
 model:
-  architecture: set            # mlp | set | teammates | pointer | pointer_choice
+  architecture: set            # mlp | set | teammates | pointer | pointer_choice | gnn
   critic: flat                 # the critic or value, used in training only: flat (tied to the
                                #   training N: MADDPG's algo.critic_input sum on the agents'
                                #   columns, no PoI slots; MAPPO's MLP on algo.critic_input) | set
