@@ -105,10 +105,14 @@ def test_unknown_policy_fails_with_its_name(tmp_path):
         ("episodes=0", "episodes=0 is not allowed: it must be an integer >= 1"),
         ("seed=-1", "seed=-1 is not allowed: it must be an integer >= 0"),
         ("gif_episodes=-1", "gif_episodes=-1 is not allowed: it must be an integer >= 0"),
+        (
+            "episodes=2 gif_episodes=3",
+            "gif_episodes=3 is not allowed: it must be at most episodes=2",
+        ),
     ],
 )
 def test_a_bad_setting_fails_naming_it_before_writing(tmp_path, override, message):
-    cfg = compose_cfg("evaluate", *TINY_EVAL, "policy=greedy", override)
+    cfg = compose_cfg("evaluate", *TINY_EVAL, "policy=greedy", *override.split())
     with pytest.raises(ValueError, match=re.escape(message)):
         evaluate(cfg, tmp_path / "eval")
     assert not (tmp_path / "eval").exists()

@@ -152,6 +152,11 @@ def test_set_state_reset_without_a_layout_raises_value_error():
         ("maddpg", "seed=-3", "seed=-3 is not allowed: it must be an integer >= 0"),
         ("maddpg", "eval.episodes=0", "eval.episodes=0 is not allowed"),
         ("maddpg", "eval.seed=-1", "eval.seed=-1 is not allowed: it must be an integer >= 0"),
+        (
+            "maddpg",
+            "eval.episodes=4 eval.gif_episodes=5",
+            "eval.gif_episodes=5 is not allowed: it must be at most eval.episodes=4",
+        ),
         ("maddpg", "algo=matd3 algo.policy_delay=0", "algo.policy_delay=0 is not allowed"),
         ("maddpg", "algo=masac algo.alpha_init=0", "algo.alpha_init=0.0 is not allowed"),
         ("mappo", "algo.clip_epsilon=0", "algo.clip_epsilon=0.0 is not allowed"),

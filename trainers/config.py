@@ -187,6 +187,13 @@ def check_run(cfg: DictConfig, rules: dict = RUN_RULES) -> None:
         value = OmegaConf.select(cfg, key)
         if value is not None and not allowed(value):
             raise ValueError(f"{key}={value!r} is not allowed: it must be {words}.")
+    for gifs, episodes in (("eval.gif_episodes", "eval.episodes"), ("gif_episodes", "episodes")):
+        drawn, tested = OmegaConf.select(cfg, gifs), OmegaConf.select(cfg, episodes)
+        if gifs in rules and drawn is not None and tested is not None and drawn > tested:
+            raise ValueError(
+                f"{gifs}={drawn} is not allowed: it must be at most {episodes}={tested}, "
+                "the episodes it draws from."
+            )
     if "device" in cfg:
         check_device(cfg.device)
 

@@ -177,7 +177,7 @@ def _draw(rollout, params: dict, folder: Path, label: str, episodes: int) -> Non
 
     folder.mkdir(parents=True, exist_ok=True)
     safe = "".join(c if c.isalnum() or c in "-_+" else "_" for c in label)
-    for i in range(min(episodes, rollout.shape[0])):
+    for i in range(episodes):
         frames = render_rollout(rollout, make_params(**params), env_index=i, every=2)
         save_gif(frames, folder / f"{safe}_ep{i}.gif")
         save_png(frames[-1], folder / f"{safe}_ep{i}.png")

@@ -398,7 +398,7 @@ def evaluate_run(tested, env_params, cfg, run_dir, logger, frames) -> dict:
     out = {f"eval/{k}": summary[k]["mean"] for k in SUMMARY_METRICS}
     out["eval/boundary_hit_rate"] = summary["boundary_hit_rate"]
     if cfg.logger.video:
-        for episode in range(min(cfg.eval.gif_episodes, rollout.shape[0])):
+        for episode in range(cfg.eval.gif_episodes):
             gif = run_dir / "videos" / f"eval_{frames:09d}_ep{episode}.gif"
             write_eval_gif(rollout, env_params, gif, logger, step=frames, episode=episode)
     return out
