@@ -105,10 +105,7 @@ class _VmapLogisticTanh(torch.autograd.Function):
     def setup_context(ctx, inputs, output) -> None:
         ctx.save_for_backward(output)
 
-    @staticmethod
-    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:
-        (y,) = ctx.saved_tensors
-        return torch.ops.aten.tanh_backward(grad, y)
+    backward = staticmethod(_LogisticTanh.backward)
 
 
 class Tanh(nn.Module):
