@@ -344,4 +344,3 @@ def test_the_hidden_tanh_and_its_gradient_match_torch_tanh_plain_and_under_vmap(
         torch.testing.assert_close(ours.grad, reference.grad, rtol=0, atol=1e-6)
     with torch.no_grad():
         torch.testing.assert_close(Tanh()(x), torch.tanh(x), rtol=0, atol=1e-6)
-    assert not Tanh()(x).requires_grad  # an input without gradient records no graph

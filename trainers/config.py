@@ -170,6 +170,9 @@ EVALUATE_RULES = {
 }
 """The allowed values of ``python -m trainers.evaluate``'s settings."""
 
+AT_MOST = {"eval.gif_episodes": "eval.episodes", "gif_episodes": "episodes"}
+"""Settings bounded by another (:func:`check_run`): the episodes drawn to GIF, by the test's."""
+
 
 def check_run(cfg: DictConfig, rules: dict = RUN_RULES) -> None:
     """Raise a ValueError naming the first setting of ``cfg`` that breaks its rule in ``rules``
@@ -187,11 +190,11 @@ def check_run(cfg: DictConfig, rules: dict = RUN_RULES) -> None:
         value = OmegaConf.select(cfg, key)
         if value is not None and not allowed(value):
             raise ValueError(f"{key}={value!r} is not allowed: it must be {words}.")
-    for gifs, episodes in (("eval.gif_episodes", "eval.episodes"), ("gif_episodes", "episodes")):
-        drawn, tested = OmegaConf.select(cfg, gifs), OmegaConf.select(cfg, episodes)
-        if gifs in rules and drawn is not None and tested is not None and drawn > tested:
+    for key, bound in AT_MOST.items():
+        value, most = OmegaConf.select(cfg, key), OmegaConf.select(cfg, bound)
+        if key in rules and value is not None and most is not None and value > most:
             raise ValueError(
-                f"{gifs}={drawn} is not allowed: it must be at most {episodes}={tested}, "
+                f"{key}={value} is not allowed: it must be at most {bound}={most}, "
                 "the episodes it draws from."
             )
     if "device" in cfg:
