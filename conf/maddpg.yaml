@@ -11,6 +11,9 @@ defaults:
   - budget: full         # full | smoke (a few batches: conf/budget/smoke.yaml)
 
 experiment_name: maddpg  # names the run folder and the logger's run
+hydra:
+  job:
+    name: maddpg         # names the run's log file (maddpg.log)
 
 eval:
   every_frames: 153600   # evaluate every 10 batches (and at the end)

@@ -11,6 +11,9 @@ defaults:
   - budget: full         # full | smoke (a few batches: conf/budget/smoke.yaml)
 
 experiment_name: mappo   # names the run folder and the logger's run
+hydra:
+  job:
+    name: mappo          # names the run's log file (mappo.log)
 
 eval:
   every_frames: 614400   # evaluate every 20 batches (and at the end)
