@@ -18,9 +18,9 @@ checkpoint:
 
 hydra:
   run:
-    dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${experiment_name}
+    dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${experiment_name} # a run's folder
   sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}_${experiment_name}
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S} # a sweep's folder
+    subdir: ${hydra.job.num}_${experiment_name} # each job's folder in it
   job:
-    chdir: false
+    chdir: false         # the run keeps the launch folder as its working directory

@@ -16,9 +16,9 @@ information: null        # null: each policy file runs on the env.information it
 
 hydra:
   run:
-    dir: outputs/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: outputs/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S} # an evaluation's folder
   sweep:
-    dir: outputs/multirun/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}
+    dir: outputs/multirun/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S} # a sweep's folder
+    subdir: ${hydra.job.num} # each job's folder in it
   job:
-    chdir: false
+    chdir: false         # the run keeps the launch folder as its working directory

@@ -4,7 +4,7 @@ defaults:
   - train_schema         # typed schema (trainers/config.py): typos fail at start
   - env: team_cartesian  # the task: conf/env/*.yaml (paper: the paper's interface)
   - algo: maddpg         # learning hyper-parameters
-  - model: mlp           # mlp | set (entity networks for any N and M)
+  - model: mlp           # mlp | set | gnn | teammates | pointer (conf/model/*.yaml)
   - logger: csv          # csv | tensorboard | wandb | none
   - common               # eval, checkpoint and run-folder settings (conf/common.yaml)
   - _self_

@@ -4,7 +4,7 @@ defaults:
   - train_schema         # typed schema (trainers/config.py): typos fail at start
   - env: team            # the task: conf/env/*.yaml (paper: the paper's interface)
   - algo: mappo          # learning hyper-parameters
-  - model: mlp           # mlp | set (entity networks for any N and M)
+  - model: mlp           # mlp | set | gnn | teammates | pointer | pointer_choice (conf/model/)
   - logger: csv          # csv | tensorboard | wandb | none
   - common               # seed, eval, checkpoint and run-folder settings (conf/common.yaml)
   - _self_

@@ -1,4 +1,4 @@
 # @package _global_
 # The paper's critic state (positions, E_j) without the PoI positions.
 env:
-  state: positions_coverage
+  state: positions_coverage   # positions and E_j only

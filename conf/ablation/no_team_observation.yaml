@@ -2,4 +2,4 @@
 # Switch off the team-relative observation: own position, neighbours within R, the K PoIs
 # nearest the agent itself (under-covered first).
 env:
-  observation: local
+  observation: local  # own position, neighbours, own K nearest PoIs

@@ -3,4 +3,4 @@
 # team centroid, the K under-covered PoIs nearest the centroid) without the agent's target in
 # the team controller's plan. The warm start still clones the spreading team controller.
 env:
-  observation: team
+  observation: team   # team_plan without team_target

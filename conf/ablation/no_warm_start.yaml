@@ -1,3 +1,3 @@
 # @package _global_
 # Switch off the behaviour-cloning warm start: the learner starts from scratch (same observation).
-pretrain: null
+pretrain: null  # no behaviour clone before RL

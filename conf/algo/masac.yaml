@@ -5,7 +5,7 @@ defaults:
   - maddpg
   - masac_schema
   - _self_
-name: masac
+name: masac                    # the algorithm (trainers.algorithms.ALGORITHMS)
 alpha_init: 0.1                # initial entropy coefficient alpha
 lr_alpha: 0.0003               # Adam learning rate of log(alpha)
 target_entropy: auto           # entropy of each agent's policy that alpha steers to (auto: -2)

@@ -1,3 +1,3 @@
 # @package _global_
 # The full budget: every setting as the algorithm and the run configs say.
-budget: full
+budget: full  # trainers.config.with_budget: the config as it is

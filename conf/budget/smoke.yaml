@@ -1,7 +1,7 @@
 # @package _global_
 # A smoke run: a few batches (each algorithm's SMOKE settings, trainers.algorithms) and a short
 # test, writing every file a full run writes, in under a minute on 2 cores.
-budget: smoke
+budget: smoke            # trainers.config.with_budget: cfg.algo shrunk to its SMOKE settings
 eval:
   episodes: 8            # episodes of each evaluation during training
   final_episodes: 8      # episodes of the final test

@@ -1,6 +1,7 @@
 # The paper's task and interface (Sec. III-IV), docs/design.md preset `paper`: heading/distance
 # actions, o_i = x_i, critic state (positions, E_j). Names are effcov.TaskParams'.
-# The trainers default to env=team: the same task with an interface that learns.
+# The trainers default to env=team (MAPPO) and env=team_cartesian (MADDPG): the same task with
+# interfaces that learn.
 defaults:
   - schema
 n_agents: 4                    # N agents
@@ -31,6 +32,6 @@ agent_init: uniform            # uniform (paper) | connected
 poi_layout: random             # random (paper, resampled each episode) | fixed
 poi_seed: 0                    # seed of the fixed PoI layout
 coverage_substeps: 1           # K points per move at which coverage accumulates
-terminate_on_full_coverage: false
+terminate_on_full_coverage: false # end an episode once every PoI is covered (off: T steps)
 poi_speed: 0.0                 # moving PoIs: speed in a random direction, reflected off W (0: none)
 report_lambda2: false          # lambda2 in the output for N > 6 too (eigvalsh; N <= 6: always)

@@ -1,5 +1,6 @@
 # The paper's task (env/paper.yaml, every number unchanged) with the interface the trainers
-# learn best with (README "Learning"): the reward, metrics and episodes are the paper's.
+# learn best with (docs/design.md, "Trainer interface"): the reward, metrics and episodes are
+# the paper's.
 defaults:
   - paper
   - _self_

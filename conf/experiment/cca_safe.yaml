@@ -8,4 +8,4 @@ defaults:
   - cca
   - /safety: connectivity
   - _self_
-experiment_name: cca_safe
+experiment_name: cca_safe  # names the run folder and the logger's run

@@ -7,11 +7,12 @@ defaults:
   - cca_safe
   - override /model: pointer_choice
   - _self_
-experiment_name: cca_safe_choice
+experiment_name: cca_safe_choice # names the run folder and the logger's run
 model:
   correction: false            # the waypoint is the chosen PoI itself (the MLP gives the logits)
   mask_covered: true           # a covered slot is chosen only when every slot is covered
 env:
+  # the team's work list in the agent's own order, and which of its PoIs one more agent still helps
   observation: [own_position, agents_in_range, team_centroid, team_pois_own_order, team_pois_open]
   team_pois_radius: 4.0        # the work list: the under-covered PoIs within 4 (2 R) of the goal
 algo:

@@ -7,7 +7,7 @@ defaults:
   - cca
   - /pretrain: team
   - _self_
-experiment_name: cca_warm
+experiment_name: cca_warm      # names the run folder and the logger's run
 env:
-  observation: team_plan
+  observation: team_plan       # team + team_target: the agent's target in the team plan
   information: global          # team_target is the controller's plan of the whole team

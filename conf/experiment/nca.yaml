@@ -1,5 +1,5 @@
 # @package _global_
 # NCA: no connectivity penalty (p* = 0, paper Sec. IV); everything else as under CCA.
-experiment_name: nca
+experiment_name: nca          # names the run folder and the logger's run
 env:
-  connectivity_penalty: 0.0
+  connectivity_penalty: 0.0    # p* = 0: no connectivity penalty

@@ -1,5 +1,5 @@
 # No logger: metrics still reach the progress bar and summary.json
 defaults:
   - schema
-backend: none
-video: false
+backend: none                   # the logger (trainers.run_io): csv | wandb | tensorboard | none
+video: false                    # no evaluation GIFs

@@ -3,6 +3,6 @@
 # GIF (files under <run>/videos too) in its Images tab as eval/episode_<i>.
 defaults:
   - schema
-backend: tensorboard
+backend: tensorboard            # the logger (trainers.run_io): csv | wandb | tensorboard | none
 run_name: ${experiment_name}   # the logger's experiment name
 video: true                    # evaluation GIFs (eval.gif_episodes), in the events and as files

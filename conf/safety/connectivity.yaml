@@ -1,4 +1,4 @@
 # The connectivity layer (effcov.controllers.with_connectivity) on top of every policy.
 defaults:
   - schema
-name: connectivity
+name: connectivity  # the layer: effcov.controllers.with_connectivity

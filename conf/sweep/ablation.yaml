@@ -4,4 +4,5 @@
 hydra:
   sweeper:
     params:
+      # one run per choice switched off (conf/ablation/), none: the reference
       +ablation: none,no_warm_start,no_team_target,no_team_observation,paper_observation,polar_action,no_pois_in_state,no_boundary_penalty,no_reward_scale

@@ -4,5 +4,5 @@
 hydra:
   sweeper:
     params:
-      algo.drop_boundary_episodes: true,false
-      seed: 0,1,2
+      algo.drop_boundary_episodes: true,false  # dropped (paper) or kept as terminal
+      seed: 0,1,2                              # three seeds each

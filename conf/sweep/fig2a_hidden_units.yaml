@@ -3,4 +3,4 @@
 hydra:
   sweeper:
     params:
-      algo.hidden_units: 16,32,64,128,256
+      algo.hidden_units: 16,32,64,128,256  # units per hidden layer, one run each

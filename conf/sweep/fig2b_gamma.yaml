@@ -3,4 +3,4 @@
 hydra:
   sweeper:
     params:
-      algo.gamma: 0.90,0.92,0.94,0.95,0.96,0.97,0.99
+      algo.gamma: 0.90,0.92,0.94,0.95,0.96,0.97,0.99  # discount, one run each

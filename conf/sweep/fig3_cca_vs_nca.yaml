@@ -4,5 +4,5 @@
 hydra:
   sweeper:
     params:
-      +experiment: cca,nca
-      seed: 0,1,2
+      +experiment: cca,nca  # p* = -1 and p* = 0
+      seed: 0,1,2           # three seeds each

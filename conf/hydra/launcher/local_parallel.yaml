@@ -2,5 +2,5 @@
 # Give each job one torch thread (threads=1) so jobs do not fight over cores.
 defaults:
   - joblib
-n_jobs: 2          # simultaneous runs (this machine has 2 cores)
+n_jobs: 2          # simultaneous runs (one per core of a 2-core machine)
 backend: loky      # separate processes
