@@ -9,8 +9,10 @@ from pathlib import Path
 
 import pytest
 import torch
+from omegaconf import OmegaConf
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from effcov.evaluation import SUMMARY_METRICS, compare, evaluate_policy
+from effcov.evaluation import SUMMARY_METRICS, compare, evaluate_policy, summarize
 from tests.tiny_runs import CONF, TINY_EVAL, compose_cfg
 from trainers.evaluate import build_policy, evaluate
 from trainers.report import load_run, report
@@ -235,12 +237,18 @@ def test_evaluate_loads_a_trained_policy_file_with_its_own_observation(tmp_path)
     trained = {"observation": "full", "information": "global", "max_steps": 15}
     env = EffectiveCoverageEnv(n_envs=1, seed=0, **trained)
     model = {"hidden_units": 8, "depth": 1, "share_params": True}
-    save_policy(tmp_path / "run7" / "policy.pt", make_actor(env, **model), trained, model)
+    actor = make_actor(env, **model)
+    save_policy(tmp_path / "run7" / "policy.pt", actor, trained, model)
     policy_file = tmp_path / "run7" / "policy.pt"
     cfg = compose_cfg("evaluate", *TINY_EVAL, f"compare=[{policy_file},{policy_file}+connectivity]")
+    assert cfg.env.observation != "full"  # the evaluation's own task observes otherwise
     payload = evaluate(cfg, tmp_path / "eval")
     assert list(payload["results"]) == ["run7", "run7+connectivity"]
     assert list((tmp_path / "eval" / "episodes").glob("run7+connectivity_ep0.gif"))
+    # the saved actor itself on the evaluation's task, observing and knowing as it was trained
+    task = {**OmegaConf.to_container(cfg.env), "observation": "full", "information": "global"}
+    metrics, _ = evaluate_policy(actor, task, episodes=cfg.episodes, seed=cfg.seed)
+    assert payload["results"]["run7"] == summarize(metrics, seed=cfg.seed)
 
 
 def test_information_runs_every_policy_file_on_what_it_says_the_agents_know(tmp_path):
@@ -322,14 +330,20 @@ def test_evaluate_loads_a_mappo_policy_file_and_runs_it_deterministically(tmp_pa
     trained = {"observation": "team", "action_mode": "waypoint", "max_steps": 15}
     env = EffectiveCoverageEnv(n_envs=1, seed=0, **trained)
     model = {"family": "mappo", "hidden_units": 8, "depth": 1, "share_params": True}
-    save_policy(
-        tmp_path / "ppo" / "policy.pt", make_stochastic_actor(env, 8, 1, True), trained, model
-    )
+    actor = make_stochastic_actor(env, 8, 1, True)
+    save_policy(tmp_path / "ppo" / "policy.pt", actor, trained, model)
     policy_file = tmp_path / "ppo" / "policy.pt"
     cfg = compose_cfg("evaluate", *TINY_EVAL, f"compare=[{policy_file}]", "seed=3")
-    first = evaluate(cfg, tmp_path / "a")["results"]["ppo"]
-    second = evaluate(cfg, tmp_path / "b")["results"]["ppo"]
-    assert first == second  # deterministic: tanh(loc), no sampling
+    results = evaluate(cfg, tmp_path / "a")["results"]["ppo"]
+
+    def tanh_loc(td):  # the saved actor by hand: it samples, and tanh(loc) is what acts
+        with set_exploration_type(ExplorationType.RANDOM):
+            td = actor(td)
+        return td.set(("agents", "action"), torch.tanh(td.get(("agents", "loc"))))
+
+    _, params = build_policy(str(policy_file), OmegaConf.to_container(cfg.env), safety=False)
+    metrics, _ = evaluate_policy(tanh_loc, params, episodes=cfg.episodes, seed=3)
+    assert results == summarize(metrics, seed=3)  # deterministic: tanh(loc), no sampling
 
 
 def test_policy_files_from_run_folders_of_the_same_name_keep_apart(tmp_path):

@@ -428,11 +428,18 @@ def test_filter_rejects_an_unknown_root():
 
 
 def test_make_controller_knows_every_controller_and_rejects_others():
-    env = EffectiveCoverageEnv(3, seed=0)
+    env = EffectiveCoverageEnv(3, seed=0, agent_init="connected")
     for name in CONTROLLERS:
-        for connectivity in (False, True):
-            td = make_controller(name, env.params, connectivity=connectivity)(env.reset())
+        bare = make_controller(name, env.params)
+        assert type(bare) is CONTROLLERS[name]
+        layered = make_controller(name, env.params, connectivity=True)
+        assert type(layered[0]) is CONTROLLERS[name]
+        assert type(layered[1]) is ConnectivityFilter
+        for policy in (bare, layered):
+            td = policy(env.reset())
             assert td["agents", "action"].shape == (3, 4, 2)
             assert td["agents", "action"].abs().max() <= 1.0
+        # the layered step (the last one) from a connected start keeps the team connected
+        assert env.step(td)["next", "connected"].all(), name
     with pytest.raises(ValueError, match="unknown controller"):
         make_controller("oracle", env.params)

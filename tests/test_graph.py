@@ -126,8 +126,14 @@ def test_a_policy_trained_at_four_agents_acts_on_larger_teams(n_agents, gnn_runs
     assert record["env"]["observation"] == "team_sensing"
     task = {**record["env"], "n_agents": n_agents, "n_pois": 40}
     env = EffectiveCoverageEnv(n_envs=2, seed=0, **task)
-    action = load_policy(policy_file, env)(env.reset())[ACTION_KEY]
+    policy = load_policy(policy_file, env)
+    td = env.reset()
+    action = policy(td.clone())[ACTION_KEY]
     assert action.shape == (2, n_agents, 2) and torch.isfinite(action).all()
+    # the trained weights at the larger N: relabelling the agents relabels their actions
+    order = torch.randperm(n_agents, generator=torch.Generator().manual_seed(n_agents))
+    relabelled = td.clone().set(OBS_KEY, td[OBS_KEY][:, order])
+    torch.testing.assert_close(policy(relabelled)[ACTION_KEY], action[:, order])
 
 
 def test_a_policy_file_whose_features_the_env_does_not_give_fails_naming_them(gnn_runs):
@@ -154,7 +160,21 @@ def test_the_graph_actor_reads_the_team_features_that_travel_over_links():
     other = EffectiveCoverageEnv(n_envs=2, seed=0, **{**dict(cfg.env), "n_agents": 7})
     actor = make_actor(other, 16, 2, True, None, "gnn", 1)
     actor[0].load_state_dict(trained[0].state_dict())  # the same network at another N
-    assert actor(other.reset())[ACTION_KEY].shape == (2, 7, 2)
+    td = other.reset()
+    action = actor(td.clone())[ACTION_KEY]
+    assert action.shape == (2, 7, 2)
+    torch.testing.assert_close(action, torch.tanh(trained[0](td.clone())["agents", "param"]))
+    # agent 3's team features reach agent 3 and, in one round, its neighbours within R alone
+    at = feature_start("own_position", other.params)
+    position = td[OBS_KEY][..., at : at + 2]
+    neighbours = (position - position[:, 3:4]).norm(dim=-1) <= R  # agent 3 itself included
+    assert neighbours.sum() > len(neighbours)  # some teammate is linked to agent 3
+    for feature in ("team_centroid", "team_pois_nearest"):
+        at = feature_start(feature, other.params)
+        changed = td.clone()
+        changed[OBS_KEY][:, 3, at : at + 2] += 1.0
+        moved = (actor(changed)[ACTION_KEY] != action).any(-1)
+        assert torch.equal(moved, neighbours), feature
 
 
 @pytest.mark.parametrize("rounds", [0, -1])

@@ -16,6 +16,7 @@ from tests.tiny_runs import (
     ZeroActor,
     compose_cfg,
     small_learner,
+    train_and_resume,
     zero_action_episode,
 )
 from trainers.algorithms.maddpg import RandomActions, critic_diagnostics
@@ -226,19 +227,14 @@ def test_additive_critic_gives_each_agent_the_gradient_of_its_own_term():
 def test_each_algo_trains_two_batches_and_resumes_to_the_same_numbers(tmp_path, algo, extra):
     import json
 
-    from omegaconf import open_dict
-
     from trainers.maddpg import train
 
     cfg = compose_cfg(
         "maddpg", "+experiment=cca", f"algo={algo}", *MADDPG_TINY, "algo.random_frames=40", *extra
     )
-    full = train(cfg, tmp_path / "full")
+    full, resumed = train_and_resume(train, cfg, tmp_path)
     assert (tmp_path / "full" / "policy.pt").is_file()
     assert json.loads((tmp_path / "full" / "summary.json").read_text())["frames"] == 80
-    with open_dict(cfg):
-        cfg.resume = str(sorted((tmp_path / "full" / "checkpoints").glob("checkpoint-*"))[0])
-    resumed = train(cfg, tmp_path / "resumed")
     for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
         assert resumed[key] == full[key]
 

@@ -421,7 +421,16 @@ def test_stochastic_actor_samples_in_the_box_and_is_tanh_loc_when_deterministic(
     with set_exploration_type(ExplorationType.RANDOM):
         sampled = actor(td.clone())
     assert sampled[ACTION_KEY].abs().max() <= 1.0
-    assert sampled[LOG_PROB_KEY].shape == (3, 4) and torch.isfinite(sampled[LOG_PROB_KEY]).all()
+    # the log-density of each agent's action, by numpy: a Gaussian at atanh(a), less the
+    # tanh's log-Jacobian log(1 - a^2), summed over the two action dimensions
+    a, loc, scale = (
+        sampled.get(k).detach().double().numpy()
+        for k in (ACTION_KEY, ("agents", "loc"), ("agents", "scale"))
+    )
+    pre = np.arctanh(a)
+    gauss = -0.5 * ((pre - loc) / scale) ** 2 - np.log(scale) - 0.5 * np.log(2 * np.pi)
+    expected = (gauss - np.log1p(-(a**2))).sum(-1)
+    np.testing.assert_allclose(sampled[LOG_PROB_KEY].detach().numpy(), expected, atol=1e-4)
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         det = actor(td.clone())
     torch.testing.assert_close(det[ACTION_KEY], torch.tanh(det["agents", "loc"]))

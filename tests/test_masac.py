@@ -44,10 +44,10 @@ def test_a_tiny_masac_run_writes_a_policy_that_acts_deterministically_in_the_box
     policy = load_policy(tmp_path / "policy.pt", env)
     td = env.reset()
     with set_exploration_type(ExplorationType.DETERMINISTIC):
-        first = policy(td.clone())[ACTION_KEY]
-        second = policy(td.clone())[ACTION_KEY]
+        out = policy(td.clone())
+    first = out[ACTION_KEY]
     assert first.shape == (3, env.n_agents, 2) and first.abs().max() <= 1.0
-    torch.testing.assert_close(first, second, rtol=0, atol=0)  # tanh(loc): no sampling
+    torch.testing.assert_close(first, torch.tanh(out["agents", "loc"]))  # tanh(loc): no sampling
     with set_exploration_type(ExplorationType.RANDOM):  # the collector's: samples, in the box
         sampled = policy(td.clone())[ACTION_KEY]
     assert sampled.abs().max() <= 1.0 and not torch.equal(sampled, first)

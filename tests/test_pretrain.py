@@ -7,7 +7,7 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from effcov import EffectiveCoverageEnv
-from effcov.controllers import make_controller
+from effcov.controllers import GreedyController, TeamController, make_controller
 from effcov.keys import ACTION_KEY
 from tests.tiny_runs import compose_cfg
 from trainers.algorithms.maddpg import MADDPGLearner
@@ -49,13 +49,6 @@ def test_cloned_actor_imitates_the_teacher_on_fresh_states(build):
     assert (student - label).square().mean() < 0.5 * (fresh - label).square().mean()
 
 
-class _Hover(torch.nn.Module):
-    """A student that always writes the zero action (a hover in waypoint mode)."""
-
-    def forward(self, td):
-        return td.set(ACTION_KEY, torch.zeros(td.batch_size + (TASK["n_agents"], 2)))
-
-
 def test_bad_pretrain_settings_fail_with_their_names():
     env = EffectiveCoverageEnv(n_envs=2, seed=0, **TASK)
     actor = make_actor(env, 8, 1, True)
@@ -84,6 +77,29 @@ TINY = [
 ]
 
 
+def _spy_on_cloning(monkeypatch) -> list[dict]:
+    """Each behaviour cloning a run starts: its teacher spec, keyword arguments, the controller
+    the spec built and the returned stats."""
+    import trainers.callbacks
+    import trainers.pretrain
+
+    calls = []
+    clone, build = trainers.callbacks.behaviour_clone, trainers.pretrain.make_controller
+
+    def spy_clone(actor, env, teacher, **kwargs):
+        calls.append({"teacher": teacher, "kwargs": kwargs})
+        calls[-1]["stats"] = clone(actor, env, teacher, **kwargs)
+        return calls[-1]["stats"]
+
+    def spy_build(name, params, **kwargs):
+        calls[-1]["controller"] = build(name, params, **kwargs)
+        return calls[-1]["controller"]
+
+    monkeypatch.setattr(trainers.callbacks, "behaviour_clone", spy_clone)
+    monkeypatch.setattr(trainers.pretrain, "make_controller", spy_build)
+    return calls
+
+
 @pytest.mark.parametrize(
     "app,train,extra",
     [
@@ -91,11 +107,20 @@ TINY = [
         ("mappo", train_mappo, ["algo.minibatch_size=20", "algo.epochs=1"]),
     ],
 )
-def test_both_trainers_warm_start_and_log_the_cloning_loss(tmp_path, app, train, extra):
+def test_both_trainers_warm_start_and_log_the_cloning_loss(
+    tmp_path, app, train, extra, monkeypatch
+):
+    cloned = _spy_on_cloning(monkeypatch)
     cfg = compose_cfg(app, "+experiment=cca", *TINY, *extra)
     summary = train(cfg, tmp_path)
-    loss_csv = next(tmp_path.rglob("pretrain/loss.csv"))
-    assert float(loss_csv.read_text().split(",")[-1]) > 0.0
+    (call,) = cloned  # once, before RL
+    assert call["teacher"] == "team" and call["kwargs"]["episodes"] == 8
+    stats = call["stats"]
+    assert stats["pretrain/transitions"] == 8 * 10  # pretrain.episodes x env.max_steps
+    assert stats["pretrain/loss"] < stats["pretrain/initial_loss"]
+    for name, value in stats.items():  # the log holds what the cloning measured, at step 0
+        (row,) = next(tmp_path.rglob(f"{name}.csv")).read_text().split()
+        assert row.split(",")[0] == "0" and float(row.split(",")[1]) == pytest.approx(value)
     assert 0.0 < summary["pretrain_time_s"]
 
 
@@ -108,7 +133,8 @@ def test_mappo_cca_warm_starts_from_the_spreading_team_and_nca_learns_from_scrat
     assert compose_cfg("mappo", "+experiment=cca").pretrain is None
 
 
-def test_any_teacher_spec_warm_starts_the_mappo_default(tmp_path):
+def test_any_teacher_spec_warm_starts_the_mappo_default(tmp_path, monkeypatch):
+    cloned = _spy_on_cloning(monkeypatch)
     for teacher in ("greedy", "team:spread=0"):
         cfg = compose_cfg(
             "mappo",
@@ -118,6 +144,12 @@ def test_any_teacher_spec_warm_starts_the_mappo_default(tmp_path):
             f"pretrain.teacher='{teacher}'",  # Hydra needs the quotes around '='
         )
         assert train_mappo(cfg, tmp_path / teacher.replace(":", "_"))["pretrain_time_s"] > 0
+    # each spec reached the cloning and built the controller it names, with its argument
+    assert [call["teacher"] for call in cloned] == ["greedy", "team:spread=0"]
+    greedy, team = (call["controller"] for call in cloned)
+    assert type(greedy) is GreedyController
+    assert type(team) is TeamController and team.spread == 0
+    assert all(c["stats"]["pretrain/loss"] < c["stats"]["pretrain/initial_loss"] for c in cloned)
     cfg = compose_cfg("mappo", "+experiment=cca", *TINY, "pretrain.teacher='team:sprad=1'")
     with pytest.raises(TypeError, match="sprad"):
         train_mappo(cfg, tmp_path / "bad")

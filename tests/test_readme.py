@@ -68,16 +68,40 @@ def test_the_model_example_is_an_architecture_every_algorithm_trains(tmp_path, r
 
 def test_the_controller_example_covers_and_joins_the_layer(registries):
     exec(example("controller"), {})
-    from effcov.controllers import make_controller, with_connectivity
+    from tensordict import TensorDict
 
-    params = {"max_steps": 60}
+    from effcov.actions import action_to_displacement
+    from effcov.controllers import make_controller, with_connectivity
+    from effcov.params import TaskParams
+
+    # by hand: PoIs (2, 0) and (4, 0) are under-covered, (6, 6) is covered (E* = 4): every
+    # agent heads for (3, 0), at most d_max = 1 a step; once all are covered, it hovers
+    task = TaskParams(n_agents=2, n_pois=3)
+    centroid = make_controller("centroid", task)
+    state = TensorDict(
+        {
+            ("agents", "position"): torch.tensor([[[0.0, 0.0], [3.0, 0.5]]]),
+            ("pois", "position"): torch.tensor([[[2.0, 0.0], [4.0, 0.0], [6.0, 6.0]]]),
+            ("pois", "coverage"): torch.tensor([[0.0, 1.0, 4.0]]),
+        },
+        [1],
+    )
+    move = action_to_displacement(centroid(state.clone())["agents", "action"], task)
+    torch.testing.assert_close(move, torch.tensor([[[1.0, 0.0], [0.0, -0.5]]]))
+    state["pois", "coverage"] = torch.full((1, 3), 4.0)
+    move = action_to_displacement(centroid(state)["agents", "action"], task)
+    assert torch.equal(move, torch.zeros(1, 2, 2))
+
+    params = {"max_steps": 60, "agent_init": "connected"}
     env = EffectiveCoverageEnv(n_envs=1, seed=0, **params)
-    for policy in (
-        make_controller("centroid", env.params),
-        with_connectivity(make_controller("centroid", env.params), env.params),
-    ):
+    for layer in (False, True):
+        policy = make_controller("centroid", env.params)
+        if layer:  # the example's controller behind the layer: connected starts stay connected
+            policy = with_connectivity(policy, env.params)
         metrics, _ = evaluate_policy(policy, params, episodes=4, seed=0)
         assert float(metrics["coverage_rate"].mean()) > 0.0
+        if layer:
+            assert float(metrics["connection_rate"].mean()) == 1.0
 
 
 @pytest.mark.parametrize(

@@ -108,6 +108,18 @@ def test_render_rollout_restarts_trails_after_an_automatic_reset():
     rollout = env.rollout(4, break_when_any_done=False)
     frames = render_rollout(rollout, env.params, size_px=SIZE)
     assert len(frames) == 6  # (reset, 2 steps) twice
+    # the states: reset 0, step 1, step 2 (truncated), reset 1, step 3, step 4
+    states = [rollout[:, 0].exclude("next"), *(rollout[:, t]["next"] for t in (0, 1))]
+    states += [rollout[:, 2].exclude("next"), *(rollout[:, t]["next"] for t in (2, 3))]
+    positions = torch.cat([s["agents", "position"] for s in states]).numpy()  # [6, N, 2]
+    view = view_limits(env.params, positions)
+    renderer = FrameRenderer(env.params, size_px=SIZE)
+    # the second episode's frames trail only its own states, none of the first episode's
+    for i, start in ((1, 0), (2, 0), (3, 3), (4, 3), (5, 3)):
+        expected = renderer(states[i], trail=positions[start:i] if i > start else None, view=view)
+        np.testing.assert_array_equal(frames[i], expected, err_msg=f"frame {i}")
+    carried_on = renderer(states[4], trail=positions[:4], view=view)
+    assert (frames[4] != carried_on).any()
 
 
 def test_png_and_gif_files_can_be_read_back(tmp_path, env):
@@ -139,5 +151,7 @@ def test_cli_writes_a_gif_and_the_last_frame(tmp_path):
         assert image.n_frames == 4
     with Image.open(png) as image:
         assert image.size == (160, 160)
+        np.testing.assert_array_equal(np.asarray(image.convert("RGB")), frames[-1])
+    assert frames[0].shape == (160, 160, 3) and (frames[0] != frames[-1]).any()
     again = main([*argv, "--n-agents", "3", "--n-pois", "7", "--seed", "1"])
     assert all((a == b).all() for a, b in zip(frames, again, strict=True))  # reproducible

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from omegaconf import OmegaConf, open_dict
+from omegaconf import OmegaConf
 
 from effcov import EffectiveCoverageEnv
 from effcov.actions import action_to_displacement
@@ -16,7 +16,7 @@ from effcov.evaluation import evaluate_policy
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, OBS_KEY
 from effcov.observations import feature_start, observation_size
 from effcov.params import make_params
-from tests.tiny_runs import compose_cfg
+from tests.tiny_runs import compose_cfg, train_and_resume
 from trainers.evaluate import build_policy
 from trainers.models.slot_choice import NEEDED_FEATURES, LinearSlotChoice
 from trainers.rollout_choice import CommittedChoice, fit_weights, learner_return, train
@@ -124,11 +124,7 @@ def test_a_tiny_run_writes_its_files_and_its_policy_file_replays_the_final_test(
 
 def test_a_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
     cfg = compose_cfg("rollout_choice", *ROLLOUT_TINY)
-    full = train(cfg, tmp_path / "full")
-    first = sorted((tmp_path / "full" / "checkpoints").glob("checkpoint-*"))[0]
-    with open_dict(cfg):
-        cfg.resume = str(first)
-    resumed = train(cfg, tmp_path / "resumed")
+    full, resumed = train_and_resume(train, cfg, tmp_path)
     assert resumed["updates"] == full["updates"] == 2
     for key in ("min_steps", "return", "connection_rate"):
         assert resumed[key] == full[key]

@@ -6,10 +6,12 @@ from pathlib import Path
 
 import pytest
 import torch
+from omegaconf import OmegaConf
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY
 from tests.tiny_runs import QUIET_RUN, compose_cfg
+from trainers.algorithms.mappo import MAPPOLearner
 from trainers.evaluate import evaluate
 from trainers.maddpg import train as train_maddpg
 from trainers.mappo import train as train_mappo
@@ -40,11 +42,12 @@ def _entities(n: int, m: int, batch: int = 3, seed: int = 0) -> torch.Tensor:
     return env.reset()[OBS_KEY]
 
 
-def _permute(obs: torch.Tensor, n: int, m: int, nb_perm, poi_perm) -> torch.Tensor:
-    split = OWN + 3 * (n - 1)
-    nb = obs[..., OWN:split].unflatten(-1, (n - 1, 3))[..., nb_perm, :].flatten(-2)
+def _permute(obs: torch.Tensor, n: int, m: int, nb_perm, poi_perm, k: int = K) -> torch.Tensor:
+    own = own_width(k)
+    split = own + 3 * (n - 1)
+    nb = obs[..., own:split].unflatten(-1, (n - 1, 3))[..., nb_perm, :].flatten(-2)
     po = obs[..., split:].unflatten(-1, (m, 3))[..., poi_perm, :].flatten(-2)
-    return torch.cat([obs[..., :OWN], nb, po], -1)
+    return torch.cat([obs[..., :own], nb, po], -1)
 
 
 @pytest.mark.parametrize("net_cls", [SetActorNet, SetTeamValue])
@@ -110,8 +113,22 @@ def test_a_set_policy_saved_at_n4_acts_at_n6_and_m40(tmp_path):
         action_mode="cartesian",
         state="positions_coverage_pois",
     )
-    action = load_policy(tmp_path / "run" / "policy.pt", big)(big.reset())[ACTION_KEY]
+    policy = load_policy(tmp_path / "run" / "policy.pt", big)
+    td = big.reset()
+    action = policy(td.clone())[ACTION_KEY]
     assert action.shape == (2, 6, 2) and action.abs().max() <= 1
+    # the trained sets at N = 6 and M = 40: the order of neighbours and PoIs changes nothing
+    gen = torch.Generator().manual_seed(0)
+    shuffled = _permute(
+        td[OBS_KEY],
+        6,
+        40,
+        torch.randperm(5, generator=gen),
+        torch.randperm(40, generator=gen),
+        big.params.n_nearest_pois,
+    )
+    assert not torch.equal(shuffled, td[OBS_KEY])
+    torch.testing.assert_close(policy(td.clone().set(OBS_KEY, shuffled))[ACTION_KEY], action)
     eval_cfg = compose_cfg(
         "evaluate",
         f"policy={tmp_path / 'run' / 'policy.pt'}",
@@ -126,14 +143,16 @@ def test_a_set_policy_saved_at_n4_acts_at_n6_and_m40(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "value", [[], ["model.critic=set", "algo.critic_input=observations"]], ids=["flat", "set"]
+    "value_overrides",
+    [[], ["model.critic=set", "algo.critic_input=observations"]],
+    ids=["flat", "set"],
 )
-def test_mappo_trains_a_set_policy(tmp_path, value):
+def test_mappo_trains_a_set_policy(tmp_path, value_overrides):
     cfg = compose_cfg(
         "mappo",
         "+experiment=cca",
         "model=set",
-        *value,
+        *value_overrides,
         *QUIET_RUN,
         "algo.epochs=1",
         "algo.minibatch_size=20",
@@ -141,6 +160,11 @@ def test_mappo_trains_a_set_policy(tmp_path, value):
     )
     summary = train_mappo(cfg, tmp_path / "run")
     assert summary["updates"] == 2 * 2
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, **OmegaConf.to_container(cfg.env))
+    policy = load_policy(tmp_path / "run" / "policy.pt", env)  # the file rebuilds the set actor
+    assert any(isinstance(m, SetActorNet) for m in policy.modules())
+    value = MAPPOLearner(cfg, env).value  # the team value this configuration trains
+    assert any(isinstance(m, SetTeamValue) for m in value.modules()) == bool(value_overrides)
 
 
 def test_model_set_without_the_entities_observation_fails_naming_it():

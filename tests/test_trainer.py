@@ -7,11 +7,11 @@ import json
 import pytest
 import torch
 from hydra.errors import ConfigCompositionException
-from omegaconf import OmegaConf, open_dict
+from omegaconf import OmegaConf
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY, VALUE_KEY
-from tests.tiny_runs import CONF, MADDPG_TINY, compose_cfg
+from tests.tiny_runs import CONF, MADDPG_TINY, compose_cfg, train_and_resume
 from trainers.maddpg import train
 from trainers.models import load_policy, make_actor, make_critic
 from trainers.reward import learner_reward
@@ -168,12 +168,9 @@ def test_critic_loss_decreases_on_a_fixed_batch():
 
 def test_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
     cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY)
-    full = train(cfg, tmp_path / "full")
-    first_ckpt = sorted((tmp_path / "full" / "checkpoints").glob("checkpoint-*"))[0]
-    assert first_ckpt.name.endswith("40")
-    with open_dict(cfg):
-        cfg.resume = str(first_ckpt)
-    resumed = train(cfg, tmp_path / "resumed")
+    full, resumed = train_and_resume(train, cfg, tmp_path)
+    saved = sorted(p.name for p in (tmp_path / "full" / "checkpoints").glob("checkpoint-*"))
+    assert saved[0] == "checkpoint-000000000040"  # resumed from the first batch's
     for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
         assert resumed[key] == full[key]
     assert resumed["frames"] == full["frames"] and resumed["updates"] == full["updates"]
