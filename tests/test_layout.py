@@ -39,7 +39,8 @@ def import_graph() -> nx.DiGraph:
 
 def test_the_import_graph_sees_the_imports_it_should():
     graph = import_graph()
-    assert graph.has_edge("trainers.maddpg", "trainers.algorithms")
+    assert graph.has_edge("trainers.maddpg", "trainers.entry")
+    assert graph.has_edge("trainers.entry", "trainers.algorithms")
     assert graph.has_edge("trainers.algorithms", "trainers.algorithms.mappo")
     assert graph.has_edge("effcov.env", "effcov.information")
 
