@@ -71,24 +71,24 @@ def _time_maddpg(learner, batch, steps: int, device: str) -> tuple[float, int]:
     algo_steps = algo.updates_per_batch
     # time whole update() calls without storing more data: an empty batch stores nothing
     empty = batch[:0]
-    learner.update(empty, None, frames=10**12)  # warm-up
+    learner.update(empty, frames=10**12)  # warm-up
     synchronize(device)
     t = time.perf_counter()
     calls = max(steps // algo_steps, 1)
     for _ in range(calls):
-        learner.update(empty, None, frames=10**12)
+        learner.update(empty, frames=10**12)
     synchronize(device)
     per_step = (time.perf_counter() - t) / (calls * algo_steps)
     return per_step, algo.batch_size
 
 
 def _time_mappo(learner, batch, steps: int, device: str) -> tuple[float, int]:
-    learner.update(batch, None, frames=0)  # fills the minibatch buffer, warm-up
+    learner.update(batch, frames=0)  # fills the minibatch buffer, warm-up
     synchronize(device)
     t = time.perf_counter()
     done = 0
     while done < steps:
-        out = learner.update(batch, None, frames=0)
+        out = learner.update(batch, frames=0)
         done += out["updates"]
     synchronize(device)
     per_step = (time.perf_counter() - t) / done  # includes GAE once per batch

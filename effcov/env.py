@@ -37,6 +37,7 @@ from effcov.keys import (
     KNOWLEDGE_KEY,
     POI_POSITION_KEY,
     RENDEZVOUS_KEY,
+    STATE_KEY,
 )
 from effcov.observations import observation_size, observe, state_size
 from effcov.params import TaskParams, make_params
@@ -554,7 +555,7 @@ class EffectiveCoverageEnv(EnvBase):
             **({} if rendezvous is None else {RENDEZVOUS_KEY: rendezvous}),
             "poi_position": poi_pos,
             "coverage": coverage.t(),
-            "state": torch.cat(state, 0).t(),  # (x_0, y_0, x_1, ...), E_j, (PoIs)
+            STATE_KEY: torch.cat(state, 0).t(),  # (x_0, y_0, x_1, ...), E_j, (PoIs)
             **({} if lam is None else {"lambda2": lam}),
             "connected": connected,
             "coverage_rate": (n_covered / self.n_pois).unsqueeze(-1),

@@ -71,6 +71,7 @@ never over environments).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
@@ -639,8 +640,8 @@ def observation_scale(params: TaskParams, offset_scale: float | None = None) -> 
     """
     w = params.workspace_size
     o = w if offset_scale is None else float(offset_scale)
-    if not o > 0:
-        raise ValueError(f"offset_scale={offset_scale!r} must be a number > 0 (or None: W).")
+    if not 0 < o < math.inf:
+        raise ValueError(f"offset_scale={offset_scale!r} must be a finite number > 0 (or None: W).")
     return torch.tensor(
         [v for f in params.observation_features for v in FEATURES[f].scale(params, w, o)]
     )

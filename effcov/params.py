@@ -149,6 +149,10 @@ class TaskParams:
                 f"team_pois_radius={self.team_pois_radius} must be >= 0 (0: no limit)."
             )
         _check_real("coverage_reward", self.coverage_reward)
+        if self.coverage_reward < 0:
+            raise ValueError(
+                f"coverage_reward={self.coverage_reward} must be >= 0 (a reward per covered PoI)."
+            )
         _check_real("connectivity_penalty", self.connectivity_penalty)
         if self.connectivity_penalty > 0:
             raise ValueError(
@@ -263,8 +267,18 @@ def _is_sequence(value: Any) -> bool:
     return hasattr(value, "__len__") and hasattr(value, "__iter__") and not isinstance(value, str)
 
 
+def is_finite_number(value: Any) -> bool:
+    """Whether ``value`` is an int or a float (not a bool) and finite.
+
+    Examples:
+        >>> is_finite_number(0.5), is_finite_number(True), is_finite_number(float("inf"))
+        (True, False, False)
+    """
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def _check_real(name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if not is_finite_number(value):
         raise ValueError(f"{name}={value!r} must be a finite number.")
 
 

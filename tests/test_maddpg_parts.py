@@ -74,7 +74,7 @@ def test_one_step_stores_the_batch_unchanged():
 def test_the_buffer_keeps_the_state_only_for_a_critic_that_reads_it(overrides, stores_state):
     learner, env = small_learner(*overrides)
     batch = zero_action_episode(env, [1.0, 2.0, 3.0], [False, False, False])
-    learner.update(batch, None, frames=batch.numel())
+    learner.update(batch, frames=batch.numel())
     keys = set(learner.buffer.storage._storage.keys(True, True))
     assert (("state" in keys) and (("next", "state") in keys)) == stores_state
     assert ("next", *OBS_KEY) in keys and ACTION_KEY in keys
@@ -114,9 +114,9 @@ def test_the_learner_explores_uniformly_for_the_first_random_frames():
     learner, env = small_learner("algo.random_frames=100")
     assert learner.warmup.active
     batch = zero_action_episode(env, [0.0] * 3, [False] * 3)
-    learner.update(batch, None, frames=50)
+    learner.update(batch, frames=50)
     assert learner.warmup.active
-    learner.update(batch, None, frames=100)
+    learner.update(batch, frames=100)
     assert not learner.warmup.active
 
 

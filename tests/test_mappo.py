@@ -607,7 +607,7 @@ def test_actor_warmup_trains_only_the_value_until_its_frames(warmup, actor_moves
         batch = collection_env(env).rollout(10, learner.actor, break_when_any_done=False)
     actor = [p.detach().clone() for p in learner.actor_params]
     value = [p.detach().clone() for p in learner.value_params]
-    learner.update(batch, batch, frames=40)
+    learner.update(batch, frames=40)
     moved = [not torch.equal(a, p) for a, p in zip(actor, learner.actor_params, strict=True)]
     assert any(moved) == actor_moves
     assert any(not torch.equal(v, p) for v, p in zip(value, learner.value_params, strict=True))

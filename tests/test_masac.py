@@ -94,7 +94,7 @@ def test_sac_loss_pairs_each_agents_log_prob_with_its_q_and_tunes_alpha():
     # an update steps every group: the entropy coefficient, the actor and the critics
     alpha, actor = float(loss.log_alpha.detach()), [p.clone() for p in learner.actor_params]
     critic = [p.clone() for p in learner.critic_params]
-    logs = learner.update(batch, None, frames=100)
+    logs = learner.update(batch, frames=100)
     assert logs["updates"] == 3 and all(torch.isfinite(torch.tensor(list(logs.values()))))
     assert float(loss.log_alpha.detach()) != alpha
     assert any(not torch.equal(a, b) for a, b in zip(actor, learner.actor_params, strict=True))
@@ -105,7 +105,7 @@ def test_sac_loss_pairs_each_agents_log_prob_with_its_q_and_tunes_alpha():
 def test_alpha_is_held_with_the_actor_while_the_critics_warm_up():
     learner, env = _learner(*SAC, "algo.actor_warmup_frames=1000")
     alpha, actor = float(learner.loss.log_alpha.detach()), [p.clone() for p in learner.actor_params]
-    learner.update(_sample(learner, env)[1], None, frames=100)
+    learner.update(_sample(learner, env)[1], frames=100)
     assert float(learner.loss.log_alpha.detach()) == alpha
     assert all(torch.equal(a, b) for a, b in zip(actor, learner.actor_params, strict=True))
 

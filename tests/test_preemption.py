@@ -208,6 +208,35 @@ def test_a_checkpoint_with_a_missing_file_fails_naming_it(uninterrupted, tmp_pat
     assert f"{checkpoint} is incomplete: {gone} is missing" in _resume_error(checkpoint)
 
 
+@pytest.mark.parametrize("damaged", ["value.json", "state.json"], ids=["config", "state"])
+def test_a_checkpoint_with_a_json_file_cut_short_fails_naming_it(damaged, uninterrupted, tmp_path):
+    run_dir = _copy_run(uninterrupted[1], tmp_path)
+    checkpoint = run_dir / "checkpoints" / "checkpoint-000000000040"
+    cut = sorted(checkpoint.rglob(damaged))[0]
+    cut.write_text(cut.read_text()[:10])
+    assert f"{checkpoint} is incomplete: {cut} is not JSON" in _resume_error(checkpoint)
+
+
+def test_a_checkpoint_of_another_trainer_fails_naming_it(uninterrupted, tmp_path):
+    checkpoint = _copy_run(uninterrupted[1], tmp_path) / "checkpoints" / "checkpoint-000000000040"
+    cfg = compose_cfg("mappo", "+experiment=cca", f"resume={checkpoint}")
+    with pytest.raises(ValueError) as error:
+        resumed_config(cfg, TrainConfig)
+    assert str(error.value).startswith(
+        f"resume={checkpoint}: the checkpoint's config (algo=maddpg) does not fit this trainer's"
+    )
+
+
+def test_a_resume_that_resizes_a_network_fails_naming_the_checkpoint(uninterrupted, tmp_path):
+    checkpoint = _copy_run(uninterrupted[1], tmp_path) / "checkpoints" / "checkpoint-000000000040"
+    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY, f"resume={checkpoint}")
+    resumed = resumed_config(cfg, TrainConfig)
+    resumed.algo.hidden_units = 8  # the saved networks have 16
+    with pytest.raises(ValueError, match=f"resume={checkpoint}: the checkpoint does not fit"):
+        train(resumed, tmp_path / "run")
+    assert not list((tmp_path / "run").glob("*.*"))  # no policy.pt, no summary.json
+
+
 class _RunsCode:
     def __init__(self, marker: Path) -> None:
         self.marker = marker

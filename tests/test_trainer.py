@@ -113,10 +113,10 @@ def test_actor_stays_fixed_during_the_warm_up_while_the_critic_learns():
         batch = collection_env(env).rollout(10, learner.explore, break_when_any_done=False)
     actor_before = [p.clone() for p in learner.actor.parameters()]
     critic_before = [p.clone() for p in learner.critic_params]
-    learner.update(batch, None, frames=40)  # inside the warm-up
+    learner.update(batch, frames=40)  # inside the warm-up
     assert all(map(torch.equal, actor_before, learner.actor.parameters()))
     assert not all(map(torch.equal, critic_before, learner.critic_params))
-    learner.update(batch, None, frames=120)  # after it
+    learner.update(batch, frames=120)  # after it
     assert not all(map(torch.equal, actor_before, learner.actor.parameters()))
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 
 import pytest
 import torch
@@ -56,6 +57,7 @@ BAD_PARAMETERS = [
     ({"connectivity_penalty": 0.5}, "connectivity_penalty"),
     ({"connectivity_penalty": math.nan}, "connectivity_penalty"),
     ({"coverage_reward": math.inf}, "coverage_reward"),
+    ({"coverage_reward": -0.1}, "coverage_reward"),  # a reward per covered PoI
     ({"observation": "local", "n_nearest_pois": 21}, "n_nearest_pois"),  # > n_pois = 20
     ({"observation": ["pois_nearest"], "n_nearest_pois": 4, "n_pois": 3}, "n_nearest_pois"),
     ({"observation": ["team_pois_nearest"], "n_nearest_pois": 4, "n_pois": 3}, "n_nearest_pois"),
@@ -169,6 +171,26 @@ def test_set_state_reset_without_a_layout_raises_value_error():
         ("maddpg", "device=gpu", "device='gpu' is not a device: allowed are 'cpu' and 'cuda'"),
         ("mappo", "device=cuda:99", "device='cuda:99' is not on this machine: torch sees"),
         ("rollout_choice", "seed=-1", "seed=-1 is not allowed"),
+        ("maddpg", "algo.lr_actor=inf", "algo.lr_actor=inf is not allowed: it must be > 0 and"),
+        ("maddpg", "algo.reward_scale=inf", "algo.reward_scale=inf is not allowed"),
+        ("maddpg", "algo.preactivation_penalty=inf", "algo.preactivation_penalty=inf is not"),
+        ("maddpg", "algo.boundary_penalty=nan", "algo.boundary_penalty=nan is not allowed"),
+        ("maddpg", "algo.boundary_penalty=5", "algo.boundary_penalty=5.0 is not allowed"),
+        ("maddpg", "algo.shaping.coverage=nan", "algo.shaping.coverage=nan is not allowed"),
+        ("mappo", "algo.shaping.distance=-1", "algo.shaping.distance=-1.0 is not allowed"),
+        ("mappo", "algo.lr=inf", "algo.lr=inf is not allowed"),
+        ("mappo", "algo.entropy_coeff=inf", "algo.entropy_coeff=inf is not allowed"),
+        ("maddpg", "algo=matd3 algo.noise_clip=inf", "algo.noise_clip=inf is not allowed"),
+        ("maddpg", "algo=masac algo.alpha_init=inf", "algo.alpha_init=inf is not allowed"),
+        (
+            "maddpg",
+            "logger=wandb logger.wandb_mode=sometimes",
+            "logger.wandb_mode='sometimes' is not allowed: it must be one of",
+        ),
+        ("mappo", "+safety=connectivity safety.name=layer", "safety.name='layer' is not allowed"),
+        ("rollout_choice", "budget=smoke algo.iterations=0", "algo.iterations=0"),
+        ("rollout_choice", "algo.charge=nan", "algo.charge=nan"),
+        ("rollout_choice", "algo.charge=-1", "algo.charge=-1.0"),
     ],
 )
 def test_a_bad_training_setting_fails_at_start_naming_it(tmp_path, trainer, override, message):
@@ -213,3 +235,126 @@ def test_a_policy_file_that_needs_code_to_unpickle_is_refused_without_running_it
     with pytest.raises(ValueError, match="evil.pt is not a policy file of effcov"):
         load_policy(path, EffectiveCoverageEnv(n_envs=1, seed=0))
     assert not (tmp_path / "ran").exists()
+
+
+@pytest.mark.parametrize(
+    "trainer,override,message",
+    [
+        ("maddpg", "algo.noise_sigma_init=0", "algo.noise_sigma_end=0.1 is not allowed: it must"),
+        ("maddpg", "algo.batch_size=2000", "algo.batch_size=2000 is not allowed"),  # buffer 1000
+        ("maddpg", "algo.offset_scale=inf", "offset_scale=inf must be a finite number"),
+        ("maddpg", "algo=masac algo.target_entropy=nan", "algo.target_entropy=nan must be"),
+        ("maddpg", "algo=masac algo.init_scale=inf", "algo.init_scale=inf must satisfy"),
+        ("mappo", "algo.init_scale=inf", "init_scale=inf must satisfy"),
+        ("maddpg", "+pretrain=team pretrain.lr=-1", "pretrain lr=-1.0 must be a finite number"),
+        ("maddpg", "+pretrain=team pretrain.noise=nan", "pretrain noise=nan must be a finite"),
+    ],
+)
+def test_a_bad_learner_setting_fails_before_training_naming_it(
+    tmp_path, trainer, override, message
+):
+    from tests.tiny_runs import MADDPG_TINY, MAPPO_TINY, compose_cfg
+
+    tiny = {"maddpg": MADDPG_TINY, "mappo": MAPPO_TINY}[trainer]
+    pretrain = ["pretrain.episodes=2", "pretrain.epochs=1"] if "pretrain" in override else []
+    module = __import__(f"trainers.{trainer}", fromlist=["train"])
+    cfg = compose_cfg(trainer, *tiny, "logger=none", *override.split(), *pretrain)
+    with pytest.raises(ValueError, match=re.escape(message)):
+        module.train(cfg, tmp_path / "run")
+    written = [p.name for p in (tmp_path / "run").rglob("*")] if (tmp_path / "run").exists() else []
+    assert written == []  # no checkpoint, policy.pt or summary.json
+
+
+def _saved_policy(tmp_path, name="policy.pt", **trained):
+    from trainers.models import make_actor, save_policy
+
+    trained = {"observation": "local", "max_steps": 5, **trained}
+    env = EffectiveCoverageEnv(n_envs=1, seed=0, **trained)
+    model = {"hidden_units": 8, "depth": 1, "share_params": True}
+    save_policy(tmp_path / name, make_actor(env, **model), trained, {"family": "maddpg", **model})
+    return tmp_path / name, env
+
+
+def _first_weight(payload):
+    return next(k for k in payload["state_dict"] if not k.endswith(("low", "high")))
+
+
+BAD_POLICY_FILES = {
+    # a change to a valid payload, and what the error says after the file's name
+    "model-extra": (lambda p: p["model"].update(bogus=1), "builds no actor"),
+    "model-size": (lambda p: p["model"].update(hidden_units=-4), "builds no actor"),
+    "model-str": (lambda p: p.update(model="mlp"), "is not a policy file of effcov"),
+    "env-list": (lambda p: p.update(env=[1, 2]), "is not a policy file of effcov"),
+    "env-value": (lambda p: p["env"].update(observation="paper"), "is not a task: observation"),
+    "weights-list": (lambda p: p.update(state_dict=[1, 2]), "is not a policy file of effcov"),
+    "weight-shape": (
+        lambda p: p["state_dict"].update({_first_weight(p): torch.zeros(3, 3)}),
+        "weights do not fit",
+    ),
+    "weight-nan": (
+        lambda p: p["state_dict"][_first_weight(p)].fill_(math.nan),
+        "is not finite",
+    ),
+}
+
+
+@pytest.mark.parametrize("change", BAD_POLICY_FILES, ids=list(BAD_POLICY_FILES))
+def test_a_damaged_policy_file_fails_naming_the_file(tmp_path, change):
+    from trainers.models import load_policy
+
+    path, env = _saved_policy(tmp_path)
+    payload = torch.load(path, weights_only=True)
+    edit, words = BAD_POLICY_FILES[change]
+    edit(payload)
+    torch.save(payload, path)
+    with pytest.raises(ValueError, match=rf"{re.escape(str(path))}.*{re.escape(words)}"):
+        load_policy(path, env)
+
+
+def test_a_policy_file_whose_interface_the_env_cannot_run_fails_naming_the_file(tmp_path):
+    from trainers.evaluate import build_policy
+
+    path, _ = _saved_policy(tmp_path, n_nearest_pois=5)
+    with pytest.raises(ValueError, match=rf"policy {re.escape(str(path))} .*n_nearest_pois=5"):
+        build_policy(str(path), {"n_pois": 3, "max_steps": 5}, safety=False)
+
+
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ("team:spread=abc", "spread='abc' must be a finite number"),
+        ("effective_coverage:gain=-1", "gain=-1 must be a finite number > 0"),
+        ("effective_coverage:gain=abc", "gain='abc' must be a finite number > 0"),
+        ("effective_coverage:escape_threshold=-1", "escape_threshold=-1 must be"),
+        ("random:seed=-1", "seed=-1 must be an integer >= 0"),
+        ("random:seed=abc", "seed='abc' must be an integer >= 0"),
+    ],
+)
+def test_a_bad_controller_argument_fails_naming_it(spec, message):
+    from effcov.controllers import make_controller
+
+    with pytest.raises(ValueError, match=re.escape(message)):
+        make_controller(spec, TaskParams())
+
+
+def test_an_unknown_controller_argument_fails_saying_which_are_allowed():
+    from effcov.controllers import make_controller
+
+    message = "controller 'team': unknown argument(s) ['bogus']; allowed: ['root', 'spread']"
+    with pytest.raises(TypeError, match=re.escape(message)):
+        make_controller("team:bogus=1", TaskParams())
+
+
+def test_an_export_that_fails_leaves_no_file(tmp_path, monkeypatch):
+    from trainers.export import export
+
+    path, _ = _saved_policy(tmp_path)
+
+    def cut_short(model, args, f, **kwargs):
+        Path(f).write_bytes(b"half an onnx graph")
+        raise RuntimeError("stopped")
+
+    monkeypatch.setattr(torch.onnx, "export", cut_short)
+    with pytest.raises(RuntimeError, match="stopped"):
+        export(path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["policy.pt"]

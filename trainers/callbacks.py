@@ -1,19 +1,18 @@
 """Hooks into the train loop for what serves one option, not every run.
 
 :func:`trainers.loop.run` calls each callback of a run at fixed points; a callback may read
-and change the learner, the training env and the run's config. :func:`run_callbacks` picks
+and change the learner, the training env and the run's config. :func:`callbacks_for` picks
 a run's callbacks from its config.
 
 Examples:
     >>> from omegaconf import OmegaConf
-    >>> run_callbacks(OmegaConf.create({"pretrain": None, "resume": None}))
+    >>> callbacks_for(OmegaConf.create({"pretrain": None, "resume": None}))
     []
 """
 
 from __future__ import annotations
 
 import logging
-import time
 
 from omegaconf import DictConfig
 
@@ -32,10 +31,6 @@ class Callback:
         run resumes); returns scalars logged at frame 0."""
         return {}
 
-    def on_batch(self, learner: Algorithm, frames: int) -> dict:
-        """After each batch's update; returns scalars logged with the batch."""
-        return {}
-
 
 class BehaviourCloning(Callback):
     """Fits the actor to a controller before RL (``+pretrain=team``, :mod:`trainers.pretrain`)
@@ -43,10 +38,8 @@ class BehaviourCloning(Callback):
 
     def __init__(self, pretrain: DictConfig):
         self.pretrain = pretrain
-        self.time_s = 0.0
 
     def on_setup(self, learner: Algorithm, env: EffectiveCoverageEnv, cfg: DictConfig) -> dict:
-        start = time.perf_counter()
         p = self.pretrain
         stats = behaviour_clone(
             learner.actor,
@@ -61,12 +54,11 @@ class BehaviourCloning(Callback):
             progress=cfg.progress,
         )
         learner.after_pretrain()
-        self.time_s = time.perf_counter() - start
         log.info("behaviour cloning from %s: %s", p.teacher, stats)
         return stats
 
 
-def run_callbacks(cfg: DictConfig) -> list[Callback]:
+def callbacks_for(cfg: DictConfig) -> list[Callback]:
     """The callbacks ``cfg`` asks for: behaviour cloning with ``cfg.pretrain`` set."""
     callbacks = []
     if cfg.get("pretrain") is not None:

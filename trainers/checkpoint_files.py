@@ -7,7 +7,7 @@ copy) or a crafted one is what :func:`check_checkpoint` catches before anything 
 Tensors are memory-mapped files whose size the folder's ``meta.json`` fixes; the one pickle of a
 replay buffer's checkpoint (its prefetch queue), and any other file that is neither JSON nor a
 tensor, is read with no global allowed first, the way Python's documentation restricts an
-unpickler, so a pickle that would call anything is refused unread.
+unpickler, so a pickle that would call anything is refused unread; every JSON file must parse.
 
 Examples:
     >>> from pathlib import Path
@@ -62,7 +62,9 @@ def check_checkpoint(path: str | Path) -> None:
         for meta in root.rglob("meta.json"):
             _check_tensor_files(path, meta)
         for file in root.rglob("*"):
-            if file.is_file() and file.suffix not in DATA_SUFFIXES:
+            if file.is_file() and file.suffix == ".json":
+                _check_json(path, file)  # the saved config, a state's structure, metadata
+            elif file.is_file() and file.suffix not in DATA_SUFFIXES:
                 _check_no_code(path, file)  # a pickle (prefetch.pkl, other.pickle), or junk
 
 
@@ -119,6 +121,16 @@ def _check_tensor_files(checkpoint: Path, meta: Path) -> None:
                 f"{checkpoint} is incomplete: {file} holds {size} bytes where its shape "
                 f"{entry['shape']} takes {expected}."
             )
+
+
+def _check_json(checkpoint: Path, file: Path) -> None:
+    """``file`` reads as JSON."""
+    try:
+        json.loads(file.read_text())
+    except (OSError, ValueError) as error:
+        raise CheckpointFileError(
+            f"{checkpoint} is incomplete: {file} is not JSON ({error})."
+        ) from None
 
 
 class _NoGlobals(pickle.Unpickler):

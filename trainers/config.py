@@ -149,6 +149,13 @@ class EvaluateConfig:
     safety: SafetyConfig | None = None
 
 
+WANDB_MODES = ("online", "offline", "disabled")
+"""``logger.wandb_mode``: where a wandb logger's run goes."""
+
+SAFETY_LAYERS = ("connectivity",)
+"""``safety.name``: the layers a policy can run behind (``connectivity``:
+:func:`effcov.controllers.with_connectivity`)."""
+
 RUN_RULES = {
     "seed": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0"),
     "threads": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0 (0: torch's default)"),
@@ -159,6 +166,8 @@ RUN_RULES = {
     "eval.seed": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0"),
     "checkpoint.every_frames": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
     "checkpoint.keep_last": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
+    "logger.wandb_mode": (lambda v: v in WANDB_MODES, f"one of {WANDB_MODES}"),
+    "safety.name": (lambda v: v in SAFETY_LAYERS, f"one of {SAFETY_LAYERS}"),
 }
 """The run settings' allowed values (:func:`check_run`)."""
 
@@ -167,6 +176,7 @@ EVALUATE_RULES = {
     "seed": RUN_RULES["seed"],
     "gif_episodes": RUN_RULES["eval.gif_episodes"],
     "information": (lambda v: v is None or v in INFORMATIONS, f"null or one of {INFORMATIONS}"),
+    "safety.name": RUN_RULES["safety.name"],
 }
 """The allowed values of ``python -m trainers.evaluate``'s settings."""
 

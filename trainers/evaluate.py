@@ -80,10 +80,16 @@ def build_policy(
     if name.endswith(".pt") or Path(name).is_file():
         if not Path(name).is_file():
             raise ValueError(f"policy file {name!r} does not exist.")
-        params.update(policy_interface(policy_env_params(name)))
+        interface = policy_interface(policy_env_params(name))
+        params.update(interface)
         if information is not None:
             params["information"] = information
-        env = EffectiveCoverageEnv(n_envs=1, seed=0, device=device, **params)
+        try:
+            env = EffectiveCoverageEnv(n_envs=1, seed=0, device=device, **params)
+        except ValueError as error:  # the task's own parameters were checked by evaluate()
+            raise ValueError(
+                f"policy {name} (trained on {interface}) does not run on this env: {error}"
+            ) from None
         policy = load_policy(name, env)
     else:
         policy = make_controller(name, make_params(**params))
@@ -95,11 +101,12 @@ def build_policy(
 def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
     """Evaluate ``cfg.compare`` (or ``[cfg.policy]``) and write the CSV, table, chart, GIFs."""
     check_run(cfg, EVALUATE_RULES)
+    env_params = OmegaConf.to_container(cfg.env, resolve=True)
+    make_params(**env_params)  # a bad env setting fails here, naming it, before any policy
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     specs = list(cfg.compare) or [cfg.policy]
     safety = cfg.safety is not None
-    env_params = OmegaConf.to_container(cfg.env, resolve=True)
     results, per_episode = {}, {}
     for spec in specs:
         layer = "+connectivity" if safety and "+" not in spec else ""

@@ -30,7 +30,7 @@ from torch import nn
 from torchrl.modules import MultiAgentMLP
 
 from effcov import EffectiveCoverageEnv
-from effcov.files import write_text
+from effcov.files import atomic_path, write_text
 from effcov.keys import ACTION_KEY, OBS_KEY
 from effcov.observations import feature_size
 from trainers.models import load_policy
@@ -98,17 +98,16 @@ def export(path: str | Path, fmt: str = "onnx") -> Path:
     actor, env, payload = agent_actor(path)
     width = env.observation_spec[OBS_KEY].shape[-1]
     out = path.with_suffix(".onnx")
-    tmp = out.with_name(out.name + ".tmp")
-    torch.onnx.export(
-        actor,
-        (torch.zeros(1, width),),
-        str(tmp),
-        input_names=["observation"],
-        output_names=["action"],
-        dynamic_axes={"observation": {0: "batch"}, "action": {0: "batch"}},
-        dynamo=False,
-    )
-    tmp.replace(out)
+    with atomic_path(out) as tmp:  # an export that fails or is stopped leaves no file behind
+        torch.onnx.export(
+            actor,
+            (torch.zeros(1, width),),
+            str(tmp),
+            input_names=["observation"],
+            output_names=["action"],
+            dynamic_axes={"observation": {0: "batch"}, "action": {0: "batch"}},
+            dynamo=False,
+        )
     info = {
         "input": {"name": "observation", "width": width, "features": observation_layout(env)},
         "output": {"name": "action", "width": 2, "action_mode": env.params.action_mode},

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 from torchrl import timeit
 from torchrl.checkpoint import (
     GlobalRNGState,
@@ -40,7 +41,7 @@ from effcov.keys import REWARD_KEY
 from effcov.metrics import episode_metrics
 from trainers import timing
 from trainers.algorithms.base import Algorithm
-from trainers.callbacks import Callback, run_callbacks
+from trainers.callbacks import Callback, callbacks_for
 from trainers.checkpoint_files import (
     PREFIX,
     CheckpointFileError,
@@ -131,7 +132,14 @@ def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -
             f"resume={cfg.resume}: the checkpoint was written with device={written_on} and this "
             f"run asks for device={asked}: resume it on the device it was written on."
         )
-    merged = OmegaConf.merge(OmegaConf.structured(schema), cfg, saved)
+    try:
+        merged = OmegaConf.merge(OmegaConf.structured(schema), cfg, saved)
+    except OmegaConfBaseException as error:  # a checkpoint of another trainer's algorithm
+        algo = OmegaConf.select(saved, "algo.name")
+        raise ValueError(
+            f"resume={cfg.resume}: the checkpoint's config (algo={algo}) does not fit this "
+            f"trainer's: {str(error).splitlines()[0]}"
+        ) from None
     merged.resume = str(path)  # the checkpoint this run continues from, not the saved run's
     return merged
 
@@ -200,7 +208,7 @@ def run(
     callbacks: list[Callback] | None = None,
 ) -> dict:
     """Train the learner of ``build_learner(cfg, env)`` as ``cfg`` says, with ``callbacks``
-    (by default those ``cfg`` asks for: :func:`~trainers.callbacks.run_callbacks`), writing
+    (by default those ``cfg`` asks for: :func:`~trainers.callbacks.callbacks_for`), writing
     everything under ``run_dir``; returns the summary (also written to
     ``run_dir/summary.json``)."""
     algo = cfg.algo
@@ -212,7 +220,7 @@ def run(
             f"algo.total_frames={algo.total_frames} is less than one batch: it must be at least "
             f"algo.n_envs x env.max_steps = {batch_frames}."
         )
-    callbacks = run_callbacks(cfg) if callbacks is None else callbacks
+    callbacks = callbacks_for(cfg) if callbacks is None else callbacks
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     if cfg.threads:
@@ -279,13 +287,11 @@ def run(
                 train_log = _episode_log(episodes)
                 t_update = time.perf_counter()
                 with timeit("update"):
-                    losses = learner.update(batch, episodes, state.frames)
+                    losses = learner.update(batch, state.frames)
                 state.update_time_s += time.perf_counter() - t_update
                 state.updates += int(losses.pop("updates", 0))
                 train_log.update(losses)
                 train_log.update(learner.after_batch(batch.numel()))
-                for callback in callbacks:
-                    train_log.update(callback.on_batch(learner, state.frames))
                 collector.update_policy_weights_()
                 train_log.update(
                     {

@@ -28,6 +28,7 @@ Examples:
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict
 
 import torch
@@ -98,6 +99,10 @@ def behaviour_clone(
     for name, value in (("episodes", episodes), ("epochs", epochs), ("batch_size", batch_size)):
         if not (isinstance(value, int) and value >= 1):
             raise ValueError(f"pretrain {name}={value!r} must be an integer >= 1.")
+    if not 0 < lr < math.inf:
+        raise ValueError(f"pretrain lr={lr!r} must be a finite number > 0.")
+    if not 0 <= noise < math.inf:
+        raise ValueError(f"pretrain noise={noise!r} must be a finite number >= 0.")
     params = env.params
     data_env = EffectiveCoverageEnv(n_envs=episodes, seed=seed, device=env.device, **asdict(params))
     gen = torch.Generator(device=env.device).manual_seed(seed)

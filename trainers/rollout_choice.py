@@ -27,6 +27,7 @@ env-step, the branched rollouts included, and updates count fits.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from pathlib import Path
 
@@ -236,6 +237,8 @@ def check_config(cfg: DictConfig) -> None:
         raise ValueError(f"algo.states={algo.states}: allowed integers >= 1.")
     if not algo.times or any(not 0 <= t < T for t in algo.times):
         raise ValueError(f"algo.times={list(algo.times)}: allowed steps 0..{T - 1} (at least one).")
+    if not 0 <= algo.charge < math.inf:
+        raise ValueError(f"algo.charge={algo.charge}: allowed finite numbers >= 0 (a price).")
     if cfg.env.poi_speed != 0:
         raise ValueError(
             f"env.poi_speed={cfg.env.poi_speed}: allowed 0 (a committed agent follows a PoI's "
@@ -251,6 +254,7 @@ def check_config(cfg: DictConfig) -> None:
 def train(cfg: DictConfig, run_dir: Path) -> dict:
     """Run rollout policy iteration as ``cfg`` says, writing everything under ``run_dir``;
     returns the summary (also written to ``run_dir/summary.json``)."""
+    check_config(cfg)  # the settings as given, before budget=smoke shrinks them
     cfg = with_budget(cfg, RolloutChoiceConfig)
     check_run(cfg)
     check_config(cfg)

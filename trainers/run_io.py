@@ -9,7 +9,7 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
-from torchrl.checkpoint import Checkpoint, RunCheckpointer
+from torchrl.checkpoint import Checkpoint, CheckpointError, RunCheckpointer
 from tqdm.auto import tqdm
 
 log = logging.getLogger(__name__)
@@ -89,7 +89,14 @@ def restored_checkpointer(cfg: DictConfig, run_dir: Path, **parts) -> RunCheckpo
         optional=(),
         resume_path=cfg.resume,
     )
-    checkpointer.restore()
+    try:
+        checkpointer.restore()
+    except CheckpointError as error:  # a part of another size: a changed setting that sizes it
+        raise ValueError(
+            f"resume={cfg.resume}: the checkpoint does not fit this run "
+            f"({str(error).splitlines()[0]}); resume with the settings that size the networks "
+            "and buffers as they were saved."
+        ) from None
     return checkpointer
 
 

@@ -28,6 +28,7 @@ Examples:
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping
 
 import yaml
@@ -109,6 +110,11 @@ def make_controller(
     kwargs = {**dict(_controller_option(option, name) for option in options), **kwargs}
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; known: {sorted(CONTROLLERS)}")
+    arguments = inspect.signature(CONTROLLERS[name]).parameters
+    allowed = sorted(k for k, a in arguments.items() if a.kind is inspect.Parameter.KEYWORD_ONLY)
+    unknown = sorted(set(kwargs) - set(allowed))
+    if unknown:  # a TypeError, as Python's for an unknown keyword, saying what is allowed
+        raise TypeError(f"controller {name!r}: unknown argument(s) {unknown}; allowed: {allowed}.")
     controller = CONTROLLERS[name](params, **kwargs)
     if connectivity is False:
         return controller

@@ -204,7 +204,7 @@ def leash_displacement(
     *,
     comm_range: float,
     step: float,
-    root: str | torch.Tensor = "nearest",
+    root: str = "nearest",
     margin: float = 1e-3,
 ) -> torch.Tensor:
     """Moves as near ``desired`` as the spanning-tree leash allows (parts 1-2 of the module).
@@ -216,11 +216,10 @@ def leash_displacement(
     Keyword Args:
         comm_range (float): R.
         step (float): the longest move (:func:`~effcov.actions.max_step`).
-        root (str or torch.Tensor, optional): which agent leads where the graph is
-            connected: ``"nearest"`` (the shortest desired move: an agent that is covering,
-            or about to reach its goal, is never dragged away), ``"farthest"`` (the longest),
-            ``"first"`` (agent 0), or a long tensor ``[...]`` of agent indices. Defaults to
-            ``"nearest"``.
+        root (str, optional): which agent leads where the graph is connected:
+            ``"nearest"`` (the shortest desired move: an agent that is covering, or about to
+            reach its goal, is never dragged away), ``"farthest"`` (the longest) or ``"first"``
+            (agent 0). Defaults to ``"nearest"``.
         margin (float, optional): tree edges are kept within ``R - margin R``. Defaults to
             ``1e-3``.
 
@@ -235,7 +234,7 @@ def leash_displacement(
         tensor([[-1.0000,  0.0000],
                 [-0.9020,  0.0000]])
     """
-    if isinstance(root, str) and root not in ROOTS:
+    if root not in ROOTS:
         raise ValueError(f"root={root!r} is not one of {ROOTS}.")
     *batch, n, _ = positions.shape
     desired = clamp_norm(desired, step)
@@ -246,9 +245,7 @@ def leash_displacement(
     b = x.shape[0]
     rows = torch.arange(b, device=x.device)
     together = connected(x, comm_range)
-    if isinstance(root, torch.Tensor):
-        lead = root.expand(batch).reshape(b)
-    elif root == "nearest":
+    if root == "nearest":
         lead = u.norm(dim=-1).argmin(-1)
     elif root == "farthest":
         lead = u.norm(dim=-1).argmax(-1)
@@ -322,15 +319,12 @@ class ConnectivityFilter(TensorDictModuleBase):
         self.in_keys = [AGENT_POSITION_KEY, ACTION_KEY]
         self.out_keys = [ACTION_KEY] + ([proposal_key] if proposal_key is not None else [])
 
-    def repair(
-        self, positions: torch.Tensor, action: torch.Tensor, root: str | torch.Tensor | None = None
-    ) -> torch.Tensor:
+    def repair(self, positions: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """The repaired action ``[..., N, 2]`` for agents at ``positions`` ``[..., N, 2]``.
 
         Args:
             positions (torch.Tensor): the agents' positions.
             action (torch.Tensor): the policy's action (any ``action_mode`` of the task).
-            root (str or torch.Tensor, optional): overrides the filter's ``root``.
 
         Returns:
             the action to send to the env, of the same dtype as ``action``.
@@ -341,7 +335,7 @@ class ConnectivityFilter(TensorDictModuleBase):
             action_to_displacement(action, p),
             comm_range=p.comm_range,
             step=max_step(p),
-            root=self.root if root is None else root,
+            root=self.root,
             margin=self.margin,
         )
         repaired = displacement_to_action(moves, p)

@@ -40,7 +40,7 @@ import torch
 
 from effcov.actions import clamp_norm
 from effcov.controllers.base import Controller
-from effcov.params import TaskParams
+from effcov.params import TaskParams, is_finite_number
 from effcov.planning import nearest_target
 
 
@@ -112,6 +112,10 @@ class EffectiveCoverageController(Controller):
         escape_threshold: float = 0.1,
     ) -> None:
         super().__init__(params)
+        if not (is_finite_number(gain) and gain > 0):
+            raise ValueError(f"gain={gain!r} must be a finite number > 0.")
+        if not (is_finite_number(escape_threshold) and escape_threshold >= 0):
+            raise ValueError(f"escape_threshold={escape_threshold!r} must be a finite number >= 0.")
         p = self.params
         e_max = max(p.desired_coverage_list)
         self.gain = gain * p.sensing_radius**2 / (12.0 * p.peak_sensing * e_max**2)

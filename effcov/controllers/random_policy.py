@@ -39,6 +39,8 @@ class RandomController(TensorDictModuleBase):
 
     def __init__(self, params: TaskParams | Mapping | None, *, seed: int = 0) -> None:
         super().__init__()
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"seed={seed!r} must be an integer >= 0.")
         self.params = as_params(params)
         self.seed = seed
         self.in_keys = [AGENT_POSITION_KEY]
@@ -51,12 +53,6 @@ class RandomController(TensorDictModuleBase):
         if device not in self._generators:
             self._generators[device] = torch.Generator(device=device).manual_seed(self.seed)
         return self._generators[device]
-
-    def reset_seed(self, seed: int | None = None) -> None:
-        """Forget the generators (reseeded from ``seed``, or the current seed, on next use)."""
-        if seed is not None:
-            self.seed = seed
-        self._generators.clear()
 
     @torch.no_grad()
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:

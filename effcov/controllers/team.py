@@ -26,7 +26,6 @@ Each agent covers what passes under it on the way. Once U is empty, the team hov
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import torch
@@ -36,7 +35,7 @@ from effcov.actions import clamp_norm
 from effcov.controllers.base import Controller
 from effcov.controllers.connectivity import ConnectivityFilter
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY
-from effcov.params import TaskParams
+from effcov.params import TaskParams, is_finite_number
 from effcov.planning import DEFAULT_SPREAD, team_targets
 
 
@@ -71,7 +70,7 @@ class TeamController(Controller):
         root: str = "nearest",
     ) -> None:
         super().__init__(params)
-        if not (spread >= 0 and math.isfinite(spread)):
+        if not (is_finite_number(spread) and spread >= 0):
             raise ValueError(f"spread={spread!r} must be a finite number >= 0.")
         self.spread = spread
         self.filter = ConnectivityFilter(self.params, root=root)

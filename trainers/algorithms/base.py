@@ -19,26 +19,27 @@ an entry in :data:`trainers.algorithms.ALGORITHMS`:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import torch
-from omegaconf import MISSING, DictConfig
+from omegaconf import MISSING, DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torch import nn
 from torchrl import timeit
 
 from effcov import EffectiveCoverageEnv
-from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, TERMINATED_KEY
+from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, STATE_KEY, TERMINATED_KEY
 from trainers.models.common import model_actor_settings
 
 TRANSITION_KEYS = (
     OBS_KEY,
     ACTION_KEY,
-    "state",
+    STATE_KEY,
     ("next", OBS_KEY),
-    ("next", "state"),
+    ("next", STATE_KEY),
     ("next", *REWARD_KEY),
     ("next", *DONE_KEY),
     ("next", *TERMINATED_KEY),
@@ -56,8 +57,9 @@ def integer_at_least(low: int) -> Rule:
     )
 
 
-POSITIVE: Rule = (lambda v: v > 0, "> 0")
-NON_NEGATIVE: Rule = (lambda v: v >= 0, ">= 0")
+POSITIVE: Rule = (lambda v: math.isfinite(v) and v > 0, "> 0 and finite")
+NON_NEGATIVE: Rule = (lambda v: math.isfinite(v) and v >= 0, ">= 0 and finite")
+NON_POSITIVE: Rule = (lambda v: math.isfinite(v) and v <= 0, "<= 0 and finite (a cost)")
 DISCOUNT: Rule = (lambda v: 0 <= v < 1, "in [0, 1)")
 SHARE: Rule = (lambda v: 0 <= v <= 1, "in [0, 1]")
 
@@ -73,7 +75,7 @@ def check_settings(algo: DictConfig, rules: dict[str, Rule]) -> None:
         ValueError: algo.gamma=1.5 is not allowed: it must be in [0, 1).
     """
     for key, (allowed, words) in rules.items():
-        value = algo[key]
+        value = OmegaConf.select(algo, key) if "." in key else algo[key]  # shaping.coverage
         if not allowed(value):
             raise ValueError(f"algo.{key}={value!r} is not allowed: it must be {words}.")
 
@@ -101,6 +103,9 @@ class AlgoConfig:
         "max_grad_norm": POSITIVE,
         "reward_scale": POSITIVE,
         "connectivity_ramp": SHARE,
+        "boundary_penalty": NON_POSITIVE,
+        "shaping.coverage": NON_NEGATIVE,
+        "shaping.distance": NON_NEGATIVE,
     }
     """Each setting's allowed values, checked when a learner is built (subclasses add theirs)."""
 
@@ -152,9 +157,9 @@ class Algorithm:
         for the learner's schedules; None: their end)."""
         raise NotImplementedError
 
-    def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
-        """Learn from one collected batch [n_envs, T] (its episode metrics beside it, ``frames``
-        collected so far with it); returns scalars to log (``updates``: gradient steps)."""
+    def update(self, batch: TensorDictBase, frames: int) -> dict:
+        """Learn from one collected batch [n_envs, T] (``frames`` collected so far with it);
+        returns scalars to log (``updates``: gradient steps)."""
         raise NotImplementedError
 
     def checkpoint_parts(self) -> dict:

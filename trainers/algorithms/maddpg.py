@@ -44,6 +44,7 @@ from effcov.keys import (
     PARAM_KEY,
     POI_POSITION_KEY,
     REWARD_KEY,
+    STATE_KEY,
     STEPS_KEY,
     TERMINATED_KEY,
     VALUE_KEY,
@@ -238,6 +239,12 @@ class MADDPGLearner(Algorithm):
         if critic_input not in CRITIC_INPUTS:
             raise ValueError(f"algo.critic_input={critic_input!r} is not one of {CRITIC_INPUTS}.")
         self.check_critic_input(critic_input)
+        if algo.batch_size > algo.buffer_size:
+            raise ValueError(
+                f"algo.batch_size={algo.batch_size} is not allowed: it must be at most "
+                f"algo.buffer_size={algo.buffer_size} (updates start once the replay holds a "
+                "batch)."
+            )
         self.actor = self.build_actor(env, architecture)
         self.preactivation = LatestPreactivation()
         self.actor[0].register_forward_hook(self.preactivation)
@@ -278,7 +285,7 @@ class MADDPGLearner(Algorithm):
         self.optimisers = [self.opt_actor, self.opt_critic]
         self.actor_optimisers = [self.opt_actor]  # held in the warm-up and the policy delay
         # the state (a quarter of a stored transition) only for a critic that reads it
-        unread = () if "state" in self.loss.in_keys else ("state", ("next", "state"))
+        unread = () if STATE_KEY in self.loss.in_keys else (STATE_KEY, ("next", STATE_KEY))
         self.replay_keys = tuple(key for key in REPLAY_KEYS if key not in unread)
         self.replay_keys += (STEPS_KEY,) if self.multistep is not None else ()
         self.buffer = TensorDictReplayBuffer(
@@ -301,6 +308,11 @@ class MADDPGLearner(Algorithm):
         """The exploration noise added to the actor's action: white Gaussian, of standard
         deviation ``noise_sigma_init`` annealed linearly to ``noise_sigma_end``."""
         algo = self.algo
+        if algo.noise_sigma_end > algo.noise_sigma_init:
+            raise ValueError(
+                f"algo.noise_sigma_end={algo.noise_sigma_end} is not allowed: it must be at most "
+                f"algo.noise_sigma_init={algo.noise_sigma_init} (the noise anneals down)."
+            )
         spec = env.full_action_spec_unbatched[ACTION_KEY]
         # annealed once per batch (:meth:`after_batch`): the modules' step(frames) loops over
         # every frame in Python, seconds per batch of 61,440 frames
@@ -384,7 +396,7 @@ class MADDPGLearner(Algorithm):
         }
         return total, parts
 
-    def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
+    def update(self, batch: TensorDictBase, frames: int) -> dict:
         """Store the batch (without its boundary episodes if ``drop_boundary_episodes``), then
         ``updates_per_batch`` gradient steps on replayed minibatches (eq. 7-8); the actor
         stays fixed until ``actor_warmup_frames`` frames were collected (critics first)."""
@@ -460,7 +472,7 @@ def critic_diagnostics(actor, critic, batch, reward, gamma: float, params) -> di
     data = batch.select(
         OBS_KEY,
         ACTION_KEY,
-        "state",
+        STATE_KEY,
         AGENT_POSITION_KEY,
         POI_POSITION_KEY,
         COVERAGE_KEY,

@@ -201,7 +201,7 @@ class MAPPOLearner(Algorithm):
         data.set(("next", *STATE_VALUE_KEY), values[:, 1:])
         return True
 
-    def update(self, batch: TensorDictBase, episodes: TensorDictBase, frames: int) -> dict:
+    def update(self, batch: TensorDictBase, frames: int) -> dict:
         """GAE on the batch, then ``epochs`` passes of clipped-PPO minibatch steps; until
         ``actor_warmup_frames`` frames were collected only the value learns (the actor's
         PPO loss is left out)."""

@@ -29,6 +29,7 @@ reward, n-step targets and update loop.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -78,14 +79,16 @@ def check_sac_config(algo: DictConfig) -> None:
         ValueError: algo.target_entropy='x' must be auto or a number (nats per agent).
     """
     target = algo.target_entropy
-    if isinstance(target, str) and target != "auto":
+    if (isinstance(target, str) and target != "auto") or (
+        not isinstance(target, str) and not math.isfinite(target)
+    ):
         raise ValueError(
             f"algo.target_entropy={target!r} must be auto or a number (nats per agent)."
         )
-    if not 0 < algo.min_scale < algo.init_scale:
+    if not 0 < algo.min_scale < algo.init_scale < math.inf:
         raise ValueError(
             f"algo.min_scale={algo.min_scale} and algo.init_scale={algo.init_scale} must satisfy "
-            "0 < min_scale < init_scale."
+            "0 < min_scale < init_scale, both finite."
         )
 
 

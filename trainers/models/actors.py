@@ -299,11 +299,13 @@ def make_stochastic_actor(
         >>> td["agents", "action"].shape, td["agents", "action_log_prob"].shape
         (torch.Size([2, 4, 2]), torch.Size([2, 4]))
     """
-    if not 0 < min_scale <= init_scale or (state_dependent_scale and min_scale == init_scale):
+    if not 0 < min_scale <= init_scale < math.inf or (
+        state_dependent_scale and min_scale == init_scale
+    ):
         below = "<" if state_dependent_scale else "<="
         raise ValueError(
             f"min_scale={min_scale} and init_scale={init_scale} must satisfy "
-            f"0 < min_scale {below} init_scale."
+            f"0 < min_scale {below} init_scale, both finite."
         )
     choice = architecture == "pointer_choice"
     if not (correction or choice):

@@ -149,16 +149,27 @@ def shrink_output_layer(mlp: MLP | MultiAgentMLP, factor: float = 0.01) -> None:
                 value.mul_(factor)
 
 
-def small_output_mlp(in_features: int, hidden_units: int, depth: int) -> MLP:
-    """A ReLU MLP to one output whose last layer starts 100x smaller (Q near 0 at first)."""
+def small_output_mlp(
+    in_features: int,
+    hidden_units: int,
+    depth: int,
+    out_features: int = 1,
+    activation_class: type[nn.Module] = nn.ReLU,
+) -> MLP:
+    """An MLP (ReLU by default, to one output) whose last layer starts 100x smaller: outputs
+    near 0 at first (Q values, or an actor's first actions).
+
+    Examples:
+        >>> mlp = small_output_mlp(3, 8, 1)
+        >>> bool(mlp(torch.ones(3)).abs() < 0.1)
+        True
+    """
     mlp = MLP(
         in_features=in_features,
-        out_features=1,
+        out_features=out_features,
         depth=depth,
         num_cells=hidden_units,
-        activation_class=nn.ReLU,
+        activation_class=activation_class,
     )
-    with torch.no_grad():
-        mlp[-1].weight.mul_(0.01)
-        mlp[-1].bias.mul_(0.01)
+    shrink_output_layer(mlp)
     return mlp

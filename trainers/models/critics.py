@@ -16,6 +16,7 @@ from torchrl.modules import MLP, MultiAgentMLP
 from effcov.keys import (
     ACTION_KEY,
     OBS_KEY,
+    STATE_KEY,
     STATE_VALUE_KEY,
     VALUE_KEY,
 )
@@ -184,7 +185,7 @@ class AgentSumQ(nn.Module):
 def _critic_source(env, critic_input: str, offset_scale: float | None = None) -> tuple:
     """(input key, scale, width) of the centralised input ``critic_input``."""
     if critic_input == "state":
-        return "state", state_scale(env.params), env.observation_spec["state"].shape[-1]
+        return STATE_KEY, state_scale(env.params), env.observation_spec[STATE_KEY].shape[-1]
     if critic_input == "observations":
         scale = observation_scale(env.params, offset_scale)
         return OBS_KEY, scale, scale.numel() * env.params.n_agents

@@ -33,10 +33,9 @@ from __future__ import annotations
 
 import torch
 from torch import nn
-from torchrl.modules import MLP
 
 from effcov import geometry
-from trainers.models.common import Tanh
+from trainers.models.common import Tanh, small_output_mlp
 
 
 class GraphActorNet(nn.Module):
@@ -69,16 +68,8 @@ class GraphActorNet(nn.Module):
         self.encode = layer(obs_width)
         self.message = layer(hidden_units + 3)  # j's state, the offset to j, its length
         self.update = layer(3 * hidden_units)  # i's state, the mean and the maximum heard
-        self.head = MLP(
-            in_features=hidden_units,
-            out_features=outputs,
-            num_cells=hidden_units,
-            depth=depth - 1,
-            activation_class=Tanh,
-        )
-        with torch.no_grad():  # small first actions, as the MLP actors
-            self.head[-1].weight.mul_(0.01)
-            self.head[-1].bias.mul_(0.01)
+        # small first actions, as the MLP actors
+        self.head = small_output_mlp(hidden_units, hidden_units, depth - 1, outputs, Tanh)
 
     def edges(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The range graph of observations [G, N, O] as one graph of G N agents: each link's

@@ -10,6 +10,7 @@ from tensordict.nn import TensorDictSequential
 from torch import nn
 
 from effcov.files import atomic_path
+from effcov.params import make_params
 from trainers.models.actors import make_actor, make_stochastic_actor
 from trainers.models.slot_choice import make_slot_choice
 
@@ -49,9 +50,27 @@ def read_policy_file(path: str | Path, device="cpu") -> dict:
         raise ValueError(f"{path} is not a policy file of effcov: {error}") from None
     if not isinstance(payload, dict) or set(payload) != {"env", "model", "state_dict"}:
         raise ValueError(f"{path} is not a policy file of effcov: no env, model and state_dict.")
-    family = payload["model"].get("family", "maddpg")
+    env, model, weights = payload["env"], payload["model"], payload["state_dict"]
+    if not (
+        isinstance(env, dict)
+        and isinstance(model, dict)
+        and isinstance(weights, dict)
+        and all(isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in weights.items())
+    ):
+        raise ValueError(
+            f"{path} is not a policy file of effcov: env and model must be mappings and "
+            "state_dict one of names to tensors."
+        )
+    family = model.get("family", "maddpg")
     if family not in BUILDERS:
         raise ValueError(f"{path}: unknown policy family {family!r}; known: {sorted(BUILDERS)}.")
+    try:
+        make_params(**env)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{path}: the env it was trained on is not a task: {error}") from None
+    for name, value in weights.items():  # the action box's bounds are the env's, not weights
+        if value.is_floating_point() and not name.endswith(_BOUNDS) and not value.isfinite().all():
+            raise ValueError(f"{path}: weight {name} is not finite (the run diverged).")
     return payload
 
 
@@ -74,10 +93,16 @@ def load_policy(path: str | Path, env) -> TensorDictSequential:
             "training observation and action (and, but for model=set or model=gnn, its N and M)."
         )
     build = BUILDERS[model.pop("family", "maddpg")]
-    actor = build(env, **model)
+    try:
+        actor = build(env, **model)
+    except (TypeError, ValueError, RuntimeError) as error:  # a model entry the builder refuses
+        raise ValueError(f"policy {path}: its model {model} builds no actor: {error}") from None
     # the action box's bounds are the env's (rebuilt above for its N), not learned weights
     weights = {k: v for k, v in payload["state_dict"].items() if not k.endswith(_BOUNDS)}
-    missing, unexpected = actor.load_state_dict(weights, strict=False)
+    try:
+        missing, unexpected = actor.load_state_dict(weights, strict=False)
+    except RuntimeError as error:  # a weight of another shape
+        raise ValueError(f"policy {path}: weights do not fit ({error}).") from None
     if unexpected or any(not k.endswith(_BOUNDS) for k in missing):
         raise ValueError(f"policy {path}: weights do not fit ({missing=}, {unexpected=}).")
     return actor

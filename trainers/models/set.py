@@ -23,7 +23,7 @@ from torch import nn
 from torchrl.modules import MLP
 
 from effcov.observations import OBSERVATION_PRESETS
-from trainers.models.common import Tanh
+from trainers.models.common import Tanh, small_output_mlp
 
 ENTITY_FEATURES = OBSERVATION_PRESETS["entities"]
 """The features of the ``entities`` observation preset, in order."""
@@ -152,20 +152,6 @@ class EntityEncoder(nn.Module):
         return torch.cat([own_in, _pool(h_near, near), _pool(h_pois, open_)], -1)
 
 
-def _head(in_features: int, out_features: int, hidden_units: int, depth: int, act) -> MLP:
-    mlp = MLP(
-        in_features=in_features,
-        out_features=out_features,
-        depth=depth,
-        num_cells=hidden_units,
-        activation_class=act,
-    )
-    with torch.no_grad():  # small outputs at first (actions near 0, Q near 0)
-        mlp[-1].weight.mul_(0.01)
-        mlp[-1].bias.mul_(0.01)
-    return mlp
-
-
 class SetActorNet(nn.Module):
     """Each agent's action pre-activation [..., N, 2] (``outputs`` of them) from its own
     ``entities`` observation.
@@ -187,7 +173,7 @@ class SetActorNet(nn.Module):
     ):
         super().__init__()
         self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale, n_nearest)
-        self.head = _head(self.encoder.out_features, outputs, hidden_units, depth, Tanh)
+        self.head = small_output_mlp(self.encoder.out_features, hidden_units, depth, outputs, Tanh)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.head(self.encoder(obs))
@@ -217,7 +203,7 @@ class SetSumQ(nn.Module):
         super().__init__()
         self.encoder = EntityEncoder(hidden_units, position_scale, offset_scale, n_nearest)
         width = self.encoder.out_features + 2
-        self.head = _head(width, 1, hidden_units, depth, nn.ReLU)
+        self.head = small_output_mlp(width, hidden_units, depth)
         self.joint_agent = self.joint = None
         if joint:
             self.joint_agent = MLP(
@@ -227,7 +213,7 @@ class SetSumQ(nn.Module):
                 num_cells=hidden_units,
                 activation_class=nn.ReLU,
             )
-            self.joint = _head(2 * hidden_units, 1, hidden_units, depth, nn.ReLU)
+            self.joint = small_output_mlp(2 * hidden_units, hidden_units, depth)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         own = torch.cat([self.encoder(obs), action], -1)  # [..., N, F + 2]
