@@ -13,6 +13,7 @@ from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY, STEPS_KEY, VALUE_KEY
 from tests.tiny_runs import (
     MADDPG_TINY,
+    OFF_POLICY_TINY,
     ZeroActor,
     compose_cfg,
     small_learner,
@@ -222,16 +223,18 @@ def test_additive_critic_gives_each_agent_the_gradient_of_its_own_term():
 
 @pytest.mark.parametrize(
     "algo,extra",
-    [("maddpg", []), ("matd3", []), ("masac", ["algo.actor_warmup_frames=40"])],  # sac: actor
-)  # and alpha step in the second batch, whose actions the stochastic actor samples
+    [
+        ("maddpg", MADDPG_TINY),
+        ("matd3", MADDPG_TINY),
+        ("masac", [*OFF_POLICY_TINY, "algo.actor_warmup_frames=40"]),  # sac: actor and alpha
+    ],  # step in the second batch, whose actions the stochastic actor samples
+)
 def test_each_algo_trains_two_batches_and_resumes_to_the_same_numbers(tmp_path, algo, extra):
     import json
 
     from trainers.maddpg import train
 
-    cfg = compose_cfg(
-        "maddpg", "+experiment=cca", f"algo={algo}", *MADDPG_TINY, "algo.random_frames=40", *extra
-    )
+    cfg = compose_cfg("maddpg", "+experiment=cca", f"algo={algo}", *extra, "algo.random_frames=40")
     full, resumed = train_and_resume(train, cfg, tmp_path)
     assert (tmp_path / "full" / "policy.pt").is_file()
     assert json.loads((tmp_path / "full" / "summary.json").read_text())["frames"] == 80

@@ -13,7 +13,7 @@ from torchrl.modules.distributions.utils import rsample_and_log_prob
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY, VALUE_KEY
-from tests.tiny_runs import MADDPG_TINY, compose_cfg, small_learner, zero_action_episode
+from tests.tiny_runs import OFF_POLICY_TINY, compose_cfg, small_learner, zero_action_episode
 from trainers.algorithms import ALGORITHMS
 from trainers.algorithms.masac import MASACLearner
 from trainers.evaluate import evaluate
@@ -33,7 +33,7 @@ def _one_thread():
 
 def test_a_tiny_masac_run_writes_a_policy_that_acts_deterministically_in_the_box(tmp_path):
     cfg = compose_cfg(
-        "maddpg", "+experiment=cca", "algo=masac", *MADDPG_TINY, "algo.actor_warmup_frames=40"
+        "maddpg", "+experiment=cca", "algo=masac", *OFF_POLICY_TINY, "algo.actor_warmup_frames=40"
     )
     assert ALGORITHMS[cfg.algo.name].learner is MASACLearner
     summary = train(cfg, tmp_path)

@@ -242,6 +242,26 @@ def test_a_mappo_only_experiment_under_maddpg_names_the_key_maddpg_lacks():
 
 
 @pytest.mark.parametrize(
+    "key",
+    [
+        "noise_sigma_init=0.5",
+        "noise_sigma_end=0.2",
+        "noise_annealing_frames=10",
+        "preactivation_penalty=0.1",
+    ],
+)
+def test_masac_has_no_exploration_noise_or_preactivation_setting_to_set(key):
+    # its stochastic actors explore by sampling; a MADDPG setting it would not read fails
+    with pytest.raises(
+        ConfigCompositionException, match=f"Could not override 'algo.{key.split('=')[0]}'"
+    ):
+        compose_cfg("maddpg", "+experiment=cca", "algo=masac", f"algo.{key}")
+    name, value = key.split("=")
+    matd3 = compose_cfg("maddpg", "+experiment=cca", "algo=matd3", f"algo.{key}")  # MATD3's noise
+    assert str(matd3.algo[name]) == value
+
+
+@pytest.mark.parametrize(
     "env_group,action_mode",
     [(None, "cartesian"), ("team", "waypoint"), ("paper", "polar")],
 )

@@ -253,9 +253,10 @@ def test_a_policy_file_that_needs_code_to_unpickle_is_refused_without_running_it
 def test_a_bad_learner_setting_fails_before_training_naming_it(
     tmp_path, trainer, override, message
 ):
-    from tests.tiny_runs import MADDPG_TINY, MAPPO_TINY, compose_cfg
+    from tests.tiny_runs import MADDPG_TINY, MAPPO_TINY, OFF_POLICY_TINY, compose_cfg
 
     tiny = {"maddpg": MADDPG_TINY, "mappo": MAPPO_TINY}[trainer]
+    tiny = OFF_POLICY_TINY if "algo=masac" in override else tiny  # no exploration noise
     pretrain = ["pretrain.episodes=2", "pretrain.epochs=1"] if "pretrain" in override else []
     module = __import__(f"trainers.{trainer}", fromlist=["train"])
     cfg = compose_cfg(trainer, *tiny, "logger=none", *override.split(), *pretrain)

@@ -40,14 +40,14 @@ TINY_RUN = [
 QUIET_RUN = [*TINY_RUN, "logger=none"]
 TINY_EVAL = ["episodes=6", "env.max_steps=15", "gif_episodes=1"]  # python -m trainers.evaluate
 CSV_LOGGER = ["logger=csv", "logger.video=false"]
-MADDPG_TINY = [
+OFF_POLICY_TINY = [
     *TINY_RUN,
     "algo.updates_per_batch=2",
     "algo.batch_size=16",
     "algo.buffer_size=1000",
-    "algo.noise_annealing_frames=200",
     *CSV_LOGGER,
-]
+]  # MADDPG, MATD3 and MASAC
+MADDPG_TINY = [*OFF_POLICY_TINY, "algo.noise_annealing_frames=200"]  # MADDPG and MATD3
 MAPPO_TINY = [
     *TINY_RUN,
     "algo.epochs=2",

@@ -12,8 +12,8 @@ States come from the teacher's own episodes with Gaussian noise added to the exe
 actions (so the student also sees states slightly off the teacher's path); the labels are the
 teacher's clean actions at those states. The loss is the mean squared error between the
 student's deterministic action and the label, minimised by Adam on shuffled minibatches.
-A run clones through the :class:`BehaviourCloning` callback of :mod:`trainers.loop`
-(``+pretrain=team``).
+A run clones through the :class:`~trainers.callbacks.BehaviourCloning` callback of the train
+loop (``+pretrain=team``).
 
 Examples:
     >>> from effcov import EffectiveCoverageEnv

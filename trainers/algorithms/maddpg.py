@@ -63,12 +63,11 @@ from trainers.algorithms.base import (
 from trainers.models import CRITIC_INPUTS, make_actor, make_critic
 from trainers.reward import learner_reward
 
-REPLAY_KEYS = TRANSITION_KEYS
-
 
 @dataclass
-class MADDPGConfig(AlgoConfig):
-    """MADDPG's settings; conf/algo/maddpg.yaml documents each."""
+class OffPolicyConfig(AlgoConfig):
+    """The settings MADDPG, MATD3 and MASAC share (conf/algo/off_policy.yaml documents each):
+    the critics, the replay, the targets and the warm-ups."""
 
     SMOKE: ClassVar[dict] = {
         "n_envs": 8,
@@ -76,7 +75,6 @@ class MADDPGConfig(AlgoConfig):
         "updates_per_batch": 16,
         "random_frames": 960,
         "actor_warmup_frames": 960,
-        "noise_annealing_frames": 1920,
     }
     """``budget=smoke``: two batches, the actor learning in the second."""
 
@@ -89,10 +87,6 @@ class MADDPGConfig(AlgoConfig):
         "updates_per_batch": integer_at_least(1),
         "buffer_size": integer_at_least(1),
         "actor_warmup_frames": integer_at_least(0),
-        "preactivation_penalty": NON_NEGATIVE,
-        "noise_sigma_init": NON_NEGATIVE,
-        "noise_sigma_end": NON_NEGATIVE,
-        "noise_annealing_frames": integer_at_least(1),
         "random_frames": integer_at_least(0),
         "n_steps": integer_at_least(1),
     }
@@ -106,13 +100,30 @@ class MADDPGConfig(AlgoConfig):
     updates_per_batch: int = MISSING
     buffer_size: int = MISSING
     actor_warmup_frames: int = MISSING
+    random_frames: int = MISSING
+    n_steps: int = MISSING
+    drop_boundary_episodes: bool = MISSING
+
+
+@dataclass
+class MADDPGConfig(OffPolicyConfig):
+    """MADDPG's settings (and MATD3's): the shared off-policy ones and the deterministic
+    actors' exploration noise and pre-activation penalty; conf/algo/maddpg.yaml documents them."""
+
+    SMOKE: ClassVar[dict] = {**OffPolicyConfig.SMOKE, "noise_annealing_frames": 1920}
+
+    RULES: ClassVar[dict[str, Rule]] = {
+        **OffPolicyConfig.RULES,
+        "preactivation_penalty": NON_NEGATIVE,
+        "noise_sigma_init": NON_NEGATIVE,
+        "noise_sigma_end": NON_NEGATIVE,
+        "noise_annealing_frames": integer_at_least(1),
+    }
+
     preactivation_penalty: float = MISSING
     noise_sigma_init: float = MISSING
     noise_sigma_end: float = MISSING
     noise_annealing_frames: int = MISSING
-    random_frames: int = MISSING
-    n_steps: int = MISSING
-    drop_boundary_episodes: bool = MISSING
 
 
 class RandomActions(TensorDictModuleBase):
@@ -286,7 +297,7 @@ class MADDPGLearner(Algorithm):
         self.actor_optimisers = [self.opt_actor]  # held in the warm-up and the policy delay
         # the state (a quarter of a stored transition) only for a critic that reads it
         unread = () if STATE_KEY in self.loss.in_keys else (STATE_KEY, ("next", STATE_KEY))
-        self.replay_keys = tuple(key for key in REPLAY_KEYS if key not in unread)
+        self.replay_keys = tuple(key for key in TRANSITION_KEYS if key not in unread)
         self.replay_keys += (STEPS_KEY,) if self.multistep is not None else ()
         self.buffer = TensorDictReplayBuffer(
             storage=LazyTensorStorage(algo.buffer_size, device=env.device),
@@ -368,7 +379,7 @@ class MADDPGLearner(Algorithm):
         (n-step sums with ``algo.n_steps`` > 1, the next observation n steps on, and
         ``("agents", "steps_to_next_obs")``)."""
         algo = self.algo
-        data = batch.select(*REPLAY_KEYS, "done", ("next", "done"))
+        data = batch.select(*TRANSITION_KEYS, "done", ("next", "done"))
         data.set(("next", *REWARD_KEY), learner_reward(batch, self.params, algo, frames))
         if self.multistep is not None:
             data = self.multistep(data)

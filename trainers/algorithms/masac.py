@@ -23,8 +23,8 @@ reward, n-step targets and update loop.
   of one agent's action (-2, read from the env's per-agent action spec, not -2N).
 * One clipped optimiser step per minibatch over three groups (actor, critic, alpha: its own
   Adam at ``lr_alpha``); the actor and alpha are held together during ``actor_warmup_frames``
-  and between ``policy_delay`` steps. MADDPG's noise keys and ``preactivation_penalty`` are
-  not read.
+  and between ``policy_delay`` steps. It has no exploration noise and no pre-activation
+  penalty (MADDPG's ``noise_*`` and ``preactivation_penalty`` settings).
 """
 
 from __future__ import annotations
@@ -42,17 +42,17 @@ from torchrl.objectives import SACLoss
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, LOG_PROB_KEY, STATE_VALUE_KEY
 from trainers.algorithms.base import NON_NEGATIVE, POSITIVE, Rule, actor_kwargs, integer_at_least
-from trainers.algorithms.maddpg import MADDPGConfig, MADDPGLearner
+from trainers.algorithms.maddpg import MADDPGLearner, OffPolicyConfig
 from trainers.algorithms.matd3 import twin_critic_diagnostics
 from trainers.models import make_stochastic_actor
 
 
 @dataclass
-class MASACConfig(MADDPGConfig):
-    """MADDPG's settings and SAC's own; conf/algo/masac.yaml documents them."""
+class MASACConfig(OffPolicyConfig):
+    """MADDPG's off-policy settings and SAC's own; conf/algo/masac.yaml documents them."""
 
     RULES: ClassVar[dict[str, Rule]] = {
-        **MADDPGConfig.RULES,
+        **OffPolicyConfig.RULES,
         "alpha_init": POSITIVE,
         "lr_alpha": NON_NEGATIVE,
         "policy_delay": integer_at_least(1),
