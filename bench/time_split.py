@@ -24,7 +24,6 @@ import copy
 import json
 import tempfile
 import time
-from pathlib import Path
 
 import torch
 from hydra import compose, initialize_config_dir
@@ -34,16 +33,15 @@ from effcov import EffectiveCoverageEnv
 from effcov.env import check_device
 from effcov.keys import OBS_KEY
 from trainers.algorithms import ALGORITHMS
-from trainers.config import register_configs
+from trainers.config import CONF_DIR, register_configs
 from trainers.timing import PARTS
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
 STEP_PARTS = ("replay_sample", "loss_forward", "loss_backward", "optimiser", "target_update")
 register_configs()
 
 
 def compose_cfg(app: str, overrides: list[str]):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose(app, overrides=["+experiment=cca", *overrides])
 
 

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 import torch
 from hydra import compose, initialize_config_dir
@@ -30,10 +29,9 @@ from machine import machine_line, synchronize
 from effcov import EffectiveCoverageEnv
 from effcov.env import check_device
 from trainers.algorithms import ALGORITHMS
-from trainers.config import register_configs
+from trainers.config import CONF_DIR, register_configs
 from trainers.loop import collection_env
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
 register_configs()
 ROWS = [
     ("maddpg", ["algo=maddpg_paper"]),  # one actor and one critic per agent (vmap), batch 1024
@@ -55,7 +53,7 @@ ROWS = [
 
 
 def _learner(app: str, overrides: list[str]):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(app, overrides=["+experiment=cca", *overrides])
     base = EffectiveCoverageEnv(n_envs=cfg.algo.n_envs, seed=0, device=cfg.device, **dict(cfg.env))
     env = collection_env(base)

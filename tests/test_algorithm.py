@@ -11,7 +11,7 @@ from torch import nn
 
 import trainers.maddpg  # noqa: F401  (registers the schemas)
 from effcov.params import TaskParams
-from tests.tiny_runs import CONF, compose_cfg
+from tests.tiny_runs import CONF_DIR, compose_cfg
 from trainers.algorithms.base import Algorithm
 from trainers.reward import learner_reward
 
@@ -59,9 +59,9 @@ def test_maddpg_learner_reward_charges_minus_20_at_an_exit_under_either_p_star(e
 
 
 def test_shared_settings_are_written_once():
-    shared = OmegaConf.load(CONF / "algo" / "shared.yaml")
+    shared = OmegaConf.load(CONF_DIR / "algo" / "shared.yaml")
     for algo in ("maddpg", "mappo"):
-        own = OmegaConf.load(CONF / "algo" / f"{algo}.yaml")
+        own = OmegaConf.load(CONF_DIR / "algo" / f"{algo}.yaml")
         repeated = {k for k in shared if k in own and own[k] == shared[k]}
         assert not repeated, f"conf/algo/{algo}.yaml repeats {repeated} of shared.yaml"
     mappo = compose_cfg("mappo", "+experiment=nca").algo
@@ -130,7 +130,7 @@ def test_the_model_registry_builds_every_architecture_on_a_tiny_task():
     assert set(ACTOR_NETS) == set(MODEL_TASKS)
     conf_models = {
         compose_cfg("mappo", f"model={p.stem}").model.architecture
-        for p in (CONF / "model").glob("*.yaml")
+        for p in (CONF_DIR / "model").glob("*.yaml")
     }
     assert conf_models == set(ACTOR_NETS)  # every registered family has its conf/model file
     for name, task in MODEL_TASKS.items():

@@ -13,7 +13,7 @@ from omegaconf import OmegaConf
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from effcov.evaluation import SUMMARY_METRICS, compare, evaluate_policy, summarize
-from tests.tiny_runs import CONF, TINY_EVAL, compose_cfg
+from tests.tiny_runs import CONF_DIR, TINY_EVAL, compose_cfg
 from trainers.evaluate import build_policy, evaluate
 from trainers.report import load_run, report
 
@@ -216,13 +216,15 @@ def test_report_without_runs_says_so(tmp_path):
         report([tmp_path], tmp_path / "out")
 
 
-@pytest.mark.parametrize("sweep", sorted(p.stem for p in (CONF / "sweep").glob("*.yaml")))
+@pytest.mark.parametrize("sweep", sorted(p.stem for p in (CONF_DIR / "sweep").glob("*.yaml")))
 def test_every_sweep_composes(sweep):
     cfg = compose_cfg("maddpg", "+experiment=cca", f"+sweep={sweep}", hydra_cfg=True)
     assert cfg.hydra.sweeper.params
 
 
-@pytest.mark.parametrize("launcher", sorted(p.stem for p in (CONF / "hydra/launcher").glob("*")))
+@pytest.mark.parametrize(
+    "launcher", sorted(p.stem for p in (CONF_DIR / "hydra/launcher").glob("*"))
+)
 def test_every_launcher_composes(launcher):
     pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
@@ -393,7 +395,7 @@ def test_a_sweep_runs_end_to_end_through_submitit(tmp_path):
         f"hydra.sweep.dir={tmp_path}",
         *tiny,
     ]
-    done = subprocess.run(cmd, cwd=CONF.parent, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(cmd, cwd=CONF_DIR.parent, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     summaries = sorted(tmp_path.glob("*_cca/summary.json"))
     assert [p.parent.name for p in summaries] == ["0_cca", "1_cca"]
@@ -420,7 +422,7 @@ def test_a_sweep_of_evaluations_becomes_one_table_row_per_task_and_policy(tmp_pa
         "gif_episodes=0",
         f"hydra.sweep.dir={tmp_path}",
     ]
-    done = subprocess.run(cmd, cwd=CONF.parent, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(cmd, cwd=CONF_DIR.parent, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     lines = eval_table([tmp_path]).splitlines()
     assert lines[0].startswith("| env.n_agents | policy | coverage_rate")

@@ -21,7 +21,7 @@ from effcov.keys import (
     STATE_VALUE_KEY,
 )
 from effcov.observations import feature_start
-from tests.tiny_runs import CONF, MAPPO_TINY, compose_cfg, train_and_resume
+from tests.tiny_runs import CONF_DIR, MAPPO_TINY, compose_cfg, train_and_resume
 from trainers.algorithms.mappo import BATCH_KEYS, MAPPOLearner
 from trainers.loop import collection_env
 from trainers.mappo import train
@@ -71,14 +71,14 @@ def test_mappo_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_pa
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
-@pytest.mark.parametrize("name", sorted(p.stem for p in (CONF / "experiment").glob("*.yaml")))
+@pytest.mark.parametrize("name", sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")))
 def test_every_experiment_composes_for_mappo(name):
     cfg = compose_cfg("mappo", f"+experiment={name}")
     assert cfg.experiment_name == name and cfg.algo.epochs >= 1
     OmegaConf.to_container(cfg, resolve=True)
 
 
-@pytest.mark.parametrize("name", sorted(p.stem for p in (CONF / "ablation").glob("*.yaml")))
+@pytest.mark.parametrize("name", sorted(p.stem for p in (CONF_DIR / "ablation").glob("*.yaml")))
 def test_each_ablation_switches_off_exactly_one_choice_of_the_warm_preset(name):
     default = OmegaConf.to_container(compose_cfg("mappo", "+experiment=cca_warm"), resolve=True)
     cfg = OmegaConf.to_container(

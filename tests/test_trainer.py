@@ -11,7 +11,7 @@ from omegaconf import OmegaConf
 
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY, VALUE_KEY
-from tests.tiny_runs import CONF, MADDPG_TINY, compose_cfg, train_and_resume
+from tests.tiny_runs import CONF_DIR, MADDPG_TINY, compose_cfg, train_and_resume
 from trainers.maddpg import train
 from trainers.models import load_policy, make_actor, make_critic
 from trainers.reward import learner_reward
@@ -229,7 +229,7 @@ def test_boundary_episodes_reach_the_buffer_only_when_kept(tmp_path, drop, monke
 MAPPO_ONLY = {"cca_safe_choice"}  # the choice actor is stochastic; its preset sets MAPPO keys
 
 
-@pytest.mark.parametrize("name", sorted(p.stem for p in (CONF / "experiment").glob("*.yaml")))
+@pytest.mark.parametrize("name", sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")))
 def test_every_experiment_composes(name):
     cfg = compose_cfg("mappo" if name in MAPPO_ONLY else "maddpg", f"+experiment={name}")
     assert cfg.experiment_name == name

@@ -19,11 +19,10 @@ from omegaconf import open_dict
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY
 from trainers.algorithms import ALGORITHMS
-from trainers.config import register_configs
+from trainers.config import CONF_DIR, register_configs
 
 register_configs()
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
 
 # Two batches of 40 frames (4 envs of 10-step episodes), a test after each, a checkpoint each.
 TINY_RUN = [
@@ -70,7 +69,7 @@ def train_and_resume(train, cfg, run_dir: Path) -> tuple[dict, dict]:
 
 def compose_cfg(app: str, *overrides: str, hydra_cfg: bool = False):
     """``conf/<app>.yaml`` with ``overrides``, as ``python -m trainers.<app>`` would compose it."""
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose(app, overrides=list(overrides), return_hydra_config=hydra_cfg)
 
 

@@ -8,6 +8,7 @@ is :class:`effcov.params.TaskParams` itself: ``conf/env/*.yaml`` use the env's o
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, ClassVar
 
 from hydra.core.config_store import ConfigStore
@@ -16,6 +17,9 @@ from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 from effcov.env import check_device
 from effcov.params import INFORMATIONS, TaskParams
 from trainers.algorithms import ALGORITHMS
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+"""The project's Hydra config folder (``conf/``)."""
 
 
 @dataclass

@@ -14,11 +14,8 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from trainers.algorithms import algorithm_for
-from trainers.config import TrainConfig, register_configs, with_budget
+from trainers.config import CONF_DIR, TrainConfig, register_configs, with_budget
 from trainers.loop import resumed_config, run
-
-CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
-"""The project's Hydra config folder."""
 
 
 def trainer_entry(trainer: str) -> tuple[Callable[[DictConfig, Path], dict], Callable[[], None]]:
@@ -39,7 +36,7 @@ def trainer_entry(trainer: str) -> tuple[Callable[[DictConfig, Path], dict], Cal
         entry = algorithm_for(cfg.algo, trainer)
         return run(with_budget(cfg, entry.config), run_dir, entry.learner)
 
-    @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name=trainer)
+    @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name=trainer)
     def main(cfg: DictConfig) -> dict:
         run_dir = Path(HydraConfig.get().runtime.output_dir)
         return train(resumed_config(cfg, TrainConfig, run_dir), run_dir)

@@ -123,12 +123,18 @@ def _actor_net(
             f"model.choice_logits={choice_logits} is for model=pointer_choice "
             f"(got model={architecture})."
         )
-    args = (env, hidden_units, depth, share_params, offset_scale, outputs)
+    settings = {}  # the architecture's own settings (conf/model/<name>.yaml)
     if architecture.startswith("pointer"):
-        return pointer_net(*args, architecture, correction, mask_covered, choice_logits)
-    if architecture == "gnn":
-        return gnn_net(*args, rounds)
-    return ACTOR_NETS[architecture](*args)
+        settings = dict(
+            architecture=architecture,
+            correction=correction,
+            mask_covered=mask_covered,
+            choice_logits=choice_logits,
+        )
+    elif architecture == "gnn":
+        settings = {"rounds": rounds}
+    args = (env, hidden_units, depth, share_params, offset_scale, outputs)
+    return ACTOR_NETS[architecture](*args, **settings)
 
 
 def agent_mlp(env, in_features: int, outputs: int, hidden_units: int, depth: int, share_params):
@@ -252,8 +258,9 @@ ACTOR_NETS = {
 }
 """The actor network of each ``model.architecture``: ``(env, hidden_units, depth, share_params,
 offset_scale, outputs) -> nn.Module`` from the agent's own observation ``[..., N, O]`` to
-``outputs`` pre-activations per agent ``[..., N, outputs]`` (the pointer families take their
-choice settings too). A new architecture is an entry here and a ``conf/model/<name>.yaml``."""
+``outputs`` pre-activations per agent ``[..., N, outputs]``; ``gnn`` also takes its ``rounds``,
+the pointer families their choice settings, as keywords. A new architecture is an entry here
+and a ``conf/model/<name>.yaml``."""
 
 
 def check_architecture(architecture: str) -> None:
