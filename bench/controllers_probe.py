@@ -2,12 +2,10 @@
 
 For each start (``agent_init`` uniform and connected) and each controller, with and without
 the connectivity layer, runs ``--n-envs`` episodes of ``--steps`` steps (one episode per env,
-env seed ``--seed``) and prints the episode metrics of docs/design.md, averaged:
-
-* coverage: M*/M at the episode's last step;
-* connection: the fraction of the T steps whose ``("next", "connected")`` is true (steps
-  after a boundary termination count as not connected);
-* min-steps: the first step with M* = M, else T.
+env seed ``--seed``, :func:`effcov.evaluation.evaluate_policy`) and prints the episode
+metrics of docs/design.md, averaged: coverage (M*/M at the episode's last step), connection
+(the fraction of the T steps connected; steps after a boundary exit count as not connected)
+and min-steps (the first step with M* = M, else T).
 
 Run: ``python bench/controllers_probe.py`` (about half a minute on one CPU core).
 """
@@ -19,8 +17,8 @@ import time
 
 import torch
 
-from effcov import EffectiveCoverageEnv
 from effcov.controllers import make_controller
+from effcov.evaluation import evaluate_policy
 
 CASES = [
     ("random", {}),
@@ -30,32 +28,6 @@ CASES = [
     ("team", {}),
     ("team", {"spread": 0.0}),  # the whole team onto the under-covered PoI nearest its centroid
 ]
-
-
-@torch.no_grad()
-def episode_metrics(env: EffectiveCoverageEnv, policy, steps: int) -> dict[str, float]:
-    """Mean coverage rate at the end, connection rate and min-steps over the env batch."""
-    td = env.reset()
-    n = env.n_envs
-    alive = torch.ones(n, dtype=torch.bool)
-    connected_steps = torch.zeros(n)
-    coverage = torch.zeros(n)
-    min_steps = torch.full((n,), float(steps))
-    for t in range(1, steps + 1):
-        td = env.step(policy(td))
-        nxt = td["next"]
-        rate = nxt["coverage_rate"].squeeze(-1)
-        connected_steps += (nxt["connected"].squeeze(-1) & alive).float()
-        coverage = torch.where(alive, rate, coverage)
-        first = alive & (rate >= 1.0) & (min_steps == steps)
-        min_steps = torch.where(first, torch.full_like(min_steps, t), min_steps)
-        alive &= ~nxt["done"].squeeze(-1)
-        td = env.step_mdp(td)
-    return {
-        "coverage": coverage.mean().item(),
-        "connection": (connected_steps / steps).mean().item(),
-        "min_steps": min_steps.mean().item(),
-    }
 
 
 def main() -> None:
@@ -74,12 +46,11 @@ def main() -> None:
         for layer in (False, True):
             row = [name + "".join(f" ({v})" for v in kwargs.values()), "yes" if layer else "no"]
             for init in inits:
-                env = EffectiveCoverageEnv(
-                    args.n_envs, seed=args.seed, agent_init=init, max_steps=args.steps
-                )
-                policy = make_controller(name, env.params, connectivity=layer, **kwargs)
-                m = episode_metrics(env, policy, args.steps)
-                row += [f"{m['coverage']:.3f}", f"{m['connection']:.3f}", f"{m['min_steps']:.1f}"]
+                task = {"agent_init": init, "max_steps": args.steps}
+                policy = make_controller(name, task, connectivity=layer, **kwargs)
+                m, _ = evaluate_policy(policy, task, episodes=args.n_envs, seed=args.seed)
+                means = [float(m[key].mean()) for key in ("coverage_rate", "connection_rate")]
+                row += [f"{means[0]:.3f}", f"{means[1]:.3f}", f"{float(m['min_steps'].mean()):.1f}"]
             rows.append(row)
     elapsed = time.perf_counter() - start
 

@@ -17,8 +17,9 @@ from tests.tiny_runs import MADDPG_TINY, compose_cfg
 from trainers.algorithms import ALGORITHMS
 from trainers.checkpoint_files import check_checkpoint
 from trainers.config import TrainConfig
-from trainers.loop import resumed_config, run
+from trainers.loop import run
 from trainers.maddpg import train
+from trainers.resume import resumed_config
 
 KEYS = ("coverage_rate", "connection_rate", "min_steps", "return")
 
@@ -290,15 +291,15 @@ def test_resume_auto_on_the_command_line_keeps_its_group_choices(tmp_path):
 def test_resuming_on_another_device_than_the_checkpoints_fails_naming_both(
     uninterrupted, monkeypatch
 ):
-    import trainers.loop
+    import trainers.resume
 
     _, run_dir = uninterrupted
-    monkeypatch.setattr(trainers.loop, "value_overrides", lambda: ["device=cuda"])
+    monkeypatch.setattr(trainers.resume, "value_overrides", lambda: ["device=cuda"])
     cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY, f"resume={run_dir}")
     with pytest.raises(ValueError, match="device='cuda' is not on this machine"):
         resumed_config(cfg, TrainConfig, run_dir)  # no GPU here: the device's own error
-    monkeypatch.setattr(trainers.loop, "check_device", torch.device)  # as if a GPU were here
+    monkeypatch.setattr(trainers.resume, "check_device", torch.device)  # as if a GPU were here
     with pytest.raises(ValueError, match="written with device=cpu and this run asks for device="):
         resumed_config(cfg, TrainConfig, run_dir)
-    monkeypatch.setattr(trainers.loop, "value_overrides", lambda: ["device=cpu"])
+    monkeypatch.setattr(trainers.resume, "value_overrides", lambda: ["device=cpu"])
     assert resumed_config(cfg, TrainConfig, run_dir).device == "cpu"

@@ -183,7 +183,7 @@ def test_a_checkpoint_saved_before_a_key_existed_resumes_with_that_keys_default(
     from torchrl.checkpoint import Checkpoint
 
     from trainers.config import TrainConfig
-    from trainers.loop import resumed_config
+    from trainers.resume import resumed_config
 
     saved = OmegaConf.to_container(compose_cfg("maddpg", "+experiment=cca"), resolve=False)
     saved["algo"]["lr_actor"] = 0.123

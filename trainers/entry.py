@@ -15,7 +15,8 @@ from omegaconf import DictConfig
 
 from trainers.algorithms import algorithm_for
 from trainers.config import CONF_DIR, TrainConfig, register_configs, with_budget
-from trainers.loop import resumed_config, run
+from trainers.loop import run
+from trainers.resume import resumed_config
 
 
 def trainer_entry(trainer: str) -> tuple[Callable[[DictConfig, Path], dict], Callable[[], None]]:

@@ -50,8 +50,9 @@ from trainers.config import (
     register_configs,
     with_budget,
 )
-from trainers.loop import evaluate_run, finish_run, resumed_config
+from trainers.loop import evaluate_run, finish_run
 from trainers.models.slot_choice import SLOT_FEATURES, LinearSlotChoice
+from trainers.resume import resumed_config
 from trainers.run_io import RunState, make_logger, progress_bar, restored_checkpointer
 
 log = logging.getLogger(__name__)
