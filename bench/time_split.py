@@ -55,6 +55,7 @@ def short_run(app: str, batches: int, threads: int, extra: list[str]) -> dict:
         f"eval.every_frames={frames}",
         f"checkpoint.every_frames={frames}",
         "logger=none",
+        "eval.gif_episodes=0",
         "progress=false",
         f"threads={threads}",
         *extra,

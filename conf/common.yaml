@@ -10,7 +10,8 @@ eval:
   seed: 12345            # the same seeded layouts at every evaluation (and for every policy)
   every_frames: 384000   # evaluate every that many collected frames
   final_episodes: 100    # episodes of the final test written to summary.json
-  gif_episodes: 1        # episodes of each evaluation drawn to GIF, a file each (0: none)
+  gif_episodes: 1        # episodes of each evaluation drawn to GIF, a file each under
+                         #   <run>/videos, also sent to a wandb or TensorBoard logger (0: none)
 
 checkpoint:
   every_frames: 384000   # checkpoint every that many frames (and always at the end)

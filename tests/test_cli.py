@@ -381,6 +381,7 @@ def test_a_sweep_runs_end_to_end_through_submitit(tmp_path):
         "eval.every_frames=40",
         "checkpoint.every_frames=40",
         "logger=none",
+        "eval.gif_episodes=0",
         "progress=false",
         "threads=1",
     ]

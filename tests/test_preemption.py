@@ -273,7 +273,13 @@ def test_resume_auto_on_the_command_line_keeps_its_group_choices(tmp_path):
 
     root = Path(__file__).resolve().parents[1]
     cmd = [sys.executable, "-m", "trainers.maddpg", "+experiment=nca", "model=gnn"]
-    cmd += ["budget=smoke", "logger=none", "progress=false", f"hydra.run.dir={tmp_path}"]
+    cmd += [
+        "budget=smoke",
+        "logger=none",
+        "eval.gif_episodes=0",
+        "progress=false",
+        f"hydra.run.dir={tmp_path}",
+    ]
     first = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stderr[-2000:]
     uninterrupted = json.loads((tmp_path / "summary.json").read_text())

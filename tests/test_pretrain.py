@@ -72,7 +72,7 @@ TINY = [
     "eval.episodes=4",
     "eval.final_episodes=4",
     "logger=csv",
-    "logger.video=false",
+    "eval.gif_episodes=0",
     "progress=false",
 ]
 

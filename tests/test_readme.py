@@ -115,7 +115,7 @@ def test_the_controller_example_covers_and_joins_the_layer(registries):
 )
 def test_the_smoke_budget_writes_what_a_full_run_writes(tmp_path, trainer, overrides):
     module = __import__(f"trainers.{trainer}", fromlist=["train"])
-    cfg = compose_cfg(trainer, *overrides, "budget=smoke", "progress=false", "logger.video=false")
+    cfg = compose_cfg(trainer, *overrides, "budget=smoke", "progress=false", "eval.gif_episodes=0")
     summary = module.train(cfg, tmp_path)
     assert (tmp_path / "summary.json").is_file() and (tmp_path / "policy.pt").is_file()
     assert list((tmp_path / "checkpoints").glob("checkpoint-*"))

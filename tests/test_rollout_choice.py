@@ -32,7 +32,7 @@ ROLLOUT_TINY = [
     "eval.final_episodes=4",
     "progress=false",
     "logger=csv",
-    "logger.video=false",
+    "eval.gif_episodes=0",
 ]
 
 

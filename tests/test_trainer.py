@@ -299,9 +299,7 @@ def test_bad_env_value_fails_with_the_parameter_name(tmp_path):
 
 
 def test_each_evaluation_draws_gif_episodes_episodes_one_file_each(tmp_path):
-    cfg = compose_cfg(
-        "maddpg", "+experiment=nca", *MADDPG_TINY, "logger.video=true", "eval.gif_episodes=2"
-    )
+    cfg = compose_cfg("maddpg", "+experiment=nca", *MADDPG_TINY, "eval.gif_episodes=2")
     train(cfg, tmp_path)
     gifs = sorted(path.name for path in (tmp_path / "videos").glob("eval_*.gif"))
     frames = sorted({name.split("_")[1] for name in gifs})
@@ -315,7 +313,7 @@ def test_other_logger_backends_train(tmp_path, backend, monkeypatch):
     monkeypatch.setenv("WANDB_MODE", "offline")
     monkeypatch.setenv("WANDB_SILENT", "true")
     cfg = compose_cfg(
-        "maddpg", "+experiment=nca", *MADDPG_TINY, f"logger={backend}", "logger.video=true"
+        "maddpg", "+experiment=nca", *MADDPG_TINY, f"logger={backend}", "eval.gif_episodes=1"
     )
     train(cfg, tmp_path)
     assert (tmp_path / "summary.json").is_file()
@@ -377,6 +375,7 @@ def test_one_agent_learns_to_cover_its_one_poi(tmp_path):
         "eval.every_frames=30720",
         "checkpoint.every_frames=30720",
         "logger=none",
+        "eval.gif_episodes=0",
         "progress=false",
         "threads=1",
     )
@@ -406,7 +405,7 @@ def test_the_tensorboard_logger_writes_the_runs_scalars(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     cfg = compose_cfg(
-        "maddpg", "+experiment=nca", *MADDPG_TINY, "logger=tensorboard", "logger.video=true"
+        "maddpg", "+experiment=nca", *MADDPG_TINY, "logger=tensorboard", "eval.gif_episodes=1"
     )
     summary = train(cfg, tmp_path)
     events = sorted((tmp_path / "tensorboard").rglob("events.out.tfevents.*"))

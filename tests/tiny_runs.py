@@ -36,9 +36,9 @@ TINY_RUN = [
     "checkpoint.every_frames=40",
     "progress=false",
 ]
-QUIET_RUN = [*TINY_RUN, "logger=none"]
+QUIET_RUN = [*TINY_RUN, "logger=none", "eval.gif_episodes=0"]
 TINY_EVAL = ["episodes=6", "env.max_steps=15", "gif_episodes=1"]  # python -m trainers.evaluate
-CSV_LOGGER = ["logger=csv", "logger.video=false"]
+CSV_LOGGER = ["logger=csv", "eval.gif_episodes=0"]
 OFF_POLICY_TINY = [
     *TINY_RUN,
     "algo.updates_per_batch=2",

@@ -58,7 +58,6 @@ class LoggerConfig:
     project: str = "effcov"
     run_name: str = "${experiment_name}"
     wandb_mode: str = "offline"
-    video: bool = True
 
 
 @dataclass

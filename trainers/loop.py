@@ -287,10 +287,9 @@ def evaluate_run(tested, env_params, cfg, run_dir, logger, frames) -> dict:
     summary = summarize(metrics, seed=cfg.seed)
     out = {f"eval/{k}": summary[k]["mean"] for k in SUMMARY_METRICS}
     out["eval/boundary_hit_rate"] = summary["boundary_hit_rate"]
-    if cfg.logger.video:
-        for episode in range(cfg.eval.gif_episodes):
-            gif = run_dir / "videos" / f"eval_{frames:09d}_ep{episode}.gif"
-            write_eval_gif(rollout, env_params, gif, logger, step=frames, episode=episode)
+    for episode in range(cfg.eval.gif_episodes):
+        gif = run_dir / "videos" / f"eval_{frames:09d}_ep{episode}.gif"
+        write_eval_gif(rollout, env_params, gif, logger, step=frames, episode=episode)
     return out
 
 

@@ -3,4 +3,3 @@ defaults:
   - schema
 backend: csv                    # the logger (trainers.run_io): csv | wandb | tensorboard | none
 run_name: ${experiment_name}   # the logger's experiment name
-video: true                    # also write evaluation GIFs (eval.gif_episodes) at each evaluation

@@ -2,4 +2,3 @@
 defaults:
   - schema
 backend: none                   # the logger (trainers.run_io): csv | wandb | tensorboard | none
-video: false                    # no evaluation GIFs

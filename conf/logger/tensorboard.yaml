@@ -5,4 +5,3 @@ defaults:
   - schema
 backend: tensorboard            # the logger (trainers.run_io): csv | wandb | tensorboard | none
 run_name: ${experiment_name}   # the logger's experiment name
-video: true                    # evaluation GIFs (eval.gif_episodes), in the events and as files

@@ -6,4 +6,3 @@ backend: wandb                  # the logger (trainers.run_io): csv | wandb | te
 project: effcov                # wandb project
 run_name: ${experiment_name}   # wandb run name
 wandb_mode: offline            # offline | online | disabled
-video: true                    # log evaluation GIFs (eval.gif_episodes) at each evaluation
