@@ -13,7 +13,12 @@ __version__ = "0.1.0"
 
 def parallel_env(**task_params):
     """The task as a PettingZoo ``ParallelEnv``, one episode at a time
-    (:mod:`effcov.parallel`; needs ``pip install -e ".[pettingzoo]"``)."""
+    (:mod:`effcov.parallel`; needs ``pip install -e ".[pettingzoo]"``).
+
+    Examples:
+        >>> parallel_env(n_agents=2).possible_agents
+        ['agent_0', 'agent_1']
+    """
     from effcov.parallel import parallel_env as make
 
     return make(**task_params)

@@ -97,7 +97,12 @@ def _forget_knowledge(env, step: TensorDictBase) -> None:
 
 
 def format_interval(stat: dict) -> str:
-    """``mean [ci_low, ci_high]`` of a :func:`summarize` entry, three decimals."""
+    """``mean [ci_low, ci_high]`` of a :func:`summarize` entry, three decimals.
+
+    Examples:
+        >>> format_interval({"mean": 0.5, "ci_low": 0.25, "ci_high": 0.75})
+        '0.500 [0.250, 0.750]'
+    """
     return f"{stat['mean']:.3f} [{stat['ci_low']:.3f}, {stat['ci_high']:.3f}]"
 
 
@@ -106,6 +111,13 @@ def summarize(metrics: TensorDictBase, *, seed: int = 0) -> dict:
 
     Returns a JSON-ready dict ``{"coverage_rate": {"mean", "ci_low", "ci_high"}, ...,
     "completed_rate": float, "boundary_hit_rate": float, "episodes": int}``.
+
+    Examples:
+        >>> keys = (*SUMMARY_METRICS, "completed", "boundary_hit")
+        >>> metrics = TensorDict({k: torch.tensor([1.0, 0.0]) for k in keys}, batch_size=[2])
+        >>> summary = summarize(metrics)
+        >>> summary["coverage_rate"]["mean"], summary["boundary_hit_rate"], summary["episodes"]
+        (0.5, 0.5, 2)
     """
     gen = torch.Generator().manual_seed(seed)
     out = {}
@@ -129,6 +141,12 @@ def compare(first: TensorDictBase, second: TensorDictBase, *, seed: int = 0) -> 
     the mean paired difference with its bootstrap interval, and the fraction of episodes where
     ``first`` does better than ``second`` (ties count half): larger for rates and return,
     smaller for :data:`LOWER_IS_BETTER` metrics (min-steps).
+
+    Examples:
+        >>> ones = TensorDict({k: torch.ones(3) for k in SUMMARY_METRICS}, batch_size=[3])
+        >>> result = compare(ones, ones * 0)  # first is 1 more in every episode
+        >>> result["coverage_rate"], result["min_steps"]["probability_of_improvement"]
+        ({'difference': 1.0, 'ci_low': 1.0, 'ci_high': 1.0, 'probability_of_improvement': 1.0}, 0.0)
     """
     gen = torch.Generator().manual_seed(seed)
     out = {}

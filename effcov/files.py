@@ -49,11 +49,27 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 
 def write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` atomically."""
+    """Write ``text`` to ``path`` atomically.
+
+    Examples:
+        >>> import tempfile
+        >>> target = Path(tempfile.mkdtemp()) / "new" / "note.txt"  # the folder is made
+        >>> write_text(target, "hello")
+        >>> target.read_text()
+        'hello'
+    """
     with atomic_path(path) as tmp:
         tmp.write_text(text)
 
 
 def write_json(path: str | os.PathLike, payload: dict) -> None:
-    """Write ``payload`` as indented, key-sorted JSON to ``path`` atomically."""
+    """Write ``payload`` as indented, key-sorted JSON to ``path`` atomically.
+
+    Examples:
+        >>> import tempfile
+        >>> target = Path(tempfile.mkdtemp()) / "summary.json"
+        >>> write_json(target, {"b": 1, "a": 2})
+        >>> target.read_text().splitlines()  # keys sorted, indented by 2
+        ['{', '  "a": 2,', '  "b": 1', '}']
+    """
     write_text(path, json.dumps(payload, indent=2, sort_keys=True) + "\n")

@@ -44,7 +44,15 @@ def sensing_quality(
 def sensing_quality_(
     sq_dist: torch.Tensor, sensing_radius: float, peak_sensing: float
 ) -> torch.Tensor:
-    """In-place :func:`sensing_quality`: overwrites and returns ``sq_dist``."""
+    """In-place :func:`sensing_quality`: overwrites and returns ``sq_dist``.
+
+    Examples:
+        >>> import torch
+        >>> sq_dist = torch.tensor([0.0, 0.16, 1.0])  # r = 0.8: (0.64 - 0.16)^2 / 0.64^2
+        >>> out = sensing_quality_(sq_dist, 0.8, 1.0)
+        >>> out.tolist(), out is sq_dist
+        ([1.0, 0.5625, 0.0], True)
+    """
     r2 = sensing_radius * sensing_radius
     return (
         torch.sub(r2, sq_dist, out=sq_dist).clamp_min_(0.0).square_().mul_(peak_sensing / (r2 * r2))
@@ -55,6 +63,12 @@ def pairwise_sq_distances(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Squared distances between points ``a`` [..., N, 2] and ``b`` [..., M, 2]: [..., N, M].
 
     Computed coordinate by coordinate (exact: a point at zero distance gives exactly 0).
+
+    Examples:
+        >>> import torch
+        >>> a, b = torch.tensor([[0.0, 0.0], [3.0, 4.0]]), torch.tensor([[0.0, 4.0]])
+        >>> pairwise_sq_distances(a, b).tolist()
+        [[16.0], [9.0]]
     """
     dx = a[..., :, None, 0] - b[..., None, :, 0]
     dy = a[..., :, None, 1] - b[..., None, :, 1]
@@ -76,7 +90,14 @@ def masked_centroid(points: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
 
 
 def adjacency(positions: torch.Tensor, comm_range: float) -> torch.Tensor:
-    """Binary range graph of ``positions`` [..., N, 2]: bool [..., N, N], no self-loops."""
+    """Binary range graph of ``positions`` [..., N, 2]: bool [..., N, N], no self-loops.
+
+    Examples:
+        >>> import torch
+        >>> positions = torch.tensor([[0.0, 0.0], [1.5, 0.0], [5.0, 0.0]])
+        >>> adjacency(positions, 2.0).int().tolist()  # only 0 and 1 within R = 2
+        [[0, 1, 0], [1, 0, 0], [0, 0, 0]]
+    """
     n = positions.shape[-2]
     within = pairwise_sq_distances(positions, positions) <= comm_range * comm_range
     return within & ~torch.eye(n, dtype=torch.bool, device=positions.device)
@@ -116,7 +137,14 @@ def component_sizes(adj: torch.Tensor) -> torch.Tensor:
 
 
 def laplacian(adj: torch.Tensor, dtype: torch.dtype = torch.float64) -> torch.Tensor:
-    """Graph Laplacian ``L = D - A`` of an adjacency [..., N, N]."""
+    """Graph Laplacian ``L = D - A`` of an adjacency [..., N, N].
+
+    Examples:
+        >>> import torch
+        >>> path = torch.tensor([[0, 1, 0], [1, 0, 1], [0, 1, 0]], dtype=torch.bool)
+        >>> laplacian(path).tolist()
+        [[1.0, -1.0, 0.0], [-1.0, 2.0, -1.0], [0.0, -1.0, 1.0]]
+    """
     a = adj.to(dtype)
     return torch.diag_embed(a.sum(-1)) - a
 
@@ -125,6 +153,12 @@ def lambda2_eig(adj: torch.Tensor) -> torch.Tensor:
     """Second-smallest Laplacian eigenvalue of ``adj`` [..., N, N] by ``eigvalsh`` in float64.
 
     Returns float64 [...]; 0 for a single agent.
+
+    Examples:
+        >>> import torch
+        >>> triangle = ~torch.eye(3, dtype=torch.bool)  # complete graph on 3 nodes: lambda2 = 3
+        >>> round(lambda2_eig(triangle).item(), 6), lambda2_eig(torch.zeros(1, 1)).item()
+        (3.0, 0.0)
     """
     if adj.shape[-1] < 2:
         return torch.zeros(adj.shape[:-2], dtype=torch.float64, device=adj.device)
@@ -132,7 +166,12 @@ def lambda2_eig(adj: torch.Tensor) -> torch.Tensor:
 
 
 def pair_indices(n_agents: int, device: torch.device | str = "cpu") -> torch.Tensor:
-    """The pairs (i, k), i < k, in row-major order: long [2, N(N-1)/2]."""
+    """The pairs (i, k), i < k, in row-major order: long [2, N(N-1)/2].
+
+    Examples:
+        >>> pair_indices(3).tolist()  # (0, 1), (0, 2), (1, 2)
+        [[0, 0, 1], [1, 2, 2]]
+    """
     return torch.triu_indices(n_agents, n_agents, offset=1, device=device)
 
 
@@ -230,7 +269,13 @@ def lambda2(adj: torch.Tensor) -> torch.Tensor:
 
 
 def edge_code(edges: torch.Tensor, dim: int = -1) -> torch.Tensor:
-    """Bit code of edge indicators ``edges`` (bool, the pairs along ``dim``): long."""
+    """Bit code of edge indicators ``edges`` (bool, the pairs along ``dim``): long.
+
+    Examples:
+        >>> import torch
+        >>> edge_code(torch.tensor([True, False, True])).item()  # 2^0 + 2^2
+        5
+    """
     n_pairs = edges.shape[dim]
     shape = [1] * edges.ndim
     shape[dim] = n_pairs
@@ -239,7 +284,15 @@ def edge_code(edges: torch.Tensor, dim: int = -1) -> torch.Tensor:
 
 
 def is_connected(lambda2_value: torch.Tensor, n_agents: int) -> torch.Tensor:
-    """Connectivity from lambda2 (docs/design.md: lambda2 > 1e-6; a single agent is connected)."""
+    """Connectivity from lambda2 (docs/design.md: lambda2 > 1e-6; a single agent is connected).
+
+    Examples:
+        >>> import torch
+        >>> is_connected(torch.tensor([0.0, 1.0]), 3).tolist()
+        [False, True]
+        >>> is_connected(torch.zeros(1), 1).tolist()  # a single agent
+        [True]
+    """
     if n_agents == 1:
         return torch.ones_like(lambda2_value, dtype=torch.bool)
     return lambda2_value > CONNECTED_TOL
@@ -381,5 +434,13 @@ def _lanes(words: torch.Tensor) -> torch.Tensor:
 
 
 def unpack_bits(words: torch.Tensor, b: int) -> torch.Tensor:
-    """The inverse of :func:`pack_bits`: int64 [..., W] -> bool [..., b]."""
+    """The inverse of :func:`pack_bits`: int64 [..., W] -> bool [..., b].
+
+    Examples:
+        >>> import torch
+        >>> unpack_bits(torch.tensor([1 + (1 << 8)]), 3).tolist()  # bits 0 and 8: graphs 0 and 1
+        [True, True, False]
+        >>> unpack_bits(pack_bits(torch.tensor([False, True, True])), 3).tolist()
+        [False, True, True]
+    """
     return _lanes(words)[..., :b] != 0  # not a bool view: compilable

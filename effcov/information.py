@@ -43,7 +43,13 @@ from effcov import geometry
 
 def add_own(knowledge: torch.Tensor, increment: torch.Tensor) -> torch.Tensor:
     """``knowledge`` [B, N, N, M] with each agent's own contribution grown by ``increment``
-    [B, N, M] (a new tensor)."""
+    [B, N, M] (a new tensor).
+
+    Examples:
+        >>> knowledge = add_own(torch.zeros(1, 2, 2, 1), torch.tensor([[[1.0], [2.0]]]))
+        >>> knowledge[0, :, :, 0].tolist()  # on the diagonal: each agent's own row
+        [[1.0, 0.0], [0.0, 2.0]]
+    """
     out = knowledge.clone()
     out.diagonal(dim1=1, dim2=2).add_(increment.transpose(1, 2))
     return out
@@ -56,7 +62,15 @@ def merge_knowledge(knowledge: torch.Tensor, members: torch.Tensor) -> torch.Ten
     Contributions are >= 0, so the max over agent i's members is the max over every agent of
     the rows times the 0/1 membership: one dense reduction, O(B N^3 M), for teams of up to
     :data:`DENSE_MERGE_AGENTS`; larger teams reduce each component once, at its lowest-indexed
-    member, O(B N^2 M). Both give the same values to the bit."""
+    member, O(B N^2 M). Both give the same values to the bit.
+
+    Examples:
+        >>> knowledge = torch.tensor([[[[1.0], [0.0]], [[0.0], [2.0]]]])  # each knows its own
+        >>> merge_knowledge(knowledge, torch.ones(1, 2, 2, dtype=torch.bool))[0, :, :, 0].tolist()
+        [[1.0, 2.0], [1.0, 2.0]]
+        >>> merge_knowledge(knowledge, torch.eye(2, dtype=torch.bool)[None])[0, :, :, 0].tolist()
+        [[1.0, 0.0], [0.0, 2.0]]
+    """
     if knowledge.shape[1] <= DENSE_MERGE_AGENTS:
         held = members[:, :, :, None, None].to(knowledge.dtype)  # [B, N(i), N(k), 1, 1]
         return (knowledge.unsqueeze(1) * held).amax(2)
@@ -71,21 +85,40 @@ DENSE_MERGE_AGENTS = 8
 
 
 def own_contribution(knowledge: torch.Tensor) -> torch.Tensor:
-    """Each agent's exact contribution to each PoI [B, N, M] (its own row)."""
+    """Each agent's exact contribution to each PoI [B, N, M] (its own row).
+
+    Examples:
+        >>> knowledge = torch.tensor([[[[1.0], [5.0]], [[0.0], [2.0]]]])  # agent 0 holds 5 of 1
+        >>> own_contribution(knowledge)[0, :, 0].tolist()
+        [1.0, 2.0]
+    """
     return knowledge.diagonal(dim1=1, dim2=2).transpose(1, 2)
 
 
 def believed_coverage(coverage: torch.Tensor, knowledge: torch.Tensor) -> torch.Tensor:
     """Each agent's belief of E_m [B, N, M]: the true ``coverage`` [B, M] less the part of the
     others' contributions that has not reached it (exactly ``coverage`` when none is
-    missing)."""
+    missing).
+
+    Examples:
+        >>> knowledge = torch.tensor([[[[1.0], [0.0]], [[0.0], [2.0]]]])  # each knows its own
+        >>> believed_coverage(torch.tensor([[3.0]]), knowledge)[0, :, 0].tolist()  # E = 1 + 2
+        [1.0, 2.0]
+    """
     missing = (own_contribution(knowledge).unsqueeze(1) - knowledge).sum(2)  # [B, N, M]
     return coverage.unsqueeze(1) - missing
 
 
 def hear_own(heard: torch.Tensor, positions: torch.Tensor, step: torch.Tensor) -> torch.Tensor:
     """``heard`` [B, N, N, 3] with each agent's own entry set to its position [B, N, 2] at
-    ``step`` [B, 1] (a new tensor)."""
+    ``step`` [B, 1] (a new tensor).
+
+    Examples:
+        >>> positions = torch.tensor([[[1.0, 2.0], [3.0, 4.0]]])
+        >>> heard = hear_own(torch.zeros(1, 2, 2, 3), positions, torch.tensor([[5]]))
+        >>> heard[0, 0].tolist(), heard[0, 1].tolist()  # (x, y, t) on the diagonal
+        ([[1.0, 2.0, 5.0], [0.0, 0.0, 0.0]], [[0.0, 0.0, 0.0], [3.0, 4.0, 5.0]])
+    """
     out = heard.clone()
     stamp = step.to(positions.dtype).unsqueeze(1).expand(-1, positions.shape[1], 1)
     out.diagonal(dim1=1, dim2=2).copy_(torch.cat([positions, stamp], -1).transpose(1, 2))

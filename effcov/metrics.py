@@ -93,7 +93,13 @@ def episode_metrics(rollout: TensorDictBase, max_steps: int, comm_range: float) 
 
 
 def first_episode_mask(rollout: TensorDictBase) -> torch.Tensor:
-    """Bool [B, T]: the steps of each row's first episode."""
+    """Bool [B, T]: the steps of each row's first episode.
+
+    Examples:
+        >>> done = torch.tensor([[False, True, False, True]]).unsqueeze(-1)  # ends at step 1
+        >>> first_episode_mask(TensorDict({"next": {"done": done}}, batch_size=[1, 4])).tolist()
+        [[True, True, False, False]]
+    """
     done = rollout.get(("next", "done")).squeeze(-1).long()
     return (torch.cumsum(done, -1) - done) == 0
 
@@ -101,6 +107,13 @@ def first_episode_mask(rollout: TensorDictBase) -> torch.Tensor:
 def completed_inside_mask(rollout: TensorDictBase) -> torch.Tensor:
     """Bool [B, T]: the steps of each row's first episode if that episode ended inside the
     rollout other than at the virtual boundary: the transitions the paper trains on.
+
+    Examples:
+        >>> done = torch.tensor([[False, True, False], [True, False, False]]).unsqueeze(-1)
+        >>> hit = torch.tensor([[False] * 3, [True, False, False]]).unsqueeze(-1)  # row 1: out
+        >>> rollout = TensorDict({"next": {"done": done, "boundary_hit": hit}}, batch_size=[2, 3])
+        >>> completed_inside_mask(rollout).tolist()
+        [[True, True, False], [False, False, False]]
     """
     nxt = rollout.get("next")
     first = first_episode_mask(rollout)

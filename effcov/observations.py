@@ -210,6 +210,12 @@ class Feature:
 
     ``scale(params, w, o)`` lists the magnitudes with ``w`` the workspace size (absolute
     positions) and ``o`` the offset scale (relative positions); deficits and flags are 1.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> feature = FEATURES["agents_in_range"]  # (dx, dy, flag) per other agent
+        >>> feature.size(make_params(n_agents=3)), feature.scale(make_params(n_agents=2), 10.0, 1.0)
+        (6, [1.0, 1.0, 1.0])
     """
 
     size: Callable[[TaskParams], int]
@@ -543,23 +549,49 @@ OBSERVATION_PRESETS = {
 
 
 def feature_size(name: str, params: TaskParams) -> int:
-    """Width of feature ``name`` for the task ``params``."""
+    """Width of feature ``name`` for the task ``params``.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> feature_size("agents_in_range", make_params(n_agents=3))  # 3 per other agent
+        6
+    """
     return FEATURES[name].size(params)
 
 
 def feature_start(name: str, params: TaskParams) -> int:
-    """The first column of feature ``name`` in the observation of the task ``params``."""
+    """The first column of feature ``name`` in the observation of the task ``params``.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> params = make_params(observation="local", n_agents=3, n_nearest_pois=2)
+        >>> feature_start("pois_nearest", params)  # after own_position (2), agents_in_range (6)
+        8
+    """
     features = params.observation_features
     return sum(feature_size(f, params) for f in features[: features.index(name)])
 
 
 def observation_size(params: TaskParams) -> int:
-    """Width of an agent's observation."""
+    """Width of an agent's observation.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> observation_size(make_params(observation="local", n_agents=3, n_nearest_pois=2))
+        14
+    """
     return sum(feature_size(f, params) for f in params.observation_features)
 
 
 def state_size(params: TaskParams) -> int:
-    """Width of the critic's state: 2N positions, M coverage levels, optionally 2M PoI positions."""
+    """Width of the critic's state: 2N positions, M coverage levels, optionally 2M PoI positions.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> with_pois = make_params(n_agents=2, n_pois=3, state="positions_coverage_pois")
+        >>> state_size(make_params(n_agents=2, n_pois=3)), state_size(with_pois)
+        (7, 13)
+    """
     size = 2 * params.n_agents + params.n_pois
     if params.state == "positions_coverage_pois":
         size += 2 * params.n_pois
@@ -649,7 +681,13 @@ def observation_scale(params: TaskParams, offset_scale: float | None = None) -> 
 
 def state_scale(params: TaskParams) -> torch.Tensor:
     """Typical magnitude of each critic-state entry [S]: positions by the workspace size,
-    E_j by E*_j."""
+    E_j by E*_j.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> state_scale(make_params(n_agents=1, n_pois=2, desired_coverage=[2.0, 3.0])).tolist()
+        [10.0, 10.0, 2.0, 3.0]
+    """
     w = params.workspace_size
     parts = [w] * (2 * params.n_agents) + params.desired_coverage_list
     if params.state == "positions_coverage_pois":

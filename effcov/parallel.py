@@ -33,7 +33,15 @@ from effcov.keys import ACTION_KEY, OBS_KEY, REWARD_KEY
 
 class EffectiveCoverageParallelEnv(ParallelEnv):
     """PettingZoo's parallel API over a one-env :class:`~effcov.env.EffectiveCoverageEnv`
-    (module docstring); ``task_params`` are the env's (:class:`~effcov.params.TaskParams`)."""
+    (module docstring); ``task_params`` are the env's (:class:`~effcov.params.TaskParams`).
+
+    Examples:
+        >>> env = EffectiveCoverageParallelEnv(n_agents=2, max_steps=1)
+        >>> _ = env.reset(seed=0)
+        >>> *_, truncations, infos = env.step({})  # every agent hovers; the last step
+        >>> truncations, env.agents
+        ({'agent_0': True, 'agent_1': True}, [])
+    """
 
     metadata = {"name": "effcov_v0", "render_modes": []}
 
@@ -108,5 +116,11 @@ class EffectiveCoverageParallelEnv(ParallelEnv):
 
 
 def parallel_env(**task_params) -> EffectiveCoverageParallelEnv:
-    """The task as a PettingZoo ``ParallelEnv`` (:class:`EffectiveCoverageParallelEnv`)."""
+    """The task as a PettingZoo ``ParallelEnv`` (:class:`EffectiveCoverageParallelEnv`).
+
+    Examples:
+        >>> env = parallel_env(n_agents=2, observation="sensing", n_nearest_pois=1)
+        >>> env.possible_agents, env.observation_space("agent_0").shape  # x_i, one PoI
+        (['agent_0', 'agent_1'], (5,))
+    """
     return EffectiveCoverageParallelEnv(**task_params)

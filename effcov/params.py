@@ -53,6 +53,15 @@ class TaskParams:
     output above 6 agents, by ``eigvalsh``: slow; ``connected`` is always exact), ``poi_speed``
     (moving PoIs: each moves at that speed in a direction drawn at reset, reflecting off W's
     edges, before the agents move and sense; 0 is the paper's static PoIs).
+
+    Examples:
+        >>> params = TaskParams(n_agents=2, n_pois=3)
+        >>> params.desired_coverage_list, params.observation_features
+        ([4.0, 4.0, 4.0], ('own_position',))
+        >>> TaskParams(comm_range=0.0)
+        Traceback (most recent call last):
+        ...
+        ValueError: comm_range=0.0 must be > 0.
     """
 
     n_agents: int = 4
@@ -249,12 +258,26 @@ def policy_interface(params: dict) -> dict:
 
 
 def param_names() -> set[str]:
-    """Names accepted by :class:`TaskParams`."""
+    """Names accepted by :class:`TaskParams`.
+
+    Examples:
+        >>> {"n_agents", "comm_range"} <= param_names(), "n_envs" in param_names()
+        (True, False)
+    """
     return {f.name for f in fields(TaskParams)}
 
 
 def make_params(**kwargs: Any) -> TaskParams:
-    """:class:`TaskParams` from keyword arguments; unknown names raise ``ValueError``."""
+    """:class:`TaskParams` from keyword arguments; unknown names raise ``ValueError``.
+
+    Examples:
+        >>> make_params(n_agents=3).n_agents
+        3
+        >>> make_params(n_agent=3)
+        Traceback (most recent call last):
+        ...
+        ValueError: unknown env parameter(s) ['n_agent']; allowed: [...]
+    """
     unknown = set(kwargs) - param_names()
     if unknown:
         raise ValueError(

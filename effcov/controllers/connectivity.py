@@ -192,6 +192,13 @@ def connected(positions: torch.Tensor, comm_range: float) -> torch.Tensor:
     """Whether the range graph of ``positions`` ``[..., N, 2]`` is connected: bool ``[...]``.
 
     The env's test (``lambda2 > 1e-6``, a single agent connected) via :mod:`effcov.geometry`.
+
+    Examples:
+        >>> import torch
+        >>> chain = torch.tensor([[[0.0, 0.0], [1.5, 0.0], [3.0, 0.0]],  # links 1.5 <= R
+        ...                       [[0.0, 0.0], [2.5, 0.0], [3.0, 0.0]]])  # 0 is 2.5 from 1
+        >>> connected(chain, 2.0).tolist()
+        [True, False]
     """
     n = positions.shape[-2]
     lam = geometry.lambda2(geometry.adjacency(positions, comm_range))
