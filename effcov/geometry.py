@@ -416,9 +416,11 @@ def pack_bits(x: torch.Tensor) -> torch.Tensor:
     n_words = -(-b // 64)
     if n_words * 64 != b:
         x = torch.nn.functional.pad(x, (0, n_words * 64 - b))
-    lanes = x.contiguous().view(torch.uint8).view(torch.int64)  # graph 8k + i: bit 8i of word k
+    # graph 8k + i: bit 8i of word k; flat first, so that a row of one graph's edges (a [1, B]
+    # view whose first stride is 1) reads as words too
+    lanes = x.contiguous().view(torch.uint8).reshape(-1).view(torch.int64)
     shifts = _LANE_SHIFTS.to(x.device)
-    return (lanes.view(*lanes.shape[:-1], n_words, 8) << shifts).sum(-1)  # distinct bits: OR
+    return (lanes.view(*x.shape[:-1], n_words, 8) << shifts).sum(-1)  # distinct bits: OR
 
 
 def _every_row_set(words: torch.Tensor, b: int) -> torch.Tensor:

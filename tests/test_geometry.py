@@ -325,6 +325,16 @@ def test_compiled_code_branches_of_the_search_equal_the_lambda2_test(n, monkeypa
         assert 0.05 < fixed.float().mean() < 0.95
 
 
+@pytest.mark.parametrize("graphs", [64, 128])
+def test_graph_search_of_two_agents_in_whole_words(graphs):
+    # one pair: the edge indicators are a [1, B] view with B a whole number of 64-graph words
+    gen = torch.Generator().manual_seed(graphs)
+    positions = torch.rand(graphs, 2, 2, generator=gen) * 3.0
+    near = (positions[:, 0] - positions[:, 1]).norm(dim=-1) <= 2.0
+    assert 0 < near.sum() < graphs  # both outcomes
+    assert torch.equal(geometry.graph_connected(adjacency(positions, 2.0)), near)
+
+
 def test_graph_search_handles_chains_as_long_as_the_team():
     n = 40
     path = torch.zeros(n, n, dtype=torch.bool)

@@ -191,7 +191,8 @@ def spanning_tree(positions: torch.Tensor, root: torch.Tensor) -> tuple[torch.Te
 def connected(positions: torch.Tensor, comm_range: float) -> torch.Tensor:
     """Whether the range graph of ``positions`` ``[..., N, 2]`` is connected: bool ``[...]``.
 
-    The env's test (``lambda2 > 1e-6``, a single agent connected) via :mod:`effcov.geometry`.
+    The env's test (``lambda2 > 1e-6``, a single agent connected), by the graph search of
+    :func:`effcov.geometry.graph_connected` (no eigenvalues at any N).
 
     Examples:
         >>> import torch
@@ -200,9 +201,7 @@ def connected(positions: torch.Tensor, comm_range: float) -> torch.Tensor:
         >>> connected(chain, 2.0).tolist()
         [True, False]
     """
-    n = positions.shape[-2]
-    lam = geometry.lambda2(geometry.adjacency(positions, comm_range))
-    return geometry.is_connected(lam, n)
+    return geometry.graph_connected(geometry.adjacency(positions, comm_range))
 
 
 def leash_displacement(
