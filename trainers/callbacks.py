@@ -24,7 +24,12 @@ log = logging.getLogger(__name__)
 
 
 class Callback:
-    """A hook into :func:`trainers.loop.run`; each method is called with the run's parts."""
+    """A hook into :func:`trainers.loop.run`; each method is called with the run's parts.
+
+    Examples:
+        >>> Callback().on_setup(learner=None, env=None, cfg=None)  # the default: nothing to log
+        {}
+    """
 
     def on_setup(self, learner: Algorithm, env: EffectiveCoverageEnv, cfg: DictConfig) -> dict:
         """Once, after the learner is built and before the first batch is collected (not when a
@@ -34,7 +39,14 @@ class Callback:
 
 class BehaviourCloning(Callback):
     """Fits the actor to a controller before RL (``+pretrain=team``, :mod:`trainers.pretrain`)
-    and syncs the learner's targets to it."""
+    and syncs the learner's targets to it.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> callback = BehaviourCloning(OmegaConf.create({"teacher": "team", "episodes": 2}))
+        >>> callback.pretrain.teacher, isinstance(callback, Callback)
+        ('team', True)
+    """
 
     def __init__(self, pretrain: DictConfig):
         self.pretrain = pretrain
@@ -59,7 +71,14 @@ class BehaviourCloning(Callback):
 
 
 def callbacks_for(cfg: DictConfig) -> list[Callback]:
-    """The callbacks ``cfg`` asks for: behaviour cloning with ``cfg.pretrain`` set."""
+    """The callbacks ``cfg`` asks for: behaviour cloning with ``cfg.pretrain`` set.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> cfg = OmegaConf.create({"pretrain": {"teacher": "team"}})
+        >>> [type(c).__name__ for c in callbacks_for(cfg)]
+        ['BehaviourCloning']
+    """
     callbacks = []
     if cfg.get("pretrain") is not None:
         callbacks.append(BehaviourCloning(cfg.pretrain))

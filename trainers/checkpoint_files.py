@@ -34,13 +34,26 @@ PREFIX = "checkpoint-"
 
 
 class CheckpointFileError(ValueError):
-    """A checkpoint that cannot be resumed from; the message names the file and why."""
+    """A checkpoint that cannot be resumed from; the message names the file and why.
+
+    Examples:
+        >>> issubclass(CheckpointFileError, ValueError)
+        True
+    """
 
 
 def check_checkpoint(path: str | Path) -> None:
     """Raise :class:`CheckpointFileError` unless ``path`` is a checkpoint folder this version
     can restore: its manifest readable and of this format version, every file it lists there,
-    each memory-mapped tensor of the size its ``meta.json`` records, every pickle free of code."""
+    each memory-mapped tensor of the size its ``meta.json`` records, every pickle free of code.
+
+    Examples:
+        >>> try:
+        ...     check_checkpoint("/nonexistent/checkpoint-000000000010")
+        ... except CheckpointFileError as error:
+        ...     print(error)
+        /nonexistent/checkpoint-000000000010 does not exist.
+    """
     path = Path(path)
     if not path.exists():
         raise CheckpointFileError(f"{path} does not exist.")
@@ -70,7 +83,15 @@ def check_checkpoint(path: str | Path) -> None:
 
 def set_aside(checkpoint: Path) -> Path:
     """Rename a checkpoint that failed :func:`check_checkpoint` to ``damaged-<name>``, out of
-    the rotation (its newer step would otherwise outrank, and prune, the run's next saves)."""
+    the rotation (its newer step would otherwise outrank, and prune, the run's next saves).
+
+    Examples:
+        >>> import tempfile
+        >>> folder = Path(tempfile.mkdtemp()) / "checkpoint-000000000010"
+        >>> folder.mkdir()
+        >>> set_aside(folder).name
+        'damaged-checkpoint-000000000010'
+    """
     target = checkpoint.with_name(f"damaged-{checkpoint.name}")
     checkpoint.rename(target)
     return target
@@ -78,7 +99,16 @@ def set_aside(checkpoint: Path) -> Path:
 
 def newest_complete_checkpoint(directory: Path) -> tuple[Path | None, list[str]]:
     """The newest checkpoint under ``directory`` that :func:`check_checkpoint` passes (None if
-    there is none), and why each newer one was passed over."""
+    there is none), and why each newer one was passed over.
+
+    Examples:
+        >>> import tempfile
+        >>> directory = Path(tempfile.mkdtemp())
+        >>> (directory / "checkpoint-000000000020").mkdir()  # no manifest: passed over
+        >>> path, skipped = newest_complete_checkpoint(directory)
+        >>> path, len(skipped), "not a checkpoint this version reads" in skipped[0]
+        (None, 1, True)
+    """
     skipped = []
     if not directory.is_dir():
         return None, skipped

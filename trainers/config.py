@@ -25,7 +25,15 @@ CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 @dataclass
 class PretrainConfig:
     """Behaviour-cloning warm start (trainers.pretrain, ``+pretrain=team``); conf/pretrain/team.yaml
-    documents it."""
+    documents it.
+
+    Examples:
+        >>> team = OmegaConf.load(CONF_DIR / "pretrain" / "team.yaml")
+        >>> _ = team.pop("defaults")  # Hydra's list: this schema first
+        >>> cfg = OmegaConf.merge(OmegaConf.structured(PretrainConfig), team)
+        >>> cfg.teacher, cfg.epochs
+        ('team', 30)
+    """
 
     teacher: str | None = MISSING
     episodes: int = MISSING
@@ -40,7 +48,14 @@ class ModelConfig:
     """The networks' architecture (conf/model): one of :data:`trainers.models.ACTOR_NETS`,
     and the critic or value used in training (``flat`` or, with ``set``, ``set``);
     ``correction``, ``mask_covered`` and ``choice_logits`` are set by ``pointer_choice`` alone,
-    ``rounds`` by ``gnn`` alone (``None``: the architecture has none)."""
+    ``rounds`` by ``gnn`` alone (``None``: the architecture has none).
+
+    Examples:
+        >>> mlp = OmegaConf.load(CONF_DIR / "model" / "mlp.yaml")
+        >>> cfg = OmegaConf.merge(OmegaConf.structured(ModelConfig), mlp)
+        >>> cfg.architecture, cfg.critic, cfg.rounds
+        ('mlp', 'flat', None)
+    """
 
     architecture: str = MISSING
     critic: str = MISSING
@@ -52,7 +67,13 @@ class ModelConfig:
 
 @dataclass
 class LoggerConfig:
-    """Where metrics go: ``backend`` is ``csv``, ``wandb``, ``tensorboard`` or ``none``."""
+    """Where metrics go: ``backend`` is ``csv``, ``wandb``, ``tensorboard`` or ``none``.
+
+    Examples:
+        >>> cfg = OmegaConf.structured(LoggerConfig)  # conf/logger/*.yaml choose the backend
+        >>> cfg.backend, cfg.wandb_mode
+        ('csv', 'offline')
+    """
 
     backend: str = "csv"
     project: str = "effcov"
@@ -62,7 +83,13 @@ class LoggerConfig:
 
 @dataclass
 class EvalConfig:
-    """Deterministic evaluation on a fixed set of seeded episodes."""
+    """Deterministic evaluation on a fixed set of seeded episodes.
+
+    Examples:
+        >>> common = OmegaConf.load(CONF_DIR / "common.yaml")  # its eval node fills it
+        >>> OmegaConf.merge(OmegaConf.structured(EvalConfig), common.eval).episodes
+        100
+    """
 
     episodes: int = MISSING
     seed: int = MISSING
@@ -73,7 +100,13 @@ class EvalConfig:
 
 @dataclass
 class CheckpointConfig:
-    """Atomic checkpoints of everything a resumed run needs."""
+    """Atomic checkpoints of everything a resumed run needs.
+
+    Examples:
+        >>> common = OmegaConf.load(CONF_DIR / "common.yaml")  # its checkpoint node fills it
+        >>> OmegaConf.merge(OmegaConf.structured(CheckpointConfig), common.checkpoint).keep_last
+        2
+    """
 
     every_frames: int = MISSING
     keep_last: int = MISSING
@@ -83,14 +116,25 @@ class CheckpointConfig:
 class SafetyConfig:
     """The connectivity layer (``+safety=connectivity``): on every policy ``trainers.evaluate``
     runs; in a trainer, between the policy and the env in training and on the policy in every
-    evaluation."""
+    evaluation.
+
+    Examples:
+        >>> OmegaConf.structured(SafetyConfig).name  # conf/safety/connectivity.yaml
+        'connectivity'
+    """
 
     name: str = "connectivity"
 
 
 @dataclass
 class RunConfig:
-    """What every training run has (conf/common.yaml and the env group)."""
+    """What every training run has (conf/common.yaml and the env group).
+
+    Examples:
+        >>> cfg = OmegaConf.structured(RunConfig)
+        >>> cfg.env.n_agents, cfg.logger.backend, OmegaConf.is_missing(cfg, "seed")
+        (4, 'csv', True)
+    """
 
     env: TaskParams = field(default_factory=TaskParams)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
@@ -109,7 +153,13 @@ class RunConfig:
 class TrainConfig(RunConfig):
     """The whole run of ``python -m trainers.maddpg`` and ``python -m trainers.mappo``; the
     ``algo`` node is typed by its own schema (``conf/algo/<algo>.yaml`` names it, one per
-    entry of :data:`trainers.algorithms.ALGORITHMS`)."""
+    entry of :data:`trainers.algorithms.ALGORITHMS`).
+
+    Examples:
+        >>> cfg = OmegaConf.structured(TrainConfig)  # conf/maddpg.yaml and conf/mappo.yaml fill it
+        >>> cfg.safety, cfg.pretrain, OmegaConf.is_missing(cfg, "algo")
+        (None, None, True)
+    """
 
     algo: Any = MISSING
     model: ModelConfig = field(default_factory=ModelConfig)
@@ -120,7 +170,13 @@ class TrainConfig(RunConfig):
 @dataclass
 class RolloutChoiceConfig:
     """Rollout policy iteration of the linear slot scorer (trainers.rollout_choice); see
-    conf/rollout_choice.yaml."""
+    conf/rollout_choice.yaml.
+
+    Examples:
+        >>> algo = OmegaConf.load(CONF_DIR / "rollout_choice.yaml").algo
+        >>> OmegaConf.merge(OmegaConf.structured(RolloutChoiceConfig), algo).states
+        64
+    """
 
     SMOKE: ClassVar[dict] = {"iterations": 1, "states": 4, "times": [0, 12]}
 
@@ -132,14 +188,26 @@ class RolloutChoiceConfig:
 
 @dataclass
 class RolloutTrainConfig(RunConfig):
-    """The whole run of ``python -m trainers.rollout_choice`` (always behind the layer)."""
+    """The whole run of ``python -m trainers.rollout_choice`` (always behind the layer).
+
+    Examples:
+        >>> cfg = OmegaConf.structured(RolloutTrainConfig)  # conf/rollout_choice.yaml fills it
+        >>> OmegaConf.is_missing(cfg.algo, "charge"), cfg.logger.backend
+        (True, 'csv')
+    """
 
     algo: RolloutChoiceConfig = field(default_factory=RolloutChoiceConfig)
 
 
 @dataclass
 class EvaluateConfig:
-    """``python -m trainers.evaluate``: which policies, on which seeded episodes."""
+    """``python -m trainers.evaluate``: which policies, on which seeded episodes.
+
+    Examples:
+        >>> cfg = OmegaConf.structured(EvaluateConfig)  # conf/evaluate.yaml fills it
+        >>> cfg.safety, OmegaConf.is_missing(cfg, "policy")
+        (None, True)
+    """
 
     env: TaskParams = field(default_factory=TaskParams)
     policy: str = MISSING
@@ -241,7 +309,14 @@ def with_budget(cfg: DictConfig, algo_config: type) -> DictConfig:
 
 
 def register_configs() -> None:
-    """Register the schemas: the roots of the apps and one per config group (and algorithm)."""
+    """Register the schemas: the roots of the apps and one per config group (and algorithm).
+
+    Examples:
+        >>> register_configs()
+        >>> repo = ConfigStore.instance().repo
+        >>> "train_schema.yaml" in repo, sorted(repo["algo"])[:2]
+        (True, ['maddpg_schema.yaml', 'mappo_schema.yaml'])
+    """
     cs = ConfigStore.instance()
     cs.store(name="train_schema", node=TrainConfig)
     cs.store(name="rollout_choice_schema", node=RolloutTrainConfig)

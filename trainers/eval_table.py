@@ -28,7 +28,15 @@ COLUMNS = ("coverage_rate", "connection_rate", "min_steps")
 
 
 def find_evaluations(folders: Sequence[str | Path]) -> list[Path]:
-    """The evaluation folders (holding ``results.json``) in or under ``folders``."""
+    """The evaluation folders (holding ``results.json``) in or under ``folders``.
+
+    Examples:
+        >>> import tempfile
+        >>> root = Path(tempfile.mkdtemp())
+        >>> write_text(root / "0" / "results.json", "{}")
+        >>> [p.name for p in find_evaluations([root])]
+        ['0']
+    """
     found = []
     for folder in map(Path, folders):
         if not folder.exists():
@@ -40,7 +48,15 @@ def find_evaluations(folders: Sequence[str | Path]) -> list[Path]:
 
 
 def task_overrides(folder: Path) -> dict[str, str]:
-    """The ``env.*`` overrides the evaluation in ``folder`` ran with, by key."""
+    """The ``env.*`` overrides the evaluation in ``folder`` ran with, by key.
+
+    Examples:
+        >>> import tempfile
+        >>> folder = Path(tempfile.mkdtemp())
+        >>> write_text(folder / ".hydra" / "overrides.yaml", "- env.n_agents=6\\n- seed=1\\n")
+        >>> task_overrides(folder)
+        {'env.n_agents': '6'}
+    """
     path = folder / ".hydra" / "overrides.yaml"
     items = yaml.safe_load(path.read_text()) if path.exists() else []
     pairs = (item.lstrip("+").split("=", 1) for item in items or [])
@@ -88,6 +104,11 @@ def eval_table(folders: Sequence[str | Path]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> str:
+    """The command line: :func:`eval_table` of ``folders``, printed (and written to ``--out``).
+
+    Examples:
+        >>> # python -m trainers.eval_table outputs/multirun/evaluate --out zero_shot.md
+    """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folders", nargs="+", help="evaluation folders or folders holding them")
     parser.add_argument("--out", default=None, help="also write the table to this file")

@@ -99,7 +99,16 @@ def build_policy(
 
 
 def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
-    """Evaluate ``cfg.compare`` (or ``[cfg.policy]``) and write the CSV, table, chart, GIFs."""
+    """Evaluate ``cfg.compare`` (or ``[cfg.policy]``) and write the CSV, table, chart, GIFs.
+
+    Examples:
+        >>> import tempfile
+        >>> cfg = OmegaConf.create(dict(env={"max_steps": 3}, policy="greedy", compare=[],
+        ...     episodes=2, seed=0, device="cpu", gif_episodes=0, information=None, safety=None))
+        >>> out_dir = Path(tempfile.mkdtemp())
+        >>> list(evaluate(cfg, out_dir)["results"]), sorted(p.name for p in out_dir.iterdir())
+        (['greedy'], ['bars.png', 'episodes.csv', 'results.json', 'results.md'])
+    """
     check_run(cfg, EVALUATE_RULES)
     env_params = OmegaConf.to_container(cfg.env, resolve=True)
     make_params(**env_params)  # a bad env setting fails here, naming it, before any policy
@@ -146,7 +155,15 @@ def _label(spec: str, parents: int = 1) -> str:
 
 
 def markdown_table(results: dict, comparisons: dict, reference: str) -> str:
-    """Mean [95% CI] per metric and policy, then the paired differences to ``reference``."""
+    """Mean [95% CI] per metric and policy, then the paired differences to ``reference``.
+
+    Examples:
+        >>> stat = {"mean": 1.0, "ci_low": 1.0, "ci_high": 1.0}
+        >>> team = dict.fromkeys(SUMMARY_METRICS, stat) | {"completed_rate": 1.0,
+        ...                                              "boundary_hit_rate": 0.0}
+        >>> print(markdown_table({"team": team}, {}, "team").splitlines()[2])
+        | team | 1.000 [1.000, 1.000] | ... | 1.00 | 0.00 |
+    """
     labels = [METRIC_LABELS[k] for k in SUMMARY_METRICS]
     headings = ["policy", *labels, "completed", "boundary hits"]
     lines = ["| " + " | ".join(headings) + " |", "|---" * len(headings) + "|"]
@@ -192,6 +209,11 @@ def _draw(rollout, params: dict, folder: Path, label: str, episodes: int) -> Non
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")
 def main(cfg: DictConfig) -> dict:
+    """Hydra entry point: :func:`evaluate` into the run's output folder.
+
+    Examples:
+        >>> # python -m trainers.evaluate 'compare=[team,greedy+connectivity]' episodes=20
+    """
     return evaluate(cfg, Path(HydraConfig.get().runtime.output_dir))
 
 

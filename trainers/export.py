@@ -42,7 +42,14 @@ FORMATS = ("onnx",)
 
 
 class AgentActor(nn.Module):
-    """One agent's deterministic action from its own observation: [B, O] -> [B, 2]."""
+    """One agent's deterministic action from its own observation: [B, O] -> [B, 2].
+
+    Examples:
+        >>> low, high = torch.tensor([0.0, 0.0]), torch.tensor([2.0, 2.0])
+        >>> actor = AgentActor(torch.ones(2), nn.Identity(), low, high)
+        >>> actor(torch.zeros(1, 2)).tolist()  # tanh(0): the middle of the box
+        [[1.0, 1.0]]
+    """
 
     def __init__(self, scale: torch.Tensor, mlp: nn.Module, low, high) -> None:
         super().__init__()
@@ -58,7 +65,17 @@ class AgentActor(nn.Module):
 
 def agent_actor(path: Path) -> tuple[AgentActor, EffectiveCoverageEnv, dict]:
     """The :class:`AgentActor` of agent 0 of the policy file ``path``, its env and the file's
-    payload; a ValueError says what does not export."""
+    payload; a ValueError says what does not export.
+
+    Examples:
+        >>> import tempfile
+        >>> from trainers.models import make_actor, save_policy
+        >>> env, path = EffectiveCoverageEnv(n_envs=1, seed=0), Path(tempfile.mkdtemp()) / "p.pt"
+        >>> save_policy(path, make_actor(env, 8, 1, True), vars(env.params), {"hidden_units": 8,
+        ...             "depth": 1, "share_params": True})
+        >>> agent_actor(path)[0](torch.zeros(3, 2)).shape  # agent 0's actor: [B, O] -> [B, 2]
+        torch.Size([3, 2])
+    """
     payload = read_policy_file(path)
     model = payload["model"]
     if model.get("architecture", "mlp") != "mlp" or model.get("family") == "rollout_choice":
@@ -81,7 +98,14 @@ def agent_actor(path: Path) -> tuple[AgentActor, EffectiveCoverageEnv, dict]:
 
 
 def observation_layout(env: EffectiveCoverageEnv) -> list[dict]:
-    """The observation's features in order, each with its slice of the vector."""
+    """The observation's features in order, each with its slice of the vector.
+
+    Examples:
+        >>> features = ["own_position", "team_centroid"]
+        >>> env = EffectiveCoverageEnv(n_envs=1, seed=0, observation=features)
+        >>> observation_layout(env)[1]
+        {'feature': 'team_centroid', 'start': 2, 'stop': 4}
+    """
     layout, start = [], 0
     for name in env.params.observation_features:
         size = feature_size(name, env.params)
@@ -91,7 +115,15 @@ def observation_layout(env: EffectiveCoverageEnv) -> list[dict]:
 
 
 def export(path: str | Path, fmt: str = "onnx") -> Path:
-    """Write ``<path>.onnx`` and ``<path>.onnx.json`` next to the policy file ``path``."""
+    """Write ``<path>.onnx`` and ``<path>.onnx.json`` next to the policy file ``path``.
+
+    Examples:
+        >>> # python -m trainers.export policy=<run>/policy.pt format=onnx
+        >>> export("policy.pt", fmt="tflite")
+        Traceback (most recent call last):
+        ...
+        ValueError: format='tflite' is not one of ('onnx',).
+    """
     if fmt not in FORMATS:
         raise ValueError(f"format={fmt!r} is not one of {FORMATS}.")
     path = Path(path)
@@ -120,7 +152,11 @@ def export(path: str | Path, fmt: str = "onnx") -> Path:
 
 
 def main(argv: list[str]) -> None:
-    """``policy=<policy.pt> [format=onnx]``."""
+    """The command line: ``policy=<policy.pt> [format=onnx]``.
+
+    Examples:
+        >>> # python -m trainers.export policy=outputs/runs/<date>/<time>_cca/policy.pt
+    """
     args = dict(arg.split("=", 1) for arg in argv if "=" in arg)
     unknown = set(args) - {"policy", "format"} or [a for a in argv if "=" not in a]
     if unknown or "policy" not in args:

@@ -94,7 +94,11 @@ def run(
     """Train the learner of ``build_learner(cfg, env)`` as ``cfg`` says, with ``callbacks``
     (by default those ``cfg`` asks for: :func:`~trainers.callbacks.callbacks_for`), writing
     everything under ``run_dir``; returns the summary (also written to
-    ``run_dir/summary.json``)."""
+    ``run_dir/summary.json``).
+
+    Examples:
+        >>> # python -m trainers.maddpg +experiment=cca budget=smoke (trainers.entry calls run)
+    """
     algo = cfg.algo
     check_run(cfg)
     check_model(cfg.model)
@@ -230,7 +234,14 @@ def run(
 def pass_on(signal_name: str) -> None:
     """Hand a stop signal, once the run's checkpoint is written, to the handler that was there
     before the run, if that is Python code (submitit's: it requeues the job on SIGUSR2, and logs
-    SIGTERM); the interpreter's own handlers are not called."""
+    SIGTERM); the interpreter's own handlers are not called.
+
+    Examples:
+        >>> before = signal.signal(signal.SIGUSR2, lambda n, frame: print(signal.Signals(n).name))
+        >>> pass_on("SIGUSR2")  # the handler that was there before the run
+        SIGUSR2
+        >>> _ = signal.signal(signal.SIGUSR2, before)
+    """
     number = signal.Signals[signal_name]
     handler = signal.getsignal(number)
     if callable(handler) and handler is not signal.default_int_handler:
@@ -276,7 +287,15 @@ def _tested_policy(learner: Algorithm, cfg: DictConfig, env_params: dict):
 
 def evaluate_run(tested, env_params, cfg, run_dir, logger, frames) -> dict:
     """The test during training: ``tested`` on ``cfg.eval``'s episodes, its ``eval/`` means
-    (and GIFs of its first ``eval.gif_episodes`` episodes if the logger draws them)."""
+    (and GIFs of its first ``eval.gif_episodes`` episodes if the logger draws them).
+
+    Examples:
+        >>> cfg = OmegaConf.create({"eval": {"episodes": 2, "seed": 0, "gif_episodes": 0},
+        ...                         "seed": 0, "device": "cpu"})
+        >>> tests = evaluate_run(None, {"max_steps": 3}, cfg, Path("."), None, frames=0)
+        >>> sorted(tests)[:3]  # None: random actions
+        ['eval/boundary_hit_rate', 'eval/components', 'eval/connection_rate']
+    """
     metrics, rollout = evaluate_policy(
         tested,
         env_params,
@@ -296,7 +315,11 @@ def evaluate_run(tested, env_params, cfg, run_dir, logger, frames) -> dict:
 def finish_run(actor, model, tested, env_params, cfg, run_dir, state, logger, safety) -> dict:
     """Save ``actor`` (with its ``model`` description) as ``policy.pt``, run the final test of
     ``tested`` (the actor as tested, behind the layer named ``safety`` if any) and write
-    ``summary.json``."""
+    ``summary.json``.
+
+    Examples:
+        >>> # the end of each run of python -m trainers.maddpg, trainers.mappo and rollout_choice
+    """
     save_policy(run_dir / "policy.pt", actor, env_params, model)
     final_start = time.perf_counter()
     metrics, _ = evaluate_policy(

@@ -19,7 +19,16 @@ def _save(fig: Figure, path: Path) -> None:
 
 
 def bar_chart(results: Mapping[str, dict], path: Path, title: str = "") -> None:
-    """Fig. 4: coverage and connection rate per policy, mean with its 95% interval."""
+    """Fig. 4: coverage and connection rate per policy, mean with its 95% interval.
+
+    Examples:
+        >>> import tempfile
+        >>> rate = {"mean": 0.8, "ci_low": 0.7, "ci_high": 0.9}
+        >>> path = Path(tempfile.mkdtemp()) / "fig4.png"
+        >>> bar_chart({"team": {"coverage_rate": rate, "connection_rate": rate}}, path)
+        >>> path.exists()
+        True
+    """
     labels = list(results)
     x = np.arange(len(labels))
     fig = Figure(figsize=(max(5.0, 1.3 * len(labels) + 2), 3.6))
@@ -53,6 +62,13 @@ def curves(
     ``series[group]`` is a list (one per seed) of ``{metric: (x, y)}``-like mappings; the
     seeds are interpolated onto the first seed's x. ``marks[group]``: x positions (each seed's
     time-to-quality) drawn as dotted verticals in the group's colour.
+
+    Examples:
+        >>> import tempfile
+        >>> x, path = np.arange(3.0), Path(tempfile.mkdtemp()) / "fig3.png"
+        >>> curves({"cca": [{"coverage": (x, x / 2)}]}, path, [("coverage", "coverage rate")])
+        >>> path.exists()
+        True
     """
     fig = Figure(figsize=(4.0 * len(panels), 3.2))
     for i, (metric, ylabel) in enumerate(panels):
@@ -79,7 +95,17 @@ def curves(
 def sweep_chart(
     points: Mapping[str, Sequence[tuple[float, dict]]], path: Path, xlabel: str
 ) -> None:
-    """Fig. 2: final coverage and connection rate against a swept hyper-parameter."""
+    """Fig. 2: final coverage and connection rate against a swept hyper-parameter.
+
+    Examples:
+        >>> import tempfile
+        >>> rate = {"mean": 0.8, "ci_low": 0.7, "ci_high": 0.9}
+        >>> path = Path(tempfile.mkdtemp()) / "fig2.png"
+        >>> sweep_chart({"coverage_rate": [(0.9, rate)], "connection_rate": [(0.9, rate)]},
+        ...             path, xlabel="gamma")
+        >>> path.exists()
+        True
+    """
     fig = Figure(figsize=(5.0, 3.4))
     ax = fig.add_subplot()
     for key, name in (("coverage_rate", "coverage rate"), ("connection_rate", "connection rate")):

@@ -43,7 +43,15 @@ from effcov.keys import ACTION_KEY, OBS_KEY, TEACHER_ACTION_KEY
 
 
 class LabelledActing(TensorDictModuleBase):
-    """Writes the teacher's action as the label and executes it plus N(0, sigma^2) noise."""
+    """Writes the teacher's action as the label and executes it plus N(0, sigma^2) noise.
+
+    Examples:
+        >>> env = EffectiveCoverageEnv(n_envs=2, seed=0)
+        >>> acting = LabelledActing(make_controller("greedy", env.params), 0.0, torch.Generator())
+        >>> td = acting(env.reset())  # sigma 0: the label is executed as it is
+        >>> torch.equal(td[ACTION_KEY], td[TEACHER_ACTION_KEY].clamp(-1.0, 1.0))
+        True
+    """
 
     in_keys = []
     out_keys = [ACTION_KEY, TEACHER_ACTION_KEY]
@@ -95,6 +103,9 @@ def behaviour_clone(
 
     Returns:
         ``{"pretrain/initial_loss", "pretrain/loss", "pretrain/transitions"}``.
+
+    Examples:
+        >>> # python -m trainers.mappo +experiment=cca_warm (+pretrain=team: before RL)
     """
     for name, value in (("episodes", episodes), ("epochs", epochs), ("batch_size", batch_size)):
         if not (isinstance(value, int) and value >= 1):

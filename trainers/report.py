@@ -65,7 +65,16 @@ IGNORED_OVERRIDES = (
 
 
 def find_runs(folders: Sequence[str | Path]) -> list[Path]:
-    """Every run folder (holding ``summary.json``) at or below ``folders``, sorted."""
+    """Every run folder (holding ``summary.json``) at or below ``folders``, sorted.
+
+    Examples:
+        >>> import tempfile
+        >>> root = Path(tempfile.mkdtemp())
+        >>> for run in ("1_nca", "0_cca"):
+        ...     write_text(root / "sweep" / run / "summary.json", "{}")
+        >>> [p.name for p in find_runs([root])]
+        ['0_cca', '1_nca']
+    """
     runs = set()
     for folder in folders:
         folder = Path(folder)
@@ -76,7 +85,16 @@ def find_runs(folders: Sequence[str | Path]) -> list[Path]:
 
 
 def load_run(run: Path) -> dict:
-    """A run's summary, config, overrides and training curves."""
+    """A run's summary, config, overrides and training curves.
+
+    Examples:
+        >>> import tempfile
+        >>> run = Path(tempfile.mkdtemp()) / "0_cca"
+        >>> write_text(run / "summary.json", json.dumps({"experiment": "cca"}))
+        >>> info = load_run(run)  # no .hydra folder, no CSV scalars
+        >>> info["experiment"], info["algorithm"], info["overrides"], info["curves"]
+        ('cca', 'maddpg', [], {})
+    """
     summary = json.loads((run / "summary.json").read_text())
     config_file = run / ".hydra" / "config.yaml"
     config = yaml.safe_load(config_file.read_text()) if config_file.is_file() else {}
@@ -137,7 +155,14 @@ def _read_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 def swept_keys(runs: list[dict]) -> dict[str, list]:
     """Overridden keys (besides seed, experiment, ...) whose values (:func:`run_value`) differ
-    across runs, with those values."""
+    across runs, with those values.
+
+    Examples:
+        >>> run = lambda g: {"overrides": [f"algo.gamma={g}", "seed=0"], "choices": {},
+        ...                  "config": {}}
+        >>> swept_keys([run(0.9), run(0.99)])  # seed is never a swept key
+        {'algo.gamma': ['0.9', '0.99']}
+    """
     keys = {
         item.partition("=")[0]
         for run in runs
@@ -150,7 +175,13 @@ def swept_keys(runs: list[dict]) -> dict[str, list]:
 
 def run_value(run: dict, key: str) -> str | None:
     """A run's value of an override key: the option chosen for a config group (``algo``), else
-    the entry of its saved config (defaults included), else its override; None without any."""
+    the entry of its saved config (defaults included), else its override; None without any.
+
+    Examples:
+        >>> run = {"overrides": ["algo=mappo"], "choices": {"algo": "mappo"}, "config": {"seed": 3}}
+        >>> run_value(run, "algo"), run_value(run, "seed"), run_value(run, "algo.gamma")
+        ('mappo', '3', None)
+    """
     name = key.lstrip("+~")
     if name in run["choices"]:
         return str(run["choices"][name])
@@ -179,7 +210,16 @@ def _is_number(text: str) -> bool:
 
 def group_stats(runs: list[dict]) -> dict:
     """Per metric: mean over runs, and the lowest/highest of their 95% interval bounds (the
-    metrics every run's summary holds)."""
+    metrics every run's summary holds).
+
+    Examples:
+        >>> stat = lambda m: {"mean": m, "ci_low": m - 0.25, "ci_high": m + 0.25}
+        >>> run = lambda m: {"summary": {"coverage_rate": stat(m), "wall_time_s": 10.0,
+        ...                              "frames": 100}}
+        >>> group_stats([run(0.5), run(0.75)])
+        {'coverage_rate': {'mean': 0.625, 'ci_low': 0.25, 'ci_high': 1.0}, 'wall_time_s': 10.0,
+         'frames': 100, 'seeds': 2}
+    """
     out = {}
     for key in _metrics(runs):
         stats = [r["summary"][key] for r in runs]
@@ -195,7 +235,11 @@ def group_stats(runs: list[dict]) -> dict:
 
 
 def report(folders: Sequence[str | Path], out: str | Path) -> dict:
-    """Write the figures and ``report.md`` for the runs under ``folders`` into ``out``."""
+    """Write the figures and ``report.md`` for the runs under ``folders`` into ``out``.
+
+    Examples:
+        >>> # python -m trainers.report <multirun folder> --out <folder> (after the runs finish)
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     runs = [load_run(p) for p in find_runs(folders)]
@@ -277,6 +321,11 @@ def _markdown(runs: list[dict], groups: dict, figures: list[str]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> dict:
+    """The command line: :func:`report` of ``folders`` into ``--out``.
+
+    Examples:
+        >>> # python -m trainers.report outputs/multirun/<date>/<time> --out docs/results
+    """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folders", nargs="+", help="run or sweep folders")
     parser.add_argument("--out", default="docs/results", help="where figures and report go")

@@ -36,7 +36,13 @@ def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -
     why) and starts afresh if there is none (a requeued job run again with the same
     ``hydra.run.dir``). A checkpoint that cannot be resumed from fails naming the file and
     why (:func:`trainers.checkpoint_files.check_checkpoint`); so does one written on another
-    ``device`` than the run asks for."""
+    ``device`` than the run asks for.
+
+    Examples:
+        >>> cfg = OmegaConf.create({"resume": None})  # no checkpoint named: the config itself
+        >>> resumed_config(cfg, schema=dict) is cfg
+        True
+    """
     if cfg.resume == "auto":
         cfg = cfg.copy()
         cfg.resume = latest_checkpoint(run_dir)

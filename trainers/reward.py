@@ -41,7 +41,12 @@ from effcov.params import TaskParams
 
 @dataclass
 class ShapingWeights:
-    """Weights of the potential's two terms (both zero means no shaping)."""
+    """Weights of the potential's two terms (both zero means no shaping).
+
+    Examples:
+        >>> ShapingWeights().any(), ShapingWeights(distance=1.0).any()
+        (False, True)
+    """
 
     coverage: float = 0.0
     distance: float = 0.0
@@ -57,7 +62,14 @@ def potential(
     params: TaskParams,
     weights: ShapingWeights,
 ) -> torch.Tensor:
-    """Phi of states: agents [..., N, 2], PoIs [..., M, 2], coverage [..., M] -> [...]."""
+    """Phi of states: agents [..., N, 2], PoIs [..., M, 2], coverage [..., M] -> [...].
+
+    Examples:
+        >>> params = TaskParams(n_agents=1, n_pois=1)  # E* = 4: coverage 2 leaves half the deficit
+        >>> agents, pois, coverage = torch.zeros(1, 2), torch.ones(1, 2), torch.tensor([2.0])
+        >>> potential(agents, pois, coverage, params, ShapingWeights(coverage=1.0)).item()
+        -0.5
+    """
     phi = agents.new_zeros(agents.shape[:-2])
     desired = torch.tensor(params.desired_coverage_list, device=agents.device)
     deficit = (1.0 - coverage / desired).clamp_min(0.0)
@@ -76,7 +88,16 @@ def potential(
 def shaping_term(
     batch: TensorDictBase, params: TaskParams, weights: ShapingWeights, gamma: float
 ) -> torch.Tensor:
-    """F = gamma Phi(s') - Phi(s) of every transition of ``batch``: [*B, 1]."""
+    """F = gamma Phi(s') - Phi(s) of every transition of ``batch``: [*B, 1].
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> z, c, params = torch.zeros(1, 1, 2), torch.zeros(1, 1), TaskParams(n_agents=1, n_pois=1)
+        >>> state = lambda c: {"agents": {"position": z}, "pois": {"position": z, "coverage": c}}
+        >>> batch = TensorDict({**state(c), "next": state(c + 4)}, [1])  # the PoI becomes covered
+        >>> shaping_term(batch, params, ShapingWeights(coverage=1.0), gamma=0.9).tolist()
+        [[1.0]]
+    """
 
     def phi(td: TensorDictBase) -> torch.Tensor:
         return potential(
@@ -113,7 +134,16 @@ def learner_reward(
     """The reward the learner sees [*B, N, 1] for a batch collected after ``frames`` frames:
     eq. (6) plus ``algo.shaping``'s term, ``algo.boundary_penalty`` at an exit and the ramp's
     share of p* taken off (:func:`connectivity_ramp`), times ``algo.reward_scale``. The logged
-    and reported reward stays eq. (6)."""
+    and reported reward stays eq. (6).
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> algo = OmegaConf.create(dict(shaping=dict(coverage=0.0, distance=0.0), gamma=0.99,
+        ...     boundary_penalty=0.0, connectivity_ramp=0.0, total_frames=10, reward_scale=2.0))
+        >>> batch = TensorDict({"next": {"agents": {"reward": torch.ones(1, 2, 1)}}}, [1])
+        >>> learner_reward(batch, TaskParams(n_agents=2, n_pois=1), algo).tolist()  # x reward_scale
+        [[[2.0], [2.0]]]
+    """
     reward = batch.get(("next", *REWARD_KEY))
     weights = ShapingWeights(**OmegaConf.to_container(algo.shaping))
     if weights.any():

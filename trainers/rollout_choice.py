@@ -175,7 +175,11 @@ def iterate(committed: CommittedChoice, task: dict, algo: DictConfig, seed: int)
     of the rollout values on the states of episodes seeded by ``seed``, kept if its learner's
     return beats the current weights' on the episodes seeded by ``seed + 1`` (the same layouts
     for both); the weights it leaves and what it measured (``accepted``, the two ``returns``,
-    ``frames``, the fit's ``r2``, ``samples`` and seconds ``fit_s``)."""
+    ``frames``, the fit's ``r2``, ``samples`` and seconds ``fit_s``).
+
+    Examples:
+        >>> # each of the algo.iterations steps of python -m trainers.rollout_choice (train)
+    """
     scorer, policy = committed.scorer, with_connectivity(committed, task)
     T, device = scorer.params.max_steps, scorer.weights.device
     env = EffectiveCoverageEnv(n_envs=algo.states, seed=seed, device=device, **task)
@@ -230,7 +234,14 @@ def iterate(committed: CommittedChoice, task: dict, algo: DictConfig, seed: int)
 
 
 def check_config(cfg: DictConfig) -> None:
-    """A clear error for a setting the trainer cannot run."""
+    """A clear error for a setting the trainer cannot run.
+
+    Examples:
+        >>> check_config(OmegaConf.create({"algo": {"iterations": 0}, "env": {"max_steps": 10}}))
+        Traceback (most recent call last):
+        ...
+        ValueError: algo.iterations=0: allowed integers >= 1.
+    """
     algo, T = cfg.algo, cfg.env.max_steps
     if algo.iterations < 1:
         raise ValueError(f"algo.iterations={algo.iterations}: allowed integers >= 1.")
@@ -254,7 +265,11 @@ def check_config(cfg: DictConfig) -> None:
 
 def train(cfg: DictConfig, run_dir: Path) -> dict:
     """Run rollout policy iteration as ``cfg`` says, writing everything under ``run_dir``;
-    returns the summary (also written to ``run_dir/summary.json``)."""
+    returns the summary (also written to ``run_dir/summary.json``).
+
+    Examples:
+        >>> # python -m trainers.rollout_choice budget=smoke (main calls train)
+    """
     check_config(cfg)  # the settings as given, before budget=smoke shrinks them
     cfg = with_budget(cfg, RolloutChoiceConfig)
     check_run(cfg)
@@ -309,7 +324,11 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="rollout_choice")
 def main(cfg: DictConfig) -> dict:
-    """Hydra entry point; ``resume=<checkpoint>`` continues a run with its saved config."""
+    """Hydra entry point; ``resume=<checkpoint>`` continues a run with its saved config.
+
+    Examples:
+        >>> # python -m trainers.rollout_choice algo.iterations=4 seed=1
+    """
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     return train(resumed_config(cfg, RolloutTrainConfig, run_dir), run_dir)
 

@@ -65,7 +65,15 @@ class RunState:
 
 
 class GeneratorState:
-    """Makes a ``torch.Generator`` (the env's) checkpointable."""
+    """Makes a ``torch.Generator`` (the env's) checkpointable.
+
+    Examples:
+        >>> gen = torch.Generator().manual_seed(0)
+        >>> state, first = GeneratorState(gen).state_dict(), torch.rand(2, generator=gen)
+        >>> GeneratorState(gen).load_state_dict(state)  # back to before the draw
+        >>> torch.equal(torch.rand(2, generator=gen), first)
+        True
+    """
 
     def __init__(self, generator: torch.Generator) -> None:
         self.generator = generator
@@ -80,7 +88,16 @@ class GeneratorState:
 def restored_checkpointer(cfg: DictConfig, run_dir: Path, **parts) -> RunCheckpointer:
     """TorchRL's checkpointer of ``parts`` (objects with ``state_dict``) and the config, under
     ``run_dir/checkpoints`` every ``cfg.checkpoint.every_frames``, already restored from
-    ``cfg.resume`` if that is set."""
+    ``cfg.resume`` if that is set.
+
+    Examples:
+        >>> import tempfile
+        >>> cfg = OmegaConf.create({"checkpoint": {"every_frames": 10, "keep_last": 1},
+        ...                         "resume": None})  # a fresh run: nothing to restore
+        >>> checkpointer = restored_checkpointer(cfg, Path(tempfile.mkdtemp()), state=RunState())
+        >>> checkpointer.save(10, force=True).name
+        'checkpoint-000000000010'
+    """
     checkpointer = RunCheckpointer(
         Checkpoint(config=OmegaConf.to_container(cfg, resolve=False), **parts),
         directory=Path(run_dir) / "checkpoints",
@@ -101,7 +118,14 @@ def restored_checkpointer(cfg: DictConfig, run_dir: Path, **parts) -> RunCheckpo
 
 
 def make_logger(cfg: DictConfig, run_dir: Path):
-    """TorchRL's CSV, wandb or TensorBoard logger from ``cfg.logger``, or ``None``."""
+    """TorchRL's CSV, wandb or TensorBoard logger from ``cfg.logger``, or ``None``.
+
+    Examples:
+        >>> import tempfile
+        >>> cfg = OmegaConf.create({"logger": {"backend": "csv", "run_name": "cca"}})
+        >>> type(make_logger(cfg, Path(tempfile.mkdtemp()))).__name__
+        'CSVLogger'
+    """
     backend = cfg.logger.backend
     if backend == "none":
         return None
@@ -135,7 +159,14 @@ def _plain(cfg: DictConfig) -> dict:
 
 
 def progress_bar(cfg: DictConfig, total: int, initial: int, unit: str = "frame") -> tqdm:
-    """A progress bar with ETA over ``total`` ``unit``s (disabled with ``progress=false``)."""
+    """A progress bar with ETA over ``total`` ``unit``s (disabled with ``progress=false``).
+
+    Examples:
+        >>> cfg = OmegaConf.create({"progress": False, "experiment_name": "cca"})
+        >>> bar = progress_bar(cfg, total=100, initial=0)
+        >>> bar.total, bar.disable
+        (100, True)
+    """
     return tqdm(
         total=total,
         initial=initial,
@@ -152,7 +183,17 @@ def write_eval_gif(
 ) -> None:
     """Draw evaluation episode ``episode`` to ``path`` (GIF) and hand it, as
     ``eval/episode_<episode>`` at ``step``, to a wandb logger (a video) or a TensorBoard one
-    (the animated GIF as an image summary, the form TensorBoard shows videos in)."""
+    (the animated GIF as an image summary, the form TensorBoard shows videos in).
+
+    Examples:
+        >>> import tempfile
+        >>> from effcov.evaluation import evaluate_policy
+        >>> _, rollout = evaluate_policy(None, {"max_steps": 3}, episodes=1)
+        >>> path = Path(tempfile.mkdtemp()) / "eval_ep0.gif"
+        >>> write_eval_gif(rollout, {"max_steps": 3}, path, logger=None)  # no logger: the file
+        >>> path.exists()
+        True
+    """
     from effcov.params import make_params
     from effcov.render import render_rollout, save_gif
 

@@ -58,7 +58,13 @@ _TIMED = {
 
 def split(totals: dict[str, float], wall_s: float) -> dict[str, float]:
     """The parts of :data:`PARTS` (seconds) from the ``timeit`` totals of a run and its wall
-    time."""
+    time.
+
+    Examples:
+        >>> parts = split({"collect": 3.0, "env/step": 2.0}, wall_s=4.0)
+        >>> len(parts), parts["env_physics"], parts["collector"], parts["other"]
+        (14, 2.0, 1.0, 1.0)
+    """
     get = totals.get
     parts = {part: get(name, 0.0) for part, name in _TIMED.items()}
     parts["env_physics"] = get("env/step", 0.0) - parts["env_exchange"] - parts["env_observation"]
@@ -72,24 +78,57 @@ def split(totals: dict[str, float], wall_s: float) -> dict[str, float]:
 
 
 def totals() -> dict[str, float]:
-    """The seconds each ``timeit`` name has recorded since the last :func:`reset`."""
+    """The seconds each ``timeit`` name has recorded since the last :func:`reset`.
+
+    Examples:
+        >>> reset()
+        >>> with timeit("update/loss"):
+        ...     pass
+        >>> list(totals())
+        ['update/loss']
+    """
     return {name: value[1] for name, value in timeit._REG.items()}
 
 
 def reset() -> None:
-    """Forget every ``timeit`` record (at the start of a run)."""
+    """Forget every ``timeit`` record (at the start of a run).
+
+    Examples:
+        >>> with timeit("collect"):
+        ...     pass
+        >>> reset()
+        >>> totals()
+        {}
+    """
     timeit._REG.clear()
 
 
 def take() -> dict[str, float]:
-    """:func:`totals`, then :func:`reset`: the seconds recorded since the last take."""
+    """:func:`totals`, then :func:`reset`: the seconds recorded since the last take.
+
+    Examples:
+        >>> reset()
+        >>> with timeit("evaluation"):
+        ...     pass
+        >>> list(take()), totals()
+        (['evaluation'], {})
+    """
     out = totals()
     reset()
     return out
 
 
 def discard(*names: str) -> None:
-    """Forget the ``timeit`` records of ``names`` (time already counted in another part)."""
+    """Forget the ``timeit`` records of ``names`` (time already counted in another part).
+
+    Examples:
+        >>> reset()
+        >>> with timeit("policy"), timeit("collect"):
+        ...     pass
+        >>> discard("policy", "absent")
+        >>> list(totals())
+        ['collect']
+    """
     for name in names:
         timeit._REG.pop(name, None)
 

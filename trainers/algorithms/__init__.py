@@ -26,7 +26,13 @@ from trainers.algorithms.matd3 import MATD3Learner
 
 
 class AlgorithmEntry(NamedTuple):
-    """One registered algorithm: its learner and the trainer running it."""
+    """One registered algorithm: its learner and the trainer running it.
+
+    Examples:
+        >>> entry = ALGORITHMS["matd3"]
+        >>> entry.learner.__name__, entry.trainer, entry.config.__name__
+        ('MATD3Learner', 'maddpg', 'MATD3Config')
+    """
 
     learner: type[Algorithm]
     trainer: str

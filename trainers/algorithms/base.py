@@ -52,6 +52,13 @@ Rule = tuple[Callable[[Any], bool], str]
 
 
 def integer_at_least(low: int) -> Rule:
+    """The :data:`Rule` of an integer setting (not a bool) of at least ``low``.
+
+    Examples:
+        >>> allowed, words = integer_at_least(1)
+        >>> allowed(3), allowed(0), allowed(True), allowed(2.0), words
+        (True, False, False, False, 'an integer >= 1')
+    """
     return (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low), (
         f"an integer >= {low}"
     )
@@ -82,7 +89,14 @@ def check_settings(algo: DictConfig, rules: dict[str, Rule]) -> None:
 
 @dataclass
 class ShapingConfig:
-    """The weights of the learner's reward shaping (:class:`trainers.reward.ShapingWeights`)."""
+    """The weights of the learner's reward shaping (:class:`trainers.reward.ShapingWeights`).
+
+    Examples:
+        >>> from trainers.config import CONF_DIR
+        >>> shared = OmegaConf.load(CONF_DIR / "algo" / "shared.yaml")  # what fills it
+        >>> OmegaConf.merge(OmegaConf.structured(ShapingConfig), shared.shaping).distance
+        0.0
+    """
 
     coverage: float = MISSING
     distance: float = MISSING
@@ -92,7 +106,15 @@ class ShapingConfig:
 class AlgoConfig:
     """What every algorithm has. The values live in YAML, each written once:
     conf/algo/shared.yaml for those all algorithms share, conf/algo/<algo>.yaml for the rest;
-    ``name`` is the algorithm's key in :data:`trainers.algorithms.ALGORITHMS`."""
+    ``name`` is the algorithm's key in :data:`trainers.algorithms.ALGORITHMS`.
+
+    Examples:
+        >>> from trainers.config import CONF_DIR
+        >>> shared = OmegaConf.load(CONF_DIR / "algo" / "shared.yaml")
+        >>> cfg = OmegaConf.merge(OmegaConf.structured(AlgoConfig), shared)
+        >>> cfg.max_grad_norm, OmegaConf.is_missing(cfg, "gamma")  # gamma: conf/algo/<algo>.yaml
+        (1.0, True)
+    """
 
     RULES: ClassVar[dict[str, Rule]] = {
         "n_envs": integer_at_least(1),
@@ -130,6 +152,11 @@ class Algorithm:
     Args:
         cfg (DictConfig): the run's config; ``cfg.algo`` holds the algorithm's settings.
         env (EffectiveCoverageEnv): the training env (its specs size the networks).
+
+    Examples:
+        >>> from trainers.algorithms import ALGORITHMS
+        >>> all(issubclass(entry.learner, Algorithm) for entry in ALGORITHMS.values())
+        True
     """
 
     CONFIG: type[AlgoConfig] = AlgoConfig

@@ -67,7 +67,14 @@ from trainers.reward import learner_reward
 @dataclass
 class OffPolicyConfig(AlgoConfig):
     """The settings MADDPG, MATD3 and MASAC share (conf/algo/off_policy.yaml documents each):
-    the critics, the replay, the targets and the warm-ups."""
+    the critics, the replay, the targets and the warm-ups.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> cfg = OmegaConf.structured(OffPolicyConfig)  # conf/algo/off_policy.yaml fills it
+        >>> OmegaConf.merge(cfg, {"n_steps": 3}).n_steps, OffPolicyConfig.SMOKE["n_envs"]
+        (3, 8)
+    """
 
     SMOKE: ClassVar[dict] = {
         "n_envs": 8,
@@ -108,7 +115,14 @@ class OffPolicyConfig(AlgoConfig):
 @dataclass
 class MADDPGConfig(OffPolicyConfig):
     """MADDPG's settings (and MATD3's): the shared off-policy ones and the deterministic
-    actors' exploration noise and pre-activation penalty; conf/algo/maddpg.yaml documents them."""
+    actors' exploration noise and pre-activation penalty; conf/algo/maddpg.yaml documents them.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> cfg = OmegaConf.merge(OmegaConf.structured(MADDPGConfig), {"noise_sigma_init": 0.8})
+        >>> cfg.noise_sigma_init, OmegaConf.is_missing(cfg, "tau")
+        (0.8, True)
+    """
 
     SMOKE: ClassVar[dict] = {**OffPolicyConfig.SMOKE, "noise_annealing_frames": 1920}
 
@@ -236,6 +250,11 @@ class MADDPGLearner(Algorithm):
     :meth:`step_losses` and :meth:`diagnostics` are what MATD3 and MASAC replace; the critics,
     n-step targets, target updates, replay buffer, learner's reward and update loop are
     shared.
+
+    Examples:
+        >>> # python -m trainers.maddpg +experiment=cca threads=1
+        >>> MADDPGLearner.CONFIG.__name__, MADDPGLearner.policy_delay
+        ('MADDPGConfig', 1)
     """
 
     CONFIG = MADDPGConfig

@@ -54,7 +54,14 @@ BATCH_KEYS = (*TRANSITION_KEYS, LOG_PROB_KEY)
 
 @dataclass
 class MAPPOConfig(AlgoConfig):
-    """MAPPO's settings; conf/algo/mappo.yaml documents each."""
+    """MAPPO's settings; conf/algo/mappo.yaml documents each.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> cfg = OmegaConf.merge(OmegaConf.structured(MAPPOConfig), {"clip_epsilon": 0.2})
+        >>> cfg.clip_epsilon, MAPPOConfig.SMOKE["minibatch_size"]
+        (0.2, 480)
+    """
 
     SMOKE: ClassVar[dict] = {"n_envs": 8, "total_frames": 1920, "minibatch_size": 480}
     """``budget=smoke``: two batches of 8 episodes, two minibatches an epoch."""
@@ -87,7 +94,13 @@ class MAPPOConfig(AlgoConfig):
 
 class MAPPOLearner(Algorithm):
     """Actor, team value, ClipPPOLoss with GAE and the optimiser of one MAPPO run
-    (an :class:`~trainers.algorithms.base.Algorithm`)."""
+    (an :class:`~trainers.algorithms.base.Algorithm`).
+
+    Examples:
+        >>> # python -m trainers.mappo +experiment=cca threads=1
+        >>> issubclass(MAPPOLearner, Algorithm), MAPPOLearner.CONFIG.__name__
+        (True, 'MAPPOConfig')
+    """
 
     CONFIG = MAPPOConfig
 

@@ -49,7 +49,14 @@ from trainers.models import make_stochastic_actor
 
 @dataclass
 class MASACConfig(OffPolicyConfig):
-    """MADDPG's off-policy settings and SAC's own; conf/algo/masac.yaml documents them."""
+    """MADDPG's off-policy settings and SAC's own; conf/algo/masac.yaml documents them.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> cfg = OmegaConf.merge(OmegaConf.structured(MASACConfig), {"target_entropy": "auto"})
+        >>> cfg.target_entropy, OmegaConf.is_missing(cfg, "alpha_init")  # conf/algo/masac.yaml
+        ('auto', True)
+    """
 
     RULES: ClassVar[dict[str, Rule]] = {
         **OffPolicyConfig.RULES,

@@ -24,7 +24,14 @@ from trainers.reward import learner_reward
 
 @dataclass
 class MATD3Config(MADDPGConfig):
-    """MADDPG's settings and TD3's own; conf/algo/matd3.yaml documents them."""
+    """MADDPG's settings and TD3's own; conf/algo/matd3.yaml documents them.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> cfg = OmegaConf.merge(OmegaConf.structured(MATD3Config), {"policy_delay": "2"})
+        >>> cfg.policy_delay  # typed: the string is read as the int it spells
+        2
+    """
 
     RULES: ClassVar[dict[str, Rule]] = {
         **MADDPGConfig.RULES,
@@ -40,7 +47,11 @@ class MATD3Config(MADDPGConfig):
 
 def twin_critic_diagnostics(learner: MADDPGLearner, batch: TensorDictBase) -> dict:
     """MADDPG's critic diagnostics (:func:`~trainers.algorithms.maddpg.critic_diagnostics`)
-    with the first of a learner's twin critics."""
+    with the first of a learner's twin critics.
+
+    Examples:
+        >>> # logged by trainers.maddpg algo=matd3 at every evaluation: diag/grad_cosine, ...
+    """
     reward = learner_reward(batch, learner.params, learner.algo)
     with learner.loss.qvalue_network_params[0].to_module(learner.critic):
         return critic_diagnostics(
@@ -49,7 +60,13 @@ def twin_critic_diagnostics(learner: MADDPGLearner, batch: TensorDictBase) -> di
 
 
 class MATD3Learner(MADDPGLearner):
-    """A :class:`~trainers.algorithms.maddpg.MADDPGLearner` with TD3Loss (module docstring)."""
+    """A :class:`~trainers.algorithms.maddpg.MADDPGLearner` with TD3Loss (module docstring).
+
+    Examples:
+        >>> # python -m trainers.maddpg algo=matd3 +experiment=cca threads=1
+        >>> issubclass(MATD3Learner, MADDPGLearner), MATD3Learner.critic_loss_key
+        (True, 'loss_qvalue')
+    """
 
     CONFIG = MATD3Config
     critic_loss_key = "loss_qvalue"

@@ -141,7 +141,15 @@ def agent_mlp(env, in_features: int, outputs: int, hidden_units: int, depth: int
     """A decentralised MLP on the last dimension, its output layer small: one
     :class:`~torchrl.modules.MLP` for every agent (``share_params``: an agent's output depends
     on its own input row only), else a :class:`~torchrl.modules.MultiAgentMLP` of one network
-    per agent."""
+    per agent.
+
+    Examples:
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env = EffectiveCoverageEnv(n_envs=3, seed=0)  # N = 4 agents observe [3, 4, 2]
+        >>> mlp = agent_mlp(env, 2, 2, hidden_units=8, depth=1, share_params=False)
+        >>> type(mlp).__name__, mlp(env.reset()["agents", "observation"]).shape
+        ('MultiAgentMLP', torch.Size([3, 4, 2]))
+    """
     layers = {"depth": depth, "num_cells": hidden_units, "activation_class": Tanh}
     if share_params:  # the same weights as a shared MultiAgentMLP, without its parameter swap
         mlp = MLP(in_features=in_features, out_features=outputs, device=env.device, **layers)
@@ -160,7 +168,14 @@ def agent_mlp(env, in_features: int, outputs: int, hidden_units: int, depth: int
 
 
 def mlp_net(env, hidden_units, depth, share_params, offset_scale, outputs) -> nn.Module:
-    """``model=mlp``: the scaled own observation through a decentralised MLP."""
+    """``model=mlp``: the scaled own observation through a decentralised MLP.
+
+    Examples:
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env = EffectiveCoverageEnv(n_envs=2, seed=0)
+        >>> mlp_net(env, 8, 1, True, None, outputs=2)(env.reset()["agents", "observation"]).shape
+        torch.Size([2, 4, 2])
+    """
     width = env.observation_spec[OBS_KEY].shape[-1]
     mlp = agent_mlp(env, width, outputs, hidden_units, depth, share_params)
     scale = observation_scale(env.params, offset_scale)
@@ -169,7 +184,15 @@ def mlp_net(env, hidden_units, depth, share_params, offset_scale, outputs) -> nn
 
 def teammates_net(env, hidden_units, depth, share_params, offset_scale, outputs) -> nn.Module:
     """``model=teammates``: every teammate's scaled observation, from the agent's own on
-    (:class:`~trainers.models.teammates.TeammateView`), through a decentralised MLP."""
+    (:class:`~trainers.models.teammates.TeammateView`), through a decentralised MLP.
+
+    Examples:
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env = EffectiveCoverageEnv(n_envs=2, seed=0)
+        >>> net = teammates_net(env, 8, 1, True, None, outputs=2)
+        >>> net(env.reset()["agents", "observation"]).shape
+        torch.Size([2, 4, 2])
+    """
     n_agents = env.params.n_agents
     width = env.observation_spec[OBS_KEY].shape[-1]
     mlp = agent_mlp(env, width * n_agents, outputs, hidden_units, depth, share_params)
@@ -181,7 +204,15 @@ def gnn_net(env, hidden_units, depth, share_params, offset_scale, outputs, round
     """``model=gnn``: ``rounds`` rounds of message passing on the range graph
     (:class:`~trainers.models.graph.GraphActorNet`), shared by the agents whatever
     ``share_params``; it reads an observation with ``own_position`` and no feature whose width
-    depends on N (``sensing``: its neighbours come over the links)."""
+    depends on N (``sensing``: its neighbours come over the links).
+
+    Examples:
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env = EffectiveCoverageEnv(n_envs=2, seed=0, observation="sensing")
+        >>> net = gnn_net(env, 8, 1, True, None, outputs=2, rounds=2)
+        >>> net(env.reset()["agents", "observation"]).shape
+        torch.Size([2, 4, 2])
+    """
     params = env.params
     features = params.observation_features
     more = dataclasses.replace(params, n_agents=params.n_agents + 1)
@@ -208,7 +239,14 @@ def gnn_net(env, hidden_units, depth, share_params, offset_scale, outputs, round
 
 def set_net(env, hidden_units, depth, share_params, offset_scale, outputs) -> nn.Module:
     """``model=set``: an entity network (:class:`~trainers.models.set.SetActorNet`), shared by
-    the agents whatever ``share_params``."""
+    the agents whatever ``share_params``.
+
+    Examples:
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env = EffectiveCoverageEnv(n_envs=2, seed=0, observation="entities")
+        >>> set_net(env, 8, 1, True, None, outputs=2)(env.reset()["agents", "observation"]).shape
+        torch.Size([2, 4, 2])
+    """
     return set_network(env, SetActorNet, hidden_units, depth, offset_scale, outputs=outputs)
 
 
@@ -225,7 +263,15 @@ def pointer_net(
     choice_logits: str,
 ) -> nn.Module:
     """``model=pointer`` and ``pointer_choice``: a decentralised MLP whose heads point into a
-    PoI list of the observation (:class:`~trainers.models.pointer.PointerActorNet`)."""
+    PoI list of the observation (:class:`~trainers.models.pointer.PointerActorNet`).
+
+    Examples:
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env = EffectiveCoverageEnv(n_envs=2, seed=0, observation="team", action_mode="waypoint")
+        >>> net = pointer_net(env, 8, 1, True, None, 2, "pointer", True, False, "flat")
+        >>> net(env.reset()["agents", "observation"]).shape
+        torch.Size([2, 4, 2])
+    """
     width = env.observation_spec[OBS_KEY].shape[-1]
     slots = pointer_slots(env.params)
     if not correction:
@@ -264,7 +310,14 @@ and a ``conf/model/<name>.yaml``."""
 
 
 def check_architecture(architecture: str) -> None:
-    """Raise a ValueError naming ``model.architecture`` unless :data:`ACTOR_NETS` has it."""
+    """Raise a ValueError naming ``model.architecture`` unless :data:`ACTOR_NETS` has it.
+
+    Examples:
+        >>> check_architecture("cnn")
+        Traceback (most recent call last):
+        ...
+        ValueError: model.architecture='cnn' is not one of ('mlp', 'set', ..., 'pointer_choice').
+    """
     if architecture not in ACTOR_NETS:
         raise ValueError(f"model.architecture={architecture!r} is not one of {tuple(ACTOR_NETS)}.")
 

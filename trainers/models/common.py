@@ -63,6 +63,15 @@ for MAPPO)."""
 
 
 def check_critic(critic: str, architecture: str) -> None:
+    """Raise a ValueError naming ``model.critic`` unless it is one of :data:`CRITICS` (``set``
+    with ``architecture="set"`` alone).
+
+    Examples:
+        >>> check_critic("set", "mlp")
+        Traceback (most recent call last):
+        ...
+        ValueError: model.critic='set': allowed are ('flat', 'set'), and set only with model=set.
+    """
     if critic not in CRITICS or (critic == "set" and architecture != "set"):
         raise ValueError(
             f"model.critic={critic!r}: allowed are {CRITICS}, and set only with model=set."
@@ -129,7 +138,12 @@ class Tanh(nn.Module):
 
 
 class InputScale(nn.Module):
-    """Divides its input by a fixed per-entry scale (a buffer, saved with the network)."""
+    """Divides its input by a fixed per-entry scale (a buffer, saved with the network).
+
+    Examples:
+        >>> InputScale(torch.tensor([2.0, 4.0]))(torch.ones(2)).tolist()
+        [0.5, 0.25]
+    """
 
     def __init__(self, scale: torch.Tensor) -> None:
         super().__init__()
@@ -140,7 +154,15 @@ class InputScale(nn.Module):
 
 
 def shrink_output_layer(mlp: MLP | MultiAgentMLP, factor: float = 0.01) -> None:
-    """Scale the last layer's initial weights and biases (every agent's) by ``factor``."""
+    """Scale the last layer's initial weights and biases (every agent's) by ``factor``.
+
+    Examples:
+        >>> mlp = MLP(in_features=3, out_features=1, depth=1, num_cells=4)
+        >>> first, last = mlp[0].weight.clone(), mlp[-1].weight.clone()
+        >>> shrink_output_layer(mlp, factor=0.5)
+        >>> torch.equal(mlp[0].weight, first), torch.allclose(mlp[-1].weight, 0.5 * last)
+        (True, True)
+    """
     params = dict(mlp.named_parameters())
     last = max({name.rsplit(".", 2)[-2] for name in params}, key=int)
     with torch.no_grad():

@@ -40,7 +40,13 @@ from trainers.models.set import (
 
 class TeamValue(nn.Module):
     """One value of the team copied to every agent: [..., X] (or [..., N, obs], flattened)
-    -> [..., N, 1]."""
+    -> [..., N, 1].
+
+    Examples:
+        >>> value = TeamValue(n_agents=3, scale=torch.ones(5), width=5, hidden_units=8, depth=1)
+        >>> value(torch.zeros(2, 5)).shape  # one state of width 5 per sample
+        torch.Size([2, 3, 1])
+    """
 
     def __init__(
         self, n_agents: int, scale: torch.Tensor, width: int, hidden_units: int, depth: int
@@ -102,6 +108,12 @@ class CentralCriticInput(nn.Module):
 
     ``x`` is the global state [B, S] or, with ``observations=True``, every agent's
     observation [B, N, obs] flattened to [B, N obs] (MADDPG's original critic input).
+
+    Examples:
+        >>> joint = CentralCriticInput(n_agents=2, scale=torch.ones(3))
+        >>> state, action = torch.zeros(4, 3), torch.zeros(4, 2, 2)
+        >>> joint(state, action).shape  # X + 2N = 7, one copy per agent
+        torch.Size([4, 2, 7])
     """
 
     def __init__(
@@ -129,7 +141,12 @@ class CentralCriticInput(nn.Module):
 
 class TeamQ(nn.Module):
     """One critic shared by the agents, evaluated once on the joint input [B, X + 2N] and
-    copied to every agent: [B, N, 1] (the agents share one reward, so one Q serves all)."""
+    copied to every agent: [B, N, 1] (the agents share one reward, so one Q serves all).
+
+    Examples:
+        >>> TeamQ(n_agents=3, in_dim=7, hidden_units=8, depth=1)(torch.zeros(2, 7)).shape
+        torch.Size([2, 3, 1])
+    """
 
     def __init__(self, n_agents: int, in_dim: int, hidden_units: int, depth: int) -> None:
         super().__init__()

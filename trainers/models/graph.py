@@ -41,7 +41,15 @@ from trainers.models.common import Tanh, small_output_mlp
 class GraphActorNet(nn.Module):
     """``[..., N, O]`` observations to ``[..., N, outputs]`` pre-activations through ``rounds``
     rounds of message passing (mean and maximum) on the range graph of the observations' own
-    positions (columns ``position``, absolute, within ``comm_range`` of each other)."""
+    positions (columns ``position``, absolute, within ``comm_range`` of each other).
+
+    Examples:
+        >>> net = GraphActorNet(obs_width=2, position=(0, 2), comm_range=2.0,
+        ...                     inv_scale=torch.ones(2), hidden_units=8, depth=1, rounds=1,
+        ...                     outputs=2)
+        >>> net(torch.zeros(1, 6, 2)).shape  # six agents on one spot: all linked
+        torch.Size([1, 6, 2])
+    """
 
     def __init__(
         self,

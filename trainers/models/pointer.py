@@ -19,7 +19,13 @@ POINTER_FEATURES = ("team_pois_own_order", "team_pois_nearest", "pois_nearest")
 
 def pointer_list(params) -> str:
     """The PoI list :class:`PointerActorNet` points into: the first feature of
-    :data:`POINTER_FEATURES` in the observation."""
+    :data:`POINTER_FEATURES` in the observation.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> pointer_list(make_params(observation=["own_position", "pois_nearest"]))
+        'pois_nearest'
+    """
     features = params.observation_features
     for name in POINTER_FEATURES:
         if name in features:
@@ -31,13 +37,26 @@ def pointer_list(params) -> str:
 
 def pointer_slots(params) -> tuple[int, int]:
     """The first column and the number K of the PoI slots (``p_j - x_i``, deficit) of
-    :func:`pointer_list`."""
+    :func:`pointer_list`.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> params = make_params(observation=["own_position", "pois_nearest"], n_nearest_pois=3)
+        >>> pointer_slots(params)  # after own_position's 2 columns, K = 3 slots
+        (2, 3)
+    """
     return feature_start(pointer_list(params), params), params.n_nearest_pois
 
 
 def action_reach(params) -> float:
     """How far an action of 1 reaches along an axis: ``waypoint_range`` (a waypoint) or
-    ``max_distance`` (a cartesian step); a ``polar`` action has no such reach."""
+    ``max_distance`` (a cartesian step); a ``polar`` action has no such reach.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> action_reach(make_params(action_mode="waypoint", waypoint_range=3.0))
+        3.0
+    """
     reach = {"waypoint": params.waypoint_range, "cartesian": params.max_distance}
     if params.action_mode not in reach:
         raise ValueError(
@@ -266,7 +285,14 @@ class PointerChoice(_SquashedInBox):
 
 class ChoiceSpread(nn.Module):
     """``(loc, logits) -> (loc, scale, logits)`` with the scale of ``spread``
-    (an :class:`~tensordict.nn.distributions.AddStateIndependentNormalScale`)."""
+    (an :class:`~tensordict.nn.distributions.AddStateIndependentNormalScale`).
+
+    Examples:
+        >>> spread = ChoiceSpread(AddStateIndependentNormalScale(2, scale_lb=0.01))
+        >>> loc, scale, logits = spread((torch.zeros(1, 3, 2), torch.zeros(1, 3)))  # K = 3
+        >>> loc.shape, scale.shape, logits.shape
+        (torch.Size([1, 3, 2]), torch.Size([1, 3, 2]), torch.Size([1, 3]))
+    """
 
     def __init__(self, spread: AddStateIndependentNormalScale) -> None:
         super().__init__()

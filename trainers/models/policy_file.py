@@ -17,7 +17,17 @@ from trainers.models.slot_choice import make_slot_choice
 
 def save_policy(path: str | Path, actor: nn.Module, env_params: dict, model: dict) -> None:
     """Write a trained actor that :func:`load_policy` rebuilds (atomically); its weights are
-    stored on the CPU (a file from a GPU run loads on any machine)."""
+    stored on the CPU (a file from a GPU run loads on any machine).
+
+    Examples:
+        >>> import tempfile
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env, path = EffectiveCoverageEnv(n_envs=1, seed=0), Path(tempfile.mkdtemp()) / "p.pt"
+        >>> save_policy(path, make_actor(env, 8, 1, True), vars(env.params), {"hidden_units": 8,
+        ...             "depth": 1, "share_params": True})
+        >>> sorted(torch.load(path, weights_only=True))
+        ['env', 'model', 'state_dict']
+    """
     weights = {name: value.cpu() for name, value in actor.state_dict().items()}
     with atomic_path(path) as tmp:
         torch.save({"env": env_params, "model": model, "state_dict": weights}, tmp)
@@ -41,7 +51,17 @@ M, a graph actor on any N and M with its K nearest PoIs."""
 
 def read_policy_file(path: str | Path, device="cpu") -> dict:
     """The payload of a ``policy.pt`` (``env``, ``model``, ``state_dict``), read as tensors and
-    plain data only; a ValueError names the file when it is not one."""
+    plain data only; a ValueError names the file when it is not one.
+
+    Examples:
+        >>> import tempfile
+        >>> path = Path(tempfile.mkdtemp()) / "policy.pt"
+        >>> torch.save({"weights": torch.zeros(2)}, path)
+        >>> read_policy_file(path)
+        Traceback (most recent call last):
+        ...
+        ValueError: ... is not a policy file of effcov: no env, model and state_dict.
+    """
     try:
         payload = torch.load(path, map_location=device, weights_only=True)
     except FileNotFoundError:
@@ -77,7 +97,17 @@ def read_policy_file(path: str | Path, device="cpu") -> dict:
 def load_policy(path: str | Path, env) -> TensorDictSequential:
     """Rebuild the actor saved by :func:`save_policy` for ``env`` (the same observation; the
     same N and M for MLP actors, any for set and graph actors); a ValueError names the file
-    and what of ``env`` does not fit it."""
+    and what of ``env`` does not fit it.
+
+    Examples:
+        >>> import tempfile
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env, path = EffectiveCoverageEnv(n_envs=2, seed=0), Path(tempfile.mkdtemp()) / "p.pt"
+        >>> model = {"hidden_units": 8, "depth": 1, "share_params": True}
+        >>> save_policy(path, make_actor(env, **model), vars(env.params), model)
+        >>> load_policy(path, env)(env.reset())["agents", "action"].shape
+        torch.Size([2, 4, 2])
+    """
     payload = read_policy_file(path, env.device)
     model = dict(payload["model"])
     trained, now = _interface(payload["env"]), _interface(vars(env.params))
@@ -120,5 +150,14 @@ def _interface(params: dict) -> dict:
 
 
 def policy_env_params(path: str | Path) -> dict:
-    """The env parameters a saved policy was trained on."""
+    """The env parameters a saved policy was trained on.
+
+    Examples:
+        >>> import tempfile
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env, path = EffectiveCoverageEnv(n_envs=1, seed=0), Path(tempfile.mkdtemp()) / "p.pt"
+        >>> save_policy(path, make_actor(env, 8, 1, True), {"n_agents": 4, "max_steps": 50}, {})
+        >>> policy_env_params(path)
+        {'n_agents': 4, 'max_steps': 50}
+    """
     return read_policy_file(path)["env"]

@@ -31,18 +31,37 @@ ENTITY_FEATURES = OBSERVATION_PRESETS["entities"]
 
 def own_width(n_nearest: int) -> int:
     """Width of the ``entities`` observation's own part: position, centroid offset and the two
-    lists of K nearest PoIs (3 entries each)."""
+    lists of K nearest PoIs (3 entries each).
+
+    Examples:
+        >>> own_width(2)
+        16
+    """
     return 4 + 6 * n_nearest
 
 
 def agent_columns(n_agents: int, n_nearest: int) -> int:
     """Width of an ``entities`` observation before its PoI slots: the own part and the
-    N - 1 neighbour slots (what MADDPG's ``flat`` critic reads under ``model=set``)."""
+    N - 1 neighbour slots (what MADDPG's ``flat`` critic reads under ``model=set``).
+
+    Examples:
+        >>> agent_columns(n_agents=4, n_nearest=2)  # 16 + 3 x 3
+        25
+    """
     return own_width(n_nearest) + 3 * (n_agents - 1)
 
 
 def check_entities(params) -> None:
-    """Raise ``ValueError`` unless ``params.observation`` is the ``entities`` layout."""
+    """Raise ``ValueError`` unless ``params.observation`` is the ``entities`` layout.
+
+    Examples:
+        >>> from effcov.params import make_params
+        >>> check_entities(make_params(observation="entities"))
+        >>> check_entities(make_params(observation="team"))
+        Traceback (most recent call last):
+        ...
+        ValueError: model=set reads padded sets: ... not env.observation='team'.
+    """
     if params.observation_features != ENTITY_FEATURES:
         raise ValueError(
             f"model=set reads padded sets: it needs env.observation=entities (the features "
@@ -226,7 +245,13 @@ class SetSumQ(nn.Module):
 
 class SetTeamValue(nn.Module):
     """MAPPO's team value on entity encodings: ``V = mean_i g(enc(o_i))``, copied to every
-    agent [..., N, 1]."""
+    agent [..., N, 1].
+
+    Examples:
+        >>> value = SetTeamValue(8, 1, position_scale=10.0, offset_scale=1.0, n_nearest=1)
+        >>> value(torch.zeros(5, 4, 10 + 3 * 3 + 3 * 20)).shape  # N = 4, M = 20
+        torch.Size([5, 4, 1])
+    """
 
     def __init__(
         self,
@@ -258,6 +283,16 @@ _SET_CRITIC_INPUTS = {
 
 
 def check_set_critic_input(cls, critic_input) -> None:
+    """Raise a ValueError naming ``algo.critic_input`` unless the set critic or value ``cls``
+    can be built on it.
+
+    Examples:
+        >>> check_set_critic_input(SetSumQ, "agent_sum")
+        >>> check_set_critic_input(SetTeamValue, "state")
+        Traceback (most recent call last):
+        ...
+        ValueError: model=set needs algo.critic_input=observations (got 'state'): ...
+    """
     allowed = _SET_CRITIC_INPUTS.get(cls)
     if allowed is not None and critic_input not in allowed:
         raise ValueError(
@@ -268,7 +303,15 @@ def check_set_critic_input(cls, critic_input) -> None:
 
 def set_network(env, cls, hidden_units: int, depth: int, offset_scale, critic_input=None, **kwargs):
     """A set network of class ``cls`` for ``env`` (which must observe ``entities``); a critic
-    or value also needs the ``critic_input`` it is built on; ``kwargs`` go to ``cls``."""
+    or value also needs the ``critic_input`` it is built on; ``kwargs`` go to ``cls``.
+
+    Examples:
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env = EffectiveCoverageEnv(n_envs=2, seed=0, observation="entities")
+        >>> net = set_network(env, SetActorNet, hidden_units=8, depth=1, offset_scale=None)
+        >>> net(env.reset()["agents", "observation"]).shape
+        torch.Size([2, 4, 2])
+    """
     check_set_critic_input(cls, critic_input)
     check_entities(env.params)
     w = env.params.workspace_size

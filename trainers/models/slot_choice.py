@@ -107,5 +107,12 @@ class LinearSlotChoice(TensorDictModuleBase):
 
 
 def make_slot_choice(env, **_) -> LinearSlotChoice:
-    """The scorer for ``env`` (weights zero until a policy file's are loaded)."""
+    """The scorer for ``env`` (weights zero until a policy file's are loaded).
+
+    Examples:
+        >>> from effcov import EffectiveCoverageEnv
+        >>> env = EffectiveCoverageEnv(n_envs=1, seed=0, observation=list(NEEDED_FEATURES))
+        >>> make_slot_choice(env).weights.tolist()
+        [0.0, 0.0, 0.0]
+    """
     return LinearSlotChoice(env.params).to(env.device)
