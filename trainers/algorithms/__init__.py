@@ -72,5 +72,5 @@ def algorithm_for(algo: DictConfig, trainer: str) -> AlgorithmEntry:
             f"not trainers.{trainer}."
         )
     OmegaConf.merge(OmegaConf.structured(entry.config), algo)  # a wrong key or type fails here
-    check_settings(algo, entry.config.RULES)  # so does a value out of its range
+    check_settings(algo, entry.config.RULES, entry.config.AT_MOST)  # so does a value out of range
     return entry

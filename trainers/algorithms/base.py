@@ -71,8 +71,11 @@ DISCOUNT: Rule = (lambda v: 0 <= v < 1, "in [0, 1)")
 SHARE: Rule = (lambda v: 0 <= v <= 1, "in [0, 1]")
 
 
-def check_settings(algo: DictConfig, rules: dict[str, Rule]) -> None:
-    """Raise a ValueError naming the first ``algo`` setting that breaks its rule.
+def check_settings(
+    algo: DictConfig, rules: dict[str, Rule], at_most: dict[str, str] | None = None
+) -> None:
+    """Raise a ValueError naming the first ``algo`` setting that breaks its rule, or that is
+    above the setting ``at_most`` bounds it by.
 
     Examples:
         >>> from omegaconf import OmegaConf
@@ -80,11 +83,21 @@ def check_settings(algo: DictConfig, rules: dict[str, Rule]) -> None:
         Traceback (most recent call last):
         ...
         ValueError: algo.gamma=1.5 is not allowed: it must be in [0, 1).
+        >>> check_settings(OmegaConf.create({"a": 3, "b": 2}), {}, {"a": "b"})
+        Traceback (most recent call last):
+        ...
+        ValueError: algo.a=3 is not allowed: it must be at most algo.b=2.
     """
     for key, (allowed, words) in rules.items():
         value = OmegaConf.select(algo, key) if "." in key else algo[key]  # shaping.coverage
         if not allowed(value):
             raise ValueError(f"algo.{key}={value!r} is not allowed: it must be {words}.")
+    for key, bound in (at_most or {}).items():
+        if algo[key] > algo[bound]:
+            raise ValueError(
+                f"algo.{key}={algo[key]} is not allowed: it must be at most "
+                f"algo.{bound}={algo[bound]}."
+            )
 
 
 @dataclass
@@ -131,6 +144,9 @@ class AlgoConfig:
     }
     """Each setting's allowed values, checked when a learner is built (subclasses add theirs)."""
 
+    AT_MOST: ClassVar[dict[str, str]] = {}
+    """Settings bounded by another setting, checked with :attr:`RULES`."""
+
     name: str = MISSING
     n_envs: int = MISSING
     total_frames: int = MISSING
@@ -168,7 +184,7 @@ class Algorithm:
     loss: nn.Module
 
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
-        check_settings(cfg.algo, self.CONFIG.RULES)
+        check_settings(cfg.algo, self.CONFIG.RULES, self.CONFIG.AT_MOST)
         self.algo = cfg.algo
         self.params = env.params
         self.model_settings = model_actor_settings(cfg.model)  # the architecture's own keys

@@ -98,6 +98,8 @@ class OffPolicyConfig(AlgoConfig):
         "n_steps": integer_at_least(1),
     }
 
+    AT_MOST: ClassVar[dict[str, str]] = {"batch_size": "buffer_size"}  # updates need a batch
+
     share_critic: bool = MISSING
     offset_scale: float | None = MISSING
     tau: float = MISSING
@@ -132,6 +134,11 @@ class MADDPGConfig(OffPolicyConfig):
         "noise_sigma_init": NON_NEGATIVE,
         "noise_sigma_end": NON_NEGATIVE,
         "noise_annealing_frames": integer_at_least(1),
+    }
+
+    AT_MOST: ClassVar[dict[str, str]] = {
+        **OffPolicyConfig.AT_MOST,
+        "noise_sigma_end": "noise_sigma_init",  # the noise anneals down
     }
 
     preactivation_penalty: float = MISSING
@@ -269,12 +276,6 @@ class MADDPGLearner(Algorithm):
         if critic_input not in CRITIC_INPUTS:
             raise ValueError(f"algo.critic_input={critic_input!r} is not one of {CRITIC_INPUTS}.")
         self.check_critic_input(critic_input)
-        if algo.batch_size > algo.buffer_size:
-            raise ValueError(
-                f"algo.batch_size={algo.batch_size} is not allowed: it must be at most "
-                f"algo.buffer_size={algo.buffer_size} (updates start once the replay holds a "
-                "batch)."
-            )
         self.actor = self.build_actor(env, architecture)
         self.preactivation = LatestPreactivation()
         self.actor[0].register_forward_hook(self.preactivation)
@@ -338,11 +339,6 @@ class MADDPGLearner(Algorithm):
         """The exploration noise added to the actor's action: white Gaussian, of standard
         deviation ``noise_sigma_init`` annealed linearly to ``noise_sigma_end``."""
         algo = self.algo
-        if algo.noise_sigma_end > algo.noise_sigma_init:
-            raise ValueError(
-                f"algo.noise_sigma_end={algo.noise_sigma_end} is not allowed: it must be at most "
-                f"algo.noise_sigma_init={algo.noise_sigma_init} (the noise anneals down)."
-            )
         spec = env.full_action_spec_unbatched[ACTION_KEY]
         # annealed once per batch (:meth:`after_batch`): the modules' step(frames) loops over
         # every frame in Python, seconds per batch of 61,440 frames
