@@ -1,18 +1,22 @@
-"""Message passing of ``model=gnn`` on the range graph: dense masked aggregation over the
+"""Message passing of ``model=gnn`` on the range graph: the actor's aggregation (each receiver's
+mean and element-wise maximum of its neighbours' messages) by dense masked reductions over the
 batched [B, N, N] adjacency against an edge list (the graphs of the batch as one graph of B N
-nodes, edges i-j within R, messages gathered per edge and mean-reduced per receiver: what
-:class:`trainers.models.graph.GraphActorNet` does), by plain torch scatter and, when it is
-installed, by torch_geometric's ``MessagePassing``.
+nodes, edges i-j within R, messages gathered per edge): reduced by torch scatter
+(``index_add_``, ``scatter_reduce_``), by ``index_add_`` and ``segment_reduce`` over each
+receiver's run of the list (what :class:`trainers.models.graph.GraphActorNet` does) and, when
+it is installed, by torch_geometric's ``MessagePassing``.
 
 Each row times the forward and backward of ``--rounds`` rounds (the same message and update
-MLPs in every variant) on B graphs of N agents laid out uniformly in a square sized for a mean
-degree of about 3, so the edge count grows with N as in a spread-out team. The edge list is
-built from the positions in every call, as a policy would on each step.
+layers in every variant) on B graphs of N agents laid out uniformly in a square sized for a
+mean degree of about 3, so the edge count grows with N as in a spread-out team (``--spread``
+shrinks the square: 0.3 links nearly every pair, as a trained team flying together). The edge
+list is built from the positions in every call, as a policy would on each step.
 
 Usage::
 
     python bench/graph_message_passing.py                    # B = 512, N in 4, 16, 64
     python bench/graph_message_passing.py --n 4 16 --batch 64 --threads 1
+    python bench/graph_message_passing.py --n 4 --batch 2048 --spread 0.3   # a MAPPO minibatch
 """
 
 from __future__ import annotations
@@ -24,41 +28,44 @@ import time
 import torch
 from machine import machine_line
 from torch import nn
-from torchrl.modules import MLP
 
 R = 2.0
 
 
-def layout(batch: int, n: int, gen: torch.Generator) -> torch.Tensor:
-    """Positions [B, N, 2], uniform in a square holding about 3 neighbours per agent."""
-    side = math.sqrt(n * math.pi * R * R / 3.0)
+def layout(batch: int, n: int, gen: torch.Generator, spread: float = 1.0) -> torch.Tensor:
+    """Positions [B, N, 2], uniform in a square holding about 3 neighbours per agent (its side
+    times ``spread``)."""
+    side = spread * math.sqrt(n * math.pi * R * R / 3.0)
     return torch.rand(batch, n, 2, generator=gen) * side
 
 
 class Layers(nn.Module):
-    """The message and update MLPs every variant shares."""
+    """The message and update layers every variant shares (the graph actor's: one layer each)."""
 
     def __init__(self, hidden: int) -> None:
         super().__init__()
-        cells = {"num_cells": hidden, "depth": 1, "activation_class": nn.Tanh}
-        self.message = MLP(in_features=hidden + 2, out_features=hidden, **cells)
-        self.update = MLP(in_features=2 * hidden, out_features=hidden, **cells)
+        self.message = nn.Sequential(nn.Linear(hidden + 2, hidden), nn.Tanh())
+        self.update = nn.Sequential(nn.Linear(3 * hidden, hidden), nn.Tanh())
 
 
 def dense(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> torch.Tensor:
-    offset = (pos.unsqueeze(-3) - pos.unsqueeze(-2)) / R
+    offset = (pos.unsqueeze(-3) - pos.unsqueeze(-2)) / R  # [b, i, j]: x_j - x_i
     eye = torch.eye(pos.shape[-2], dtype=torch.bool)
-    linked = ((offset.square().sum(-1) <= 1.0) & ~eye).to(h.dtype)
-    degree = linked.sum(-1, keepdim=True).clamp_min(1.0)
+    linked = (offset.square().sum(-1) <= 1.0) & ~eye
+    degree = linked.sum(-1, keepdim=True).clamp_min(1).to(h.dtype)
+    mask, isolated = linked.unsqueeze(-1), ~linked.any(-1, keepdim=True)
     for _ in range(rounds):
         sender = h.unsqueeze(-3).expand(*offset.shape[:-1], h.shape[-1])
-        heard = (layers.message(torch.cat([sender, offset], -1)) * linked.unsqueeze(-1)).sum(-2)
-        h = h + layers.update(torch.cat([h, heard / degree], -1))
+        messages = layers.message(torch.cat([sender, offset], -1))
+        mean = (messages * mask).sum(-2) / degree
+        most = messages.masked_fill(~mask, -math.inf).amax(-2).masked_fill(isolated, 0.0)
+        h = h + layers.update(torch.cat([h, mean, most], -1))
     return h
 
 
 def edge_list(pos: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(receivers, senders) of the B graphs as one of B N nodes, and each edge's offset / R."""
+    """(receivers, ascending; senders) of the B graphs as one of B N nodes, and each edge's
+    offset / R."""
     b, n, _ = pos.shape
     d2 = (pos.unsqueeze(-3) - pos.unsqueeze(-2)).square().sum(-1)
     linked = (d2 <= R * R) & ~torch.eye(n, dtype=torch.bool)
@@ -73,11 +80,28 @@ def scatter(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> 
     receiver, sender, offset = edge_list(pos)
     degree = torch.zeros(b * n).index_add_(0, receiver, torch.ones_like(receiver, dtype=h.dtype))
     degree = degree.clamp_min(1.0).unsqueeze(-1)
+    slots = receiver.unsqueeze(-1).expand(-1, width)
     h = h.reshape(b * n, width)
     for _ in range(rounds):
         messages = layers.message(torch.cat([h[sender], offset], -1))
-        heard = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
-        h = h + layers.update(torch.cat([h, heard], -1))
+        mean = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
+        most = torch.zeros_like(h).scatter_reduce_(0, slots, messages, "amax", include_self=False)
+        h = h + layers.update(torch.cat([h, mean, most], -1))
+    return h.view(b, n, width)
+
+
+def segment(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> torch.Tensor:
+    b, n, width = h.shape
+    receiver, sender, offset = edge_list(pos)
+    heard = torch.bincount(receiver, minlength=b * n)
+    degree = heard.clamp_min(1).to(h.dtype).unsqueeze(-1)
+    deaf = (heard == 0).to(h.dtype).unsqueeze(-1)
+    h = h.reshape(b * n, width)
+    for _ in range(rounds):
+        messages = layers.message(torch.cat([h[sender], offset], -1))  # in (-1, 1)
+        mean = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
+        most = torch.segment_reduce(messages, "max", lengths=heard, unsafe=True, initial=-1.0)
+        h = h + layers.update(torch.cat([h, mean, most + deaf], -1))
     return h.view(b, n, width)
 
 
@@ -97,7 +121,7 @@ def _geometric_conv(layers: Layers):
 
     class Conv(MessagePassing):
         def __init__(self) -> None:
-            super().__init__(aggr="mean")
+            super().__init__(aggr=["mean", "max"])  # concatenated, as the other variants
 
         def forward(self, x, edge_index, edge_attr):
             return self.propagate(edge_index, x=x, edge_attr=edge_attr)
@@ -108,11 +132,13 @@ def _geometric_conv(layers: Layers):
     return Conv()
 
 
-def measure(variant, layers, batch: int, n: int, rounds: int, seconds: float) -> float:
+def measure(
+    variant, layers, batch: int, n: int, rounds: int, seconds: float, spread: float
+) -> float:
     """Milliseconds per forward and backward of ``variant``."""
     gen = torch.Generator().manual_seed(n)
-    pos = layout(batch, n, gen)
-    h0 = torch.randn(batch, n, layers.update[-1].out_features, generator=gen)
+    pos = layout(batch, n, gen, spread)
+    h0 = torch.randn(batch, n, layers.update[0].out_features, generator=gen)
 
     def call() -> None:
         h = h0.clone().requires_grad_(True)
@@ -131,13 +157,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--batch", type=int, default=512, help="graphs per call (envs)")
     parser.add_argument("--n", type=int, nargs="+", default=[4, 16, 64], help="agents N")
     parser.add_argument("--hidden", type=int, default=64, help="hidden units")
-    parser.add_argument("--rounds", type=int, default=2, help="rounds of message passing")
+    parser.add_argument("--rounds", type=int, default=1, help="rounds (the actor's default 1)")
     parser.add_argument("--seconds", type=float, default=2.0, help="timed seconds per cell")
+    parser.add_argument("--spread", type=float, default=1.0, help="layout square's side factor")
     parser.add_argument("--threads", type=int, default=None, help="torch.set_num_threads")
     args = parser.parse_args(argv)
     if args.threads is not None:
         torch.set_num_threads(args.threads)
-    variants = {"dense [B, N, N]": dense, "edge list, torch scatter": scatter}
+    variants = {
+        "dense [B, N, N]": dense,
+        "edge list, torch scatter": scatter,
+        "edge list, torch index_add_ and segment_reduce (the actor's)": segment,
+    }
     try:
         import torch_geometric  # noqa: F401
 
@@ -157,7 +188,10 @@ def main(argv: list[str] | None = None) -> None:
     with torch.no_grad():
         reference = dense(layers, h, pos, args.rounds)
     for name, variant in variants.items():
-        cells = [measure(variant, layers, args.batch, n, args.rounds, args.seconds) for n in args.n]
+        cells = [
+            measure(variant, layers, args.batch, n, args.rounds, args.seconds, args.spread)
+            for n in args.n
+        ]
         with torch.no_grad():
             diff = float((variant(layers, h, pos, args.rounds) - reference).abs().max())
         row = " | ".join(f"{c:.2f}" for c in cells)

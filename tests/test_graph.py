@@ -41,6 +41,37 @@ def test_the_far_end_of_a_chain_hears_the_near_end_only_after_two_rounds():
         assert (not torch.equal(a[0, 0], b[0, 0])) == hears, rounds
 
 
+def test_one_round_is_the_mean_and_maximum_of_the_neighbours_messages_by_hand():
+    """Agents 0 - 1 - 2 a chain, 3 alone, in two graphs of a batch: each agent's state after one
+    round, computed agent by agent from the layers (an agent without links hears zeros)."""
+    net = _net(1)
+    obs = torch.rand(2, 4, 5, generator=torch.Generator().manual_seed(3))
+    obs[..., :2] = torch.tensor([[0.0, 0.0], [1.5, 0.0], [3.0, 0.0], [9.0, 9.0]])
+    obs[1, :, :2] += 20.0  # the second graph elsewhere: the same links
+    neighbours = {0: [1], 1: [0, 2], 2: [1], 3: []}
+    expected = torch.empty(2, 4, 2)
+    with torch.no_grad():
+        for g in range(2):
+            h = net.encode(obs[g] * net.inv_scale)
+            for i, heard in neighbours.items():
+                messages = [
+                    net.message(
+                        torch.cat(
+                            [
+                                h[j],
+                                (offset := (obs[g, j, :2] - obs[g, i, :2]) / R),
+                                offset.norm().reshape(1),
+                            ]
+                        )
+                    )
+                    for j in heard
+                ]
+                stacked = torch.stack(messages) if messages else torch.zeros(1, 16)
+                mean, most = stacked.mean(0), stacked.amax(0)
+                expected[g, i] = net.head(h[i] + net.update(torch.cat([h[i], mean, most])))
+        torch.testing.assert_close(net(obs), expected, rtol=1e-5, atol=1e-6)
+
+
 def test_the_links_are_the_range_graph_by_hand():
     two_chains = torch.cat([_chain(0.0), _chain(0.0)])  # graph 1's agents are 3, 4, 5
     receiver, sender, offset = _net(1).edges(two_chains)
