@@ -15,6 +15,7 @@ Usage::
     python bench/time_split.py --only maddpg --batches 3 --threads 1
     python bench/time_split.py --only maddpg --set algo.batch_size=1024
     python bench/time_split.py --set device=cuda   # on a GPU (the floor too)
+    python bench/time_split.py --only mappo --set matmul_precision=medium
 """
 
 from __future__ import annotations
@@ -73,6 +74,7 @@ def maddpg_floor(steps: int, extra: list[str]) -> float:
     each network's gradients clipped to ``algo.max_grad_norm`` (as the run's step does), two
     Adam steps, a soft target update."""
     cfg = compose_cfg("maddpg", extra)
+    torch.set_float32_matmul_precision(cfg.matmul_precision)  # as the run's
     env = EffectiveCoverageEnv(n_envs=2, seed=0, device=cfg.device, **dict(cfg.env))
     learner = ALGORITHMS["maddpg"].learner(cfg, env)
     actor = learner.actor[0].module  # the per-agent MLP (pre-activations)
@@ -119,6 +121,7 @@ def mappo_floor(steps: int, extra: list[str]) -> float:
     actor's Gaussian log-probability and the value on the minibatch, the clipped objective,
     the value loss, one backward, each network's gradients clipped, one Adam step."""
     cfg = compose_cfg("mappo", extra)
+    torch.set_float32_matmul_precision(cfg.matmul_precision)  # as the run's
     env = EffectiveCoverageEnv(n_envs=2, seed=0, device=cfg.device, **dict(cfg.env))
     learner = ALGORITHMS["mappo"].learner(cfg, env)
     actor = learner.actor.module[0].module  # the per-agent MLP and its scale: (loc, scale)

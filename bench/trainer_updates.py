@@ -15,6 +15,7 @@ Usage::
     python bench/trainer_updates.py --threads 1
     python bench/trainer_updates.py --threads 1 --only defaults gnn   # the graph actor's rows
     python bench/trainer_updates.py --device cuda                     # on a GPU
+    python bench/trainer_updates.py --set matmul_precision=medium     # every row with it
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ ROWS = [
 def _learner(app: str, overrides: list[str]):
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(app, overrides=["+experiment=cca", *overrides])
+    torch.set_float32_matmul_precision(cfg.matmul_precision)  # as a run does
     base = EffectiveCoverageEnv(n_envs=cfg.algo.n_envs, seed=0, device=cfg.device, **dict(cfg.env))
     env = collection_env(base)
     learner = ALGORITHMS[cfg.algo.name].learner(cfg, base)
@@ -104,19 +106,24 @@ def main() -> None:
         default=[],
         help="only the rows whose overrides (or 'defaults') contain one of these",
     )
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="a Hydra override"
+    )
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     check_device(args.device)
     print(machine_line(args.device))
+    if args.set:
+        print("every row with: " + " ".join(args.set))
     print("| trainer | overrides | ms / step | transitions / s | s / training batch |")
     print("|---|---|---|---|---|")
     for app, overrides in ROWS:
         label = " ".join(overrides) or "defaults"
         if args.only and not any(part in label for part in args.only):
             continue
-        cfg, learner, batch = _learner(app, [*overrides, f"device={args.device}"])
+        cfg, learner, batch = _learner(app, [*overrides, *args.set, f"device={args.device}"])
         timer = _time_maddpg if app == "maddpg" else _time_mappo
         per_step, size = timer(learner, batch, args.steps, args.device)
         algo = cfg.algo

@@ -298,6 +298,14 @@ def test_bad_env_value_fails_with_the_parameter_name(tmp_path):
         train(cfg, tmp_path)
 
 
+def test_a_run_multiplies_at_its_matmul_precision(tmp_path, monkeypatch):
+    set_to = []
+    monkeypatch.setattr(torch, "set_float32_matmul_precision", set_to.append)
+    cfg = compose_cfg("maddpg", "+experiment=cca", *MADDPG_TINY, "matmul_precision=medium")
+    train(cfg, tmp_path)
+    assert set_to == ["medium"]
+
+
 def test_each_evaluation_draws_gif_episodes_episodes_one_file_each(tmp_path):
     cfg = compose_cfg("maddpg", "+experiment=nca", *MADDPG_TINY, "eval.gif_episodes=2")
     train(cfg, tmp_path)

@@ -188,6 +188,8 @@ def test_set_state_reset_without_a_layout_raises_value_error():
             "logger.wandb_mode='sometimes' is not allowed: it must be one of",
         ),
         ("mappo", "+safety=connectivity safety.name=layer", "safety.name='layer' is not allowed"),
+        ("mappo", "matmul_precision=low", "matmul_precision='low' is not allowed: it must be one"),
+        ("rollout_choice", "matmul_precision=bf16", "matmul_precision='bf16' is not allowed"),
         ("rollout_choice", "budget=smoke algo.iterations=0", "algo.iterations=0"),
         ("rollout_choice", "algo.charge=nan", "algo.charge=nan"),
         ("rollout_choice", "algo.charge=-1", "algo.charge=-1.0"),

@@ -144,6 +144,7 @@ class RunConfig:
     seed: int = MISSING
     device: str = MISSING
     threads: int = MISSING
+    matmul_precision: str = MISSING
     resume: str | None = MISSING
     progress: bool = MISSING
     budget: str = MISSING
@@ -220,6 +221,10 @@ class EvaluateConfig:
     safety: SafetyConfig | None = None
 
 
+MATMUL_PRECISIONS = ("highest", "high", "medium")
+"""``matmul_precision``: torch's float32 matrix-product precisions
+(``torch.set_float32_matmul_precision``)."""
+
 WANDB_MODES = ("online", "offline", "disabled")
 """``logger.wandb_mode``: where a wandb logger's run goes."""
 
@@ -230,6 +235,7 @@ SAFETY_LAYERS = ("connectivity",)
 RUN_RULES = {
     "seed": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0"),
     "threads": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0 (0: torch's default)"),
+    "matmul_precision": (lambda v: v in MATMUL_PRECISIONS, f"one of {MATMUL_PRECISIONS}"),
     "eval.episodes": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
     "eval.final_episodes": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
     "eval.every_frames": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),

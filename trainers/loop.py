@@ -85,6 +85,21 @@ def collection_env(base_env: EffectiveCoverageEnv, safety: bool = False) -> Tran
     return TransformedEnv(base_env, Compose(*transforms))
 
 
+def set_torch(cfg: DictConfig) -> None:
+    """Apply the run's torch settings: ``threads`` (0: torch's default) and
+    ``matmul_precision``.
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> set_torch(OmegaConf.create({"threads": 0, "matmul_precision": "highest"}))
+        >>> torch.get_float32_matmul_precision()
+        'highest'
+    """
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    torch.set_float32_matmul_precision(cfg.matmul_precision)
+
+
 def run(
     cfg: DictConfig,
     run_dir: Path,
@@ -111,8 +126,7 @@ def run(
     callbacks = callbacks_for(cfg) if callbacks is None else callbacks
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
+    set_torch(cfg)
     torch.manual_seed(cfg.seed)
     env_params = OmegaConf.to_container(cfg.env, resolve=True)
     T = env_params["max_steps"]

@@ -50,7 +50,7 @@ from trainers.config import (
     register_configs,
     with_budget,
 )
-from trainers.loop import evaluate_run, finish_run
+from trainers.loop import evaluate_run, finish_run, set_torch
 from trainers.models.slot_choice import SLOT_FEATURES, LinearSlotChoice
 from trainers.resume import resumed_config
 from trainers.run_io import RunState, make_logger, progress_bar, restored_checkpointer
@@ -278,8 +278,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     scorer = LinearSlotChoice(make_params(**env_params)).to(cfg.device)  # checks the observation
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
+    set_torch(cfg)
     committed = CommittedChoice(scorer)
     tested = with_connectivity(scorer, env_params)
     state = RunState()
