@@ -2,9 +2,10 @@
 mean and element-wise maximum of its neighbours' messages) by dense masked reductions over the
 batched [B, N, N] adjacency against an edge list (the graphs of the batch as one graph of B N
 nodes, edges i-j within R, messages gathered per edge): reduced by torch scatter
-(``index_add_``, ``scatter_reduce_``), by ``index_add_`` and ``segment_reduce`` over each
-receiver's run of the list (what :class:`trainers.models.graph.GraphActorNet` does) and, when
-it is installed, by torch_geometric's ``MessagePassing``.
+(``index_add_``, ``scatter_reduce_``: what :class:`trainers.models.graph.GraphActorNet` does),
+by ``index_add_`` and ``segment_reduce`` over each receiver's run of the list (the maximum's
+backward cheaper, its rounding another) and, when it is installed, by torch_geometric's
+``MessagePassing``.
 
 Each row times the forward and backward of ``--rounds`` rounds (the same message and update
 layers in every variant) on B graphs of N agents laid out uniformly in a square sized for a
@@ -166,8 +167,8 @@ def main(argv: list[str] | None = None) -> None:
         torch.set_num_threads(args.threads)
     variants = {
         "dense [B, N, N]": dense,
-        "edge list, torch scatter": scatter,
-        "edge list, torch index_add_ and segment_reduce (the actor's)": segment,
+        "edge list, torch scatter (the actor's)": scatter,
+        "edge list, torch index_add_ and segment_reduce": segment,
     }
     try:
         import torch_geometric  # noqa: F401

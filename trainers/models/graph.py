@@ -14,11 +14,10 @@ M), and permuting the agents permutes the actions.
 Each part is one layer (encode, message, update) but the head, an MLP of ``depth`` - 1 hidden
 layers: the path from observation to action is as deep as the MLP actor's plus a layer a round.
 The message passing runs on an edge list: the batch's graphs as one graph of B N agents, each
-link's message gathered from its sender and reduced at its receiver (``index_add_``, and
-``segment_reduce`` over the receiver's run of the list). At
-B = 512 it measured 2.1x, 10x and 26x faster than dense masked aggregation over the [B, N, N]
-adjacency at N = 4, 16 and 64, and as fast as torch_geometric's ``MessagePassing``
-(``bench/graph_message_passing.py``, docs/results.md).
+link's message gathered from its sender and reduced at its receiver (``index_add_``,
+``scatter_reduce_``). At B = 512 it measured 1.6x, 9x and 25x faster than dense masked
+aggregation over the [B, N, N] adjacency at N = 4, 16 and 64, and faster than torch_geometric's
+``MessagePassing`` (``bench/graph_message_passing.py``, docs/results.md).
 
 Examples:
     >>> import torch
@@ -81,13 +80,12 @@ class GraphActorNet(nn.Module):
 
     def edges(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The range graph of observations [G, N, O] as one graph of G N agents: each link's
-        receiver and sender (flat indices, both directions; the receivers ascend, so an agent's
-        links are one run of the list) and its offset ``(x_j - x_i) / R`` [E, 2] (receiver i,
-        sender j)."""
+        receiver and sender (flat indices, both directions) and its offset ``(x_j - x_i) / R``
+        [E, 2] (receiver i, sender j)."""
         n = obs.shape[1]
         pos = obs[..., self.position[0] : self.position[1]]
         linked = geometry.adjacency(pos, self.comm_range)  # the env's own range test
-        graph, i, j = linked.nonzero(as_tuple=True)  # row-major: (graph, i) ascends
+        graph, i, j = linked.nonzero(as_tuple=True)
         offset = (pos[graph, j] - pos[graph, i]) / self.comm_range
         return graph * n + i, graph * n + j, offset
 
@@ -103,15 +101,14 @@ class GraphActorNet(nn.Module):
         degree = torch.zeros(h.shape[0], device=h.device, dtype=h.dtype).index_add_(
             0, receiver, ones
         )
-        heard = degree.long()  # links into each agent: its run of the list
-        deaf = (heard == 0).to(h.dtype).unsqueeze(-1)  # 1 for an agent without links
         degree = degree.clamp_min(1.0).unsqueeze(-1)
+        slots = receiver.unsqueeze(-1).expand(-1, h.shape[-1])  # [E, H]: each message's row
         for _ in range(self.rounds):
-            messages = self.message(torch.cat([h[sender], link], -1))  # [E, H], in (-1, 1)
+            messages = self.message(torch.cat([h[sender], link], -1))  # [E, H]
             mean = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
-            # the maximum over each agent's run of the list (the receivers ascend), from -1 up:
-            # 0 for an agent that hears nothing (a segment maximum's backward is cheaper than
-            # scatter_reduce's)
-            most = torch.segment_reduce(messages, "max", lengths=heard, unsafe=True, initial=-1.0)
-            h = h + self.update(torch.cat([h, mean, most + deaf], -1))
+            # messages lie in (-1, 1): an agent without links hears zeros from both
+            most = torch.zeros_like(h).scatter_reduce_(
+                0, slots, messages, "amax", include_self=False
+            )
+            h = h + self.update(torch.cat([h, mean, most], -1))
         return self.head(h).view(*lead, n, -1)
