@@ -58,6 +58,7 @@ TINY = {
     "action_noise": ["{policy}", "--episodes", "2", "--sigmas", "0", "0.1"],
     "policy_motion": ["{policy}", "--episodes", "2"],
     "activation": ["--repeats", "1", "--threads", "1"],
+    "matmul": ["--repeats", "1", "--threads", "1"],
     "graph_message_passing": ["--batch", "4", "--n", "3", "5", "--seconds", "0.01"],
     "time_split": [
         *("--only", "maddpg", "--batches", "2", "--steps", "2", "--threads", "1"),
