@@ -4,8 +4,9 @@ batched [B, N, N] adjacency against an edge list (the graphs of the batch as one
 nodes, edges i-j within R, messages gathered per edge): reduced by torch scatter
 (``index_add_``, ``scatter_reduce_``: what :class:`trainers.models.graph.GraphActorNet` does),
 by ``index_add_`` and ``segment_reduce`` over each receiver's run of the list (the maximum's
-backward cheaper, its rounding another) and, when it is installed, by torch_geometric's
-``MessagePassing``.
+backward cheaper, its rounding another), by the actor's scatter with the message layer's term
+on the sender's state taken once per agent (fewer rows where links outnumber agents; rounding
+another) and, when it is installed, by torch_geometric's ``MessagePassing``.
 
 Each row times the forward and backward of ``--rounds`` rounds (the same message and update
 layers in every variant) on B graphs of N agents laid out uniformly in a square sized for a
@@ -45,19 +46,20 @@ class Layers(nn.Module):
 
     def __init__(self, hidden: int) -> None:
         super().__init__()
-        self.message = nn.Sequential(nn.Linear(hidden + 2, hidden), nn.Tanh())
+        self.message = nn.Sequential(nn.Linear(hidden + 3, hidden), nn.Tanh())  # + the link
         self.update = nn.Sequential(nn.Linear(3 * hidden, hidden), nn.Tanh())
 
 
 def dense(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> torch.Tensor:
     offset = (pos.unsqueeze(-3) - pos.unsqueeze(-2)) / R  # [b, i, j]: x_j - x_i
+    link = torch.cat([offset, offset.norm(dim=-1, keepdim=True)], -1)  # the offset, its length
     eye = torch.eye(pos.shape[-2], dtype=torch.bool)
     linked = (offset.square().sum(-1) <= 1.0) & ~eye
     degree = linked.sum(-1, keepdim=True).clamp_min(1).to(h.dtype)
     mask, isolated = linked.unsqueeze(-1), ~linked.any(-1, keepdim=True)
     for _ in range(rounds):
         sender = h.unsqueeze(-3).expand(*offset.shape[:-1], h.shape[-1])
-        messages = layers.message(torch.cat([sender, offset], -1))
+        messages = layers.message(torch.cat([sender, link], -1))
         mean = (messages * mask).sum(-2) / degree
         most = messages.masked_fill(~mask, -math.inf).amax(-2).masked_fill(isolated, 0.0)
         h = h + layers.update(torch.cat([h, mean, most], -1))
@@ -66,25 +68,26 @@ def dense(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> to
 
 def edge_list(pos: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(receivers, ascending; senders) of the B graphs as one of B N nodes, and each edge's
-    offset / R."""
+    link: its offset / R and that offset's length."""
     b, n, _ = pos.shape
     d2 = (pos.unsqueeze(-3) - pos.unsqueeze(-2)).square().sum(-1)
     linked = (d2 <= R * R) & ~torch.eye(n, dtype=torch.bool)
     env, i, j = linked.nonzero(as_tuple=True)
     receiver, sender = env * n + i, env * n + j
     flat = pos.reshape(-1, 2)
-    return receiver, sender, (flat[sender] - flat[receiver]) / R
+    offset = (flat[sender] - flat[receiver]) / R
+    return receiver, sender, torch.cat([offset, offset.norm(dim=-1, keepdim=True)], -1)
 
 
 def scatter(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> torch.Tensor:
     b, n, width = h.shape
-    receiver, sender, offset = edge_list(pos)
+    receiver, sender, link = edge_list(pos)
     degree = torch.zeros(b * n).index_add_(0, receiver, torch.ones_like(receiver, dtype=h.dtype))
     degree = degree.clamp_min(1.0).unsqueeze(-1)
     slots = receiver.unsqueeze(-1).expand(-1, width)
     h = h.reshape(b * n, width)
     for _ in range(rounds):
-        messages = layers.message(torch.cat([h[sender], offset], -1))
+        messages = layers.message(torch.cat([h[sender], link], -1))
         mean = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
         most = torch.zeros_like(h).scatter_reduce_(0, slots, messages, "amax", include_self=False)
         h = h + layers.update(torch.cat([h, mean, most], -1))
@@ -93,27 +96,47 @@ def scatter(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> 
 
 def segment(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> torch.Tensor:
     b, n, width = h.shape
-    receiver, sender, offset = edge_list(pos)
+    receiver, sender, link = edge_list(pos)
     heard = torch.bincount(receiver, minlength=b * n)
     degree = heard.clamp_min(1).to(h.dtype).unsqueeze(-1)
     deaf = (heard == 0).to(h.dtype).unsqueeze(-1)
     h = h.reshape(b * n, width)
     for _ in range(rounds):
-        messages = layers.message(torch.cat([h[sender], offset], -1))  # in (-1, 1)
+        messages = layers.message(torch.cat([h[sender], link], -1))  # in (-1, 1)
         mean = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
         most = torch.segment_reduce(messages, "max", lengths=heard, unsafe=True, initial=-1.0)
         h = h + layers.update(torch.cat([h, mean, most + deaf], -1))
     return h.view(b, n, width)
 
 
+def per_agent(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> torch.Tensor:
+    """The actor's scatter with the message layer's term on the sender's state taken once per
+    agent (the layer on ``[h_j, link]`` is ``W_h h_j + W_l link + b``), not once per edge."""
+    b, n, width = h.shape
+    receiver, sender, link = edge_list(pos)
+    degree = torch.zeros(b * n).index_add_(0, receiver, torch.ones_like(receiver, dtype=h.dtype))
+    degree = degree.clamp_min(1.0).unsqueeze(-1)
+    slots = receiver.unsqueeze(-1).expand(-1, width)
+    linear, activation = layers.message
+    on_state, on_link = linear.weight.split([width, link.shape[-1]], dim=1)
+    link_term = nn.functional.linear(link, on_link, linear.bias)
+    h = h.reshape(b * n, width)
+    for _ in range(rounds):
+        messages = activation(link_term + nn.functional.linear(h, on_state)[sender])
+        mean = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
+        most = torch.zeros_like(h).scatter_reduce_(0, slots, messages, "amax", include_self=False)
+        h = h + layers.update(torch.cat([h, mean, most], -1))
+    return h.view(b, n, width)
+
+
 def geometric(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> torch.Tensor:
     b, n, width = h.shape
-    receiver, sender, offset = edge_list(pos)
+    receiver, sender, link = edge_list(pos)
     edge_index = torch.stack([sender, receiver])  # torch_geometric: source to target
     conv = _geometric_conv(layers)
     h = h.reshape(b * n, width)
     for _ in range(rounds):
-        h = h + layers.update(torch.cat([h, conv(h, edge_index, offset)], -1))
+        h = h + layers.update(torch.cat([h, conv(h, edge_index, link)], -1))
     return h.view(b, n, width)
 
 
@@ -169,6 +192,7 @@ def main(argv: list[str] | None = None) -> None:
         "dense [B, N, N]": dense,
         "edge list, torch scatter (the actor's)": scatter,
         "edge list, torch index_add_ and segment_reduce": segment,
+        "edge list, torch scatter, the state term once per agent": per_agent,
     }
     try:
         import torch_geometric  # noqa: F401
@@ -185,7 +209,8 @@ def main(argv: list[str] | None = None) -> None:
     print("| variant | " + " | ".join(f"N = {n}" for n in args.n) + " | max diff from dense |")
     print("|---|" + "---:|" * (len(args.n) + 1))
     gen = torch.Generator().manual_seed(1)
-    pos, h = layout(8, max(args.n), gen), torch.randn(8, max(args.n), args.hidden, generator=gen)
+    pos = layout(8, max(args.n), gen, args.spread)
+    h = torch.randn(8, max(args.n), args.hidden, generator=gen)
     with torch.no_grad():
         reference = dense(layers, h, pos, args.rounds)
     for name, variant in variants.items():

@@ -35,6 +35,7 @@ from effcov.env import check_device
 from effcov.keys import OBS_KEY
 from trainers.algorithms import ALGORITHMS
 from trainers.config import CONF_DIR, register_configs
+from trainers.loop import set_torch
 from trainers.timing import PARTS
 
 STEP_PARTS = ("replay_sample", "loss_forward", "loss_backward", "optimiser", "target_update")
@@ -74,7 +75,7 @@ def maddpg_floor(steps: int, extra: list[str]) -> float:
     each network's gradients clipped to ``algo.max_grad_norm`` (as the run's step does), two
     Adam steps, a soft target update."""
     cfg = compose_cfg("maddpg", extra)
-    torch.set_float32_matmul_precision(cfg.matmul_precision)  # as the run's
+    set_torch(cfg)  # the run's matmul precision (its threads: --threads)
     env = EffectiveCoverageEnv(n_envs=2, seed=0, device=cfg.device, **dict(cfg.env))
     learner = ALGORITHMS["maddpg"].learner(cfg, env)
     actor = learner.actor[0].module  # the per-agent MLP (pre-activations)
@@ -121,7 +122,7 @@ def mappo_floor(steps: int, extra: list[str]) -> float:
     actor's Gaussian log-probability and the value on the minibatch, the clipped objective,
     the value loss, one backward, each network's gradients clipped, one Adam step."""
     cfg = compose_cfg("mappo", extra)
-    torch.set_float32_matmul_precision(cfg.matmul_precision)  # as the run's
+    set_torch(cfg)  # the run's matmul precision (its threads: --threads)
     env = EffectiveCoverageEnv(n_envs=2, seed=0, device=cfg.device, **dict(cfg.env))
     learner = ALGORITHMS["mappo"].learner(cfg, env)
     actor = learner.actor.module[0].module  # the per-agent MLP and its scale: (loc, scale)

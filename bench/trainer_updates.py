@@ -31,7 +31,7 @@ from effcov import EffectiveCoverageEnv
 from effcov.env import check_device
 from trainers.algorithms import ALGORITHMS
 from trainers.config import CONF_DIR, register_configs
-from trainers.loop import collection_env
+from trainers.loop import collection_env, set_torch
 
 register_configs()
 ROWS = [
@@ -56,7 +56,7 @@ ROWS = [
 def _learner(app: str, overrides: list[str]):
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(app, overrides=["+experiment=cca", *overrides])
-    torch.set_float32_matmul_precision(cfg.matmul_precision)  # as a run does
+    set_torch(cfg)  # the run's matmul precision (its threads: --threads)
     base = EffectiveCoverageEnv(n_envs=cfg.algo.n_envs, seed=0, device=cfg.device, **dict(cfg.env))
     env = collection_env(base)
     learner = ALGORITHMS[cfg.algo.name].learner(cfg, base)

@@ -2,9 +2,10 @@
 seed: 0                  # seeds torch (networks, noise, sampling) and the training envs' layouts
 device: cpu              # cpu | cuda | cuda:<index>: where the env, networks and buffers live
 threads: 0               # torch intra-op threads; 0 keeps torch's default
-matmul_precision: highest # float32 matrix products (torch.set_float32_matmul_precision): highest |
-                         #   high (TF32 on CUDA) | medium (bf16 where the chip multiplies it
-                         #   fast; on CPUs without, oneDNN's float32 kernels: docs/results.md)
+matmul_precision: highest  # float32 matrix products (torch.set_float32_matmul_precision):
+                         #   highest (MKL on CPU) | high (TF32 on CUDA) | medium (TF32 on CUDA;
+                         #   oneDNN on CPUs with bf16 instructions, bf16 only with AMX): other
+                         #   last bits, so another trajectory (docs/design.md)
 resume: null             # path of a checkpoint (or its folder) to continue from
 progress: true           # progress bar with ETA and the latest metrics
 

@@ -88,7 +88,8 @@ class GeneratorState:
 def restored_checkpointer(cfg: DictConfig, run_dir: Path, **parts) -> RunCheckpointer:
     """TorchRL's checkpointer of ``parts`` (objects with ``state_dict``) and the config, under
     ``run_dir/checkpoints`` every ``cfg.checkpoint.every_frames``, already restored from
-    ``cfg.resume`` if that is set.
+    ``cfg.resume`` if that is set (a resumed run checkpoints on into the folder it resumed
+    from: TorchRL's rotation).
 
     Examples:
         >>> import tempfile
