@@ -10,10 +10,9 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import time
 
 import torch
-from machine import machine_line
+from machine import machine_line, milliseconds
 
 from trainers.models.common import Tanh
 
@@ -23,14 +22,6 @@ SIZES = [
     ("MAPPO collection: 512 envs x 4 agents, 128 units", 2048, 128),
     ("MAPPO minibatch: 4096 x 4 agents, 128 units", 16384, 128),
 ]
-
-
-def _ms(fn, repeats: int) -> float:
-    fn()
-    start = time.perf_counter()
-    for _ in range(repeats):
-        fn()
-    return 1e3 * (time.perf_counter() - start) / repeats
 
 
 def main() -> None:
@@ -51,10 +42,14 @@ def main() -> None:
         for backward in (False, True):
             for fn in (torch.tanh, ours):
                 if backward:
-                    cells.append(_ms(lambda fn=fn, x=x, g=grad: fn(x).backward(g), args.repeats))
+
+                    def step(fn=fn, x=x, g=grad) -> None:
+                        fn(x).backward(g)
+
+                    cells.append(milliseconds(step, args.repeats))
                 else:
                     with torch.no_grad():
-                        cells.append(_ms(lambda fn=fn, x=x: fn(x), args.repeats))
+                        cells.append(milliseconds(lambda fn=fn, x=x: fn(x), args.repeats))
         print(f"| {label} | " + " | ".join(f"{c:.3f}" for c in cells) + " |")
     x = torch.linspace(-20, 20, 400_001, dtype=torch.float64)
     error = (ours(x.float()).double() - torch.tanh(x)).abs().max()

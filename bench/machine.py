@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import platform
+import time
 from pathlib import Path
 
 import torch
@@ -24,6 +25,15 @@ def cpu_model() -> str:
     except OSError:
         pass
     return platform.processor() or platform.machine()
+
+
+def milliseconds(fn, repeats: int) -> float:
+    """Milliseconds per call of ``fn`` over ``repeats`` calls, after one untimed call."""
+    fn()
+    start = time.perf_counter()
+    for _ in range(repeats):
+        fn()
+    return 1e3 * (time.perf_counter() - start) / repeats
 
 
 def synchronize(device: torch.device | str) -> None:

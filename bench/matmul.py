@@ -16,10 +16,9 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import time
 
 import torch
-from machine import machine_line
+from machine import machine_line, milliseconds
 
 from trainers.config import MATMUL_PRECISIONS
 
@@ -30,14 +29,6 @@ SHAPES = [
     ("MAPPO minibatch: 2048 x 4 agents, 128 to 128 units", 8192, 128, 128),
     ("MAPPO graph actor update: 2048 x 4 agents, 384 to 128 units", 8192, 384, 128),
 ]
-
-
-def _ms(fn, repeats: int) -> float:
-    fn()
-    start = time.perf_counter()
-    for _ in range(repeats):
-        fn()
-    return 1e3 * (time.perf_counter() - start) / repeats
 
 
 def main() -> None:
@@ -69,7 +60,7 @@ def main() -> None:
                     grad.T @ x  # the weight's gradient
 
                 diff = float((x @ w.T).double().sub(exact).abs().max())
-                cells.append(f"{_ms(step, args.repeats):.3f} | {diff:.1e}")
+                cells.append(f"{milliseconds(step, args.repeats):.3f} | {diff:.1e}")
             print(f"| {label} | " + " | ".join(cells) + " |")
     finally:
         torch.set_float32_matmul_precision(before)
