@@ -24,6 +24,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import time
 
@@ -79,15 +80,26 @@ def edge_list(pos: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tens
     return receiver, sender, torch.cat([offset, offset.norm(dim=-1, keepdim=True)], -1)
 
 
-def scatter(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> torch.Tensor:
+def scatter(
+    layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int, per_agent: bool = False
+) -> torch.Tensor:
+    """The actor's aggregation; with ``per_agent`` the message layer's term on the sender's
+    state is taken once per agent (the layer on ``[h_j, link]`` is ``W_h h_j + W_l link + b``),
+    not once per edge."""
     b, n, width = h.shape
     receiver, sender, link = edge_list(pos)
     degree = torch.zeros(b * n).index_add_(0, receiver, torch.ones_like(receiver, dtype=h.dtype))
     degree = degree.clamp_min(1.0).unsqueeze(-1)
     slots = receiver.unsqueeze(-1).expand(-1, width)
+    linear, activation = layers.message
+    on_state, on_link = linear.weight.split([width, link.shape[-1]], dim=1)
+    link_term = nn.functional.linear(link, on_link, linear.bias) if per_agent else None
     h = h.reshape(b * n, width)
     for _ in range(rounds):
-        messages = layers.message(torch.cat([h[sender], link], -1))
+        if per_agent:
+            messages = activation(link_term + nn.functional.linear(h, on_state)[sender])
+        else:
+            messages = layers.message(torch.cat([h[sender], link], -1))
         mean = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
         most = torch.zeros_like(h).scatter_reduce_(0, slots, messages, "amax", include_self=False)
         h = h + layers.update(torch.cat([h, mean, most], -1))
@@ -106,26 +118,6 @@ def segment(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> 
         mean = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
         most = torch.segment_reduce(messages, "max", lengths=heard, unsafe=True, initial=-1.0)
         h = h + layers.update(torch.cat([h, mean, most + deaf], -1))
-    return h.view(b, n, width)
-
-
-def per_agent(layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int) -> torch.Tensor:
-    """The actor's scatter with the message layer's term on the sender's state taken once per
-    agent (the layer on ``[h_j, link]`` is ``W_h h_j + W_l link + b``), not once per edge."""
-    b, n, width = h.shape
-    receiver, sender, link = edge_list(pos)
-    degree = torch.zeros(b * n).index_add_(0, receiver, torch.ones_like(receiver, dtype=h.dtype))
-    degree = degree.clamp_min(1.0).unsqueeze(-1)
-    slots = receiver.unsqueeze(-1).expand(-1, width)
-    linear, activation = layers.message
-    on_state, on_link = linear.weight.split([width, link.shape[-1]], dim=1)
-    link_term = nn.functional.linear(link, on_link, linear.bias)
-    h = h.reshape(b * n, width)
-    for _ in range(rounds):
-        messages = activation(link_term + nn.functional.linear(h, on_state)[sender])
-        mean = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
-        most = torch.zeros_like(h).scatter_reduce_(0, slots, messages, "amax", include_self=False)
-        h = h + layers.update(torch.cat([h, mean, most], -1))
     return h.view(b, n, width)
 
 
@@ -192,7 +184,9 @@ def main(argv: list[str] | None = None) -> None:
         "dense [B, N, N]": dense,
         "edge list, torch scatter (the actor's)": scatter,
         "edge list, torch index_add_ and segment_reduce": segment,
-        "edge list, torch scatter, the state term once per agent": per_agent,
+        "edge list, torch scatter, the state term once per agent": functools.partial(
+            scatter, per_agent=True
+        ),
     }
     try:
         import torch_geometric  # noqa: F401
