@@ -249,27 +249,40 @@ def _others(n: int, device: torch.device) -> torch.Tensor:
     return idx.expand(n, n)[~torch.eye(n, dtype=torch.bool, device=device)].view(n, n - 1)
 
 
-def _under_covered_nearest(dist: torch.Tensor, covered: torch.Tensor, k: int) -> torch.Tensor:
+def _under_covered_nearest(
+    dist: torch.Tensor, covered: torch.Tensor, k: int, way: str | None = None
+) -> torch.Tensor:
     """Indices [..., k] of the PoIs by distance ``dist`` [..., M] (float32, >= 0), nearest first,
     with every covered PoI (``covered`` [..., M]) after every under-covered one and ties in
-    index order: the k least of one int64 key per PoI, ``covered`` in bit 62, the distance's
-    float32 bits (ordered as the values are, for values >= 0) in bits 31-61 and the index below,
-    so every key differs and the pick is exactly what a stable sort would give.
+    index order: the k least of one integer key per PoI, ``covered`` above the distance's
+    float32 bits (ordered as the values are, for values >= 0) above the index, so every key
+    differs and the pick is exactly what a stable sort would give.
 
-    Up to :data:`ARGMIN_ROUNDS_MAX` picks take that many rounds of a batched ``argmin`` (each
-    round masks the key it picked), more take one ``topk``: on CPU the rounds are 1.1-3x
-    faster up to k = 8, ``topk`` from k = 16 (docs/results.md, "Env throughput").
+    Three ways (``way``; None: by size, as below), each exact: up to :data:`ROUNDS_MAX` picks,
+    k rounds that each take every row's least key and mask it, by ``"argmin"`` of int64 keys
+    on fewer than :data:`FLOAT64_ROWS_MIN` rows, by ``"float64"`` minimums on more (the keys
+    held as float64, exact below 2^53, with the PoIs outermost in memory: M - 1 vectorised
+    element-wise minimums where PyTorch's CPU ``argmin`` over a last dimension of 20 is not;
+    the index is the key's low bits); more picks by one ``"topk"``. Timings: ``python
+    bench/nearest_pois.py`` (docs/results.md, "Env throughput").
 
     Examples:
         >>> dist = torch.tensor([[3.0, 1.0, 2.0, 1.0]])
         >>> _under_covered_nearest(dist, torch.tensor([[False, True, False, False]]), 3)
         tensor([[3, 2, 0]])
     """
-    bits = dist.float().contiguous().view(torch.int32).long()
-    index = torch.arange(dist.shape[-1], device=dist.device)
-    key = (covered.long() << 62) | (bits << 31) | index
-    k = min(k, dist.shape[-1])
-    if k > ARGMIN_ROUNDS_MAX:
+    m = dist.shape[-1]
+    k = min(k, m)
+    index_bits = max(m - 1, 1).bit_length()
+    bits = dist.float().view(torch.int32)
+    if way is None:
+        way = "topk" if k > ROUNDS_MAX else "argmin"
+        if way == "argmin" and dist.numel() >= FLOAT64_ROWS_MIN * m and index_bits <= 21:
+            way = "float64"  # 1 + 31 + 21 bits: the float64 keys' exact range
+    if way == "float64":
+        return _least_keys_float64(bits, covered, k, index_bits)
+    key = (covered.long() << 62) | (bits.long() << 31) | torch.arange(m, device=dist.device)
+    if way == "topk":
         return key.topk(k, dim=-1, largest=False, sorted=True).indices
     picked = key.new_empty((*key.shape[:-1], k))
     for rank in range(k):  # k rounds, each over every env, agent and PoI at once
@@ -279,8 +292,38 @@ def _under_covered_nearest(dist: torch.Tensor, covered: torch.Tensor, k: int) ->
     return picked
 
 
-ARGMIN_ROUNDS_MAX = 8
-"""Up to this many nearest PoIs :func:`_under_covered_nearest` picks by rounds of ``argmin``."""
+NEAREST_WAYS = ("argmin", "float64", "topk")
+"""The ways :func:`_under_covered_nearest` can pick (each gives the same indices)."""
+
+
+def _least_keys_float64(
+    bits: torch.Tensor, covered: torch.Tensor, k: int, index_bits: int
+) -> torch.Tensor:
+    """:func:`_under_covered_nearest`'s k rounds on float64 keys from the distances' int32
+    bits [..., M] (contiguous indices [..., k])."""
+    m, dims = bits.shape[-1], bits.dim()
+    # the other dimensions in their memory order (outermost first), the PoIs' in front of them
+    # in the key's memory: a minimum over the PoIs is then element-wise over contiguous rows
+    order = sorted(range(dims - 1), key=lambda d: -bits.stride(d))
+    bits, covered = bits.permute(*order, -1), covered.permute(*order, -1)
+    key = bits.new_empty((m, *bits.shape[:-1]), dtype=torch.float64).movedim(0, -1).copy_(bits)
+    index = torch.arange(m, dtype=torch.float64, device=bits.device)
+    key.mul_(2.0**index_bits).add_(index).add_(covered, alpha=2.0 ** (31 + index_bits))
+    picked = torch.empty((k, *bits.shape[:-1]), dtype=torch.long, device=bits.device)
+    for rank in range(k):  # k rounds, each over every env, agent and PoI at once
+        torch.bitwise_and(key.amin(-1).long(), (1 << index_bits) - 1, out=picked[rank])
+        if rank + 1 < k:
+            key.scatter_(-1, picked[rank].unsqueeze(-1), math.inf)
+    back = sorted(range(dims), key=[*order, dims - 1].__getitem__)  # the callers' order
+    return picked.movedim(0, -1).permute(*back).contiguous()
+
+
+ROUNDS_MAX = 8
+"""Up to this many nearest PoIs :func:`_under_covered_nearest` picks by rounds of minimums."""
+
+FLOAT64_ROWS_MIN = 512
+"""From this many rows (envs x views) :func:`_under_covered_nearest`'s rounds run on float64
+keys: below it their extra operations cost more than they save."""
 
 
 def _agents_in_range(s: _Scene) -> torch.Tensor:

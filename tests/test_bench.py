@@ -59,6 +59,7 @@ TINY = {
     "policy_motion": ["{policy}", "--episodes", "2"],
     "activation": ["--repeats", "1", "--threads", "1"],
     "matmul": ["--repeats", "1", "--threads", "1"],
+    "nearest_pois": ["--envs", "4", "--inputs", "2", "--repeats", "1", "--threads", "1"],
     "graph_message_passing": ["--batch", "4", "--n", "3", "5", "--seconds", "0.01"],
     "time_split": [
         *("--only", "maddpg", "--batches", "2", "--steps", "2", "--threads", "1"),

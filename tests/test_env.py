@@ -1236,19 +1236,35 @@ def test_pois_nearest_orders_covered_pois_by_distance_too():
     assert obs[:, 2].tolist() == pytest.approx([1.0, 1.0, 0.0, 0.0, 0.0])
 
 
+@pytest.mark.parametrize("way", [None, "argmin", "float64", "topk"])
 @pytest.mark.parametrize("k", [1, 5, 8, 9, 20])
-def test_nearest_pois_are_what_a_stable_sort_puts_first(k):
-    # both ways of picking (rounds of argmin up to ARGMIN_ROUNDS_MAX, topk above) against
-    # numpy's stable lexsort: under-covered first, then by distance, ties in index order
-    from effcov.observations import ARGMIN_ROUNDS_MAX, _under_covered_nearest
+def test_nearest_pois_are_what_a_stable_sort_puts_first(k, way):
+    # every way of picking, and the one chosen by size, against numpy's stable lexsort:
+    # under-covered first, then by distance, ties in index order; in either memory layout
+    from effcov.observations import _under_covered_nearest
 
-    assert 5 <= ARGMIN_ROUNDS_MAX < 9  # the cases cover both ways
     rng = np.random.default_rng(0)
     dist = rng.integers(0, 6, (3, 16, 20)).astype(np.float32) / 4  # many ties, some at 0
-    covered = rng.random((3, 16, 20)) < 0.3
+    dist[0, 0, :4] = [np.inf, 3e38, 1e-45, 0.0]  # the float32 extremes
+    covered = rng.random(dist.shape) < 0.3
     expected = np.lexsort((dist, covered), axis=-1)[..., :k]
-    picked = _under_covered_nearest(torch.from_numpy(dist), torch.from_numpy(covered), k)
-    np.testing.assert_array_equal(picked.numpy(), expected)
+    batch_last = torch.from_numpy(dist).permute(2, 1, 0).contiguous().permute(2, 1, 0)
+    for tensor in (torch.from_numpy(dist), batch_last):
+        picked = _under_covered_nearest(tensor, torch.from_numpy(covered), k, way)
+        np.testing.assert_array_equal(picked.numpy(), expected)
+
+
+def test_nearest_pois_way_follows_the_size(monkeypatch):
+    # rounds of argmin below FLOAT64_ROWS_MIN rows, float64 from it, topk above ROUNDS_MAX
+    from effcov import observations
+
+    used = []
+    real = observations._least_keys_float64
+    monkeypatch.setattr(observations, "_least_keys_float64", lambda *a: used.append(1) or real(*a))
+    rows = observations.FLOAT64_ROWS_MIN
+    for shape, k, calls in [((rows - 1, 20), 5, 0), ((rows, 20), 5, 1), ((rows, 20), 9, 1)]:
+        observations._under_covered_nearest(torch.rand(shape), torch.zeros(shape, dtype=bool), k)
+        assert len(used) == calls
 
 
 def test_deficit_is_the_remaining_fraction_of_desired_coverage():
