@@ -279,6 +279,8 @@ def _under_covered_nearest(
         way = "topk" if k > ROUNDS_MAX else "argmin"
         if way == "argmin" and dist.numel() >= FLOAT64_ROWS_MIN * m and index_bits <= 21:
             way = "float64"  # 1 + 31 + 21 bits: the float64 keys' exact range
+    elif way not in NEAREST_WAYS:
+        raise ValueError(f"way={way!r}: one of {NEAREST_WAYS} or None (by size).")
     if way == "float64":
         return _least_keys_float64(bits, covered, k, index_bits)
     key = (covered.long() << 62) | (bits.long() << 31) | torch.arange(m, device=dist.device)

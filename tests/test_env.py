@@ -1254,6 +1254,13 @@ def test_nearest_pois_are_what_a_stable_sort_puts_first(k, way):
         np.testing.assert_array_equal(picked.numpy(), expected)
 
 
+def test_nearest_pois_way_must_be_known():
+    from effcov.observations import _under_covered_nearest
+
+    with pytest.raises(ValueError, match="way='sort'"):
+        _under_covered_nearest(torch.rand(2, 5), torch.zeros(2, 5, dtype=bool), 3, "sort")
+
+
 def test_nearest_pois_way_follows_the_size(monkeypatch):
     # rounds of argmin below FLOAT64_ROWS_MIN rows, float64 from it, topk above ROUNDS_MAX
     from effcov import observations
