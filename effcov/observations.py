@@ -157,27 +157,22 @@ class _Scene:
         """The K PoIs nearest each agent's team centroid, under-covered first: positions
         [B, N, K, 2], deficits [B, N, K] and remaining coverage [B, N, K]; with
         ``team_pois_radius`` > 0 those farther than it from the first (the team's goal) get
-        deficit and remaining 0 and move after the others, shown as covered. Found once per
+        deficit and remaining 0 and move after the others, shown as covered. Searched once per
         env where the agents share their view (``shared``) and per agent elsewhere, or per
-        agent in every env when most are split (no gathering of the split envs then)."""
+        agent in every env when most are split."""
         p, centroid, pois = self.params, self.centroid, self.poi_pos
         deficit, remaining = self.deficit, self.remaining
         split = None if self.shared is None else (~self.shared).nonzero().squeeze(-1)
         if split is None or 2 * split.numel() > self.b:  # mostly split: every agent's own
-            return _team_pois(p, centroid, pois, deficit, remaining)
+            return _team_pois(p, _team_order(p, centroid, pois, deficit), pois, deficit, remaining)
+        first = _team_order(p, centroid[:, :1], pois, deficit[:, :1])  # agent 0's view [B, 1, K]
         if split.numel() == 0:  # every team connected: agent 0's view is every agent's
-            once = _team_pois(p, centroid[:, :1], pois, deficit[:, :1], remaining[:, :1])
+            once = _team_pois(p, first, pois, deficit[:, :1], remaining[:, :1])
             return tuple(x.expand(-1, self.n, *x.shape[2:]) for x in once)
-        # one search over agent 0's view in every env and the other agents' in the split envs
-        first, others = torch.arange(self.b, device=split.device), torch.arange(1, self.n).to(split)
-        env = torch.cat([first, split.repeat_interleave(self.n - 1)])
-        agent = torch.cat([torch.zeros_like(first), others.repeat(len(split))])
-        views = [x[env, agent].unsqueeze(1) for x in (centroid, deficit, remaining)]
-        rows = _team_pois(p, views[0], pois[env], views[1], views[2])  # [B + S (N - 1), 1, ...]
-        found = [x[: self.b].expand(-1, self.n, *x.shape[2:]).contiguous() for x in rows]
-        for x, y in zip(found, rows, strict=True):
-            x[env[self.b :], agent[self.b :]] = y[self.b :, 0]
-        return tuple(found)
+        # agent 0's search for every agent, the other agents' own in the split envs
+        order = first.expand(-1, self.n, -1).clone()
+        order[split, 1:] = _team_order(p, centroid[split, 1:], pois[split], deficit[split, 1:])
+        return _team_pois(p, order, pois, deficit, remaining)
 
     @cached_property
     def team_own_order(self) -> torch.Tensor:
@@ -223,13 +218,17 @@ class Feature:
     compute: Callable[[_Scene], torch.Tensor]
 
 
-def _team_pois(params, centroid, poi_pos, deficit, remaining):
-    """:attr:`_Scene.team_pois` of centroids [B, R, 2] (R views), PoIs [B, M, 2] and each
-    view's deficits and remaining coverage [B, R, M]."""
-    rows = centroid.shape[1]
-    order = _under_covered_nearest(
-        geometry.pairwise_sq_distances(centroid, poi_pos), deficit <= 0, params.n_nearest_pois
-    )  # [B, R, K]
+def _team_order(params, centroid, poi_pos, deficit):
+    """Indices [B, R, K] of the K PoIs nearest each of R views' centroids [B, R, 2], under-covered
+    first (PoIs [B, M, 2], each view's deficits [B, R, M])."""
+    d2 = geometry.pairwise_sq_distances(centroid, poi_pos)
+    return _under_covered_nearest(d2, deficit <= 0, params.n_nearest_pois)
+
+
+def _team_pois(params, order, poi_pos, deficit, remaining):
+    """:attr:`_Scene.team_pois` of the PoIs ``order`` [B, R, K] of R views (PoIs [B, M, 2],
+    each view's deficits and remaining coverage [B, R, M])."""
+    rows = order.shape[1]
     chosen = poi_pos.unsqueeze(1).expand(-1, rows, -1, -1)
     chosen = chosen.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))
     deficit, remaining = deficit.gather(2, order), remaining.gather(2, order)
@@ -323,7 +322,7 @@ def _least_keys_float64(
 ROUNDS_MAX = 8
 """Up to this many nearest PoIs :func:`_under_covered_nearest` picks by rounds of minimums."""
 
-FLOAT64_ROWS_MIN = 512
+FLOAT64_ROWS_MIN = 1024
 """From this many rows (envs x views) :func:`_under_covered_nearest`'s rounds run on float64
 keys: below it their extra operations cost more than they save."""
 
@@ -342,11 +341,12 @@ def _pois_in_radius(s: _Scene) -> torch.Tensor:
 
 def _pois_nearest(s: _Scene) -> torch.Tensor:
     order = _under_covered_nearest(s.poi_d2, s.deficit <= 0, s.params.n_nearest_pois)
-    chosen = s.poi_pos.unsqueeze(1).expand(-1, s.n, -1, -1)
-    chosen = chosen.gather(2, order.unsqueeze(-1).expand(-1, -1, -1, 2))  # [B, N, K, 2]
-    rel = chosen - s.agent_pos.unsqueeze(2)
-    dfc = s.deficit.gather(2, order).unsqueeze(-1)
-    return s.flat(torch.cat([rel, dfc], -1))
+    out = s.agent_pos.new_empty((*order.shape, 3))  # (p_j - x_i, deficit_j) [B, N, K, 3]
+    for c in range(2):  # coordinate by coordinate: no slow paths over a last dimension of 2
+        chosen = s.poi_pos[..., c].unsqueeze(1).expand(-1, s.n, -1).gather(2, order)
+        torch.sub(chosen, s.agent_pos[..., c : c + 1], out=out[..., c])
+    torch.gather(s.deficit, 2, order, out=out[..., 2])
+    return s.flat(out)
 
 
 def _team_pois_nearest(s: _Scene) -> torch.Tensor:
