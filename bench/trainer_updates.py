@@ -83,12 +83,14 @@ def _time_maddpg(learner, batch, steps: int, device: str) -> tuple[float, int]:
 
 
 def _time_mappo(learner, batch, steps: int, device: str) -> tuple[float, int]:
-    learner.update(batch, frames=0)  # fills the minibatch buffer, warm-up
+    # past actor_warmup_frames: the actor's loss is in every step, as in training
+    frames = learner.algo.actor_warmup_frames + batch.numel()
+    learner.update(batch, frames=frames)  # fills the minibatch buffer, warm-up
     synchronize(device)
     t = time.perf_counter()
     done = 0
     while done < steps:
-        out = learner.update(batch, frames=0)
+        out = learner.update(batch, frames=frames)
         done += out["updates"]
     synchronize(device)
     per_step = (time.perf_counter() - t) / done  # includes GAE once per batch

@@ -105,3 +105,16 @@ def test_full_step_reversals_count_an_agent_stepping_back_and_forth(straight_ste
     )
     row = pace(rollout, {"n_agents": 2, "n_pois": 1})
     assert row["full-step reversals"] == pytest.approx(expected)
+
+
+def test_the_mappo_update_bench_times_the_actor_learning():
+    # the bench's MAPPO steps are the trainer's after actor_warmup_frames: the actor moves
+    sys.path.insert(0, str(BENCH))
+    from trainer_updates import _learner, _time_mappo
+
+    tiny = ["algo.n_envs=4", "env.max_steps=10", "algo.minibatch_size=20", "algo.epochs=1"]
+    _, learner, batch = _learner("mappo", [*tiny, "algo.actor_warmup_frames=100"])
+    before = [p.detach().clone() for p in learner.actor.parameters()]
+    _time_mappo(learner, batch, steps=1, device="cpu")
+    after = list(learner.actor.parameters())
+    assert all(not torch.equal(b, a) for b, a in zip(before, after, strict=True))
