@@ -14,6 +14,7 @@ Usage::
     python bench/trainer_updates.py               # the full table (use a quiet machine)
     python bench/trainer_updates.py --threads 1
     python bench/trainer_updates.py --threads 1 --only defaults gnn   # the graph actor's rows
+    python bench/trainer_updates.py --only defaults algo --skip model=set   # no entity rows
     python bench/trainer_updates.py --device cuda                     # on a GPU
     python bench/trainer_updates.py --set matmul_precision=medium     # every row with it
 """
@@ -109,6 +110,12 @@ def main() -> None:
         help="only the rows whose overrides (or 'defaults') contain one of these",
     )
     parser.add_argument(
+        "--skip",
+        nargs="*",
+        default=[],
+        help="leave out the rows whose overrides contain one of these",
+    )
+    parser.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="a Hydra override"
     )
     args = parser.parse_args()
@@ -124,6 +131,8 @@ def main() -> None:
     for app, overrides in ROWS:
         label = " ".join(overrides) or "defaults"
         if args.only and not any(part in label for part in args.only):
+            continue
+        if any(part in label for part in args.skip):
             continue
         cfg, learner, batch = _learner(app, [*overrides, *args.set, f"device={args.device}"])
         timer = _time_maddpg if app == "maddpg" else _time_mappo

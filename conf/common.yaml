@@ -6,19 +6,18 @@ matmul_precision: highest  # float32 matrix products (torch.set_float32_matmul_p
                          #   highest (MKL on CPU) | high (TF32 on CUDA) | medium (TF32 on CUDA;
                          #   oneDNN on CPUs with bf16 instructions, bf16 only with AMX): other
                          #   last bits, so another trajectory (docs/design.md)
-resume: null             # path of a checkpoint (or its folder) to continue from
+resume: null             # null | auto (the newest complete checkpoint of the run folder) | the
+                         #   path of a checkpoint (or its folder) to continue from
 progress: true           # progress bar with ETA and the latest metrics
 
-eval:
+eval:                    # tests during training (every_frames: set by each trainer's config)
   episodes: 100          # episodes of each evaluation during training
   seed: 12345            # the same seeded layouts at every evaluation (and for every policy)
-  every_frames: 384000   # evaluate every that many collected frames
   final_episodes: 100    # episodes of the final test written to summary.json
   gif_episodes: 1        # episodes of each evaluation drawn to GIF, a file each under
                          #   <run>/videos, also sent to a wandb or TensorBoard logger (0: none)
 
-checkpoint:
-  every_frames: 384000   # checkpoint every that many frames (and always at the end)
+checkpoint:              # checkpoints (every_frames: set by each trainer's config)
   keep_last: 2           # checkpoints kept in <run>/checkpoints
 
 hydra:

@@ -182,6 +182,15 @@ def test_model_gnn_on_an_observation_it_cannot_read_fails_at_start():
         train(cfg, "/nonexistent/never-written")
 
 
+@pytest.mark.parametrize("model", ["gnn", "set"])
+def test_an_actor_per_agent_with_a_network_for_any_n_fails_at_start(model):
+    from trainers.maddpg import train
+
+    cfg = compose_cfg("maddpg", "+experiment=cca", f"model={model}", "algo.share_actor=false")
+    with pytest.raises(ValueError, match=f"algo.share_actor=false with model={model}"):
+        train(cfg, "/nonexistent/never-written")
+
+
 def test_the_graph_actor_reads_the_team_features_that_travel_over_links():
     obs = "[own_position,team_centroid,team_pois_nearest,pois_nearest]"
     cfg = compose_cfg("maddpg", "+experiment=cca", "model=gnn", f"env.observation={obs}")

@@ -24,6 +24,7 @@ TASK = {
     "action_mode": "waypoint",
     "max_steps": 20,
 }
+CLONE = {"epochs": 1, "batch_size": 4096, "lr": 1e-3, "noise": 0.3}  # a cloning's settings
 
 
 @pytest.mark.parametrize("build", [make_actor, make_stochastic_actor])
@@ -32,7 +33,7 @@ def test_cloned_actor_imitates_the_teacher_on_fresh_states(build):
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **TASK)
     actor = build(env, 32, 2, True)
     stats = behaviour_clone(
-        actor, env, "team:spread=0", episodes=64, epochs=40, batch_size=256, lr=3e-3
+        actor, env, "team:spread=0", episodes=64, epochs=40, batch_size=256, lr=3e-3, noise=0.3
     )
     assert stats["pretrain/loss"] < 0.5 * stats["pretrain/initial_loss"]
     assert stats["pretrain/transitions"] == 64 * 20 * 1  # episodes x steps
@@ -53,9 +54,9 @@ def test_bad_pretrain_settings_fail_with_their_names():
     env = EffectiveCoverageEnv(n_envs=2, seed=0, **TASK)
     actor = make_actor(env, 8, 1, True)
     with pytest.raises(ValueError, match="episodes"):
-        behaviour_clone(actor, env, "team", episodes=0)
+        behaviour_clone(actor, env, "team", episodes=0, **CLONE)
     with pytest.raises(ValueError, match="unknown controller 'tem'"):
-        behaviour_clone(actor, env, "tem", episodes=2)
+        behaviour_clone(actor, env, "tem", episodes=2, **CLONE)
 
 
 TINY = [
@@ -165,7 +166,7 @@ def test_maddpg_target_actor_starts_from_the_warm_started_actor():
     cfg = compose_cfg("maddpg", *TINY)
     env = EffectiveCoverageEnv(n_envs=2, seed=0, observation="team", action_mode="waypoint")
     learner = MADDPGLearner(cfg, env)
-    behaviour_clone(learner.actor, env, "team", episodes=4, epochs=1)
+    behaviour_clone(learner.actor, env, "team", episodes=4, **CLONE)
     online = learner.loss.actor_network_params
     target = learner.loss.target_actor_network_params
     assert any(

@@ -35,7 +35,7 @@ class PretrainConfig:
         ('team', 30)
     """
 
-    teacher: str | None = MISSING
+    teacher: str = MISSING
     episodes: int = MISSING
     epochs: int = MISSING
     batch_size: int = MISSING

@@ -21,7 +21,8 @@ Examples:
     >>> env = EffectiveCoverageEnv(n_envs=8, seed=0, observation="team", action_mode="waypoint",
     ...                            max_steps=20)
     >>> actor = make_actor(env, 32, 2, share_params=True)
-    >>> stats = behaviour_clone(actor, env, "team", episodes=8, epochs=2, batch_size=64)
+    >>> stats = behaviour_clone(actor, env, "team", episodes=8, epochs=2, batch_size=64,
+    ...                         lr=1e-3, noise=0.3)
     >>> stats["pretrain/loss"] < stats["pretrain/initial_loss"]
     True
 """
@@ -76,11 +77,11 @@ def behaviour_clone(
     env: EffectiveCoverageEnv,
     teacher: str,
     *,
-    episodes: int = 512,
-    epochs: int = 10,
-    batch_size: int = 4096,
-    lr: float = 1e-3,
-    noise: float = 0.3,
+    episodes: int,
+    epochs: int,
+    batch_size: int,
+    lr: float,
+    noise: float,
     seed: int = 0,
     progress: bool = False,
 ) -> dict[str, float]:

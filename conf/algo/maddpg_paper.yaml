@@ -23,5 +23,5 @@ boundary_penalty: 0.0          # no cost for leaving (the paper has none)
 reward_scale: 1.0              # eq. (6) unscaled
 connectivity_ramp: 0.0         # the full p* from the first frame
 shaping:                       # no shaping: the learner's reward is eq. (6)
-  coverage: 0.0
-  distance: 0.0
+  coverage: 0.0                # no coverage term
+  distance: 0.0                # no distance term

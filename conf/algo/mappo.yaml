@@ -25,3 +25,4 @@ min_scale: 0.03                # floor on the learned sigma
 actor_warmup_frames: 0         # only the value learns until that many frames (a warm start's
                                #   value catches up before PPO moves the actor)
 boundary_penalty: -100.0       # at an exit (not eq. 6), under CCA and NCA alike: -1/(1-gamma)
+                               #   at the default gamma

@@ -32,8 +32,8 @@ drop_boundary_episodes: false  # keep boundary episodes as terminal (paper: true
 reward_scale: 1.0              # the learner's reward is multiplied by this
 connectivity_ramp: 0.3         # the learner's p* grows from 0 over the first 30% of the frames:
                                #   the team learns to cover, then to stay connected
-boundary_penalty: -20.0        # at an exit (not eq. 6), under CCA and NCA alike: -1/(1-gamma),
-                               #   the value of one unit of penalty for ever
+boundary_penalty: -20.0        # at an exit (not eq. 6), under CCA and NCA alike: -1/(1-gamma)
+                               #   at the default gamma, one unit of penalty for ever
 shaping:                       # potential-based shaping of the learner's reward (shared.yaml)
   coverage: 2.0                #   weight of -total deficit (in PoIs): pays sensing at once
   distance: 5.0                #   weight of -mean distance to the nearest under-covered PoI / W

@@ -19,12 +19,14 @@ dt: 1.0                        # step duration in eq. (3)
 max_distance: 1.0              # d_max per step
 action_mode: polar             # polar (paper) | cartesian | waypoint
 waypoint_range: 3.0            # waypoint mode: target = x + waypoint_range * a
-observation: position          # position (paper) | local | full | team | a list of feature names
+observation: position          # position (paper) | local | sensing | team_sensing | team |
+                               #   team_local | entities | full | team_plan (the last two:
+                               #   information=global) | a list of feature names
 information: memory            # memory: team features over the whole team where each agent last
                                #   heard of it, deficits from its own coverage map (what reached
                                #   it over links) | component: over its connected component now,
                                #   the same map | global: the whole team and the true coverage
-n_nearest_pois: 5              # K of the pois_nearest feature
+n_nearest_pois: 5              # K of pois_nearest and of every team_pois_* feature
 perception_radius: 3.0         # radius of the pois_in_radius feature
 team_pois_radius: 0.0          # team_pois_*: PoIs beyond this from the goal shown covered (0: off)
 state: positions_coverage      # critic state: positions_coverage (paper) | positions_coverage_pois

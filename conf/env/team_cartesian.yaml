@@ -6,5 +6,3 @@ defaults:
   - team
   - _self_
 action_mode: cartesian         # displacement d_max a, scaled down to length d_max if longer
-observation: team_local        # the team observation plus the K under-covered PoIs nearest the
-                               # agent itself (pois_nearest): the team's goal and one's own work

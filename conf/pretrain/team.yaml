@@ -4,7 +4,8 @@
 defaults:
   - schema
 teacher: team      # the controller cloned, with arguments if any: team (spread 1.5 R: the plan of
-                   #   team_target) | greedy | effective_coverage | 'team:spread=0' (stacked)
+                   #   team_target) | greedy | effective_coverage | random | 'team:spread=0'
+                   #   (stacked)
 episodes: 256      # teacher episodes collected
 epochs: 30         # passes over them
 batch_size: 2048   # transitions per cloning step

@@ -110,8 +110,8 @@ def _actor_net(
     rounds: int = 1,
 ) -> nn.Module:
     """Scaled own observation -> per-agent pre-activations (``outputs``, 2: the action's),
-    small at initialisation (a set network, shared by the agents whatever ``share_params``,
-    with ``architecture="set"``); ``correction=False``: a choice actor's MLP gives only the
+    small at initialisation (a set or graph network, one for every agent, with
+    ``architecture="set"`` or ``"gnn"``); ``correction=False``: a choice actor's MLP gives only the
     logits; ``mask_covered``: a choice actor's covered slots are masked; ``choice_logits``:
     the MLP gives the K logits (``flat``) or a context that :class:`SlotScorer` reads with
     each slot (``per_slot``) (:class:`PointerActorNet`)."""
@@ -202,9 +202,9 @@ def teammates_net(env, hidden_units, depth, share_params, offset_scale, outputs)
 
 def gnn_net(env, hidden_units, depth, share_params, offset_scale, outputs, rounds=1):
     """``model=gnn``: ``rounds`` rounds of message passing on the range graph
-    (:class:`~trainers.models.graph.GraphActorNet`), shared by the agents whatever
-    ``share_params``; it reads an observation with ``own_position`` and no feature whose width
-    depends on N (``sensing``: its neighbours come over the links).
+    (:class:`~trainers.models.graph.GraphActorNet`), one network for every agent
+    (``share_params`` must be true); it reads an observation with ``own_position`` and no
+    feature whose width depends on N (``sensing``: its neighbours come over the links).
 
     Examples:
         >>> from effcov import EffectiveCoverageEnv
@@ -213,6 +213,7 @@ def gnn_net(env, hidden_units, depth, share_params, offset_scale, outputs, round
         >>> net(env.reset()["agents", "observation"]).shape
         torch.Size([2, 4, 2])
     """
+    _shared_only("gnn", share_params)
     params = env.params
     features = params.observation_features
     more = dataclasses.replace(params, n_agents=params.n_agents + 1)
@@ -238,8 +239,8 @@ def gnn_net(env, hidden_units, depth, share_params, offset_scale, outputs, round
 
 
 def set_net(env, hidden_units, depth, share_params, offset_scale, outputs) -> nn.Module:
-    """``model=set``: an entity network (:class:`~trainers.models.set.SetActorNet`), shared by
-    the agents whatever ``share_params``.
+    """``model=set``: an entity network (:class:`~trainers.models.set.SetActorNet`), one for
+    every agent (``share_params`` must be true).
 
     Examples:
         >>> from effcov import EffectiveCoverageEnv
@@ -247,7 +248,17 @@ def set_net(env, hidden_units, depth, share_params, offset_scale, outputs) -> nn
         >>> set_net(env, 8, 1, True, None, outputs=2)(env.reset()["agents", "observation"]).shape
         torch.Size([2, 4, 2])
     """
+    _shared_only("set", share_params)
     return set_network(env, SetActorNet, hidden_units, depth, offset_scale, outputs=outputs)
+
+
+def _shared_only(architecture: str, share_params: bool) -> None:
+    """A network that runs on any N is one network for every agent: no per-agent copies."""
+    if not share_params:
+        raise ValueError(
+            f"algo.share_actor=false with model={architecture}: its actor is one network for "
+            "every agent (it runs on any N); set algo.share_actor=true."
+        )
 
 
 def pointer_net(
