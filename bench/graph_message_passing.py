@@ -2,8 +2,10 @@
 mean and element-wise maximum of its neighbours' messages) by dense masked reductions over the
 batched [B, N, N] adjacency against an edge list (the graphs of the batch as one graph of B N
 nodes, edges i-j within R, messages gathered per edge): reduced by torch scatter
-(``index_add_``, ``scatter_reduce_``: what :class:`trainers.models.graph.GraphActorNet` does),
-by ``index_add_`` and ``segment_reduce`` over each receiver's run of the list (the maximum's
+(``index_add_``, and ``scatter_reduce_`` with the messages-only backward of
+:func:`trainers.models.graph.neighbour_max`: what :class:`~trainers.models.graph.GraphActorNet`
+does), by the same with torch's own backward of ``scatter_reduce_``, by ``index_add_`` and
+``segment_reduce`` over each receiver's run of the list (the maximum's
 backward cheaper, its rounding another), by the actor's scatter with the message layer's term
 on the sender's state taken once per agent (fewer rows where links outnumber agents; rounding
 another) and, when it is installed, by torch_geometric's ``MessagePassing``.
@@ -31,6 +33,8 @@ import time
 import torch
 from machine import machine_line
 from torch import nn
+
+from trainers.models.graph import neighbour_max
 
 R = 2.0
 
@@ -80,12 +84,24 @@ def edge_list(pos: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tens
     return receiver, sender, torch.cat([offset, offset.norm(dim=-1, keepdim=True)], -1)
 
 
+def torch_max(messages: torch.Tensor, slots: torch.Tensor, rows: int) -> torch.Tensor:
+    """:func:`neighbour_max` with torch's own backward (a gradient for the zeros too)."""
+    zeros = messages.new_zeros(rows, messages.shape[1])
+    return zeros.scatter_reduce_(0, slots, messages, "amax", include_self=False)
+
+
 def scatter(
-    layers: Layers, h: torch.Tensor, pos: torch.Tensor, rounds: int, per_agent: bool = False
+    layers: Layers,
+    h: torch.Tensor,
+    pos: torch.Tensor,
+    rounds: int,
+    per_agent: bool = False,
+    maximum=neighbour_max,
 ) -> torch.Tensor:
     """The actor's aggregation; with ``per_agent`` the message layer's term on the sender's
     state is taken once per agent (the layer on ``[h_j, link]`` is ``W_h h_j + W_l link + b``),
-    not once per edge."""
+    not once per edge; ``maximum``: the receivers' maximum (:func:`torch_max`: torch's own
+    backward)."""
     b, n, width = h.shape
     receiver, sender, link = edge_list(pos)
     degree = torch.zeros(b * n).index_add_(0, receiver, torch.ones_like(receiver, dtype=h.dtype))
@@ -101,7 +117,7 @@ def scatter(
         else:
             messages = layers.message(torch.cat([h[sender], link], -1))
         mean = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
-        most = torch.zeros_like(h).scatter_reduce_(0, slots, messages, "amax", include_self=False)
+        most = maximum(messages, slots, h.shape[0])
         h = h + layers.update(torch.cat([h, mean, most], -1))
     return h.view(b, n, width)
 
@@ -183,6 +199,9 @@ def main(argv: list[str] | None = None) -> None:
     variants = {
         "dense [B, N, N]": dense,
         "edge list, torch scatter (the actor's)": scatter,
+        "edge list, torch scatter, torch's backward of the maximum": functools.partial(
+            scatter, maximum=torch_max
+        ),
         "edge list, torch index_add_ and segment_reduce": segment,
         "edge list, torch scatter, the state term once per agent": functools.partial(
             scatter, per_agent=True

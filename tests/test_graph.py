@@ -224,3 +224,29 @@ def test_fewer_than_one_round_fails_naming_the_setting(rounds):
     cfg = compose_cfg("maddpg", "+experiment=cca", "model=gnn", f"model.rounds={rounds}")
     with pytest.raises(ValueError, match=f"model.rounds={rounds}"):
         check_model(cfg.model)
+
+
+@pytest.mark.parametrize("values", ["distinct", "ties", "zeros"])
+def test_the_neighbour_maximum_has_the_gradients_of_torchs_scatter_reduce_to_the_bit(values):
+    from trainers.models.graph import neighbour_max
+
+    gen = torch.Generator().manual_seed(0)
+    rows, width, links = 40, 5, 90
+    receiver = torch.randint(0, rows - 5, (links,), generator=gen)  # the last 5 hear nothing
+    slots = receiver.unsqueeze(-1).expand(-1, width)
+    messages = torch.randn(links, width, generator=gen).tanh()
+    if values != "distinct":  # equal maxima share the gradient
+        messages = (messages * 2).round().clamp(-1, 1)
+    if values == "zeros":  # a maximum of exactly 0: torch counts the zero it replaced too
+        messages = messages.clamp(max=0.0)
+    grad = torch.randn(rows, width, generator=gen)
+    ours, theirs = messages.clone().requires_grad_(), messages.clone().requires_grad_()
+    out = neighbour_max(ours, slots, rows)
+    torch_out = torch.zeros(rows, width).scatter_reduce_(
+        0, slots, theirs, "amax", include_self=False
+    )
+    (out * grad).sum().backward()
+    (torch_out * grad).sum().backward()
+    assert torch.equal(out.view(torch.int32), torch_out.view(torch.int32))
+    assert torch.equal(ours.grad.view(torch.int32), theirs.grad.view(torch.int32))
+    assert (theirs.grad != 0).any() and torch.equal(out[-5:], torch.zeros(5, width))

@@ -15,7 +15,7 @@ Each part is one layer (encode, message, update) but the head, an MLP of ``depth
 layers: the path from observation to action is as deep as the MLP actor's plus a layer a round.
 The message passing runs on an edge list: the batch's graphs as one graph of B N agents, each
 link's message gathered from its sender and reduced at its receiver (``index_add_``,
-``scatter_reduce_``). At B = 512 it measured 1.4x, 8x and 22x faster than dense masked
+``scatter_reduce_``, whose backward :func:`neighbour_max` takes for the messages alone). At B = 512 it measured 1.4x, 8x and 22x faster than dense masked
 aggregation over the [B, N, N] adjacency at N = 4, 16 and 64, and faster than torch_geometric's
 ``MessagePassing`` (``bench/graph_message_passing.py``, docs/results.md).
 
@@ -107,8 +107,47 @@ class GraphActorNet(nn.Module):
             messages = self.message(torch.cat([h[sender], link], -1))  # [E, H]
             mean = torch.zeros_like(h).index_add_(0, receiver, messages) / degree
             # messages lie in (-1, 1): an agent without links hears zeros from both
-            most = torch.zeros_like(h).scatter_reduce_(
-                0, slots, messages, "amax", include_self=False
-            )
+            most = neighbour_max(messages, slots, h.shape[0])
             h = h + self.update(torch.cat([h, mean, most], -1))
         return self.head(h).view(*lead, n, -1)
+
+
+def neighbour_max(messages: torch.Tensor, slots: torch.Tensor, rows: int) -> torch.Tensor:
+    """Each receiver's element-wise maximum of its messages [E, H] (``slots``: each message's
+    receiver row, expanded to [E, H]) into ``rows`` rows of zeros (a receiver without messages
+    keeps its zeros), by ``scatter_reduce_(..., "amax", include_self=False)``.
+
+    The backward is PyTorch's formula for that call (ties share the gradient; a maximum of
+    exactly 0 counts the zero it replaced, as torch counts it) for the messages alone: torch's
+    own also scatters a gradient for the zeros, which need none. The same gradients to the bit
+    in a third of the time on a MAPPO minibatch of a team flying together
+    (``bench/graph_message_passing.py``).
+
+    Examples:
+        >>> messages = torch.tensor([[0.5], [0.2], [-0.3]], requires_grad=True)
+        >>> slots = torch.tensor([[0], [0], [1]])  # two messages to agent 0, one to agent 1
+        >>> most = neighbour_max(messages, slots, 3)
+        >>> most.sum().backward()
+        >>> most.flatten().tolist(), messages.grad.flatten().tolist()
+        ([0.5, -0.30000001192092896, 0.0], [1.0, 0.0, 1.0])
+    """
+    return _NeighbourMax.apply(messages, slots, rows)
+
+
+class _NeighbourMax(torch.autograd.Function):
+    """:func:`neighbour_max` with its messages-only backward."""
+
+    @staticmethod
+    def forward(ctx, messages: torch.Tensor, slots: torch.Tensor, rows: int) -> torch.Tensor:
+        most = messages.new_zeros(rows, messages.shape[1]).scatter_reduce_(
+            0, slots, messages, "amax", include_self=False
+        )
+        ctx.save_for_backward(messages, slots, most)
+        return most
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> tuple[torch.Tensor, None, None]:
+        messages, slots, most = ctx.saved_tensors
+        is_max = (messages == most.gather(0, slots)).to(grad.dtype)  # one cast for both uses
+        ties = (most == 0).to(grad.dtype).scatter_add(0, slots, is_max)
+        return is_max * (grad / ties).gather(0, slots), None, None
