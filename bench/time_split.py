@@ -36,9 +36,8 @@ from effcov.keys import OBS_KEY
 from trainers.algorithms import ALGORITHMS
 from trainers.config import CONF_DIR, register_configs
 from trainers.loop import set_torch
-from trainers.timing import PARTS
+from trainers.timing import PARTS, STEP_PARTS
 
-STEP_PARTS = ("replay_sample", "loss_forward", "loss_backward", "optimiser", "target_update")
 register_configs()
 
 

@@ -38,6 +38,7 @@ import yaml
 
 from effcov.evaluation import METRIC_LABELS, SUMMARY_METRICS, format_interval
 from effcov.files import write_text
+from effcov.params import TaskParams
 from trainers.plots import bar_chart, curves, sweep_chart
 
 log = logging.getLogger(__name__)
@@ -103,7 +104,7 @@ def load_run(run: Path) -> dict:
     hydra_file = run / ".hydra" / "hydra.yaml"
     hydra_cfg = yaml.safe_load(hydra_file.read_text()) if hydra_file.is_file() else {}
     choices = ((hydra_cfg or {}).get("hydra") or {}).get("runtime", {}).get("choices") or {}
-    max_steps = (config.get("env") or {}).get("max_steps", 120)
+    max_steps = (config.get("env") or {}).get("max_steps", TaskParams.max_steps)
     curves_ = {}
     for metric, _ in CURVES:
         for path in run.glob(f"*/scalars/train/{metric}.csv"):

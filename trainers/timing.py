@@ -42,6 +42,9 @@ PARTS = (
 )
 """The parts of a run's wall time, in the order they are reported."""
 
+STEP_PARTS = ("replay_sample", "loss_forward", "loss_backward", "optimiser", "target_update")
+"""The parts of :data:`PARTS` that make up a gradient step."""
+
 _TIMED = {
     "env_exchange": "env/exchange",
     "env_observation": "env/observation",
@@ -69,8 +72,7 @@ def split(totals: dict[str, float], wall_s: float) -> dict[str, float]:
     parts = {part: get(name, 0.0) for part, name in _TIMED.items()}
     parts["env_physics"] = get("env/step", 0.0) - parts["env_exchange"] - parts["env_observation"]
     parts["collector"] = get("collect", 0.0) - get("env/step", 0.0) - parts["policy"]
-    steps = ("replay_sample", "loss_forward", "loss_backward", "optimiser", "target_update")
-    parts["update_other"] = get("update", 0.0) - sum(parts[p] for p in steps)
+    parts["update_other"] = get("update", 0.0) - sum(parts[p] for p in STEP_PARTS)
     accounted = get("collect", 0.0) + get("update", 0.0)
     accounted += parts["evaluation"] + parts["logging_checkpoints"]
     parts["other"] = wall_s - accounted

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from effcov.controllers.random_policy import RandomController
-from effcov.params import ACTION_MODES, AGENT_INITS
+from effcov.params import ACTION_MODES, AGENT_INITS, TaskParams
 from effcov.render.episode import render_rollout, save_gif, save_png
 from effcov.render.frame import DEFAULT_SIZE_PX
 
@@ -25,7 +25,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, help="GIF to write, e.g. episode.gif")
     parser.add_argument("--png", default=None, help="also write the last frame as this PNG")
     parser.add_argument(
-        "--steps", type=int, default=120, help="episode length (the env's max_steps)"
+        "--steps",
+        type=int,
+        default=TaskParams.max_steps,
+        help="episode length (the env's max_steps)",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the env and the policy")
     parser.add_argument("--fps", type=float, default=10.0, help="GIF frames per second")
