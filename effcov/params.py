@@ -223,6 +223,8 @@ class TaskParams:
                 f"terminate_on_full_coverage={self.terminate_on_full_coverage!r} must be a bool."
             )
         _check_int("poi_seed", self.poi_seed, minimum=0)
+        if self.poi_seed >= 2**63:
+            raise ValueError(f"poi_seed={self.poi_seed} must be below 2^63 (a 64-bit seed).")
         _check_real("poi_speed", self.poi_speed)
         if not 0 <= self.poi_speed * self.dt < self.workspace_size:
             raise ValueError(

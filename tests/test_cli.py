@@ -105,7 +105,7 @@ def test_unknown_policy_fails_with_its_name(tmp_path):
         ("device=gpu", "device='gpu' is not a device"),
         ("device=cuda:99", "device='cuda:99' is not on this machine"),
         ("episodes=0", "episodes=0 is not allowed: it must be an integer >= 1"),
-        ("seed=-1", "seed=-1 is not allowed: it must be an integer >= 0"),
+        ("seed=-1", "seed=-1 is not allowed: it must be an integer in [0, 2^63)"),
         ("gif_episodes=-1", "gif_episodes=-1 is not allowed: it must be an integer >= 0"),
         (
             "episodes=2 gif_episodes=3",
@@ -450,3 +450,17 @@ def test_the_report_marks_each_runs_time_to_quality_in_its_curves_units():
     }
     assert _quality_marks(runs, lambda q, run: q["frames"] / run["max_steps"]) == {"cca": [10.0]}
     assert _quality_marks(runs, lambda q, run: q["seconds"]) == {"cca": [30.0]}
+
+
+@pytest.mark.parametrize(
+    "spec,message",
+    [
+        ("bogus", "policy 'bogus' is neither a policy file (.pt) nor a controller of ['eff"),
+        ("", "policy '': name a controller or a policy file"),
+        ("/nonexistent/policy", "policy file '/nonexistent/policy' does not exist"),
+        ("{folder}", "is a folder: give its policy.pt"),
+    ],
+)
+def test_a_policy_that_is_neither_a_file_nor_a_controller_is_named(tmp_path, spec, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        build_policy(spec.format(folder=tmp_path), {"max_steps": 5}, safety=False)

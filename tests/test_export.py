@@ -48,3 +48,5 @@ def test_what_does_not_export_says_so(tmp_path):
 
     with pytest.raises(ValueError, match="format='tflite' is not one of"):
         export(tmp_path / "policy.pt", "tflite")
+    with pytest.raises(ValueError, match="policy=.*nowhere.pt': no such file"):
+        export(tmp_path / "nowhere.pt")

@@ -55,7 +55,7 @@ def test_bad_pretrain_settings_fail_with_their_names():
     actor = make_actor(env, 8, 1, True)
     with pytest.raises(ValueError, match="episodes"):
         behaviour_clone(actor, env, "team", episodes=0, **CLONE)
-    with pytest.raises(ValueError, match="unknown controller 'tem'"):
+    with pytest.raises(ValueError, match="pretrain teacher='tem': unknown controller 'tem'"):
         behaviour_clone(actor, env, "tem", episodes=2, **CLONE)
 
 

@@ -151,9 +151,15 @@ def test_set_state_reset_without_a_layout_raises_value_error():
         ("maddpg", "algo.lr_actor=-1", "algo.lr_actor=-1.0 is not allowed: it must be > 0"),
         ("maddpg", "algo.tau=0", "algo.tau=0.0 is not allowed: it must be in (0, 1]"),
         ("maddpg", "algo.total_frames=39", "algo.total_frames=39 is less than one batch"),
-        ("maddpg", "seed=-3", "seed=-3 is not allowed: it must be an integer >= 0"),
+        ("maddpg", "seed=-3", "seed=-3 is not allowed: it must be an integer in [0"),
+        ("maddpg", f"seed={2**63}", f"seed={2**63} is not allowed: it must be an integer in [0"),
+        (
+            "maddpg",
+            "experiment_name=''",
+            "experiment_name='' is not allowed: it must be a non-empty",
+        ),
         ("maddpg", "eval.episodes=0", "eval.episodes=0 is not allowed"),
-        ("maddpg", "eval.seed=-1", "eval.seed=-1 is not allowed: it must be an integer >= 0"),
+        ("maddpg", "eval.seed=-1", "eval.seed=-1 is not allowed: it must be an integer in [0"),
         (
             "maddpg",
             "eval.episodes=4 eval.gif_episodes=5",
@@ -163,6 +169,18 @@ def test_set_state_reset_without_a_layout_raises_value_error():
         ("maddpg", "algo=masac algo.alpha_init=0", "algo.alpha_init=0.0 is not allowed"),
         ("mappo", "algo.clip_epsilon=0", "algo.clip_epsilon=0.0 is not allowed"),
         ("mappo", "algo.epochs=0", "algo.epochs=0 is not allowed"),
+        (
+            "mappo",
+            "algo.critic_input=agent_sum",
+            "algo.critic_input='agent_sum' is not allowed: it must be one of ('state', 'obs",
+        ),
+        ("maddpg", "algo=off_policy", "the algo config names no algorithm (algo.name)"),
+        ("maddpg", "model=gnn model.rounds=null", "model=gnn needs model.rounds, an integer"),
+        (
+            "mappo",
+            "model=pointer_choice model.mask_covered=null",
+            "model=pointer_choice needs model.mask_covered",
+        ),
         (
             "mappo",
             "algo.gae_lambda=1.5",

@@ -232,15 +232,23 @@ SAFETY_LAYERS = ("connectivity",)
 """``safety.name``: the layers a policy can run behind (``connectivity``:
 :func:`effcov.controllers.with_connectivity`)."""
 
+SEED = (lambda v: isinstance(v, int) and 0 <= v < 2**63, "an integer in [0, 2^63)")
+"""A seed's allowed values: torch's generators take a 64-bit signed seed."""
+
+NAME = (lambda v: isinstance(v, str) and v != "", "a non-empty name (it names a folder)")
+"""A run's or logger's name."""
+
 RUN_RULES = {
-    "seed": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0"),
+    "seed": SEED,
+    "experiment_name": NAME,
+    "logger.run_name": NAME,
     "threads": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0 (0: torch's default)"),
     "matmul_precision": (lambda v: v in MATMUL_PRECISIONS, f"one of {MATMUL_PRECISIONS}"),
     "eval.episodes": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
     "eval.final_episodes": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
     "eval.every_frames": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
     "eval.gif_episodes": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0"),
-    "eval.seed": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0"),
+    "eval.seed": SEED,
     "checkpoint.every_frames": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
     "checkpoint.keep_last": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
     "logger.wandb_mode": (lambda v: v in WANDB_MODES, f"one of {WANDB_MODES}"),
@@ -271,7 +279,7 @@ def check_run(cfg: DictConfig, rules: dict = RUN_RULES) -> None:
         >>> check_run(cfg)
         Traceback (most recent call last):
         ...
-        ValueError: seed=-3 is not allowed: it must be an integer >= 0.
+        ValueError: seed=-3 is not allowed: it must be an integer in [0, 2^63).
     """
     for key, (allowed, words) in rules.items():
         value = OmegaConf.select(cfg, key)

@@ -71,13 +71,17 @@ def build_policy(
         >>> type(policy).__name__, params["max_steps"]
         ('TensorDictSequential', 5)
     """
-    from effcov.controllers import make_controller, with_connectivity
+    from effcov.controllers import CONTROLLERS, make_controller, with_connectivity
 
     name, _, suffix = spec.partition("+")
     if suffix not in ("", "connectivity"):
         raise ValueError(f"policy {spec!r}: the only suffix is '+connectivity'.")
     params = dict(env_params)
-    if name.endswith(".pt") or Path(name).is_file():
+    if not name:
+        raise ValueError(f"policy {spec!r}: name a controller or a policy file (.pt).")
+    if Path(name).is_dir():
+        raise ValueError(f"policy {name!r} is a folder: give its policy.pt ({name}/policy.pt).")
+    if name.endswith(".pt") or Path(name).is_file() or "/" in name:
         if not Path(name).is_file():
             raise ValueError(f"policy file {name!r} does not exist.")
         interface = policy_interface(policy_env_params(name))
@@ -91,6 +95,11 @@ def build_policy(
                 f"policy {name} (trained on {interface}) does not run on this env: {error}"
             ) from None
         policy = load_policy(name, env)
+    elif name.partition(":")[0] not in CONTROLLERS:
+        raise ValueError(
+            f"policy {spec!r} is neither a policy file (.pt) nor a controller of "
+            f"{sorted(CONTROLLERS)}."
+        )
     else:
         policy = make_controller(name, make_params(**params))
     if suffix or safety:

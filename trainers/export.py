@@ -127,6 +127,8 @@ def export(path: str | Path, fmt: str = "onnx") -> Path:
     if fmt not in FORMATS:
         raise ValueError(f"format={fmt!r} is not one of {FORMATS}.")
     path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"policy={str(path)!r}: no such file (a trainer's <run>/policy.pt).")
     actor, env, payload = agent_actor(path)
     width = env.observation_spec[OBS_KEY].shape[-1]
     out = path.with_suffix(".onnx")

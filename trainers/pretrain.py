@@ -116,9 +116,12 @@ def behaviour_clone(
     if not 0 <= noise < math.inf:
         raise ValueError(f"pretrain noise={noise!r} must be a finite number >= 0.")
     params = env.params
+    try:
+        expert = make_controller(teacher, params)
+    except (ValueError, TypeError) as error:
+        raise type(error)(f"pretrain teacher={teacher!r}: {error}") from None
     data_env = EffectiveCoverageEnv(n_envs=episodes, seed=seed, device=env.device, **asdict(params))
     gen = torch.Generator(device=env.device).manual_seed(seed)
-    expert = make_controller(teacher, params)
     optimizer = torch.optim.Adam(actor.parameters(), lr=lr)
     shuffle = torch.Generator().manual_seed(seed)
 

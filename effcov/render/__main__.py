@@ -80,6 +80,8 @@ def main(argv: Sequence[str] | None = None) -> list[np.ndarray]:
     args = _parser().parse_args(argv)
     if args.steps < 1:
         raise SystemExit(f"--steps {args.steps} must be >= 1.")
+    if not 0 <= args.seed < 2**63:
+        raise SystemExit(f"--seed {args.seed} must be an integer in [0, 2^63).")
     params = {k: getattr(args, k) for k in _ENV_ARGS if getattr(args, k) is not None}
     env = EffectiveCoverageEnv(1, seed=args.seed, max_steps=args.steps, **params)
     start = time.perf_counter()

@@ -63,6 +63,12 @@ def algorithm_for(algo: DictConfig, trainer: str) -> AlgorithmEntry:
         ...
         ValueError: algo=masac is trained by python -m trainers.maddpg, not trainers.mappo.
     """
+    if OmegaConf.select(algo, "name", default=None, throw_on_missing=False) is None:
+        raise ValueError(
+            f"the algo config names no algorithm (algo.name): choose algo= one of "
+            f"{sorted(ALGORITHMS)} or a preset of them (shared, off_policy and the *_schema "
+            "entries of the algo group are their parts)."
+        )
     entry = ALGORITHMS.get(algo.name)
     if entry is None:
         raise ValueError(f"algo.name={algo.name!r} is not one of {sorted(ALGORITHMS)}.")

@@ -19,6 +19,7 @@ an entry in :data:`trainers.algorithms.ALGORITHMS`:
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -33,6 +34,8 @@ from torchrl import timeit
 from effcov import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, DONE_KEY, OBS_KEY, REWARD_KEY, STATE_KEY, TERMINATED_KEY
 from trainers.models.common import model_actor_settings
+
+log = logging.getLogger(__name__)
 
 TRANSITION_KEYS = (
     OBS_KEY,
@@ -185,6 +188,14 @@ class Algorithm:
 
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
         check_settings(cfg.algo, self.CONFIG.RULES, self.CONFIG.AT_MOST)
+        warmup = cfg.algo.get("actor_warmup_frames")
+        if warmup is not None and warmup >= cfg.algo.total_frames:
+            log.warning(
+                "algo.actor_warmup_frames=%d >= algo.total_frames=%d: only the critic learns, "
+                "the actor keeps its start weights.",
+                warmup,
+                cfg.algo.total_frames,
+            )
         self.algo = cfg.algo
         self.params = env.params
         self.model_settings = model_actor_settings(cfg.model)  # the architecture's own keys

@@ -46,7 +46,7 @@ from trainers.algorithms.base import (
     actor_kwargs,
     integer_at_least,
 )
-from trainers.models import make_stochastic_actor, make_team_value
+from trainers.models import VALUE_INPUTS, make_stochastic_actor, make_team_value
 from trainers.reward import learner_reward
 
 BATCH_KEYS = (*TRANSITION_KEYS, LOG_PROB_KEY)
@@ -77,6 +77,7 @@ class MAPPOConfig(AlgoConfig):
         "entropy_coeff": NON_NEGATIVE,
         "critic_coeff": POSITIVE,
         "actor_warmup_frames": integer_at_least(0),
+        "critic_input": (lambda v: v in VALUE_INPUTS, f"one of {VALUE_INPUTS}"),
     }
 
     gae_lambda: float = MISSING

@@ -39,15 +39,22 @@ def check_model(model) -> None:
         ...
         ValueError: model.mask_covered=True is for model=pointer_choice alone (got model=mlp).
     """
+    choice = model.architecture == "pointer_choice"
     for key in CHOICE_KEYS:
-        if (model[key] is None) != (model.architecture != "pointer_choice"):
+        if choice and model[key] is None:
+            raise ValueError(
+                f"model=pointer_choice needs model.{key} (conf/model/pointer_choice.yaml)."
+            )
+        if not choice and model[key] is not None:
             raise ValueError(
                 f"model.{key}={model[key]} is for model=pointer_choice alone "
                 f"(got model={model.architecture})."
             )
     rounds = model.get("rounds")
-    if (rounds is None) != (model.architecture != "gnn"):
-        raise ValueError(f"model.rounds={rounds} is for model=gnn alone, which needs it.")
+    if model.architecture == "gnn" and rounds is None:
+        raise ValueError("model=gnn needs model.rounds, an integer >= 1 (rounds of messages).")
+    if model.architecture != "gnn" and rounds is not None:
+        raise ValueError(f"model.rounds={rounds} is for model=gnn alone.")
     if rounds is not None and (not isinstance(rounds, int) or rounds < 1):
         raise ValueError(f"model.rounds={rounds}: rounds of message passing, an integer >= 1.")
 

@@ -99,7 +99,13 @@ def make_team_value(
     return TensorDictModule(net.to(env.device), in_keys=[key], out_keys=[STATE_VALUE_KEY])
 
 
-CRITIC_INPUTS = ("state", "observations", "agent_sum", "agent_sum_joint")
+VALUE_INPUTS = ("state", "observations")
+"""What a centralised network can read: the ``state`` or every agent's ``observations`` (MAPPO's
+value reads one of them)."""
+
+CRITIC_INPUTS = (*VALUE_INPUTS, "agent_sum", "agent_sum_joint")
+"""The off-policy critics' inputs: also the additive critic on each agent's observation and
+action (``agent_sum``) and that plus a joint term (``agent_sum_joint``)."""
 
 
 class CentralCriticInput(nn.Module):
@@ -206,7 +212,7 @@ def _critic_source(env, critic_input: str, offset_scale: float | None = None) ->
     if critic_input == "observations":
         scale = observation_scale(env.params, offset_scale)
         return OBS_KEY, scale, scale.numel() * env.params.n_agents
-    raise ValueError(f"critic_input={critic_input!r} is not one of {CRITIC_INPUTS}.")
+    raise ValueError(f"critic_input={critic_input!r} is not one of {VALUE_INPUTS}.")
 
 
 def make_critic(

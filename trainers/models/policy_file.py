@@ -66,8 +66,14 @@ def read_policy_file(path: str | Path, device="cpu") -> dict:
         payload = torch.load(path, map_location=device, weights_only=True)
     except FileNotFoundError:
         raise
-    except Exception as error:  # a pickle that is no policy, or needs code to unpickle
-        raise ValueError(f"{path} is not a policy file of effcov: {error}") from None
+    except Exception as error:  # not a torch file, or a pickle that needs code to unpickle
+        lines = str(error).splitlines()
+        why = next((line.strip() for line in lines if "Unpickler error" in line), "")
+        why = why.split(" Please use")[0].rstrip(".")  # what it holds, not torch's advice
+        raise ValueError(
+            f"{path} is not a policy file of effcov (a trainer's policy.pt, read as tensors and "
+            f"plain data, never code){': ' + why if why else ''}."
+        ) from None
     if not isinstance(payload, dict) or set(payload) != {"env", "model", "state_dict"}:
         raise ValueError(f"{path} is not a policy file of effcov: no env, model and state_dict.")
     env, model, weights = payload["env"], payload["model"], payload["state_dict"]
