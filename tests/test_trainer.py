@@ -95,14 +95,16 @@ def test_critic_reads_its_input_and_not_the_other(critic_input):
         make_critic(env, 16, 2, share_params=False, critic_input="obs")
 
 
-def test_an_actor_warm_up_as_long_as_the_run_is_named_in_a_warning(caplog):
+def test_settings_that_leave_a_run_without_learning_are_named_in_a_warning(caplog):
     from trainers.algorithms.maddpg import MADDPGLearner
 
     cfg = compose_cfg("maddpg", *MADDPG_TINY)  # 80 frames; the default warm-up: 15,360
     env = EffectiveCoverageEnv(n_envs=4, seed=0, **OmegaConf.to_container(cfg.env))
     with caplog.at_level("WARNING"):
         MADDPGLearner(cfg, env)
-    assert "algo.actor_warmup_frames=15360 >= algo.total_frames=80: only the critic" in caplog.text
+    assert "algo.actor_warmup_frames=15360, algo.total_frames=80: only the critic" in caplog.text
+    assert "algo.random_frames=30720, algo.total_frames=80: every action" in caplog.text
+    assert "batch_size" not in caplog.text  # 16 <= 80: the buffer holds a batch
 
 
 def test_actor_stays_fixed_during_the_warm_up_while_the_critic_learns():

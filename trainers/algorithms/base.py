@@ -165,6 +165,24 @@ class AlgoConfig:
     shaping: ShapingConfig = field(default_factory=ShapingConfig)
 
 
+IDLE_SETTINGS = {
+    "actor_warmup_frames": (0, "only the critic learns, the actor keeps its start weights"),
+    "random_frames": (0, "every action of training is uniform random"),
+    "batch_size": (1, "the buffer never holds a batch: no gradient step"),
+}
+"""Settings that, at ``algo.total_frames`` plus the first number or more, leave a run without
+learning: a warning names them."""
+
+
+def _warn_idle(algo: DictConfig) -> None:
+    for key, (extra, what) in IDLE_SETTINGS.items():
+        value = algo.get(key)
+        if value is not None and value >= algo.total_frames + extra:
+            log.warning(
+                "algo.%s=%d, algo.total_frames=%d: %s.", key, value, algo.total_frames, what
+            )
+
+
 class Algorithm:
     """Base class of the trainers' algorithms (module docstring).
 
@@ -188,14 +206,7 @@ class Algorithm:
 
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
         check_settings(cfg.algo, self.CONFIG.RULES, self.CONFIG.AT_MOST)
-        warmup = cfg.algo.get("actor_warmup_frames")
-        if warmup is not None and warmup >= cfg.algo.total_frames:
-            log.warning(
-                "algo.actor_warmup_frames=%d >= algo.total_frames=%d: only the critic learns, "
-                "the actor keeps its start weights.",
-                warmup,
-                cfg.algo.total_frames,
-            )
+        _warn_idle(cfg.algo)
         self.algo = cfg.algo
         self.params = env.params
         self.model_settings = model_actor_settings(cfg.model)  # the architecture's own keys

@@ -15,10 +15,10 @@ Each part is one layer (encode, message, update) but the head, an MLP of ``depth
 layers: the path from observation to action is as deep as the MLP actor's plus a layer a round.
 The message passing runs on an edge list: the batch's graphs as one graph of B N agents, each
 link's message gathered from its sender and reduced at its receiver (``index_add_``,
-``scatter_reduce_``, whose backward :func:`neighbour_max` takes for the messages alone). At
-B = 512 it measured 1.4x, 8x and 22x faster than dense masked aggregation over the [B, N, N]
-adjacency at N = 4, 16 and 64, and faster than torch_geometric's ``MessagePassing``
-(``bench/graph_message_passing.py``, docs/results.md).
+``scatter_reduce_``, whose backward :func:`neighbour_max` takes for the messages alone): at
+B = 512 and N = 4, 16 and 64 faster than dense masked aggregation over the [B, N, N] adjacency
+and than torch_geometric's ``MessagePassing`` (``bench/graph_message_passing.py``,
+docs/results.md).
 
 Examples:
     >>> import torch
