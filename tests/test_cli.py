@@ -106,6 +106,7 @@ def test_unknown_policy_fails_with_its_name(tmp_path):
         ("device=cuda:99", "device='cuda:99' is not on this machine"),
         ("episodes=0", "episodes=0 is not allowed: it must be an integer >= 1"),
         ("seed=-1", "seed=-1 is not allowed: it must be an integer in [0, 2^63)"),
+        ("compare=[greedy,team,greedy]", "lists ['greedy'] more than once: one row a policy"),
         ("gif_episodes=-1", "gif_episodes=-1 is not allowed: it must be an integer >= 0"),
         (
             "episodes=2 gif_episodes=3",

@@ -121,9 +121,12 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
     check_run(cfg, EVALUATE_RULES)
     env_params = OmegaConf.to_container(cfg.env, resolve=True)
     make_params(**env_params)  # a bad env setting fails here, naming it, before any policy
+    specs = list(cfg.compare) or [cfg.policy]
+    twice = sorted({spec for spec in specs if specs.count(spec) > 1})
+    if twice:
+        raise ValueError(f"compare={specs} lists {twice} more than once: one row a policy.")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    specs = list(cfg.compare) or [cfg.policy]
     safety = cfg.safety is not None
     results, per_episode = {}, {}
     for spec in specs:
