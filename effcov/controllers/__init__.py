@@ -77,7 +77,7 @@ def make_controller(
     name: str,
     params: TaskParams | Mapping | None,
     *,
-    connectivity: bool | Mapping = False,
+    connectivity: bool = False,
     **kwargs,
 ) -> TensorDictModuleBase:
     """Build the controller ``name`` for the task ``params``, optionally with the layer.
@@ -89,9 +89,8 @@ def make_controller(
         params (TaskParams or mapping): the task (``env.params``).
 
     Keyword Args:
-        connectivity (bool or mapping, optional): wrap the controller with
-            :func:`with_connectivity`; a mapping is passed to
-            :class:`ConnectivityFilter` as keyword arguments. Defaults to ``False``.
+        connectivity (bool, optional): wrap the controller with :func:`with_connectivity`
+            (the layer's own options: call it directly). Defaults to ``False``.
         **kwargs: the controller's own keyword arguments (e.g. ``seed`` for ``random``,
             ``assignment`` for ``greedy``, ``gain`` for ``effective_coverage``); they win
             over the same key in ``name``.
@@ -116,10 +115,7 @@ def make_controller(
     if unknown:  # a TypeError, as Python's for an unknown keyword, saying what is allowed
         raise TypeError(f"controller {name!r}: unknown argument(s) {unknown}; allowed: {allowed}.")
     controller = CONTROLLERS[name](params, **kwargs)
-    if connectivity is False:
-        return controller
-    options = {} if connectivity is True else dict(connectivity)
-    return with_connectivity(controller, params, **options)
+    return with_connectivity(controller, params) if connectivity else controller
 
 
 __all__ = [
