@@ -37,8 +37,7 @@ def sensing_quality(
         >>> sensing_quality(torch.tensor([0.0, 0.64, 1.0]), 0.8, 1.0)
         tensor([1., 0., 0.])
     """
-    r2 = sensing_radius * sensing_radius
-    return (r2 - sq_dist).clamp_min(0.0).square() * (peak_sensing / (r2 * r2))
+    return sensing_quality_(sq_dist.clone(), sensing_radius, peak_sensing)
 
 
 def sensing_quality_(
@@ -120,20 +119,6 @@ def reachability(adj: torch.Tensor) -> torch.Tensor:
     for _ in range(max(n - 1, 1).bit_length()):  # walks of up to 2^k >= N - 1 edges
         reach = (reach @ reach).clamp_max(1.0)
     return reach > 0
-
-
-def component_sizes(adj: torch.Tensor) -> torch.Tensor:
-    """The size of each node's connected component in graphs ``adj`` (bool [..., N, N],
-    symmetric): long [..., N].
-
-    Examples:
-        >>> import torch
-        >>> adj = torch.zeros(4, 4, dtype=torch.bool)
-        >>> adj[0, 1] = adj[1, 0] = adj[1, 2] = adj[2, 1] = True  # a path 0-1-2; 3 alone
-        >>> component_sizes(adj).tolist()
-        [3, 3, 3, 1]
-    """
-    return reachability(adj).sum(-1)
 
 
 def laplacian(adj: torch.Tensor, dtype: torch.dtype = torch.float64) -> torch.Tensor:

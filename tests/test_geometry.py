@@ -18,7 +18,6 @@ from hypothesis import strategies as st
 from effcov import geometry
 from effcov.geometry import (
     adjacency,
-    component_sizes,
     edge_code,
     is_connected,
     lambda2,
@@ -27,6 +26,7 @@ from effcov.geometry import (
     laplacian,
     pair_indices,
     pairwise_sq_distances,
+    reachability,
     sensing_quality,
     sensing_quality_,
 )
@@ -374,12 +374,13 @@ def test_range_edges_cover_every_pair_and_match_the_adjacency(n):
 
 
 @pytest.mark.parametrize("n_agents", [1, 2, 4, 7, 9])
-def test_component_sizes_match_networkx_on_random_graphs(n_agents):
+def test_reachability_matches_networkx_components_on_random_graphs(n_agents):
     rng = np.random.default_rng(n_agents)
     upper = np.triu(rng.uniform(size=(32, n_agents, n_agents)) < 0.25, 1)
     adj = upper | upper.transpose(0, 2, 1)
-    sizes = component_sizes(torch.from_numpy(adj)).numpy()
+    reach = reachability(torch.from_numpy(adj)).numpy()
     for b in range(32):
         graph = nx.from_numpy_array(adj[b].astype(int))
-        expected = [len(nx.node_connected_component(graph, i)) for i in range(n_agents)]
-        assert sizes[b].tolist() == expected
+        for i in range(n_agents):
+            expected = sorted(nx.node_connected_component(graph, i))
+            assert np.flatnonzero(reach[b, i]).tolist() == expected
