@@ -357,7 +357,7 @@ def finish_run(actor, model, tested, env_params, cfg, run_dir, state, logger, sa
         frames_per_s=state.frames / max(state.collect_time_s, 1e-9),
         updates_per_s=state.updates / max(state.update_time_s, 1e-9),
         experiment=cfg.experiment_name,
-        algorithm=model["family"],
+        algorithm=OmegaConf.select(cfg, "algo.name", default=model["family"]),
         safety=safety,
         seed=cfg.seed,
     )
