@@ -357,11 +357,17 @@ def test_policy_files_from_run_folders_of_the_same_name_keep_apart(tmp_path):
     env = EffectiveCoverageEnv(n_envs=1, seed=0, **trained)
     model = {"hidden_units": 8, "depth": 1, "share_params": True}
     files = []
-    for sweep in ("sweep_a", "sweep_b"):
-        files.append(tmp_path / sweep / "0_cca" / "policy.pt")
+    for folder in ("sweep_a", "sweep_b", "day_2/sweep_a"):
+        files.append(tmp_path / folder / "0_cca" / "policy.pt")
         save_policy(files[-1], make_actor(env, **model), trained, model)
-    cfg = compose_cfg("evaluate", *TINY_EVAL, f"compare=[{files[0]},{files[1]}]")
-    assert list(evaluate(cfg, tmp_path / "eval")["results"]) == ["0_cca", "sweep_b/0_cca"]
+    cfg = compose_cfg("evaluate", *TINY_EVAL, f"compare=[{','.join(map(str, files))}]")
+    rows = list(evaluate(cfg, tmp_path / "eval")["results"])
+    # one row a policy, each named by as few folders as tell it apart
+    assert rows == [f"{tmp_path.name}/sweep_a/0_cca", "sweep_b/0_cca", "day_2/sweep_a/0_cca"]
+    twice = str(files[0]).replace("/0_cca/", "//0_cca/")  # the same file, spelt another way
+    same = f"compare=[{files[0]},{twice}]"
+    with pytest.raises(ValueError, match="the same policy as another entry"):
+        evaluate(compose_cfg("evaluate", *TINY_EVAL, same), tmp_path / "eval2")
 
 
 def test_a_sweep_runs_end_to_end_through_submitit(tmp_path):

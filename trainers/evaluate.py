@@ -129,11 +129,8 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     safety = cfg.safety is not None
     results, per_episode = {}, {}
-    for spec in specs:
-        layer = "+connectivity" if safety and "+" not in spec else ""
-        label = _label(spec) + layer
-        if label in results:  # two runs of the same folder name: say which sweep each is from
-            label = _label(spec, parents=2) + layer
+    layers = ["+connectivity" if safety and "+" not in spec else "" for spec in specs]
+    for spec, label in zip(specs, _labels(specs, layers), strict=True):
         policy, params = build_policy(spec, env_params, safety, cfg.device, cfg.information)
         metrics, rollout = evaluate_policy(
             policy, params, episodes=cfg.episodes, seed=cfg.seed, device=cfg.device
@@ -154,6 +151,29 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
     write_text(out_dir / "results.json", json.dumps(payload, indent=2) + "\n")
     bar_chart(results, out_dir / "bars.png")
     return payload
+
+
+def _labels(specs: list[str], layers: list[str]) -> list[str]:
+    """Each policy's row name: :func:`_label` plus its ``layers`` entry, a policy file named by
+    as few of its folders as tell it apart from every other (runs of one folder name in
+    several sweeps: ``sweep_a/0_cca`` and ``sweep_b/0_cca``); a ValueError where no number of
+    folders does (one policy spelt two ways).
+
+    Examples:
+        >>> _labels(["a/0_cca/policy.pt", "b/0_cca/policy.pt", "team"], ["", "", ""])
+        ['a/0_cca', 'b/0_cca', 'team']
+    """
+    depth = [len(Path(spec.partition("+")[0]).parts) for spec in specs]
+    names = [_label(spec, 1) + layer for spec, layer in zip(specs, layers, strict=True)]
+    for k, spec in enumerate(specs):
+        parents = 1
+        while any(names[k] == _label(other, parents) + layers[o]
+                  for o, other in enumerate(specs) if o != k):  # fmt: skip
+            if parents >= depth[k]:
+                raise ValueError(f"compare: {spec!r} names the same policy as another entry.")
+            parents += 1
+            names[k] = _label(spec, parents) + layers[k]
+    return names
 
 
 def _label(spec: str, parents: int = 1) -> str:
