@@ -301,8 +301,9 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
         weights = zip(SLOT_FEATURES, step["weights"].tolist(), strict=True)
         logs = {f"train/weight_{name}": w for name, w in weights}
         logs.update({"train/fit_r2": step["r2"], "train/fit_samples": step["samples"]})
-        logs.update({"train/accepted": float(step["accepted"]), "train/return": step["returns"][0]})
-        logs["train/fit_return"] = step["returns"][1]
+        # what the learner maximises: eq. (6)'s return less the charge (not train/return's)
+        logs["train/accepted"] = float(step["accepted"])
+        logs["train/learner_return"], logs["train/fit_learner_return"] = step["returns"]
         logs.update({"train/updates": state.updates, "train/episodes": state.episodes})
         logs["time/wall_s"] = state.wall_time_s
         if state.frames >= next_eval or state.updates == algo.iterations:
