@@ -105,6 +105,13 @@ def test_settings_that_leave_a_run_without_learning_are_named_in_a_warning(caplo
     assert "algo.actor_warmup_frames=15360, algo.total_frames=80: only the critic" in caplog.text
     assert "algo.random_frames=30720, algo.total_frames=80: every action" in caplog.text
     assert "batch_size" not in caplog.text  # 16 <= 80: the buffer holds a batch
+    batch = cfg.algo.n_envs * env.params.max_steps  # 40: the second batch is random below 41
+    for random_frames, warned in ((batch + 1, True), (batch, False)):
+        caplog.clear()
+        cfg.algo.random_frames = random_frames
+        with caplog.at_level("WARNING"):
+            MADDPGLearner(cfg, env)
+        assert ("algo.random_frames" in caplog.text) == warned
 
 
 def test_actor_stays_fixed_during_the_warm_up_while_the_critic_learns():

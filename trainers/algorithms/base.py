@@ -165,22 +165,21 @@ class AlgoConfig:
     shaping: ShapingConfig = field(default_factory=ShapingConfig)
 
 
-IDLE_SETTINGS = {
-    "actor_warmup_frames": (0, "only the critic learns, the actor keeps its start weights"),
-    "random_frames": (0, "every action of training is uniform random"),
-    "batch_size": (1, "the buffer never holds a batch: no gradient step"),
-}
-"""Settings that, at ``algo.total_frames`` plus the first number or more, leave a run without
-learning: a warning names them."""
-
-
-def _warn_idle(algo: DictConfig) -> None:
-    for key, (extra, what) in IDLE_SETTINGS.items():
+def _warn_idle(algo: DictConfig, batch_frames: int) -> None:
+    """Warn, naming them, of settings that leave a run of ``batch_frames`` a batch without
+    learning: an actor warm-up to the end, random actions in every batch (a batch is random
+    while fewer than ``random_frames`` frames came before it), a minibatch larger than the run.
+    """
+    total = algo.total_frames
+    idle = {
+        "actor_warmup_frames": (total, "only the critic learns, the actor keeps its start weights"),
+        "random_frames": (total - batch_frames + 1, "every action of training is uniform random"),
+        "batch_size": (total + 1, "the buffer never holds a batch: no gradient step"),
+    }
+    for key, (at_least, what) in idle.items():
         value = algo.get(key)
-        if value is not None and value >= algo.total_frames + extra:
-            log.warning(
-                "algo.%s=%d, algo.total_frames=%d: %s.", key, value, algo.total_frames, what
-            )
+        if value is not None and value >= at_least:
+            log.warning("algo.%s=%d, algo.total_frames=%d: %s.", key, value, total, what)
 
 
 class Algorithm:
@@ -206,7 +205,7 @@ class Algorithm:
 
     def __init__(self, cfg: DictConfig, env: EffectiveCoverageEnv) -> None:
         check_settings(cfg.algo, self.CONFIG.RULES, self.CONFIG.AT_MOST)
-        _warn_idle(cfg.algo)
+        _warn_idle(cfg.algo, cfg.algo.n_envs * env.params.max_steps)
         self.algo = cfg.algo
         self.params = env.params
         self.model_settings = model_actor_settings(cfg.model)  # the architecture's own keys
