@@ -40,7 +40,7 @@ from effcov.keys import (
     STATE_KEY,
 )
 from effcov.observations import observation_size, observe, state_size
-from effcov.params import TaskParams, make_params
+from effcov.params import TaskParams, check_seed, make_params
 
 
 def check_device(device: torch.device | str) -> torch.device:
@@ -124,6 +124,8 @@ class EffectiveCoverageEnv(EnvBase):
     ) -> None:
         if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
             raise ValueError(f"n_envs={n_envs!r} must be an integer >= 1.")
+        if seed is not None:
+            check_seed("seed", seed)
         self.params: TaskParams = make_params(**parameters)
         super().__init__(device=check_device(device), batch_size=torch.Size([n_envs]))
         p = self.params
@@ -278,7 +280,7 @@ class EffectiveCoverageEnv(EnvBase):
             velocity = (
                 self._sample_poi_velocity()
                 if given_velocity is None
-                else given_velocity.to(self.device, torch.float32).clone()
+                else self._check_layout(given_velocity, "pois", "velocity")
             )
         knowledge = None
         if self._keeps_knowledge:
@@ -340,16 +342,20 @@ class EffectiveCoverageEnv(EnvBase):
             full[key][rows] = value
         return full
 
-    def _check_layout(self, value: torch.Tensor, group: str) -> torch.Tensor:
+    def _check_layout(
+        self, value: torch.Tensor, group: str, entry: str = "position"
+    ) -> torch.Tensor:
+        """A given reset entry ``(group, entry)`` [B, N or M, 2], checked, as float32 on the
+        env's device (a copy)."""
         count = self.n_agents if group == "agents" else self.n_pois
         expected = (self.n_envs, count, 2)
         if tuple(value.shape) != expected:
             raise ValueError(
-                f"reset layout ({group!r}, 'position') has shape {tuple(value.shape)}, "
+                f"reset layout ({group!r}, {entry!r}) has shape {tuple(value.shape)}, "
                 f"expected {expected}."
             )
         if not torch.isfinite(value).all():
-            raise ValueError(f"reset layout ({group!r}, 'position') holds NaN or inf.")
+            raise ValueError(f"reset layout ({group!r}, {entry!r}) holds NaN or inf.")
         return value.to(self.device, torch.float32).clone()
 
     # ------------------------------------------------------------------ step

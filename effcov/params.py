@@ -222,9 +222,7 @@ class TaskParams:
             raise ValueError(
                 f"terminate_on_full_coverage={self.terminate_on_full_coverage!r} must be a bool."
             )
-        _check_int("poi_seed", self.poi_seed, minimum=0)
-        if self.poi_seed >= 2**63:
-            raise ValueError(f"poi_seed={self.poi_seed} must be below 2^63 (a 64-bit seed).")
+        check_seed("poi_seed", self.poi_seed)
         _check_real("poi_speed", self.poi_speed)
         if not 0 <= self.poi_speed * self.dt < self.workspace_size:
             raise ValueError(
@@ -311,6 +309,29 @@ def _check_positive(name: str, value: Any) -> None:
     _check_real(name, value)
     if value <= 0:
         raise ValueError(f"{name}={value!r} must be > 0.")
+
+
+def is_seed(value: Any) -> bool:
+    """Whether ``value`` is a seed: an integer in [0, 2^63), what a torch generator takes.
+
+    Examples:
+        >>> is_seed(0), is_seed(2**63), is_seed(-1), is_seed(True)
+        (True, False, False, False)
+    """
+    return not isinstance(value, bool) and isinstance(value, int) and 0 <= value < 2**63
+
+
+def check_seed(name: str, value: Any) -> None:
+    """A ValueError naming ``name`` unless ``value`` :func:`is_seed`.
+
+    Examples:
+        >>> check_seed("seed", -1)
+        Traceback (most recent call last):
+        ...
+        ValueError: seed=-1 must be an integer in [0, 2^63).
+    """
+    if not is_seed(value):
+        raise ValueError(f"{name}={value!r} must be an integer in [0, 2^63).")
 
 
 def _check_int(name: str, value: Any, minimum: int) -> None:

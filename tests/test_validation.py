@@ -91,6 +91,14 @@ def test_bad_batch_size_raises_value_error_naming_n_envs(n_envs):
         EffectiveCoverageEnv(n_envs=n_envs, seed=0)
 
 
+@pytest.mark.parametrize("seed", [-1, 2**63, 1.5, "abc", True])
+def test_a_bad_seed_raises_value_error_naming_it(seed):
+    with pytest.raises(
+        ValueError, match=re.escape(f"seed={seed!r} must be an integer in [0, 2^63)")
+    ):
+        EffectiveCoverageEnv(n_envs=1, seed=seed)
+
+
 GOOD_PARAMETERS = [
     {"boundary_size": 10.0},  # boundary == workspace is allowed
     {"connectivity_penalty": 0.0},  # NCA
@@ -134,6 +142,17 @@ def test_bad_reset_layout_raises_value_error_naming_the_key(agents, pois, match)
     env = EffectiveCoverageEnv(n_envs=2, seed=0)
     with pytest.raises(ValueError, match=match):
         env.reset(_layout(agents, pois))
+
+
+@pytest.mark.parametrize(
+    "velocity, match",
+    [(torch.zeros(2, 20, 3), "has shape"), (torch.full((2, 20, 2), math.nan), "holds NaN")],
+)
+def test_bad_reset_poi_velocity_raises_value_error_naming_the_key(velocity, match):
+    env = EffectiveCoverageEnv(n_envs=2, seed=0, poi_speed=0.5)
+    layout = TensorDict({"pois": TensorDict({"velocity": velocity}, [2, 20])}, [2])
+    with pytest.raises(ValueError, match=r"\('pois', 'velocity'\) " + match):
+        env.reset(layout)
 
 
 def test_set_state_reset_without_a_layout_raises_value_error():
@@ -263,6 +282,7 @@ def test_a_policy_file_that_needs_code_to_unpickle_is_refused_without_running_it
         ("maddpg", "algo.noise_sigma_init=0", "algo.noise_sigma_end=0.1 is not allowed: it must"),
         ("maddpg", "algo.batch_size=2000", "algo.batch_size=2000 is not allowed"),  # buffer 1000
         ("maddpg", "algo.offset_scale=inf", "offset_scale=inf must be a finite number"),
+        ("maddpg", "algo.gamma=0 algo.n_steps=3", "algo.n_steps=3 needs algo.gamma > 0"),
         ("maddpg", "algo=masac algo.target_entropy=nan", "algo.target_entropy=nan must be"),
         ("maddpg", "algo=masac algo.init_scale=inf", "algo.init_scale=inf must satisfy"),
         ("mappo", "algo.init_scale=inf", "init_scale=inf must satisfy"),
@@ -347,8 +367,9 @@ def test_a_policy_file_whose_interface_the_env_cannot_run_fails_naming_the_file(
         ("effective_coverage:gain=-1", "gain=-1 must be a finite number > 0"),
         ("effective_coverage:gain=abc", "gain='abc' must be a finite number > 0"),
         ("effective_coverage:escape_threshold=-1", "escape_threshold=-1 must be"),
-        ("random:seed=-1", "seed=-1 must be an integer >= 0"),
-        ("random:seed=abc", "seed='abc' must be an integer >= 0"),
+        ("random:seed=-1", "seed=-1 must be an integer in [0, 2^63)"),
+        ("random:seed=abc", "seed='abc' must be an integer in [0, 2^63)"),
+        (f"random:seed={2**64}", f"seed={2**64} must be an integer in [0, 2^63)"),
     ],
 )
 def test_a_bad_controller_argument_fails_naming_it(spec, message):

@@ -15,7 +15,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 
 from effcov.env import check_device
-from effcov.params import INFORMATIONS, TaskParams
+from effcov.params import INFORMATIONS, TaskParams, is_seed
 from trainers.algorithms import ALGORITHMS
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
@@ -232,7 +232,7 @@ SAFETY_LAYERS = ("connectivity",)
 """``safety.name``: the layers a policy can run behind (``connectivity``:
 :func:`effcov.controllers.with_connectivity`)."""
 
-SEED = (lambda v: isinstance(v, int) and 0 <= v < 2**63, "an integer in [0, 2^63)")
+SEED = (is_seed, "an integer in [0, 2^63)")
 """A seed's allowed values: torch's generators take a 64-bit signed seed."""
 
 NAME = (lambda v: isinstance(v, str) and v != "", "a non-empty name (it names a folder)")

@@ -14,7 +14,7 @@ from tensordict.nn import TensorDictModuleBase
 
 from effcov.controllers.base import as_params
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY
-from effcov.params import TaskParams
+from effcov.params import TaskParams, check_seed
 
 
 class RandomController(TensorDictModuleBase):
@@ -39,8 +39,7 @@ class RandomController(TensorDictModuleBase):
 
     def __init__(self, params: TaskParams | Mapping | None, *, seed: int = 0) -> None:
         super().__init__()
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ValueError(f"seed={seed!r} must be an integer >= 0.")
+        check_seed("seed", seed)
         self.params = as_params(params)
         self.seed = seed
         self.in_keys = [AGENT_POSITION_KEY]
