@@ -203,3 +203,17 @@ def test_a_critic_the_architecture_does_not_offer_fails_naming_model_critic(arch
     env = EffectiveCoverageEnv(n_envs=1, observation="entities")
     with pytest.raises(ValueError, match="model.critic"):
         make_critic(env, 8, 1, False, "agent_sum", architecture=architecture, critic=critic)
+
+
+@pytest.mark.parametrize("n_agents, n_pois, k", [(4, 20, 2), (3, 10, 5), (8, 40, 1)])
+def test_the_entity_layout_matches_the_observation_features(n_agents, n_pois, k):
+    from effcov.observations import feature_start, observation_scale
+    from effcov.params import make_params
+
+    params = make_params(observation="entities", n_agents=n_agents, n_pois=n_pois,
+                         n_nearest_pois=k)  # fmt: skip
+    own = own_width(k)
+    assert own == feature_start("agents_in_range", params)  # the own part ends there
+    assert agent_columns(n_agents, k) == feature_start("pois_all", params)
+    encoder = EntityEncoder(hidden_units=4, position_scale=10.0, offset_scale=1.5, n_nearest=k)
+    torch.testing.assert_close(encoder.own_scale, observation_scale(params, 1.5)[:own].float())

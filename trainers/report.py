@@ -260,7 +260,9 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
         marks = _quality_marks(by_experiment, lambda q, run: q["frames"] / run["max_steps"])
         curves(series, out / "fig3_training.png", CURVES, marks=marks)
         written.append("fig3_training.png")
-    bar_chart(groups, out / "fig4_test.png", title="final 100-episode test")
+    episodes = "/".join(map(str, sorted({r["summary"].get("episodes") for r in runs} - {None})))
+    title = f"final test, {episodes} episodes a run" if episodes else "final test"
+    bar_chart(groups, out / "fig4_test.png", title=title)
     written.append("fig4_test.png")
     for key, name, xlabel in (
         ("eval_by_frames", "learning_frames.png", "frames"),

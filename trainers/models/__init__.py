@@ -17,13 +17,12 @@ Examples:
 """
 
 from trainers.models.actors import ACTOR_NETS, make_actor, make_stochastic_actor
-from trainers.models.common import CHOICE_KEYS, check_model, model_actor_settings
+from trainers.models.common import check_model, model_actor_settings
 from trainers.models.critics import CRITIC_INPUTS, VALUE_INPUTS, make_critic, make_team_value
 from trainers.models.policy_file import load_policy, policy_env_params, save_policy
 
 __all__ = [
     "ACTOR_NETS",
-    "CHOICE_KEYS",
     "model_actor_settings",
     "CRITIC_INPUTS",
     "VALUE_INPUTS",
