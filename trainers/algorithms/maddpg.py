@@ -302,6 +302,11 @@ class MADDPGLearner(Algorithm):
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=algo.gamma)
         self.multistep = None
         if algo.n_steps > 1:
+            if algo.gamma == 0:
+                raise ValueError(
+                    f"algo.n_steps={algo.n_steps} needs algo.gamma > 0 (an n-step return "
+                    "discounts the steps after the first); with algo.gamma=0 use algo.n_steps=1."
+                )
             # Every batch holds whole episodes, so TorchRL's batch-wise MultiStep is exact here
             # (no window crosses a batch) and keeps no state between batches.
             self.multistep = MultiStep(gamma=algo.gamma, n_steps=algo.n_steps)
