@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from omegaconf import OmegaConf
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 
@@ -240,6 +241,13 @@ def test_each_algo_trains_two_batches_and_resumes_to_the_same_numbers(tmp_path, 
     assert json.loads((tmp_path / "full" / "summary.json").read_text())["frames"] == 80
     for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
         assert resumed[key] == full[key]
+    # the command line of the README: resume= alone, whatever algorithm the run trained
+    from trainers.config import TrainConfig
+    from trainers.resume import resumed_config
+
+    bare = compose_cfg("maddpg", f"resume={tmp_path / 'full' / 'checkpoints'}")
+    restored = resumed_config(bare, TrainConfig)
+    assert OmegaConf.to_container(restored.algo) == OmegaConf.to_container(cfg.algo)
 
 
 def test_unknown_algo_or_delay_fails_naming_the_key():

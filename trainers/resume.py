@@ -12,11 +12,12 @@ import logging
 from collections.abc import Collection
 from pathlib import Path
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 from omegaconf.errors import OmegaConfBaseException
 from torchrl.checkpoint import resume_config
 
 from effcov.env import check_device
+from trainers.algorithms import ALGORITHMS
 from trainers.checkpoint_files import (
     PREFIX,
     CheckpointFileError,
@@ -71,6 +72,7 @@ def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -
             f"resume={cfg.resume}: the checkpoint was written with device={written_on} and this "
             f"run asks for device={asked}: resume it on the device it was written on."
         )
+    cfg = _with_saved_algorithm(cfg, OmegaConf.select(saved, "algo.name"))
     try:
         merged = OmegaConf.merge(OmegaConf.structured(schema), cfg, saved)
     except OmegaConfBaseException as error:  # a checkpoint of another trainer's algorithm
@@ -81,6 +83,18 @@ def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -
         ) from None
     merged.resume = str(path)  # the checkpoint this run continues from, not the saved run's
     return merged
+
+
+def _with_saved_algorithm(cfg: DictConfig, name: str | None) -> DictConfig:
+    """``cfg`` with its ``algo`` the schema of the checkpoint's algorithm ``name`` where the
+    command composed another one (``resume=`` of a MASAC run without ``algo=masac``), so the
+    saved settings merge onto their own keys."""
+    if name not in ALGORITHMS or name == OmegaConf.select(cfg, "algo.name"):
+        return cfg
+    cfg = cfg.copy()
+    with open_dict(cfg):
+        cfg.algo = OmegaConf.structured(ALGORITHMS[name].config)
+    return cfg
 
 
 def _device_name(device: str) -> str:
