@@ -82,6 +82,7 @@ class OffPolicyConfig(AlgoConfig):
         "updates_per_batch": 16,
         "random_frames": 960,
         "actor_warmup_frames": 960,
+        "buffer_size": 1920,  # every transition of the run (a checkpoint stores the capacity)
     }
     """``budget=smoke``: two batches, the actor learning in the second."""
 
