@@ -13,6 +13,7 @@ device: cpu              # cpu | cuda | cuda:<index>: where the episodes and pol
 gif_episodes: 2          # episodes drawn to GIF/PNG per policy (0: none)
 information: null        # null: each policy file runs on the env.information it was trained
                          #   on; memory | component | global: every policy file on that one
+threads: 0               # torch intra-op threads; 0 keeps torch's default
 
 hydra:
   run:

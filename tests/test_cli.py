@@ -108,6 +108,8 @@ def test_unknown_policy_fails_with_its_name(tmp_path):
         ("seed=-1", "seed=-1 is not allowed: it must be an integer in [0, 2^63)"),
         ("compare=[greedy,team,greedy]", "lists ['greedy'] more than once: one row a policy"),
         ("gif_episodes=-1", "gif_episodes=-1 is not allowed: it must be an integer >= 0"),
+        ("+episode=3", "episode is not a setting (misspelt?"),
+        ("threads=-1", "threads=-1 is not allowed: it must be an integer >= 0"),
         (
             "episodes=2 gif_episodes=3",
             "gif_episodes=3 is not allowed: it must be at most episodes=2",

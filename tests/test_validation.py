@@ -230,6 +230,15 @@ def test_set_state_reset_without_a_layout_raises_value_error():
         ("rollout_choice", "budget=smoke algo.iterations=0", "algo.iterations=0"),
         ("rollout_choice", "algo.charge=nan", "algo.charge=nan"),
         ("rollout_choice", "algo.charge=-1", "algo.charge=-1.0"),
+        ("maddpg", "+algo.gama=0.96", "algo.gama is not a setting of algo=maddpg (misspelt?"),
+        (
+            "maddpg",
+            "+experiment=cca_safe_choice",
+            "algo=mappo is trained by python -m trainers.mappo",
+        ),
+        ("mappo", "+sede=3", "sede is not a setting (misspelt?"),
+        ("maddpg", "+eval.episode=3", "eval.episode is not a setting (misspelt?"),
+        ("rollout_choice", "+algo.iteration=3", "algo.iteration is not a setting (misspelt?"),
     ],
 )
 def test_a_bad_training_setting_fails_at_start_naming_it(tmp_path, trainer, override, message):

@@ -13,6 +13,7 @@ from typing import Any, ClassVar
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
+from omegaconf.errors import ConfigKeyError
 
 from effcov.env import check_device
 from effcov.params import INFORMATIONS, TaskParams, is_seed
@@ -218,6 +219,7 @@ class EvaluateConfig:
     device: str = MISSING
     gif_episodes: int = MISSING
     information: str | None = MISSING
+    threads: int = MISSING
     safety: SafetyConfig | None = None
 
 
@@ -261,6 +263,7 @@ EVALUATE_RULES = {
     "seed": RUN_RULES["seed"],
     "gif_episodes": RUN_RULES["eval.gif_episodes"],
     "information": (lambda v: v is None or v in INFORMATIONS, f"null or one of {INFORMATIONS}"),
+    "threads": RUN_RULES["threads"],
     "safety.name": RUN_RULES["safety.name"],
 }
 """The allowed values of ``python -m trainers.evaluate``'s settings."""
@@ -294,6 +297,25 @@ def check_run(cfg: DictConfig, rules: dict = RUN_RULES) -> None:
             )
     if "device" in cfg:
         check_device(cfg.device)
+
+
+def check_known_keys(cfg: DictConfig, schema: type) -> None:
+    """Raise a ValueError naming a key of ``cfg`` that ``schema`` has no place for: a misspelt
+    setting added with Hydra's ``+`` (``+algo.gama=0.9``), which composing lets through. The
+    ``algo`` node is checked by its own schema (:func:`trainers.algorithms.algorithm_for`).
+
+    Examples:
+        >>> check_known_keys(OmegaConf.create({"seed": 0, "sede": 3}), TrainConfig)
+        Traceback (most recent call last):
+        ...
+        ValueError: sede is not a setting (misspelt? --cfg job lists them).
+    """
+    try:
+        OmegaConf.merge(OmegaConf.structured(schema), OmegaConf.to_container(cfg))
+    except ConfigKeyError as error:
+        raise ValueError(
+            f"{error.full_key} is not a setting (misspelt? --cfg job lists them)."
+        ) from None
 
 
 BUDGETS = ("full", "smoke")

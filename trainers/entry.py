@@ -14,7 +14,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from trainers.algorithms import algorithm_for
-from trainers.config import CONF_DIR, TrainConfig, register_configs, with_budget
+from trainers.config import CONF_DIR, TrainConfig, check_known_keys, register_configs, with_budget
 from trainers.loop import run
 from trainers.resume import resumed_config
 
@@ -34,6 +34,7 @@ def trainer_entry(trainer: str) -> tuple[Callable[[DictConfig, Path], dict], Cal
     register_configs()
 
     def train(cfg: DictConfig, run_dir: Path) -> dict:
+        check_known_keys(cfg, TrainConfig)
         entry = algorithm_for(cfg.algo, trainer)
         return run(with_budget(cfg, entry.config), run_dir, entry.learner)
 

@@ -27,6 +27,7 @@ import logging
 from pathlib import Path
 
 import hydra
+import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
@@ -42,7 +43,13 @@ from effcov.evaluation import (
 from effcov.files import atomic_path, write_text
 from effcov.metrics import METRICS
 from effcov.params import make_params, policy_interface
-from trainers.config import EVALUATE_RULES, check_run, register_configs
+from trainers.config import (
+    EVALUATE_RULES,
+    EvaluateConfig,
+    check_known_keys,
+    check_run,
+    register_configs,
+)
 from trainers.models import load_policy, policy_env_params
 from trainers.plots import bar_chart
 
@@ -118,7 +125,10 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
         >>> list(evaluate(cfg, out_dir)["results"]), sorted(p.name for p in out_dir.iterdir())
         (['greedy'], ['bars.png', 'episodes.csv', 'results.json', 'results.md'])
     """
+    check_known_keys(cfg, EvaluateConfig)
     check_run(cfg, EVALUATE_RULES)
+    if cfg.get("threads"):
+        torch.set_num_threads(cfg.threads)
     env_params = OmegaConf.to_container(cfg.env, resolve=True)
     make_params(**env_params)  # a bad env setting fails here, naming it, before any policy
     specs = list(cfg.compare) or [cfg.policy]

@@ -46,6 +46,7 @@ from effcov.params import make_params
 from trainers.config import (
     RolloutChoiceConfig,
     RolloutTrainConfig,
+    check_known_keys,
     check_run,
     register_configs,
     with_budget,
@@ -270,6 +271,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     Examples:
         >>> # python -m trainers.rollout_choice budget=smoke (main calls train)
     """
+    check_known_keys(cfg, RolloutTrainConfig)
     check_config(cfg)  # the settings as given, before budget=smoke shrinks them
     cfg = with_budget(cfg, RolloutChoiceConfig)
     check_run(cfg)

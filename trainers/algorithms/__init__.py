@@ -14,6 +14,7 @@ Examples:
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 from omegaconf import DictConfig, OmegaConf
@@ -77,6 +78,13 @@ def algorithm_for(algo: DictConfig, trainer: str) -> AlgorithmEntry:
             f"algo={algo.name} is trained by python -m trainers.{entry.trainer}, "
             f"not trainers.{trainer}."
         )
-    OmegaConf.merge(OmegaConf.structured(entry.config), algo)  # a wrong key or type fails here
+    known = {f.name for f in dataclasses.fields(entry.config)}
+    unknown = sorted(set(algo.keys()) - known)
+    if unknown:  # added with Hydra's +, which composing lets through
+        raise ValueError(
+            f"algo.{unknown[0]} is not a setting of algo={algo.name} (misspelt? --cfg job lists "
+            "them)."
+        )
+    OmegaConf.merge(OmegaConf.structured(entry.config), algo)  # a wrong type fails here
     check_settings(algo, entry.config.RULES, entry.config.AT_MOST)  # so does a value out of range
     return entry
