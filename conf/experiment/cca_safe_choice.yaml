@@ -5,6 +5,7 @@
 # one of them (model=pointer_choice) and heads for that PoI itself, with a small spread.
 defaults:
   - cca_safe
+  - override /algo: mappo      # MAPPO's (python -m trainers.maddpg says which trainer runs it)
   - override /model: pointer_choice
   - _self_
 experiment_name: cca_safe_choice # names the run folder and the logger's run
