@@ -131,3 +131,14 @@ def test_an_unknown_budget_is_named(tmp_path):
     cfg.budget = "tiny"
     with pytest.raises(ValueError, match="budget='tiny' is not one of"):
         train(cfg, tmp_path)
+
+
+def test_the_task_snippet_gives_the_shape_its_comment_says():
+    block = re.search(r"```python\n(from effcov import EffectiveCoverageEnv\ntd = .*?)```",
+                      README.read_text(), re.S)  # fmt: skip
+    assert block, "README's task snippet is gone"
+    namespace: dict = {}
+    exec(block.group(1), namespace)
+    shape = list(namespace["td"]["next", "agents", "reward"].shape)
+    said = re.search(r"# \[([\d, ]+)\]", block.group(1)).group(1)
+    assert shape == [int(v) for v in said.split(",")] == [1024, 120, 4, 1]
