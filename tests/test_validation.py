@@ -263,10 +263,15 @@ def test_a_policy_file_that_does_not_fit_fails_naming_the_file_and_the_mismatch(
     params = {**dict(cfg.env), "n_agents": 6}
     with pytest.raises(ValueError, match=r"trained on n_agents=4 \(the env has 6\)"):
         load_policy(path, EffectiveCoverageEnv(n_envs=1, seed=0, **params))
-    not_a_policy = tmp_path / "notes.pt"
-    not_a_policy.write_text("hello")
-    with pytest.raises(ValueError, match="notes.pt is not a policy file of effcov"):
-        load_policy(not_a_policy, EffectiveCoverageEnv(n_envs=1, seed=0, **dict(cfg.env)))
+    for name, text in (("notes.pt", "hello"), ("summary.json", '{"frames": 80}')):
+        not_a_policy = tmp_path / name
+        not_a_policy.write_text(text)
+        with pytest.raises(ValueError) as error:
+            load_policy(not_a_policy, EffectiveCoverageEnv(n_envs=1, seed=0, **dict(cfg.env)))
+        assert str(error.value) == (
+            f"{not_a_policy} is not a policy file of effcov (a trainer's policy.pt, read as "
+            "tensors and plain data, never code): not a file that torch.save writes."
+        )  # no advice of torch's to load it as code
 
 
 def test_a_policy_file_that_needs_code_to_unpickle_is_refused_without_running_it(tmp_path):
@@ -280,8 +285,10 @@ def test_a_policy_file_that_needs_code_to_unpickle_is_refused_without_running_it
 
     path = tmp_path / "evil.pt"
     torch.save({"env": {}, "model": Payload(), "state_dict": {}}, path)
-    with pytest.raises(ValueError, match="evil.pt is not a policy file of effcov"):
+    with pytest.raises(ValueError, match="evil.pt is not a policy file of effcov") as error:
         load_policy(path, EffectiveCoverageEnv(n_envs=1, seed=0))
+    assert "unsupported GLOBAL posix.system" in str(error.value)
+    assert "weights_only" not in str(error.value)
     assert not (tmp_path / "ran").exists()
 
 

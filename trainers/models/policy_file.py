@@ -3,6 +3,7 @@ data only (``torch.load(weights_only=True)``: no code runs)."""
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import torch
@@ -67,9 +68,13 @@ def read_policy_file(path: str | Path, device="cpu") -> dict:
     except FileNotFoundError:
         raise
     except Exception as error:  # not a torch file, or a pickle that needs code to unpickle
-        lines = str(error).splitlines()
-        why = next((line.strip() for line in lines if "Unpickler error" in line), "")
-        why = why.split(" Please use")[0].rstrip(".")  # what it holds, not torch's advice
+        advice = ("Weights only load failed", "Please file an issue", "Check the documentation")
+        lines = [line.strip() for line in str(error).splitlines()]
+        # what it holds, not torch's advice (to load it as code, or to file an issue)
+        why = " ".join(line for line in lines if line and not line.startswith(advice))
+        why = why.split(" Please use")[0].rstrip(".")
+        if not zipfile.is_zipfile(path):  # torch's own words are an opcode or a magic number
+            why = "not a file that torch.save writes"
         raise ValueError(
             f"{path} is not a policy file of effcov (a trainer's policy.pt, read as tensors and "
             f"plain data, never code){': ' + why if why else ''}."
