@@ -512,7 +512,7 @@ def test_boundary_penalty_is_added_only_at_the_step_that_leaves_the_boundary():
     torch.testing.assert_close(learner_reward(batch, env.params, algo), reward)
 
 
-def test_cca_safe_trains_and_tests_behind_the_connectivity_layer(tmp_path):
+def test_cca_safe_trains_and_tests_behind_the_connectivity_layer(tmp_path, caplog):
     cfg = compose_cfg("mappo", "+experiment=cca_safe", *MAPPO_TINY, "env.agent_init=connected")
     summary = train(cfg, tmp_path)
     assert summary["safety"] == "connectivity"
@@ -525,6 +525,22 @@ def test_cca_safe_trains_and_tests_behind_the_connectivity_layer(tmp_path):
         tmp_path / "b",
     )
     assert bare["safety"] is None
+    # policy.pt records the layer; evaluating it without the layer says so
+    from trainers.evaluate import build_policy
+    from trainers.models.policy_file import read_policy_file
+
+    assert read_policy_file(tmp_path / "policy.pt")["model"]["safety"] == "connectivity"
+    assert "safety" not in read_policy_file(tmp_path / "b" / "policy.pt")["model"]
+    task = {"max_steps": 5}
+    for spec, warned in (("policy.pt", True), ("policy.pt+connectivity", False)):
+        caplog.clear()
+        with caplog.at_level("WARNING"):
+            build_policy(str(tmp_path / spec), task, safety=False)
+        assert ("trained behind the connectivity layer" in caplog.text) is warned
+    with caplog.at_level("WARNING"):
+        caplog.clear()
+        build_policy(str(tmp_path / "b" / "policy.pt"), task, safety=False)
+    assert "trained behind" not in caplog.text
 
 
 def ramp_algo() -> DictConfig:

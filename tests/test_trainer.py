@@ -255,9 +255,9 @@ def test_every_experiment_composes(name):
     OmegaConf.to_container(cfg, resolve=True)
 
 
-def test_a_mappo_only_experiment_under_maddpg_names_the_key_maddpg_lacks():
-    with pytest.raises(ConfigCompositionException, match="Key 'gae_lambda' not in 'MADDPGConfig'"):
-        compose_cfg("maddpg", "+experiment=cca_safe_choice")
+def test_a_mappo_only_experiment_names_its_algorithm_under_any_trainer():
+    # trainers.maddpg then says which trainer runs it (tests/test_validation.py)
+    assert compose_cfg("maddpg", "+experiment=cca_safe_choice").algo.name == "mappo"
 
 
 @pytest.mark.parametrize(

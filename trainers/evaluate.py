@@ -51,6 +51,7 @@ from trainers.config import (
     register_configs,
 )
 from trainers.models import load_policy, policy_env_params
+from trainers.models.policy_file import read_policy_file
 from trainers.plots import bar_chart
 
 log = logging.getLogger(__name__)
@@ -102,6 +103,13 @@ def build_policy(
                 f"policy {name} (trained on {interface}) does not run on this env: {error}"
             ) from None
         policy = load_policy(name, env)
+        layer = read_policy_file(name)["model"].get("safety")
+        if layer is not None and not (suffix or safety):
+            log.warning(
+                "policy %s was trained behind the %s layer (+safety=%s) and runs here without "
+                "it: %s+%s tests it as its run did.",
+                name, layer, layer, name, layer,
+            )  # fmt: skip
     elif name.partition(":")[0] not in CONTROLLERS:
         raise ValueError(
             f"policy {spec!r} is neither a policy file (.pt) nor a controller of "

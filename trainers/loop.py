@@ -334,7 +334,8 @@ def finish_run(actor, model, tested, env_params, cfg, run_dir, state, logger, sa
     Examples:
         >>> # the end of each run of python -m trainers.maddpg, trainers.mappo and rollout_choice
     """
-    save_policy(run_dir / "policy.pt", actor, env_params, model)
+    trained = model if safety is None else {**model, "safety": safety}  # its layer
+    save_policy(run_dir / "policy.pt", actor, env_params, trained)
     final_start = time.perf_counter()
     metrics, _ = evaluate_policy(
         tested,

@@ -133,6 +133,7 @@ def load_policy(path: str | Path, env) -> TensorDictSequential:
             f"policy {path} was trained on {diff}: a {architecture} policy runs on its "
             "training observation and action (and, but for model=set or model=gnn, its N and M)."
         )
+    model.pop("safety", None)  # the layer its run trained behind: not part of the actor
     build = BUILDERS[model.pop("family", "maddpg")]
     try:
         actor = build(env, **model)
