@@ -473,3 +473,34 @@ def test_the_report_marks_each_runs_time_to_quality_in_its_curves_units():
 def test_a_policy_that_is_neither_a_file_nor_a_controller_is_named(tmp_path, spec, message):
     with pytest.raises(ValueError, match=re.escape(message)):
         build_policy(spec.format(folder=tmp_path), {"max_steps": 5}, safety=False)
+
+
+@pytest.mark.parametrize(
+    ("command", "message"),
+    [
+        (["trainers.maddpg", "algo.gamma=1.5"], "algo.gamma"),
+        (["trainers.evaluate", "compare=[nobody]"], "nobody"),
+        (["trainers.export", "policy=missing.pt"], "missing.pt"),
+        (["trainers.report", "missing_folder"], "missing_folder"),
+    ],
+)
+def test_a_command_given_bad_input_says_why_in_one_line_and_exits_1(tmp_path, command, message):
+    import os
+    import subprocess
+    import sys
+
+    module, *args = command
+    if module.startswith(("trainers.maddpg", "trainers.evaluate")):
+        args.append(f"hydra.run.dir={tmp_path}")
+    env = {k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"}
+    done = subprocess.run(
+        [sys.executable, "-m", module, *args],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**env, "PYTHONPATH": str(CONF_DIR.parent)},
+    )
+    said = done.stdout + done.stderr
+    assert done.returncode == 1, said[-2000:]
+    assert message in said and "Traceback" not in said, said[-2000:]

@@ -6,17 +6,45 @@
 
 from __future__ import annotations
 
+import functools
+import logging
+import os
 from collections.abc import Callable
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from trainers.algorithms import algorithm_for
 from trainers.config import CONF_DIR, TrainConfig, check_known_keys, register_configs, with_budget
 from trainers.loop import run
 from trainers.resume import resumed_config
+
+log = logging.getLogger(__name__)
+
+
+def one_line_errors(task: Callable[[DictConfig], dict]) -> Callable[[DictConfig], dict]:
+    """The Hydra task ``task``, reporting bad input (a ValueError: a setting, a file) as one
+    logged line and exit status 1 instead of Hydra's traceback, in a single run (a sweep's
+    launcher reports its jobs' errors itself); ``HYDRA_FULL_ERROR=1`` keeps the traceback.
+
+    Examples:
+        >>> # python -m trainers.maddpg algo.gamma=1.5: "[...][ERROR] - algo.gamma=1.5 is not ..."
+    """
+
+    @functools.wraps(task)
+    def task_reporting_bad_input(cfg: DictConfig) -> dict:
+        try:
+            return task(cfg)
+        except ValueError as error:
+            if os.environ.get("HYDRA_FULL_ERROR") == "1" or HydraConfig.get().mode != RunMode.RUN:
+                raise
+            log.error("%s", error)
+            raise SystemExit(1) from None
+
+    return task_reporting_bad_input
 
 
 def trainer_entry(trainer: str) -> tuple[Callable[[DictConfig, Path], dict], Callable[[], None]]:
@@ -39,6 +67,7 @@ def trainer_entry(trainer: str) -> tuple[Callable[[DictConfig, Path], dict], Cal
         return run(with_budget(cfg, entry.config), run_dir, entry.learner)
 
     @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name=trainer)
+    @one_line_errors
     def main(cfg: DictConfig) -> dict:
         run_dir = Path(HydraConfig.get().runtime.output_dir)
         return train(resumed_config(cfg, TrainConfig, run_dir), run_dir)

@@ -44,12 +44,14 @@ from effcov.files import atomic_path, write_text
 from effcov.metrics import METRICS
 from effcov.params import make_params, policy_interface
 from trainers.config import (
+    CONF_DIR,
     EVALUATE_RULES,
     EvaluateConfig,
     check_known_keys,
     check_run,
     register_configs,
 )
+from trainers.entry import one_line_errors
 from trainers.models import load_policy, policy_env_params
 from trainers.models.policy_file import read_policy_file
 from trainers.plots import bar_chart
@@ -257,7 +259,8 @@ def _draw(rollout, params: dict, folder: Path, label: str, episodes: int) -> Non
         save_png(frames[-1], folder / f"{safe}_ep{i}.png")
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="evaluate")
+@one_line_errors
 def main(cfg: DictConfig) -> dict:
     """Hydra entry point: :func:`evaluate` into the run's output folder.
 

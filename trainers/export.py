@@ -166,7 +166,10 @@ def main(argv: list[str]) -> None:
             "usage: python -m trainers.export policy=<run>/policy.pt [format=onnx]"
             + (f" (unknown: {sorted(unknown)})" if unknown else "")
         )
-    print(export(args["policy"], args.get("format", "onnx")))
+    try:
+        print(export(args["policy"], args.get("format", "onnx")))
+    except ValueError as error:  # bad input: one line, not a traceback
+        raise SystemExit(f"error: {error}") from None
 
 
 if __name__ == "__main__":

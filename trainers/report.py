@@ -324,18 +324,23 @@ def _markdown(runs: list[dict], groups: dict, figures: list[str]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> dict:
-    """The command line: :func:`report` of ``folders`` into ``--out``.
+    """The command line: :func:`report` of ``folders`` into ``--out`` (by default the first
+    folder's ``report/``).
 
     Examples:
         >>> # python -m trainers.report outputs/multirun/<date>/<time> --out docs/results
     """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folders", nargs="+", help="run or sweep folders")
-    parser.add_argument("--out", default="docs/results", help="where figures and report go")
+    parser.add_argument("--out", default=None, help="where figures and report go (FOLDER/report)")
     args = parser.parse_args(argv)
+    out = Path(args.folders[0]) / "report" if args.out is None else Path(args.out)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    result = report(args.folders, args.out)
-    log.info("wrote %s to %s from %d runs", ", ".join(result["figures"]), args.out, result["runs"])
+    try:
+        result = report(args.folders, out)
+    except ValueError as error:  # bad input: one line, not a traceback
+        raise SystemExit(f"error: {error}") from None
+    log.info("wrote %s to %s from %d runs", ", ".join(result["figures"]), out, result["runs"])
     return result
 
 

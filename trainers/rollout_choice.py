@@ -44,6 +44,7 @@ from effcov.controllers import with_connectivity
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, OBS_KEY, REWARD_KEY
 from effcov.params import make_params
 from trainers.config import (
+    CONF_DIR,
     RolloutChoiceConfig,
     RolloutTrainConfig,
     check_known_keys,
@@ -51,6 +52,7 @@ from trainers.config import (
     register_configs,
     with_budget,
 )
+from trainers.entry import one_line_errors
 from trainers.loop import evaluate_run, finish_run, set_torch
 from trainers.models.slot_choice import SLOT_FEATURES, LinearSlotChoice
 from trainers.resume import resumed_config
@@ -324,7 +326,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict:
     )
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="rollout_choice")
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="rollout_choice")
+@one_line_errors
 def main(cfg: DictConfig) -> dict:
     """Hydra entry point; ``resume=<checkpoint>`` continues a run with its saved config.
 
