@@ -82,6 +82,23 @@ def run_steps(env, td, actions, n_steps: int):
     return td
 
 
+def starting_state(env: EffectiveCoverageEnv, together: bool = False) -> tuple:
+    """The reset tensordict of ``env`` and the two fixed actions that alternate (seed 0): one
+    random action per agent from uniform starts, or, ``together``, one action for the whole
+    team from starts within R of each other (a team connected throughout)."""
+    n_envs, gen = env.n_envs, torch.Generator().manual_seed(0)
+    action = torch.rand(n_envs, env.n_agents, 2, generator=gen) * 2 - 1
+    if together:
+        action = action[:, :1].expand_as(action).contiguous()
+        spread = env.params.comm_range / 4
+        corner = torch.rand(n_envs, 1, 2, generator=gen) * (env.params.workspace_size - spread)
+        corner = corner + torch.rand(n_envs, env.n_agents, 2, generator=gen) * spread
+        td = env.reset(TensorDict({AGENT_POSITION_KEY: corner}, [n_envs]))
+    else:
+        td = env.reset()
+    return td, (action, reversed_polar(action))
+
+
 def measure(
     n_envs: int,
     params: dict,
@@ -95,17 +112,7 @@ def measure(
     if compile_dynamics:
         torch._dynamo.reset()  # each row compiles afresh instead of exhausting the recompile limit
     env = EffectiveCoverageEnv(n_envs, seed=0, compile_dynamics=compile_dynamics, **params)
-    gen = torch.Generator().manual_seed(0)
-    action = torch.rand(n_envs, env.n_agents, 2, generator=gen) * 2 - 1
-    if together:  # one action for the whole team, from starts within R of each other
-        action = action[:, :1].expand_as(action).contiguous()
-        spread = env.params.comm_range / 4
-        start = torch.rand(n_envs, 1, 2, generator=gen) * (env.params.workspace_size - spread)
-        start = start + torch.rand(n_envs, env.n_agents, 2, generator=gen) * spread
-        td = env.reset(TensorDict({AGENT_POSITION_KEY: start}, [n_envs]))
-    else:
-        td = env.reset()
-    actions = (action, reversed_polar(action))
+    td, actions = starting_state(env, together)
     td = run_steps(env, td, actions, WARMUP_STEPS)  # with --compile, the first one compiles
 
     probe_steps, start = 0, time.perf_counter()

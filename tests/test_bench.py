@@ -61,6 +61,7 @@ TINY = {
     "matmul": ["--repeats", "1", "--threads", "1"],
     "nearest_pois": ["--envs", "4", "--inputs", "2", "--repeats", "1", "--threads", "1"],
     "graph_message_passing": ["--batch", "4", "--n", "3", "5", "--seconds", "0.01"],
+    "observation_features": ["--envs", "8", "--steps", "2", "--threads", "1"],
     "time_split": [
         *("--only", "maddpg", "--batches", "2", "--steps", "2", "--threads", "1"),
         *(f"--set={o}" for o in ("algo.n_envs=4", "env.max_steps=10", "algo.batch_size=16")),
@@ -74,6 +75,18 @@ def test_each_benchmark_prints_its_table_on_a_tiny_size(script, policy_file):
     args = [a.replace("{policy}", policy_file) for a in TINY[script]]
     out = run(script, *args)
     assert "|" in out and "---" in out  # a markdown table
+
+
+def test_the_feature_table_has_a_row_per_feature_of_the_preset():
+    from effcov.params import make_params
+
+    out = run("observation_features", "--observation", "team_sensing", "--envs", "4", "6",
+              "--steps", "2", "--together", "--threads", "1")  # fmt: skip
+    rows = [line.split("|")[1].strip() for line in out.splitlines() if line.startswith("| ")]
+    features = list(make_params(observation="team_sensing").observation_features)
+    assert rows[1:] == ["physics", "exchange", "observation", *features, "concatenation",
+                        "observation / physics"]  # fmt: skip
+    assert "team connected throughout" in out
 
 
 @pytest.mark.parametrize("straight_step, expected", [(0.5, 1.0), (1.0, 0.5)])
