@@ -239,6 +239,13 @@ def test_set_state_reset_without_a_layout_raises_value_error():
         ("mappo", "+sede=3", "sede is not a setting (misspelt?"),
         ("maddpg", "+eval.episode=3", "eval.episode is not a setting (misspelt?"),
         ("rollout_choice", "+algo.iteration=3", "algo.iteration is not a setting (misspelt?"),
+        ("maddpg", "env.n_agents=0", "env.n_agents=0 must be an integer >= 1"),
+        (
+            "mappo",
+            "env.n_pois=3",
+            "env.n_nearest_pois=5 must be <= env.n_pois=3 for the pois_nearest feature",
+        ),
+        ("rollout_choice", "env.comm_range=0", "env.comm_range=0.0 must be > 0"),
     ],
 )
 def test_a_bad_training_setting_fails_at_start_naming_it(tmp_path, trainer, override, message):

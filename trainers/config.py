@@ -7,6 +7,7 @@ is :class:`effcov.params.TaskParams` itself: ``conf/env/*.yaml`` use the env's o
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -16,7 +17,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf, open_dict
 from omegaconf.errors import ConfigKeyError
 
 from effcov.env import check_device
-from effcov.params import INFORMATIONS, TaskParams, is_seed
+from effcov.params import INFORMATIONS, TaskParams, is_seed, make_params, param_names
 from trainers.algorithms import ALGORITHMS
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
@@ -297,6 +298,26 @@ def check_run(cfg: DictConfig, rules: dict = RUN_RULES) -> None:
             )
     if "device" in cfg:
         check_device(cfg.device)
+    if "env" in cfg:
+        check_env(cfg.env)
+
+
+def check_env(env: DictConfig) -> None:
+    """Raise the ValueError of :func:`effcov.params.make_params` for a bad ``env`` setting, each
+    setting it names spelt as on the command line (``env.n_agents``).
+
+    Examples:
+        >>> check_env(OmegaConf.create({"n_agents": 0}))
+        Traceback (most recent call last):
+        ...
+        ValueError: env.n_agents=0 must be an integer >= 1.
+    """
+    try:
+        make_params(**OmegaConf.to_container(env, resolve=True))
+    except ValueError as error:
+        names = "|".join(sorted(param_names(), key=len, reverse=True))
+        said = re.sub(rf"(?<![\w.])({names})=", r"env.\1=", str(error))
+        raise ValueError(said) from None
 
 
 def check_known_keys(cfg: DictConfig, schema: type) -> None:

@@ -140,7 +140,6 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
     if cfg.get("threads"):
         torch.set_num_threads(cfg.threads)
     env_params = OmegaConf.to_container(cfg.env, resolve=True)
-    make_params(**env_params)  # a bad env setting fails here, naming it, before any policy
     specs = list(cfg.compare) or [cfg.policy]
     twice = sorted({spec for spec in specs if specs.count(spec) > 1})
     if twice:
