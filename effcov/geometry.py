@@ -53,9 +53,11 @@ def sensing_quality_(
         ([1.0, 0.5625, 0.0], True)
     """
     r2 = sensing_radius * sensing_radius
-    return (
-        torch.sub(r2, sq_dist, out=sq_dist).clamp_min_(0.0).square_().mul_(peak_sensing / (r2 * r2))
-    )
+    if sq_dist.requires_grad and torch.is_grad_enabled():  # autograd follows in-place ops, not out=
+        sq_dist.neg_().add_(r2)  # the same bits as r2 - sq_dist
+    else:  # the env's step: one op
+        torch.sub(r2, sq_dist, out=sq_dist)
+    return sq_dist.clamp_min_(0.0).square_().mul_(peak_sensing / (r2 * r2))
 
 
 def pairwise_sq_distances(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
