@@ -131,7 +131,7 @@ def test_a_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
     a = torch.load(tmp_path / "full" / "policy.pt", weights_only=False)["state_dict"]
     b = torch.load(tmp_path / "resumed" / "policy.pt", weights_only=False)["state_dict"]
     assert torch.equal(a["weights"], b["weights"]) and bool(a["weights"].abs().sum() > 0)
-    for name in ("return", "fit_return", "accepted"):  # the second iteration's own layouts
+    for name in ("learner_return", "fit_learner_return", "accepted"):  # iteration 2: own layouts
         scalars = Path("rollout_choice", "scalars", "train", f"{name}.csv")
         full_rows = (tmp_path / "full" / scalars).read_text().splitlines()
         assert (tmp_path / "resumed" / scalars).read_text().splitlines() == full_rows[1:]

@@ -87,9 +87,13 @@ def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -
 
 def _with_saved_algorithm(cfg: DictConfig, name: str | None) -> DictConfig:
     """``cfg`` with its ``algo`` the schema of the checkpoint's algorithm ``name`` where the
-    command composed another one (``resume=`` of a MASAC run without ``algo=masac``), so the
-    saved settings merge onto their own keys."""
-    if name not in ALGORITHMS or name == OmegaConf.select(cfg, "algo.name"):
+    command composed another one of the same trainer (``resume=`` of a MASAC run without
+    ``algo=masac``), so the saved settings merge onto their own keys; a checkpoint of another
+    trainer's algorithm is left to fail the merge, naming it."""
+    composed = ALGORITHMS.get(OmegaConf.select(cfg, "algo.name"))
+    if name not in ALGORITHMS or composed is None or name == OmegaConf.select(cfg, "algo.name"):
+        return cfg
+    if ALGORITHMS[name].trainer != composed.trainer:
         return cfg
     cfg = cfg.copy()
     with open_dict(cfg):
