@@ -44,7 +44,7 @@ ROWS = [
     ("maddpg", ["algo=matd3"]),
     ("mappo", []),
     ("mappo", ["algo.critic_hidden_units=256"]),
-    ("mappo", ["algo.minibatch_size=1024"]),
+    ("mappo", ["algo.minibatch_size=2048"]),
     ("maddpg", ["model=gnn"]),  # the graph actor (message passing over the links), flat critic
     ("mappo", ["model=gnn"]),
     ("maddpg", ["model=set"]),  # the entity actor (any N and M), the flat critic

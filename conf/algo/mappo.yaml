@@ -4,8 +4,8 @@ defaults:
   - shared                     # conf/algo/shared.yaml: what every algorithm shares
   - _self_
 name: mappo                    # the algorithm (trainers.algorithms.ALGORITHMS)
-n_envs: 256                    # envs collected in parallel; a batch is one episode of each
-total_frames: 3686400          # env-steps of training (256 envs x 120 steps x 120 batches)
+n_envs: 128                    # envs collected in parallel; a batch is one episode of each
+total_frames: 2457600          # env-steps of training (128 envs x 120 steps x 160 batches)
 gamma: 0.99                    # discount
 gae_lambda: 0.95               # GAE lambda
 hidden_units: 128              # actor: units per hidden layer
@@ -15,7 +15,7 @@ critic_input: state            # critic reads: state (S: positions, E_j[, PoIs])
 share_actor: true              # one actor for all agents (they are interchangeable)
 lr: 0.0003                     # Adam learning rate (actor and value)
 epochs: 4                      # passes over each batch
-minibatch_size: 2048           # transitions per gradient step (15 a batch; docs/results.md#budgets)
+minibatch_size: 1024           # transitions per gradient step (15 a batch; docs/results.md#budgets)
 clip_epsilon: 0.2              # PPO ratio clip
 entropy_coeff: 0.01            # entropy bonus weight
 critic_coeff: 1.0              # value-loss weight
