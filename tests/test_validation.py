@@ -231,6 +231,7 @@ def test_set_state_reset_without_a_layout_raises_value_error():
         ("rollout_choice", "algo.charge=nan", "algo.charge=nan"),
         ("rollout_choice", "algo.charge=-1", "algo.charge=-1.0"),
         ("maddpg", "+algo.gama=0.96", "algo.gama is not a setting of algo=maddpg (misspelt?"),
+        ("mappo", "+algo.shaping.foo=1", "algo.shaping.foo is not a setting of algo=mappo"),
         (
             "maddpg",
             "+experiment=cca_safe_choice",

@@ -90,10 +90,10 @@ def _with_saved_algorithm(cfg: DictConfig, name: str | None) -> DictConfig:
     command composed another one of the same trainer (``resume=`` of a MASAC run without
     ``algo=masac``), so the saved settings merge onto their own keys; a checkpoint of another
     trainer's algorithm is left to fail the merge, naming it."""
-    composed = ALGORITHMS.get(OmegaConf.select(cfg, "algo.name"))
-    if name not in ALGORITHMS or composed is None or name == OmegaConf.select(cfg, "algo.name"):
+    composed, saved = OmegaConf.select(cfg, "algo.name"), ALGORITHMS.get(name)
+    if saved is None or composed not in ALGORITHMS or composed == name:
         return cfg
-    if ALGORITHMS[name].trainer != composed.trainer:
+    if saved.trainer != ALGORITHMS[composed].trainer:
         return cfg
     cfg = cfg.copy()
     with open_dict(cfg):

@@ -14,10 +14,10 @@ Examples:
 
 from __future__ import annotations
 
-import dataclasses
 from typing import NamedTuple
 
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import ConfigKeyError
 
 from trainers.algorithms.base import AlgoConfig, Algorithm, check_settings
 from trainers.algorithms.maddpg import MADDPGLearner
@@ -78,13 +78,12 @@ def algorithm_for(algo: DictConfig, trainer: str) -> AlgorithmEntry:
             f"algo={algo.name} is trained by python -m trainers.{entry.trainer}, "
             f"not trainers.{trainer}."
         )
-    known = {f.name for f in dataclasses.fields(entry.config)}
-    unknown = sorted(set(algo.keys()) - known)
-    if unknown:  # added with Hydra's +, which composing lets through
+    try:  # a wrong type fails here, and a key added with Hydra's + that the schema lacks
+        OmegaConf.merge(OmegaConf.structured(entry.config), OmegaConf.to_container(algo))
+    except ConfigKeyError as error:  # at any depth (+algo.shaping.foo=1)
         raise ValueError(
-            f"algo.{unknown[0]} is not a setting of algo={algo.name} (misspelt? --cfg job lists "
-            "them)."
-        )
-    OmegaConf.merge(OmegaConf.structured(entry.config), algo)  # a wrong type fails here
+            f"algo.{error.full_key} is not a setting of algo={algo.name} (misspelt? --cfg job "
+            "lists them)."
+        ) from None
     check_settings(algo, entry.config.RULES, entry.config.AT_MOST)  # so does a value out of range
     return entry
