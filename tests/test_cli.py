@@ -504,3 +504,4 @@ def test_a_command_given_bad_input_says_why_in_one_line_and_exits_1(tmp_path, co
     said = done.stdout + done.stderr
     assert done.returncode == 1, said[-2000:]
     assert message in said and "Traceback" not in said, said[-2000:]
+    assert list(tmp_path.iterdir()) == []  # no run folder, no log: nothing was run

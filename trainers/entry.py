@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import logging
 import os
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 
@@ -29,6 +30,8 @@ def one_line_errors(task: Callable[[DictConfig], dict]) -> Callable[[DictConfig]
     """The Hydra task ``task``, reporting bad input (a ValueError: a setting, a file) as one
     logged line and exit status 1 instead of Hydra's traceback, in a single run (a sweep's
     launcher reports its jobs' errors itself); ``HYDRA_FULL_ERROR=1`` keeps the traceback.
+    A run that fails before writing anything leaves no run folder
+    (:func:`remove_unused_run_folder`).
 
     Examples:
         >>> # python -m trainers.maddpg algo.gamma=1.5: "[...][ERROR] - algo.gamma=1.5 is not ..."
@@ -42,9 +45,30 @@ def one_line_errors(task: Callable[[DictConfig], dict]) -> Callable[[DictConfig]
             if os.environ.get("HYDRA_FULL_ERROR") == "1" or HydraConfig.get().mode != RunMode.RUN:
                 raise
             log.error("%s", error)
+            remove_unused_run_folder()
             raise SystemExit(1) from None
 
     return task_reporting_bad_input
+
+
+def remove_unused_run_folder() -> None:
+    """Remove what Hydra wrote into this run's folder (its ``.hydra/`` and the job's log) when
+    that is all the folder holds, and then the folder, unless it is the working directory: a
+    run that stopped before writing anything of its own leaves nothing behind.
+
+    Examples:
+        >>> # python -m trainers.maddpg algo.gamma=1.5: the error, exit 1, no new run folder
+    """
+    hydra_cfg = HydraConfig.get()
+    folder = Path(hydra_cfg.runtime.output_dir)
+    hydras = {hydra_cfg.output_subdir, f"{hydra_cfg.job.name}.log"} - {None}
+    entries = list(folder.iterdir()) if folder.is_dir() else []
+    if not entries or any(entry.name not in hydras for entry in entries):
+        return
+    for entry in entries:
+        shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
+    if folder.resolve() != Path.cwd().resolve():
+        folder.rmdir()
 
 
 def trainer_entry(trainer: str) -> tuple[Callable[[DictConfig, Path], dict], Callable[[], None]]:

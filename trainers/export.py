@@ -23,6 +23,7 @@ from __future__ import annotations
 import copy
 import json
 import sys
+import warnings
 from pathlib import Path
 
 import torch
@@ -132,7 +133,12 @@ def export(path: str | Path, fmt: str = "onnx") -> Path:
     actor, env, payload = agent_actor(path)
     width = env.observation_spec[OBS_KEY].shape[-1]
     out = path.with_suffix(".onnx")
-    with atomic_path(out) as tmp:  # an export that fails or is stopped leaves no file behind
+    with atomic_path(out) as tmp, warnings.catch_warnings():  # a failed export leaves no file
+        # the TorchScript exporter: exact for these MLPs and needs no onnxscript, whose
+        # torch.export-based successor prints a page of notes on every export
+        warnings.filterwarnings(
+            "ignore", "You are using the legacy TorchScript", DeprecationWarning
+        )
         torch.onnx.export(
             actor,
             (torch.zeros(1, width),),

@@ -241,11 +241,11 @@ def report(folders: Sequence[str | Path], out: str | Path) -> dict:
     Examples:
         >>> # python -m trainers.report <multirun folder> --out <folder> (after the runs finish)
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     runs = [load_run(p) for p in find_runs(folders)]
     if not runs:
         raise ValueError(f"no run (a folder with summary.json) under {list(map(str, folders))}.")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)  # only once there is something to write
     swept = swept_keys(runs)
     several_algorithms = len({run["algorithm"] for run in runs}) > 1
     by_experiment = defaultdict(list)  # one group per experiment and swept value (not seed)
