@@ -22,9 +22,10 @@ checkpoint:              # checkpoints (every_frames: set by each trainer's conf
 
 hydra:
   run:
-    dir: outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${experiment_name} # a run's folder
+    dir: ${new_folder:outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${experiment_name}} # a run's
+                         #   folder (-2, -3, ... after it when runs start in the same second)
   sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S} # a sweep's folder
+    dir: ${new_folder:outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}} # a sweep's folder
     subdir: ${hydra.job.num}_${experiment_name} # each job's folder in it
   job:
     chdir: false         # the run keeps the launch folder as its working directory

@@ -17,9 +17,9 @@ threads: 0               # torch intra-op threads; 0 keeps torch's default
 
 hydra:
   run:
-    dir: outputs/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S} # an evaluation's folder
+    dir: ${new_folder:outputs/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}} # an evaluation's folder
   sweep:
-    dir: outputs/multirun/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S} # a sweep's folder
+    dir: ${new_folder:outputs/multirun/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}} # a sweep's folder
     subdir: ${hydra.job.num} # each job's folder in it
   job:
     chdir: false         # the run keeps the launch folder as its working directory

@@ -220,8 +220,9 @@ class EffectiveCoverageEnv(EnvBase):
         self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=bs)
 
     # ------------------------------------------------------------------ seeding
-    def _set_seed(self, seed: int | None) -> None:
-        self._generator.manual_seed(int(seed) % (2**63))
+    def _set_seed(self, seed: int) -> None:
+        check_seed("seed", seed)
+        self._generator.manual_seed(int(seed))
 
     @property
     def generator(self) -> torch.Generator:

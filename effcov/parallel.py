@@ -27,6 +27,7 @@ import torch
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from effcov.actions import displacement_to_action
 from effcov.env import EffectiveCoverageEnv
 from effcov.keys import ACTION_KEY, OBS_KEY, REWARD_KEY
 
@@ -61,6 +62,8 @@ class EffectiveCoverageParallelEnv(ParallelEnv):
             for i, a in enumerate(self.possible_agents)
         }
         self._td = None
+        # the exact hover action of the env's action mode, for an agent given none
+        self._hover = displacement_to_action(torch.zeros(1, n, 2), self._env.params)
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self._observation_spaces[agent]
@@ -78,14 +81,20 @@ class EffectiveCoverageParallelEnv(ParallelEnv):
         return self._observations(self._td), self._infos(self._td)
 
     def step(self, actions: dict):
-        """Every agent's action (a missing agent hovers at 0), one step of the task; returns
+        """Every agent's action (an agent given none hovers), one step of the task; returns
         observations, rewards, terminations, truncations and infos by agent."""
         if not self.agents:
             raise RuntimeError("step() after the episode ended: call reset() first.")
-        action = torch.zeros(self._env.full_action_spec[ACTION_KEY].shape)
+        unknown = sorted(set(actions) - set(self.possible_agents))
+        if unknown:
+            raise ValueError(f"actions for unknown agents {unknown}; agents: {self.agents}.")
+        action = self._hover.clone()
         for i, agent in enumerate(self.possible_agents):
             if agent in actions:
-                action[0, i] = torch.as_tensor(np.asarray(actions[agent], dtype=np.float32))
+                given = np.asarray(actions[agent], dtype=np.float32)
+                if given.shape != (2,):
+                    raise ValueError(f"action of {agent} has shape {given.shape}; it must be (2,).")
+                action[0, i] = torch.as_tensor(given)
         self._td.set(ACTION_KEY, action)
         out = self._env.step(self._td)["next"]
         rewards = out.get(REWARD_KEY)[0, :, 0].tolist()

@@ -7,6 +7,7 @@ the Hydra schema of ``conf/env`` is this very class, so a name means the same th
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -318,7 +319,8 @@ def is_seed(value: Any) -> bool:
         >>> is_seed(0), is_seed(2**63), is_seed(-1), is_seed(True)
         (True, False, False, False)
     """
-    return not isinstance(value, bool) and isinstance(value, int) and 0 <= value < 2**63
+    integer = isinstance(value, numbers.Integral) and not isinstance(value, bool)
+    return integer and 0 <= value < 2**63
 
 
 def check_seed(name: str, value: Any) -> None:

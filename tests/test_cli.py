@@ -132,7 +132,7 @@ def test_controller_arguments_in_a_policy_spec_reach_the_controller():
     assert policy[0].assignment == "matching"
     with pytest.raises(ValueError, match="'spread' is not an argument key=value"):
         build_policy("team:spread", {}, safety=False)
-    with pytest.raises(TypeError, match="sprad"):
+    with pytest.raises(ValueError, match="sprad"):
         build_policy("team:sprad=1", {}, safety=False)
 
 
@@ -243,17 +243,17 @@ def test_evaluate_loads_a_trained_policy_file_with_its_own_observation(tmp_path)
     env = EffectiveCoverageEnv(n_envs=1, seed=0, **trained)
     model = {"hidden_units": 8, "depth": 1, "share_params": True}
     actor = make_actor(env, **model)
-    save_policy(tmp_path / "run7" / "policy.pt", actor, trained, model)
-    policy_file = tmp_path / "run7" / "policy.pt"
+    save_policy(tmp_path / "run+7" / "policy.pt", actor, trained, model)  # a + in a folder
+    policy_file = tmp_path / "run+7" / "policy.pt"
     cfg = compose_cfg("evaluate", *TINY_EVAL, f"compare=[{policy_file},{policy_file}+connectivity]")
     assert cfg.env.observation != "full"  # the evaluation's own task observes otherwise
     payload = evaluate(cfg, tmp_path / "eval")
-    assert list(payload["results"]) == ["run7", "run7+connectivity"]
-    assert list((tmp_path / "eval" / "episodes").glob("run7+connectivity_ep0.gif"))
+    assert list(payload["results"]) == ["run+7", "run+7+connectivity"]
+    assert list((tmp_path / "eval" / "episodes").glob("run+7+connectivity_ep0.gif"))
     # the saved actor itself on the evaluation's task, observing and knowing as it was trained
     task = {**OmegaConf.to_container(cfg.env), "observation": "full", "information": "global"}
     metrics, _ = evaluate_policy(actor, task, episodes=cfg.episodes, seed=cfg.seed)
-    assert payload["results"]["run7"] == summarize(metrics, seed=cfg.seed)
+    assert payload["results"]["run+7"] == summarize(metrics, seed=cfg.seed)
 
 
 def test_information_runs_every_policy_file_on_what_it_says_the_agents_know(tmp_path):
@@ -479,7 +479,7 @@ def test_a_policy_that_is_neither_a_file_nor_a_controller_is_named(tmp_path, spe
     ("command", "message"),
     [
         (["trainers.maddpg", "algo.gamma=1.5"], "algo.gamma"),
-        (["trainers.evaluate", "compare=[nobody]"], "nobody"),
+        (["trainers.evaluate", "policy='team:sprad=1'"], "unknown argument(s) ['sprad']"),
         (["trainers.export", "policy=missing.pt"], "missing.pt"),
         (["trainers.report", "missing_folder"], "missing_folder"),
     ],

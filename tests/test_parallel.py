@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from effcov import EffectiveCoverageEnv, parallel_env
-from effcov.keys import ACTION_KEY, OBS_KEY, REWARD_KEY
+from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY, OBS_KEY, REWARD_KEY
 
 pytest.importorskip("pettingzoo")
 from pettingzoo.test import parallel_api_test, parallel_seed_test  # noqa: E402
@@ -49,3 +49,18 @@ def test_the_same_seed_and_actions_give_the_batched_envs_numbers(seed):
     assert env.agents == [] and all(truncations.values()) != all(terminations.values())
     with pytest.raises(RuntimeError, match="call reset"):
         env.step({})
+
+
+@pytest.mark.parametrize("action_mode", ["polar", "cartesian"])
+def test_an_agent_given_no_action_hovers_and_a_bad_action_is_named(action_mode):
+    env = parallel_env(**TASK, action_mode=action_mode)
+    env.reset(seed=3)
+    before = env._td[AGENT_POSITION_KEY][0].clone()
+    env.step({"agent_1": np.array([0.5, 0.5], dtype=np.float32)})
+    after = env._td[AGENT_POSITION_KEY][0]
+    moved = (after - before).norm(dim=-1)
+    assert moved[1] > 0 and (moved[[0, 2, 3]] == 0).all()  # only agent 1 was told to move
+    with pytest.raises(ValueError, match=r"unknown agents \['agent0'\]"):
+        env.step({"agent0": np.zeros(2)})
+    with pytest.raises(ValueError, match=r"action of agent_2 has shape \(3,\)"):
+        env.step({"agent_2": np.zeros(3)})

@@ -151,8 +151,9 @@ def test_any_teacher_spec_warm_starts_the_mappo_default(tmp_path, monkeypatch):
     assert type(greedy) is GreedyController
     assert type(team) is TeamController and team.spread == 0
     assert all(c["stats"]["pretrain/loss"] < c["stats"]["pretrain/initial_loss"] for c in cloned)
-    cfg = compose_cfg("mappo", "+experiment=cca", *TINY, "pretrain.teacher='team:sprad=1'")
-    with pytest.raises(TypeError, match="sprad"):
+    bad = "pretrain.teacher='team:sprad=1'"
+    cfg = compose_cfg("mappo", "+experiment=cca", *TINY, "algo.minibatch_size=20", bad)
+    with pytest.raises(ValueError, match="sprad"):
         train_mappo(cfg, tmp_path / "bad")
 
 

@@ -97,6 +97,9 @@ def test_a_bad_seed_raises_value_error_naming_it(seed):
         ValueError, match=re.escape(f"seed={seed!r} must be an integer in [0, 2^63)")
     ):
         EffectiveCoverageEnv(n_envs=1, seed=seed)
+    env = EffectiveCoverageEnv(n_envs=1, seed=0)
+    with pytest.raises(ValueError, match=re.escape(f"seed={seed!r} must be an integer")):
+        env.set_seed(seed)  # a seed given later too
 
 
 GOOD_PARAMETERS = [
@@ -224,6 +227,7 @@ def test_set_state_reset_without_a_layout_raises_value_error():
             "logger=wandb logger.wandb_mode=sometimes",
             "logger.wandb_mode='sometimes' is not allowed: it must be one of",
         ),
+        ("mappo", "logger.backend=tensorbord", "logger.backend='tensorbord' is not allowed"),
         ("mappo", "+safety=connectivity safety.name=layer", "safety.name='layer' is not allowed"),
         ("mappo", "matmul_precision=low", "matmul_precision='low' is not allowed: it must be one"),
         ("rollout_choice", "matmul_precision=bf16", "matmul_precision='bf16' is not allowed"),
@@ -305,11 +309,14 @@ def test_a_policy_file_that_needs_code_to_unpickle_is_refused_without_running_it
     [
         ("maddpg", "algo.noise_sigma_init=0", "algo.noise_sigma_end=0.1 is not allowed: it must"),
         ("maddpg", "algo.batch_size=2000", "algo.batch_size=2000 is not allowed"),  # buffer 1000
-        ("maddpg", "algo.offset_scale=inf", "offset_scale=inf must be a finite number"),
+        ("maddpg", "algo.offset_scale=inf", "algo.offset_scale=inf is not allowed: it must be"),
+        ("maddpg", "model=set model.critic=set algo.offset_scale=0", "algo.offset_scale=0"),
         ("maddpg", "algo.gamma=0 algo.n_steps=3", "algo.n_steps=3 needs algo.gamma > 0"),
         ("maddpg", "algo=masac algo.target_entropy=nan", "algo.target_entropy=nan must be"),
         ("maddpg", "algo=masac algo.init_scale=inf", "algo.init_scale=inf must satisfy"),
-        ("mappo", "algo.init_scale=inf", "init_scale=inf must satisfy"),
+        ("mappo", "algo.init_scale=inf", "algo.init_scale=inf is not allowed"),
+        ("mappo", "algo.min_scale=0.5", "algo.min_scale=0.5 is not allowed: it must be at most"),
+        ("mappo", "algo.minibatch_size=5000", "algo.minibatch_size=5000 is not allowed: it must"),
         ("maddpg", "+pretrain=team pretrain.lr=-1", "pretrain lr=-1.0 must be a finite number"),
         ("maddpg", "+pretrain=team pretrain.noise=nan", "pretrain noise=nan must be a finite"),
     ],
@@ -393,6 +400,7 @@ def test_a_policy_file_whose_interface_the_env_cannot_run_fails_naming_the_file(
         ("effective_coverage:escape_threshold=-1", "escape_threshold=-1 must be"),
         ("random:seed=-1", "seed=-1 must be an integer in [0, 2^63)"),
         ("random:seed=abc", "seed='abc' must be an integer in [0, 2^63)"),
+        ("team:spread=[1", "controller 'team': 'spread=[1' is not a value"),
         (f"random:seed={2**64}", f"seed={2**64} must be an integer in [0, 2^63)"),
     ],
 )
@@ -407,7 +415,7 @@ def test_an_unknown_controller_argument_fails_saying_which_are_allowed():
     from effcov.controllers import make_controller
 
     message = "controller 'team': unknown argument(s) ['bogus']; allowed: ['root', 'spread']"
-    with pytest.raises(TypeError, match=re.escape(message)):
+    with pytest.raises(ValueError, match=re.escape(message)):
         make_controller("team:bogus=1", TaskParams())
 
 

@@ -228,6 +228,9 @@ MATMUL_PRECISIONS = ("highest", "high", "medium")
 """``matmul_precision``: torch's float32 matrix-product precisions
 (``torch.set_float32_matmul_precision``)."""
 
+LOGGER_BACKENDS = ("csv", "wandb", "tensorboard", "none")
+"""``logger.backend``: where a run's scalars go (:func:`trainers.run_io.make_logger`)."""
+
 WANDB_MODES = ("online", "offline", "disabled")
 """``logger.wandb_mode``: where a wandb logger's run goes."""
 
@@ -254,6 +257,7 @@ RUN_RULES = {
     "eval.seed": SEED,
     "checkpoint.every_frames": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
     "checkpoint.keep_last": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
+    "logger.backend": (lambda v: v in LOGGER_BACKENDS, f"one of {LOGGER_BACKENDS}"),
     "logger.wandb_mode": (lambda v: v in WANDB_MODES, f"one of {WANDB_MODES}"),
     "safety.name": (lambda v: v in SAFETY_LAYERS, f"one of {SAFETY_LAYERS}"),
 }

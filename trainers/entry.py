@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import functools
+import itertools
 import logging
 import os
 import shutil
@@ -16,7 +17,7 @@ from pathlib import Path
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from trainers.algorithms import algorithm_for
 from trainers.config import CONF_DIR, TrainConfig, check_known_keys, register_configs, with_budget
@@ -24,6 +25,32 @@ from trainers.loop import run
 from trainers.resume import resumed_config
 
 log = logging.getLogger(__name__)
+
+
+def new_folder(path: str) -> str:
+    """``path``, or ``path-2``, ``path-3``, ...: the first of them that does not exist yet,
+    created here (``os.mkdir`` fails on an existing folder), so that runs started in the same
+    second each get a folder of their own. The configs' ``hydra.run.dir`` and
+    ``hydra.sweep.dir`` go through it as ``${new_folder:...}``, resolved once a run (or sweep).
+
+    Examples:
+        >>> import tempfile
+        >>> root = tempfile.mkdtemp()
+        >>> [Path(new_folder(f"{root}/12-00-00_cca")).name for _ in range(3)]
+        ['12-00-00_cca', '12-00-00_cca-2', '12-00-00_cca-3']
+    """
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    for k in itertools.count(1):
+        folder = path if k == 1 else f"{path}-{k}"
+        try:
+            os.mkdir(folder)
+        except FileExistsError:
+            continue
+        return folder
+    raise AssertionError  # the count has no end
+
+
+OmegaConf.register_new_resolver("new_folder", new_folder, use_cache=True, replace=True)
 
 
 def one_line_errors(task: Callable[[DictConfig], dict]) -> Callable[[DictConfig], dict]:

@@ -83,7 +83,7 @@ def build_policy(
     """
     from effcov.controllers import CONTROLLERS, make_controller, with_connectivity
 
-    name, _, suffix = spec.partition("+")
+    name, suffix = split_spec(spec)
     if suffix not in ("", "connectivity"):
         raise ValueError(f"policy {spec!r}: the only suffix is '+connectivity'.")
     params = dict(env_params)
@@ -148,7 +148,7 @@ def evaluate(cfg: DictConfig, out_dir: Path) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     safety = cfg.safety is not None
     results, per_episode = {}, {}
-    layers = ["+connectivity" if safety and "+" not in spec else "" for spec in specs]
+    layers = ["+connectivity" if safety and not split_spec(spec)[1] else "" for spec in specs]
     for spec, label in zip(specs, _labels(specs, layers), strict=True):
         policy, params = build_policy(spec, env_params, safety, cfg.device, cfg.information)
         metrics, rollout = evaluate_policy(
@@ -182,7 +182,7 @@ def _labels(specs: list[str], layers: list[str]) -> list[str]:
         >>> _labels(["a/0_cca/policy.pt", "b/0_cca/policy.pt", "team"], ["", "", ""])
         ['a/0_cca', 'b/0_cca', 'team']
     """
-    depth = [len(Path(spec.partition("+")[0]).parts) for spec in specs]
+    depth = [len(Path(split_spec(spec)[0]).parts) for spec in specs]
     names = [_label(spec, 1) + layer for spec, layer in zip(specs, layers, strict=True)]
     for k, spec in enumerate(specs):
         parents = 1
@@ -198,11 +198,27 @@ def _labels(specs: list[str], layers: list[str]) -> list[str]:
 def _label(spec: str, parents: int = 1) -> str:
     """A short name: a policy file is named by its run folder (``.../0_cca/policy.pt`` is
     ``0_cca``; with ``parents=2``, ``<sweep>/0_cca``)."""
-    name, plus, suffix = spec.partition("+")
+    name, suffix = split_spec(spec)
     if name.endswith(".pt"):
         folders = Path(name).parent.parts[-parents:]
         name = "/".join(folders) or name
-    return name + plus + suffix
+    return f"{name}+{suffix}" if suffix else name
+
+
+def split_spec(spec: str) -> tuple[str, str]:
+    """A policy's name and what follows its ``+`` (``connectivity``, or ``""``); a policy
+    file's path keeps any ``+`` of its folders.
+
+    Examples:
+        >>> split_spec("team+connectivity"), split_spec("runs/0_cca+b/policy.pt")
+        (('team', 'connectivity'), ('runs/0_cca+b/policy.pt', ''))
+    """
+    if spec.endswith("+connectivity"):
+        return spec.removesuffix("+connectivity"), "connectivity"
+    if spec.endswith(".pt") or Path(spec).is_file():
+        return spec, ""
+    name, _, suffix = spec.partition("+")
+    return name, suffix
 
 
 def markdown_table(results: dict, comparisons: dict, reference: str) -> str:

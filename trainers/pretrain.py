@@ -118,8 +118,8 @@ def behaviour_clone(
     params = env.params
     try:
         expert = make_controller(teacher, params)
-    except (ValueError, TypeError) as error:
-        raise type(error)(f"pretrain teacher={teacher!r}: {error}") from None
+    except ValueError as error:
+        raise ValueError(f"pretrain teacher={teacher!r}: {error}") from None
     data_env = EffectiveCoverageEnv(n_envs=episodes, seed=seed, device=env.device, **asdict(params))
     gen = torch.Generator(device=env.device).manual_seed(seed)
     optimizer = torch.optim.Adam(actor.parameters(), lr=lr)

@@ -12,6 +12,8 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.checkpoint import Checkpoint, CheckpointError, RunCheckpointer
 from tqdm.auto import tqdm
 
+from trainers.config import LOGGER_BACKENDS
+
 log = logging.getLogger(__name__)
 
 
@@ -150,9 +152,7 @@ def make_logger(cfg: DictConfig, run_dir: Path):
         from torchrl.record.loggers import TensorboardLogger
 
         return TensorboardLogger(exp_name=cfg.logger.run_name, log_dir=str(run_dir / "tensorboard"))
-    raise ValueError(
-        f"logger.backend={backend!r} is not one of ('csv', 'wandb', 'tensorboard', 'none')."
-    )
+    raise ValueError(f"logger.backend={backend!r} is not one of {LOGGER_BACKENDS}.")
 
 
 def _plain(cfg: DictConfig) -> dict:

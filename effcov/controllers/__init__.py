@@ -70,7 +70,10 @@ def _controller_option(option: str, name: str) -> tuple[str, object]:
         raise ValueError(
             f"controller {name!r}: {option!r} is not an argument key=value (e.g. 'team:spread=0')."
         )
-    return key, yaml.safe_load(value)
+    try:
+        return key, yaml.safe_load(value)
+    except yaml.YAMLError as error:
+        raise ValueError(f"controller {name!r}: {option!r} is not a value: {error}") from None
 
 
 def make_controller(
@@ -112,8 +115,8 @@ def make_controller(
     arguments = inspect.signature(CONTROLLERS[name]).parameters
     allowed = sorted(k for k, a in arguments.items() if a.kind is inspect.Parameter.KEYWORD_ONLY)
     unknown = sorted(set(kwargs) - set(allowed))
-    if unknown:  # a TypeError, as Python's for an unknown keyword, saying what is allowed
-        raise TypeError(f"controller {name!r}: unknown argument(s) {unknown}; allowed: {allowed}.")
+    if unknown:
+        raise ValueError(f"controller {name!r}: unknown argument(s) {unknown}; allowed: {allowed}.")
     controller = CONTROLLERS[name](params, **kwargs)
     return with_connectivity(controller, params) if connectivity else controller
 

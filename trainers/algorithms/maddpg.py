@@ -97,6 +97,7 @@ class OffPolicyConfig(AlgoConfig):
         "actor_warmup_frames": integer_at_least(0),
         "random_frames": integer_at_least(0),
         "n_steps": integer_at_least(1),
+        "offset_scale": (lambda v: v is None or POSITIVE[0](v), "null (W) or > 0 and finite"),
     }
 
     AT_MOST: ClassVar[dict[str, str]] = {"batch_size": "buffer_size"}  # updates need a batch

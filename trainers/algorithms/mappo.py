@@ -78,7 +78,11 @@ class MAPPOConfig(AlgoConfig):
         "critic_coeff": POSITIVE,
         "actor_warmup_frames": integer_at_least(0),
         "critic_input": (lambda v: v in VALUE_INPUTS, f"one of {VALUE_INPUTS}"),
+        "init_scale": POSITIVE,
+        "min_scale": POSITIVE,
     }
+
+    AT_MOST: ClassVar[dict[str, str]] = {"min_scale": "init_scale"}  # the floor of the spread
 
     gae_lambda: float = MISSING
     critic_hidden_units: int = MISSING
@@ -155,10 +159,16 @@ class MAPPOLearner(Algorithm):
             self.actor_params + self.value_params, lr=algo.lr, foreach=True
         )
         frames = algo.n_envs * env.params.max_steps
+        if algo.minibatch_size > frames:
+            raise ValueError(
+                f"algo.minibatch_size={algo.minibatch_size} is not allowed: it must be at most a "
+                f"batch, algo.n_envs x env.max_steps = {algo.n_envs} x {env.params.max_steps} "
+                f"= {frames}."
+            )
         self.data = ReplayBuffer(
             storage=LazyTensorStorage(frames, device=env.device),
             sampler=SamplerWithoutReplacement(),
-            batch_size=min(algo.minibatch_size, frames),
+            batch_size=algo.minibatch_size,
         )
         self.steps_per_epoch = max(frames // self.data.batch_size, 1)
         self.value = value

@@ -7,7 +7,8 @@ MASAC).
   :func:`effcov.observations.observation_scale`), giving pre-activations ``("agents", "param")``
   that a :class:`~torchrl.modules.TanhModule` squashes into the action box. Agent i's action
   depends on o_i only. The output layers start 100x smaller than PyTorch's default, so a fresh
-  actor outputs actions near 0 (a hover) instead of a saturated drift towards the boundary.
+  actor outputs actions near 0 (a short step; a hover in the cartesian modes) instead of a
+  saturated drift towards the boundary.
 * :func:`make_stochastic_actor`: the same network giving the location of a
   :class:`~torchrl.modules.TanhNormal`, with a learned state-independent spread that has a
   floor (MAPPO), or a spread that depends on the observation (MASAC).
