@@ -16,6 +16,6 @@ hydra:
     name: maddpg         # names the run's log file (maddpg.log)
 
 eval:
-  every_frames: 153600   # evaluate every 10 batches (and at the end)
+  every_frames: 153600   # evaluate every 153,600 frames, 10 batches of 128 envs (and at the end)
 checkpoint:
-  every_frames: 153600   # checkpoint every 10 batches (and at the end)
+  every_frames: 153600   # checkpoint every 153,600 frames, 10 batches of 128 envs (and at the end)

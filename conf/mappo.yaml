@@ -16,6 +16,6 @@ hydra:
     name: mappo          # names the run's log file (mappo.log)
 
 eval:
-  every_frames: 614400   # evaluate every 40 batches (and at the end)
+  every_frames: 614400   # evaluate every 614,400 frames, 40 batches of 128 envs (and at the end)
 checkpoint:
-  every_frames: 614400   # checkpoint every 40 batches (and at the end)
+  every_frames: 614400   # checkpoint every 614,400 frames, 40 batches of 128 envs (and at the end)

@@ -74,6 +74,11 @@ def evaluate_policy(
         >>> sorted(metrics.keys())[:2]
         ['boundary_hit', 'completed']
     """
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes={episodes!r} must be an integer >= 1.")
+    taken = sorted({"n_envs", "seed", "device"} & set(env_params))
+    if taken:
+        raise ValueError(f"env_params may not hold {taken}: episodes, seed and device set them.")
     env = EffectiveCoverageEnv(n_envs=episodes, seed=seed, device=device, **env_params)
     if policy is None:
         policy = RandomController(env.params, seed=seed)

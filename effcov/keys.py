@@ -18,11 +18,13 @@ POI_POSITION_KEY = ("pois", "position")
 COVERAGE_KEY = ("pois", "coverage")
 """Accumulated coverage E_j [B, M]."""
 KNOWLEDGE_KEY = ("agents", "knowledge")
-"""Under ``information="component"`` and ``"memory"``: what agent i knows of agent j's
-cumulative contribution to PoI m [B, N, N, M] (:mod:`effcov.information`)."""
+"""Under ``information="component"`` and ``"memory"`` with a feature that reads coverage: what
+agent i knows of agent j's cumulative contribution to PoI m [B, N, N, M]
+(:mod:`effcov.information`)."""
 HEARD_KEY = ("agents", "heard")
-"""Under ``information="memory"``: the last position (x, y) agent i heard of agent j and the
-step it heard it at [B, N, N, 3] (:mod:`effcov.information`)."""
+"""Under ``information="memory"`` with a feature that reads the team's positions: the last
+position (x, y) agent i heard of agent j and the step it heard it at [B, N, N, 3]
+(:mod:`effcov.information`)."""
 RENDEZVOUS_KEY = "rendezvous"
 """With the ``team_rendezvous`` feature: the team's centroid at the last step its range graph
 was connected, the start centroid before that [B, 2] (every agent holds the same point)."""

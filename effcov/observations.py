@@ -96,7 +96,8 @@ class _Scene:
     agent holds every agent and the true coverage; under ``"component"``, its connected
     component and its own coverage map; under ``"memory"``, every agent at its last-heard
     position and its own coverage map. Team quantities are per agent, [B, N, ...], computed
-    the same way under both, so that they agree to the bit where the knowledge agrees.
+    the same way under every information, so that they agree to the bit where the knowledge
+    agrees.
     ``rendezvous`` [B, 2] (or None) is the team's point of the ``team_rendezvous`` feature.
     ``shared`` [B] (or None: none known) marks the envs where every agent holds the same view
     (members, their positions, the deficits): there the team's PoIs are found once, from agent
@@ -399,7 +400,7 @@ def _team_target(s: _Scene) -> torch.Tensor:
 
 
 def _team_connected(s: _Scene) -> torch.Tensor:
-    # the same under both informations: agent i's component holds all N agents iff the team's
+    # the same under every information: agent i's component holds all N agents iff the team's
     # range graph is connected
     adj = geometry.adjacency(s.agent_pos, s.params.comm_range)  # [B, N, N]
     flag = geometry.graph_connected(adj).to(s.agent_pos.dtype)  # [B]

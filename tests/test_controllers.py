@@ -424,6 +424,12 @@ def test_filter_rejects_an_unknown_root():
         ConnectivityFilter(TaskParams(), root="tallest")
 
 
+@pytest.mark.parametrize("margin", [1.0, -0.1, float("nan"), "0.1"])
+def test_filter_rejects_a_margin_outside_0_1(margin):
+    with pytest.raises(ValueError, match=r"margin=.* must be a number in \[0, 1\)"):
+        ConnectivityFilter(TaskParams(), margin=margin)
+
+
 # ---------------------------------------------------------------- registry
 
 

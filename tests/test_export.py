@@ -50,3 +50,19 @@ def test_what_does_not_export_says_so(tmp_path):
         export(tmp_path / "policy.pt", "tflite")
     with pytest.raises(ValueError, match="policy=.*nowhere.pt': no such file"):
         export(tmp_path / "nowhere.pt")
+
+
+def test_a_policy_trained_behind_the_layer_exports_with_a_warning(tmp_path, caplog):
+    from trainers.export import export
+    from trainers.models import make_actor, save_policy
+
+    env = EffectiveCoverageEnv(n_envs=1, seed=0)
+    model = {"hidden_units": 8, "depth": 1, "share_params": True}
+    path = tmp_path / "policy.pt"
+    save_policy(
+        path, make_actor(env, **model), vars(env.params), {**model, "safety": "connectivity"}
+    )
+    with caplog.at_level("WARNING", logger="trainers.export"):
+        out = export(path)
+    assert out.is_file() and "behind the connectivity layer" in caplog.text
+    assert json.loads(out.with_name(out.name + ".json").read_text())["model"]["safety"]

@@ -66,8 +66,8 @@ def test_mappo_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_pa
     full, resumed = train_and_resume(train, cfg, tmp_path)
     for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
         assert resumed[key] == full[key]
-    a = torch.load(tmp_path / "full" / "policy.pt", weights_only=False)["state_dict"]
-    b = torch.load(tmp_path / "resumed" / "policy.pt", weights_only=False)["state_dict"]
+    a = torch.load(tmp_path / "full" / "policy.pt", weights_only=True)["state_dict"]
+    b = torch.load(tmp_path / "resumed" / "policy.pt", weights_only=True)["state_dict"]
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
@@ -145,7 +145,7 @@ def test_mappo_trains_the_teammates_actor_and_its_policy_file_loads(tmp_path):
     train(cfg, tmp_path)
     env = EffectiveCoverageEnv(n_envs=2, seed=0, **OmegaConf.to_container(cfg.env))
     policy = load_policy(tmp_path / "policy.pt", env)
-    state = torch.load(tmp_path / "policy.pt", weights_only=False)["state_dict"]
+    state = torch.load(tmp_path / "policy.pt", weights_only=True)["state_dict"]
     assert all(torch.equal(policy.state_dict()[k], v) for k, v in state.items())
     width = env.observation_spec[OBS_KEY].shape[-1]  # the first layer reads N observations
     first = next(p for p in policy.parameters() if p.dim() == 2)

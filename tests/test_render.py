@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import torch
@@ -155,3 +157,18 @@ def test_cli_writes_a_gif_and_the_last_frame(tmp_path):
     assert frames[0].shape == (160, 160, 3) and (frames[0] != frames[-1]).any()
     again = main([*argv, "--n-agents", "3", "--n-pois", "7", "--seed", "1"])
     assert all((a == b).all() for a, b in zip(frames, again, strict=True))  # reproducible
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--every", "0"], "--every 0 must be >= 1"),
+        (["--fps", "0"], "--fps 0.0 must be > 0"),
+        (["--size", "8"], "--size 8 at least 32"),
+        (["--seed", "-1"], "--seed -1 must be an integer"),
+    ],
+)
+def test_cli_names_a_bad_argument_before_simulating(tmp_path, args, message):
+    with pytest.raises(SystemExit, match=re.escape(message)):
+        main(["--out", str(tmp_path / "e.gif"), *args])
+    assert list(tmp_path.iterdir()) == []

@@ -128,8 +128,8 @@ def test_a_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
     assert resumed["updates"] == full["updates"] == 2
     for key in ("min_steps", "return", "connection_rate"):
         assert resumed[key] == full[key]
-    a = torch.load(tmp_path / "full" / "policy.pt", weights_only=False)["state_dict"]
-    b = torch.load(tmp_path / "resumed" / "policy.pt", weights_only=False)["state_dict"]
+    a = torch.load(tmp_path / "full" / "policy.pt", weights_only=True)["state_dict"]
+    b = torch.load(tmp_path / "resumed" / "policy.pt", weights_only=True)["state_dict"]
     assert torch.equal(a["weights"], b["weights"]) and bool(a["weights"].abs().sum() > 0)
     for name in ("learner_return", "fit_learner_return", "accepted"):  # iteration 2: own layouts
         scalars = Path("rollout_choice", "scalars", "train", f"{name}.csv")

@@ -193,8 +193,8 @@ def test_resumed_run_gives_the_same_numbers_as_an_uninterrupted_one(tmp_path):
     for key in ("coverage_rate", "connection_rate", "min_steps", "return"):
         assert resumed[key] == full[key]
     assert resumed["frames"] == full["frames"] and resumed["updates"] == full["updates"]
-    a = torch.load(tmp_path / "full" / "policy.pt", weights_only=False)["state_dict"]
-    b = torch.load(tmp_path / "resumed" / "policy.pt", weights_only=False)["state_dict"]
+    a = torch.load(tmp_path / "full" / "policy.pt", weights_only=True)["state_dict"]
+    b = torch.load(tmp_path / "resumed" / "policy.pt", weights_only=True)["state_dict"]
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 

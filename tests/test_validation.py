@@ -432,3 +432,19 @@ def test_an_export_that_fails_leaves_no_file(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match="stopped"):
         export(path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["policy.pt"]
+
+
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        ({"episodes": 0}, "episodes=0 must be an integer >= 1"),
+        ({"episodes": 2.0}, "episodes=2.0 must be an integer >= 1"),
+        ({"env_params": {"seed": 3}}, "env_params may not hold ['seed']"),
+    ],
+)
+def test_evaluate_policy_names_a_bad_argument(kwargs, message):
+    from effcov.evaluation import evaluate_policy
+
+    kwargs = {"env_params": {"max_steps": 3}, **kwargs}
+    with pytest.raises(ValueError, match=re.escape(message)):
+        evaluate_policy(None, **kwargs)

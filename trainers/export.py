@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import json
+import logging
 import sys
 import warnings
 from pathlib import Path
@@ -37,6 +38,8 @@ from effcov.observations import feature_size
 from trainers.models import load_policy
 from trainers.models.common import InputScale
 from trainers.models.policy_file import read_policy_file
+
+log = logging.getLogger(__name__)
 
 FORMATS = ("onnx",)
 """The formats :func:`export` writes."""
@@ -116,7 +119,9 @@ def observation_layout(env: EffectiveCoverageEnv) -> list[dict]:
 
 
 def export(path: str | Path, fmt: str = "onnx") -> Path:
-    """Write ``<path>.onnx`` and ``<path>.onnx.json`` next to the policy file ``path``.
+    """Write the policy file ``path``'s actor as ``.onnx`` beside it (``policy.pt`` gives
+    ``policy.onnx``) and its interface as ``policy.onnx.json``; a policy trained behind a safety
+    layer gets a warning: the graph is the actor alone.
 
     Examples:
         >>> # python -m trainers.export policy=<run>/policy.pt format=onnx
@@ -131,6 +136,13 @@ def export(path: str | Path, fmt: str = "onnx") -> Path:
     if not path.is_file():
         raise ValueError(f"policy={str(path)!r}: no such file (a trainer's <run>/policy.pt).")
     actor, env, payload = agent_actor(path)
+    layer = payload["model"].get("safety")
+    if layer is not None:
+        log.warning(
+            "%s was trained and tested behind the %s layer; the exported graph is its actor "
+            "alone: run the layer on the robot too (effcov.controllers.with_connectivity).",
+            path, layer,
+        )  # fmt: skip
     width = env.observation_spec[OBS_KEY].shape[-1]
     out = path.with_suffix(".onnx")
     with atomic_path(out) as tmp, warnings.catch_warnings():  # a failed export leaves no file

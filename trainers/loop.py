@@ -193,7 +193,7 @@ def run(
                 state.update_time_s += time.perf_counter() - t_update
                 state.updates += int(losses.pop("updates", 0))
                 train_log.update(losses)
-                train_log.update(learner.after_batch(batch.numel()))
+                train_log.update(learner.after_batch(state.frames))
                 collector.update_policy_weights_()
                 train_log.update(
                     {
@@ -301,7 +301,8 @@ def _tested_policy(learner: Algorithm, cfg: DictConfig, env_params: dict):
 
 def evaluate_run(tested, env_params, cfg, run_dir, logger, frames) -> dict:
     """The test during training: ``tested`` on ``cfg.eval``'s episodes, its ``eval/`` means
-    (and GIFs of its first ``eval.gif_episodes`` episodes if the logger draws them).
+    (and GIFs of its first ``eval.gif_episodes`` episodes under ``<run>/videos``, sent to a
+    wandb or TensorBoard logger too).
 
     Examples:
         >>> cfg = OmegaConf.create({"eval": {"episodes": 2, "seed": 0, "gif_episodes": 0},

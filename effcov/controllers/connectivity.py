@@ -9,10 +9,10 @@ graph stays connected. It works on one step, in three parts:
    graph G(t) is connected every tree edge is at most R long (the MST minimises the longest
    edge), so the tree is a spanning tree of G(t).
 2. **Leash.** The root makes its desired move. Then, parents first, each agent k goes to the
-   point of ``D(x_k, s) cap D(x'_parent, R - margin)`` nearest its desired position
+   point of ``D(x_k, s) cap D(x'_parent, R (1 - margin))`` nearest its desired position
    ``x_k + u_k`` (``s`` the longest step, ``D(c, rho)`` the closed disk;
    :func:`project_onto_two_disks`). The intersection is never empty when the edge was at
-   most ``R - margin`` long: ``x_k + (x'_parent - x_parent)`` (copy the parent's move) lies in
+   most ``R (1 - margin)`` long: ``x_k + (x'_parent - x_parent)`` (copy the parent's move) lies in
    both. (For a longer edge, left by a start or by rounding, an empty intersection sends the
    agent to the point of its step disk nearest its parent, which never lengthens the edge.)
    So every tree edge stays within R and G(t+1), which contains the tree, is connected.
@@ -204,6 +204,15 @@ def connected(positions: torch.Tensor, comm_range: float) -> torch.Tensor:
     return geometry.graph_connected(geometry.adjacency(positions, comm_range))
 
 
+def _check_root_and_margin(root: str, margin: float) -> None:
+    """A ValueError naming ``root`` or ``margin`` unless the root is one of :data:`ROOTS` and
+    the margin a number in [0, 1) (the leash ``R (1 - margin)`` positive and at most R)."""
+    if root not in ROOTS:
+        raise ValueError(f"root={root!r} is not one of {ROOTS}.")
+    if not (isinstance(margin, (int, float)) and not isinstance(margin, bool) and 0 <= margin < 1):
+        raise ValueError(f"margin={margin!r} must be a number in [0, 1) (a share of R).")
+
+
 def leash_displacement(
     positions: torch.Tensor,
     desired: torch.Tensor,
@@ -240,8 +249,7 @@ def leash_displacement(
         tensor([[-1.0000,  0.0000],
                 [-0.9020,  0.0000]])
     """
-    if root not in ROOTS:
-        raise ValueError(f"root={root!r} is not one of {ROOTS}.")
+    _check_root_and_margin(root, margin)
     *batch, n, _ = positions.shape
     desired = clamp_norm(desired, step)
     if n == 1:
@@ -316,8 +324,7 @@ class ConnectivityFilter(TensorDictModuleBase):
         proposal_key=None,
     ) -> None:
         super().__init__()
-        if root not in ROOTS:
-            raise ValueError(f"root={root!r} is not one of {ROOTS}.")
+        _check_root_and_margin(root, margin)
         self.params = as_params(params)
         self.root = root
         self.margin = margin

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from effcov.controllers.random_policy import RandomController
-from effcov.params import ACTION_MODES, AGENT_INITS, TaskParams
+from effcov.params import ACTION_MODES, AGENT_INITS, TaskParams, is_seed
 from effcov.render.episode import render_rollout, save_gif, save_png
 from effcov.render.frame import DEFAULT_SIZE_PX
 
@@ -78,10 +78,12 @@ def main(argv: Sequence[str] | None = None) -> list[np.ndarray]:
     from effcov.env import EffectiveCoverageEnv
 
     args = _parser().parse_args(argv)
-    if args.steps < 1:
-        raise SystemExit(f"--steps {args.steps} must be >= 1.")
-    if not 0 <= args.seed < 2**63:
+    if args.steps < 1 or args.every < 1:
+        raise SystemExit(f"--steps {args.steps} and --every {args.every} must be >= 1.")
+    if not is_seed(args.seed):
         raise SystemExit(f"--seed {args.seed} must be an integer in [0, 2^63).")
+    if not (args.fps > 0 and args.size >= 32):
+        raise SystemExit(f"--fps {args.fps} must be > 0 and --size {args.size} at least 32.")
     params = {k: getattr(args, k) for k in _ENV_ARGS if getattr(args, k) is not None}
     env = EffectiveCoverageEnv(1, seed=args.seed, max_steps=args.steps, **params)
     start = time.perf_counter()

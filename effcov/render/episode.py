@@ -88,7 +88,7 @@ def save_png(frame: np.ndarray, path: str | os.PathLike) -> None:
 
     Args:
         frame (np.ndarray): uint8 [H, W, 3].
-        path (str or PathLike): where to write; its folder must exist.
+        path (str or PathLike): where to write; its folder is created if missing.
 
     Examples:
         >>> import tempfile, os
@@ -111,7 +111,7 @@ def save_gif(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: float =
 
     Args:
         frames (sequence of np.ndarray): uint8 [H, W, 3] each, all the same shape.
-        path (str or PathLike): where to write; its folder must exist.
+        path (str or PathLike): where to write; its folder is created if missing.
         fps (float): frames per second. Defaults to 10.
 
     Examples:

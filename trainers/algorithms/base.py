@@ -231,7 +231,8 @@ class Algorithm:
         raise NotImplementedError
 
     def after_batch(self, frames: int) -> dict:
-        """Called once per batch after the update (exploration schedules); scalars to log."""
+        """Called once per batch after the update, with the frames collected so far
+        (exploration schedules); scalars to log."""
         return {}
 
     def after_pretrain(self) -> None:

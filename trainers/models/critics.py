@@ -39,22 +39,31 @@ from trainers.models.set import (
 
 
 class TeamValue(nn.Module):
-    """One value of the team copied to every agent: [..., X] (or [..., N, obs], flattened)
-    -> [..., N, 1].
+    """One value of the team copied to every agent: [..., X] (or, ``flatten``, the agents'
+    observations [..., N, obs] as one row) -> [..., N, 1].
 
     Examples:
         >>> value = TeamValue(n_agents=3, scale=torch.ones(5), width=5, hidden_units=8, depth=1)
         >>> value(torch.zeros(2, 5)).shape  # one state of width 5 per sample
         torch.Size([2, 3, 1])
+        >>> alone = TeamValue(1, torch.ones(5), width=5, hidden_units=8, depth=1, flatten=True)
+        >>> alone(torch.zeros(2, 1, 5)).shape  # one agent's observation per sample
+        torch.Size([2, 1, 1])
     """
 
     def __init__(
-        self, n_agents: int, scale: torch.Tensor, width: int, hidden_units: int, depth: int
+        self,
+        n_agents: int,
+        scale: torch.Tensor,
+        width: int,
+        hidden_units: int,
+        depth: int,
+        flatten: bool = False,
     ) -> None:
         super().__init__()
         self.n_agents = n_agents
         self.register_buffer("inv_scale", 1.0 / scale.float())
-        self.flatten = width != scale.numel()
+        self.flatten = flatten
         self.mlp = MLP(
             in_features=width,
             out_features=1,
@@ -95,7 +104,8 @@ def make_team_value(
         net = set_network(env, SetTeamValue, hidden_units, depth, None, critic_input)
         return TensorDictModule(net, in_keys=[OBS_KEY], out_keys=[STATE_VALUE_KEY])
     key, scale, width = _critic_source(env, critic_input)
-    net = TeamValue(env.params.n_agents, scale, width, hidden_units, depth)
+    flatten = critic_input == "observations"
+    net = TeamValue(env.params.n_agents, scale, width, hidden_units, depth, flatten)
     return TensorDictModule(net.to(env.device), in_keys=[key], out_keys=[STATE_VALUE_KEY])
 
 
