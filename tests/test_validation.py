@@ -448,3 +448,21 @@ def test_evaluate_policy_names_a_bad_argument(kwargs, message):
     kwargs = {"env_params": {"max_steps": 3}, **kwargs}
     with pytest.raises(ValueError, match=re.escape(message)):
         evaluate_policy(None, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [
+        ({"threads": True}, "threads=True is not allowed: it must be an integer >= 0"),
+        ({"eval": {"episodes": True}}, "eval.episodes=True is not allowed: it must be an integer"),
+        ({"checkpoint": {"keep_last": 0}}, "checkpoint.keep_last=0 is not allowed"),
+    ],
+)
+def test_check_run_refuses_bools_and_out_of_range_integers(settings, message):
+    """Run settings given from Python as plain data (no typed schema to refuse a bool)."""
+    from omegaconf import OmegaConf
+
+    from trainers.config import check_run
+
+    with pytest.raises(ValueError, match=re.escape(message)):
+        check_run(OmegaConf.create(settings))

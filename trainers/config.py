@@ -19,6 +19,7 @@ from omegaconf.errors import ConfigKeyError
 from effcov.env import check_device
 from effcov.params import INFORMATIONS, TaskParams, is_seed, make_params, param_names
 from trainers.algorithms import ALGORITHMS
+from trainers.algorithms.base import integer_at_least
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 """The project's Hydra config folder (``conf/``)."""
@@ -248,15 +249,15 @@ RUN_RULES = {
     "seed": SEED,
     "experiment_name": NAME,
     "logger.run_name": NAME,
-    "threads": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0 (0: torch's default)"),
+    "threads": (integer_at_least(0)[0], "an integer >= 0 (0: torch's default)"),
     "matmul_precision": (lambda v: v in MATMUL_PRECISIONS, f"one of {MATMUL_PRECISIONS}"),
-    "eval.episodes": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
-    "eval.final_episodes": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
-    "eval.every_frames": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
-    "eval.gif_episodes": (lambda v: isinstance(v, int) and v >= 0, "an integer >= 0"),
+    "eval.episodes": integer_at_least(1),
+    "eval.final_episodes": integer_at_least(1),
+    "eval.every_frames": integer_at_least(1),
+    "eval.gif_episodes": integer_at_least(0),
     "eval.seed": SEED,
-    "checkpoint.every_frames": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
-    "checkpoint.keep_last": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1"),
+    "checkpoint.every_frames": integer_at_least(1),
+    "checkpoint.keep_last": integer_at_least(1),
     "logger.backend": (lambda v: v in LOGGER_BACKENDS, f"one of {LOGGER_BACKENDS}"),
     "logger.wandb_mode": (lambda v: v in WANDB_MODES, f"one of {WANDB_MODES}"),
     "safety.name": (lambda v: v in SAFETY_LAYERS, f"one of {SAFETY_LAYERS}"),

@@ -109,7 +109,7 @@ def behaviour_clone(
         >>> # python -m trainers.mappo +experiment=cca_warm (+pretrain=team: before RL)
     """
     for name, value in (("episodes", episodes), ("epochs", epochs), ("batch_size", batch_size)):
-        if not (isinstance(value, int) and value >= 1):
+        if isinstance(value, bool) or not (isinstance(value, int) and value >= 1):
             raise ValueError(f"pretrain {name}={value!r} must be an integer >= 1.")
     if not 0 < lr < math.inf:
         raise ValueError(f"pretrain lr={lr!r} must be a finite number > 0.")

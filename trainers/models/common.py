@@ -55,7 +55,8 @@ def check_model(model) -> None:
         raise ValueError("model=gnn needs model.rounds, an integer >= 1 (rounds of messages).")
     if model.architecture != "gnn" and rounds is not None:
         raise ValueError(f"model.rounds={rounds} is for model=gnn alone.")
-    if rounds is not None and (not isinstance(rounds, int) or rounds < 1):
+    whole = isinstance(rounds, int) and not isinstance(rounds, bool)
+    if rounds is not None and not (whole and rounds >= 1):
         raise ValueError(f"model.rounds={rounds}: rounds of message passing, an integer >= 1.")
 
 
