@@ -52,7 +52,7 @@ from trainers.config import (
     register_configs,
 )
 from trainers.entry import one_line_errors
-from trainers.models import load_policy, policy_env_params
+from trainers.models import load_policy
 from trainers.models.policy_file import read_policy_file
 from trainers.plots import bar_chart
 
@@ -94,7 +94,8 @@ def build_policy(
     if name.endswith(".pt") or Path(name).is_file() or "/" in name:
         if not Path(name).is_file():
             raise ValueError(f"policy file {name!r} does not exist.")
-        interface = policy_interface(policy_env_params(name))
+        payload = read_policy_file(name)
+        interface = policy_interface(payload["env"])
         params.update(interface)
         if information is not None:
             params["information"] = information
@@ -105,7 +106,7 @@ def build_policy(
                 f"policy {name} (trained on {interface}) does not run on this env: {error}"
             ) from None
         policy = load_policy(name, env)
-        layer = read_policy_file(name)["model"].get("safety")
+        layer = payload["model"].get("safety")
         if layer is not None and not (suffix or safety):
             log.warning(
                 "policy %s was trained behind the %s layer (+safety=%s) and runs here without "
