@@ -447,3 +447,24 @@ def test_the_tensorboard_logger_writes_the_runs_scalars(tmp_path):
     episodes = acc.Images("eval/episode_0")  # TensorBoard's videos: animated GIFs
     assert [e.step for e in episodes] == [40, 80]
     assert episodes[-1].encoded_image_string == gifs[-1].read_bytes()
+
+
+def test_a_named_checkpoints_folder_resumes_from_its_newest_complete_one_and_says_why(
+    tmp_path, caplog
+):
+    from torchrl.checkpoint import Checkpoint
+
+    from trainers.config import TrainConfig
+    from trainers.resume import resumed_config
+
+    saved = OmegaConf.to_container(compose_cfg("maddpg", "+experiment=cca"), resolve=False)
+    folder = tmp_path / "checkpoints"
+    good = Checkpoint(config=saved).save(folder / "checkpoint-000000000040")
+    newer = folder / "checkpoint-000000000080"
+    newer.mkdir()  # no manifest: not a complete checkpoint
+    cfg = compose_cfg("maddpg", "+experiment=cca", f"resume={folder}")
+    with caplog.at_level("WARNING", logger="trainers.resume"):
+        resumed = resumed_config(cfg, TrainConfig)
+    assert resumed.resume == str(good)
+    assert "passes over a checkpoint" in caplog.text and "000000000080" in caplog.text
+    assert newer.is_dir()  # a folder the user named keeps its files where they are

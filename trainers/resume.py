@@ -60,6 +60,8 @@ def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -
                 f"resume={cfg.resume}: no complete checkpoint-<frames> folder in {folder}. "
                 + " ".join(skipped)
             )
+        for reason in skipped:  # left where they are: the folder was named, not auto
+            log.warning("resume=%s passes over a checkpoint: %s", cfg.resume, reason)
     try:
         check_checkpoint(path)
     except CheckpointFileError as error:
