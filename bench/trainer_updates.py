@@ -2,7 +2,8 @@
 
 Each row builds a trainer's learner (the registered one of its ``algo``,
 :data:`trainers.algorithms.ALGORITHMS`) from the Hydra defaults plus the row's overrides, fills it
-with one collected batch of the default env (``env=team``), then times ``--steps`` gradient
+with one collected batch of the trainer's default env (``team_cartesian`` for MADDPG, ``team``
+for MAPPO), then times ``--steps`` gradient
 steps exactly as the trainer takes them (MADDPG: one sampled minibatch through DDPGLoss,
 backward, two clipped Adam steps, soft target update; MAPPO: one ClipPPOLoss minibatch step
 on a batch whose GAE is computed). Columns: ms per step, transitions per second through the

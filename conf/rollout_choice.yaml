@@ -8,7 +8,7 @@ defaults:
   - logger: csv            # csv | tensorboard | wandb | none
   - common                 # seed, eval, checkpoint and run-folder settings (conf/common.yaml)
   - _self_
-  - budget: full         # full | smoke (a few batches: conf/budget/smoke.yaml)
+  - budget: full         # full | smoke (a few iterations: conf/budget/smoke.yaml)
 
 experiment_name: rollout_choice  # names the run folder and the logger's run
 

@@ -8,8 +8,9 @@ A_ik = 1 iff i != k and ||x_i - x_k|| <= R, with L = D - A. For up to
 :data:`LOOKUP_MAX_AGENTS` agents, lambda2 is read from a table holding the exact (float64)
 value for every one of the 2^(N(N-1)/2) possible graphs, so a step costs one gather instead of
 a batched eigen-decomposition; above that it falls back to ``torch.linalg.eigvalsh`` in float64.
-Where only the flag is needed, :func:`graph_connected` decides it exactly by a batched graph
-search (no eigenvalues): the env's route for teams above the table's size.
+Where only the flag is needed, :func:`edges_connected` (wrapped by :func:`graph_connected`)
+decides it exactly by a batched graph search (no eigenvalues): the env's route, on
+:func:`range_edges`, for teams above the table's size.
 """
 
 from __future__ import annotations

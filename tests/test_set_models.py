@@ -217,3 +217,17 @@ def test_the_entity_layout_matches_the_observation_features(n_agents, n_pois, k)
     assert agent_columns(n_agents, k) == feature_start("pois_all", params)
     encoder = EntityEncoder(hidden_units=4, position_scale=10.0, offset_scale=1.5, n_nearest=k)
     torch.testing.assert_close(encoder.own_scale, observation_scale(params, 1.5)[:own].float())
+
+
+def test_a_set_policy_on_another_k_fails_naming_n_nearest_pois(tmp_path):
+    from trainers.models.policy_file import save_policy
+
+    env = EffectiveCoverageEnv(n_envs=1, seed=0, n_nearest_pois=K, observation="entities")
+    model = {"hidden_units": 8, "depth": 1, "share_params": True, "architecture": "set"}
+    path = tmp_path / "policy.pt"
+    save_policy(path, make_actor(env, 8, 1, True, architecture="set"), vars(env.params), model)
+    other = EffectiveCoverageEnv(n_envs=1, seed=0, n_nearest_pois=K + 1, observation="entities")
+    with pytest.raises(ValueError, match=f"n_nearest_pois={K} \\(the env has {K + 1}\\)"):
+        load_policy(path, other)
+    load_policy(path, EffectiveCoverageEnv(n_envs=1, seed=0, n_agents=6, n_nearest_pois=K,
+                                           observation="entities"))  # fmt: skip

@@ -10,7 +10,8 @@ by (applied inside the graph) and the task's parameters.
 What exports: the flat MLP actors (``model=mlp``) of every algorithm, deterministic (MADDPG,
 MATD3) or the deterministic action of a stochastic one (MAPPO, MASAC: ``tanh`` of the mean).
 What does not: the connectivity layer (it reads every agent's position and plans for the team,
-so a robot team running it needs that exchange), and the set, teammates and pointer actors.
+so a robot team running it needs that exchange), and every actor but the flat MLP ones (set,
+teammates, gnn, pointer, pointer_choice, rollout_choice).
 Each robot computes its own observation from what reaches it over its links
 (``env.information``), then runs the graph.
 

@@ -168,7 +168,8 @@ def run(
     if logger is not None:
         for key, value in setup_log.items():
             logger.log_scalar(key, value, step=0)
-    # SIGTERM, SIGUSR1 (SLURM's advance warning) or SIGINT: finish the batch, checkpoint, exit
+    # any of STOP_SIGNALS (SLURM's or submitit's advance warning, Ctrl-C): finish the batch,
+    # checkpoint, exit
     stop = StopOnSignal(STOP_SIGNALS)
     clock = CollectionClock(learner.explore)
     timing.reset()

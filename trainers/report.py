@@ -9,9 +9,9 @@ folders holding runs. It writes, in the paper's layout:
 * ``fig3_training.png``: reward, coverage rate, min-steps, connection rate against episodes,
   one line per experiment with the band between its seeds (paper Fig. 3 a-d);
 * ``fig4_test.png``: final-test coverage and connection rate per experiment (Fig. 4);
-* ``learning_frames.png`` and ``learning_wall.png``: the evaluations' coverage and connection
-  rate during training against frames and against wall time, one line per group (MADDPG and
-  MAPPO side by side when the folders hold both);
+* ``learning_frames.png`` and ``learning_wall.png``: the evaluations' coverage rate, connection
+  rate and min-steps during training against frames and against wall time, one line per group
+  (MADDPG and MAPPO side by side when the folders hold both);
 * on every curve, a dotted vertical at each run's time-to-quality (``summary.json``'s
   ``time_to_quality``: its first test with coverage and connection both >= 0.97);
 * ``fig2_<key>.png``: final rates against any swept hyper-parameter (Fig. 2 a/b);

@@ -31,12 +31,12 @@ log = logging.getLogger(__name__)
 
 def resumed_config(cfg: DictConfig, schema: type, run_dir: Path | None = None) -> DictConfig:
     """``cfg`` itself, or with ``cfg.resume`` set, the config saved in that checkpoint merged
-    onto ``cfg`` and ``schema`` (keys added since the checkpoint get ``cfg``'s values, the
-    defaults of the YAML files; types are checked). ``resume=auto`` continues from the newest
-    complete checkpoint of ``run_dir/checkpoints`` (saying which newer ones it passed over, and
-    why) and starts afresh if there is none (a requeued job run again with the same
-    ``hydra.run.dir``). A checkpoint that cannot be resumed from fails naming the file and
-    why (:func:`trainers.checkpoint_files.check_checkpoint`); so does one written on another
+    onto ``cfg`` and ``schema`` (keys added since the checkpoint get ``cfg``'s values, the defaults
+    of the YAML files; types are checked). ``resume=auto`` continues from the newest complete
+    checkpoint of ``run_dir/checkpoints`` (saying which newer ones it passed over, and why, and
+    renaming them ``damaged-<name>``) and starts afresh if there is none (a requeued job run again
+    with the same ``hydra.run.dir``). A checkpoint that cannot be resumed from fails naming the file
+    and why (:func:`trainers.checkpoint_files.check_checkpoint`); so does one written on another
     ``device`` than the run asks for.
 
     Examples:
@@ -140,7 +140,7 @@ def value_overrides(
 
 def latest_checkpoint(run_dir: Path | None) -> str | None:
     """The newest complete checkpoint under ``run_dir/checkpoints``, or None; logs each newer
-    one passed over.
+    one passed over and renames it ``damaged-<name>``.
 
     Examples:
         >>> latest_checkpoint(Path("/nonexistent")) is None

@@ -1,8 +1,9 @@
 """The graph actor (``model=gnn``): each agent encodes its own sensing, then ``rounds`` rounds of
 message passing over the range graph of the step carry what its neighbours know, hop by hop.
 
-Agent i reads its own observation (the ``sensing`` preset: its position and its K nearest
-under-covered PoIs, as it knows them) and, each round, the mean and the element-wise maximum of
+Agent i reads its own observation (any whose width does not depend on N, with ``own_position``;
+``model=gnn`` sets ``team_sensing``: its position, its K nearest under-covered PoIs and the
+team summary that reached it over links) and, each round, the mean and the element-wise maximum of
 its neighbours' messages: a message from j is a layer on j's state, the link's offset
 ``(x_j - x_i) / R`` and its length, for every j within R of i (no self-loop); the maximum keeps
 what the mean dilutes, such as the one link about to break. So after k rounds i's action

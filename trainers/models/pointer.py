@@ -126,11 +126,11 @@ class SlotScorer(nn.Module):
 class PointerActorNet(nn.Module):
     """An actor that points at the PoIs in view: its MLP gives K logits and the usual
     pre-activations; the pre-activation of the action is ``atanh(sum_k w_k d_k / reach)`` plus
-    those, with ``w = softmax(logits)`` and ``d_k = p_k - x_i`` the offsets of the K PoI slots
-    (a covered slot is zeros: pointing at it hovers), ``reach`` what an action of 1 moves
-    (:func:`action_reach`). Reaching a PoI and dwelling on it is one choice among K, the same
-    for every PoI, instead of a map from the slot's offset the MLP has to learn; what to point
-    at is learned. Outputs beyond the action's 2 (a spread) pass through. With ``choice`` it
+    those, with ``w = softmax(logits)`` and ``d_k = p_k - x_i`` the offsets of the K PoI slots (in
+    the ``team_pois_*`` lists a covered slot is zeros: pointing at it hovers), ``reach`` what an
+    action of 1 moves (:func:`action_reach`). Reaching a PoI and dwelling on it is one choice among
+    K, the same for every PoI, instead of a map from the slot's offset the MLP has to learn; what to
+    point at is learned. Outputs beyond the action's 2 (a spread) pass through. With ``choice`` it
     returns each slot's pre-activation ``atanh(d_k / reach)`` plus the MLP's ``[..., K, 2]``
     and the logits ``[..., K]`` instead, for :class:`PointerChoice` to pick one slot; without
     ``correction`` each slot's pre-activation is ``atanh(d_k / reach)`` alone (the waypoint is

@@ -45,9 +45,9 @@ BUILDERS = {
 SIZED = ("n_agents", "n_pois", "n_nearest_pois")
 """The task sizes an MLP actor's weights are tied to."""
 
-SIZED_BY_ARCHITECTURE = {"set": (), "gnn": ("n_nearest_pois",)}
-"""The task sizes the size-free architectures are still tied to: a set actor runs on any N and
-M, a graph actor on any N and M with its K nearest PoIs."""
+SIZED_BY_ARCHITECTURE = {"set": ("n_nearest_pois",), "gnn": ("n_nearest_pois",)}
+"""The task sizes the size-free architectures are still tied to: set and graph actors run on any
+N and M with their K nearest PoIs."""
 
 
 def read_policy_file(path: str | Path, device="cpu") -> dict:

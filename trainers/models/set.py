@@ -11,8 +11,8 @@ through its own one-layer network per element and is pooled by a masked mean and
 and ignores the masked slots; the own part goes to the head as it is.
 
 * :class:`SetActorNet`: ``o_i -> `` the 2-D action pre-activation (MADDPG, MAPPO);
-* :class:`SetSumQ`: MADDPG's additive critic ``Q = sum_i f(enc(o_i), a_i)`` (under CCA plus
-  a pooled team term);
+* :class:`SetSumQ`: MADDPG's additive critic ``Q = sum_i f(enc(o_i), a_i)`` (with
+  ``algo.critic_input=agent_sum_joint``, plus a pooled team term);
 * :class:`SetTeamValue`: MAPPO's team value ``V = mean_i g(enc(o_i))``.
 """
 
@@ -201,7 +201,7 @@ class SetActorNet(nn.Module):
 class SetSumQ(nn.Module):
     """MADDPG's additive critic on entity encodings: ``Q = sum_i f(enc(o_i), a_i)``, copied
     to every agent [..., N, 1]; with ``joint``, plus a term on the team's pooled encodings and
-    actions, ``g(pool_i h(enc(o_i), a_i))`` (masked mean and max: still any N).
+    actions, ``g(pool_i h(enc(o_i), a_i))`` (mean and max over the agents: still any N).
 
     Examples:
         >>> q = SetSumQ(8, 1, position_scale=10.0, offset_scale=1.0, n_nearest=1, joint=True)
