@@ -4,10 +4,10 @@ Each row builds one :class:`effcov.EffectiveCoverageEnv`, resets it, runs warm-u
 ``--compile`` the first of them compiles and is not timed), then times enough steps for about
 ``--seconds`` seconds. A step sets a fixed random action at ``("agents", "action")``, calls
 ``env.step(td)`` and ``torchrl.envs.utils.step_mdp(td)``. Two fixed actions alternate, one the
-reverse of the other (heading + pi, same distance), so the agents shuttle back and forth
-around their uniform start: the range graph and the coverage stay typical of an episode, where
-one fixed action would drive every agent off to infinity. Episodes are not reset (the env
-keeps stepping past T), so the rows time the step alone.
+reverse of the other (the opposite move in the env's action mode), so the agents shuttle back
+and forth around their uniform start: the range graph and the coverage stay typical of an
+episode, where one fixed action would drive every agent off to infinity. Episodes are not
+reset (the env keeps stepping past T), so the rows time the step alone.
 
 Rows: the paper preset at 1 to 16384 envs, then 1024 envs with more PoIs M and with more
 agents N (N > 6 leaves the exact lambda2 lookup table: the connected flag then comes from a
@@ -41,6 +41,7 @@ from tensordict import TensorDict
 from torchrl.envs.utils import step_mdp
 
 from effcov import EffectiveCoverageEnv
+from effcov.actions import action_to_displacement, displacement_to_action
 from effcov.keys import ACTION_KEY, AGENT_POSITION_KEY
 
 # (config name, n_envs, env parameters)
@@ -67,11 +68,10 @@ WARMUP_STEPS = 5
 PROBE_SECONDS = 0.1  # how long the step-time estimate that sizes the timed run takes
 
 
-def reversed_polar(action: torch.Tensor) -> torch.Tensor:
-    """The polar action going the opposite way: heading + pi (a0 +- 1), same distance."""
-    heading = action[..., 0]
-    back = torch.where(heading > 0, heading - 1.0, heading + 1.0)
-    return torch.stack([back, action[..., 1]], -1)
+def reversed_action(action: torch.Tensor, params) -> torch.Tensor:
+    """The action of the opposite move in the env's ``action_mode`` (polar: heading + pi, the
+    same distance)."""
+    return displacement_to_action(-action_to_displacement(action, params), params)
 
 
 def run_steps(env, td, actions, n_steps: int):
@@ -96,7 +96,7 @@ def starting_state(env: EffectiveCoverageEnv, together: bool = False) -> tuple:
         td = env.reset(TensorDict({AGENT_POSITION_KEY: corner}, [n_envs]))
     else:
         td = env.reset()
-    return td, (action, reversed_polar(action))
+    return td, (action, reversed_action(action, env.params))
 
 
 def measure(
