@@ -1,6 +1,6 @@
 # python -m trainers.evaluate: learned policies and controllers on the same seeded episodes.
 defaults:
-  - evaluate_schema      # typed schema (trainers/evaluate.py)
+  - evaluate_schema      # typed schema (trainers/config.py, EvaluateConfig)
   - env: paper           # the task the policies are tested on (its eq. (6) return is reported)
   - _self_
 

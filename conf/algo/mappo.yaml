@@ -15,7 +15,7 @@ critic_input: state            # critic reads: state (S: positions, E_j[, PoIs])
 share_actor: true              # one actor for all agents (they are interchangeable)
 lr: 0.0003                     # Adam learning rate (actor and value)
 epochs: 4                      # passes over each batch
-minibatch_size: 1024           # transitions per gradient step, at most a batch (15 a batch; docs/results.md#budgets)
+minibatch_size: 1024           # transitions per gradient step, at most a batch (15 a batch)
 clip_epsilon: 0.2              # PPO ratio clip
 entropy_coeff: 0.01            # entropy bonus weight
 critic_coeff: 1.0              # value-loss weight

@@ -11,14 +11,14 @@ gamma: 0.95                    # discount (paper: best at 0.95-0.96)
 hidden_units: 64               # per hidden layer (paper: best at 64)
 depth: 2                       # hidden layers of actors and critics
 share_actor: true              # one actor for all agents (interchangeable; paper: one per agent)
-share_critic: false            # state | observations critics: one for all agents (paper: one each)
+share_critic: false            # state | observations critics: true one for all, false one each
 critic_input: agent_sum_joint  # critic reads: agent_sum (Q = sum_i f(o_i, a_i), one shared f) |
                                #   agent_sum_joint (the same + g(all o_i, a_i), which sees how the
                                #   agents' steps together keep the connection) | state (S:
                                #   positions, E_j[, PoIs]) | observations (all o_i)
 offset_scale: 1.0              # networks divide the observation's relative positions by this
-                               #   (d_max: a PoI one step away is an input of 1; null: W)
-tau: 0.01                      # soft target update (paper)
+                               #   (1.0, the task's d_max: a PoI one step away reads 1; null: W)
+tau: 0.01                      # online weight of each soft target update, in (0, 1] (paper)
 lr_actor: 0.0001               # Adam learning rate of the actors
 lr_critic: 0.001               # Adam learning rate of the critics
 batch_size: 256                # transitions per gradient step

@@ -1,6 +1,6 @@
 # @package _global_
-# A smoke run: a few batches (the SMOKE settings of the algorithm's config class: trainers.algorithms,
-# or trainers.config for rollout_choice's few iterations) and a short
+# A smoke run: a few batches (the SMOKE settings of the algorithm's config class in
+# trainers.algorithms; rollout_choice's, a few iterations, in trainers.config) and a short
 # test, writing every file a full run writes, in under a minute on 2 cores.
 budget: smoke            # trainers.config.with_budget: cfg.algo shrunk to its SMOKE settings
 eval:

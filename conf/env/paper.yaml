@@ -33,7 +33,7 @@ state: positions_coverage      # critic state: positions_coverage (paper) | posi
 agent_init: uniform            # uniform (paper) | connected
 poi_layout: random             # random (paper, resampled each episode) | fixed
 poi_seed: 0                    # seed of the fixed PoI layout
-coverage_substeps: 1           # K points per move at which coverage accumulates
+coverage_substeps: 1           # points along each move (its end included) where coverage accrues
 terminate_on_full_coverage: false # end an episode once every PoI is covered (off: T steps)
 poi_speed: 0.0                 # moving PoIs: speed in a random direction, reflected off W (0: none)
 report_lambda2: false          # lambda2 in the output for N > 6 too (eigvalsh; N <= 6: always)

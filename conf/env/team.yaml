@@ -9,4 +9,4 @@ observation: team_local        # own position, neighbours within R, team centroi
                                # under-covered PoIs nearest it and the K nearest the agent
                                # (learns CCA and NCA alike; team, without the agent's own K,
                                # learns CCA only)
-state: positions_coverage_pois # the critic also sees where the PoIs are (they move per episode)
+state: positions_coverage_pois # the critic also sees where the PoIs are (redrawn each episode)
