@@ -20,12 +20,12 @@ eval:                    # tests during training (every_frames: set by each trai
 checkpoint:              # checkpoints (every_frames: set by each trainer's config)
   keep_last: 2           # checkpoints kept in <run>/checkpoints
 
-hydra:
-  run:
+hydra:                   # Hydra's own settings
+  run:                   # a single run
     dir: ${new_folder:outputs/runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${experiment_name}} # a run's
                          #   folder (-2, -3, ... after it when runs start in the same second)
-  sweep:
+  sweep:                 # a multirun (-m)
     dir: ${new_folder:outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}} # a sweep's folder
     subdir: ${hydra.job.num}_${experiment_name} # each job's folder in it
-  job:
+  job:                   # the job
     chdir: false         # the run keeps the launch folder as its working directory

@@ -15,11 +15,11 @@ information: null        # null: each policy file runs on the env.information it
                          #   on; memory | component | global: every policy file on that one
 threads: 0               # torch intra-op threads; 0 keeps torch's default
 
-hydra:
-  run:
+hydra:                   # Hydra's own settings
+  run:                   # a single run
     dir: ${new_folder:outputs/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}} # an evaluation's folder
-  sweep:
+  sweep:                 # a multirun (-m)
     dir: ${new_folder:outputs/multirun/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}} # a sweep's folder
     subdir: ${hydra.job.num} # each job's folder in it
-  job:
+  job:                   # the job
     chdir: false         # the run keeps the launch folder as its working directory

@@ -11,11 +11,11 @@ defaults:
   - budget: full         # full | smoke (a few batches: conf/budget/smoke.yaml)
 
 experiment_name: maddpg  # names the run folder and the logger's run
-hydra:
-  job:
+hydra:                   # Hydra's own settings
+  job:                   # the job
     name: maddpg         # names the run's log file (maddpg.log)
 
-eval:
+eval:                    # tests during training (conf/common.yaml)
   every_frames: 153600   # evaluate every 153,600 frames, 10 batches of 128 envs (and at the end)
-checkpoint:
+checkpoint:              # checkpoints (conf/common.yaml)
   every_frames: 153600   # checkpoint every 153,600 frames, 10 batches of 128 envs (and at the end)

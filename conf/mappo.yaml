@@ -11,11 +11,11 @@ defaults:
   - budget: full         # full | smoke (a few batches: conf/budget/smoke.yaml)
 
 experiment_name: mappo   # names the run folder and the logger's run
-hydra:
-  job:
+hydra:                   # Hydra's own settings
+  job:                   # the job
     name: mappo          # names the run's log file (mappo.log)
 
-eval:
+eval:                    # tests during training (conf/common.yaml)
   every_frames: 614400   # evaluate every 614,400 frames, 40 batches of 128 envs (and at the end)
-checkpoint:
+checkpoint:              # checkpoints (conf/common.yaml)
   every_frames: 614400   # checkpoint every 614,400 frames, 40 batches of 128 envs (and at the end)

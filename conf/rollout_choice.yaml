@@ -12,20 +12,20 @@ defaults:
 
 experiment_name: rollout_choice  # names the run folder and the logger's run
 
-env:
+env:                     # env settings this file sets (conf/env/paper.yaml lists them all)
   connectivity_penalty: -1.0     # CCA: p* = -1 per disconnected step
   # the scorer reads each slot of the agent's own order: whether it is open, how far out it lies
   observation: [own_position, agents_in_range, team_centroid, team_pois_own_order, team_pois_open,
     team_pois_outer]
   team_pois_radius: 4.0          # the work list: the under-covered PoIs within 4 (2 R) of the goal
 
-algo:
+algo:                    # algorithm settings this file sets (conf/algo/*.yaml)
   iterations: 4                  # policy-iteration steps, one least-squares fit each
   states: 64                     # episodes per iteration whose states are branched
   times: [0, 6, 12, 18, 24, 30, 36, 44]  # the steps of those episodes branched from
   charge: 2.0                    # the learner's price per step before every PoI is covered (M c*)
 
-eval:
+eval:                    # tests during training (conf/common.yaml)
   every_frames: 1                # a test after every iteration (and at the end)
-checkpoint:
+checkpoint:              # checkpoints (conf/common.yaml)
   every_frames: 1                # a checkpoint after every iteration (and at the end)

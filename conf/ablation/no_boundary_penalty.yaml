@@ -1,4 +1,4 @@
 # @package _global_
 # No cost for leaving the virtual boundary (a CCA learner may escape the penalty).
-algo:
+algo:                    # algorithm settings this file sets (conf/algo/*.yaml)
   boundary_penalty: 0.0   # no learner penalty at an exit

@@ -9,14 +9,14 @@ defaults:
   - override /model: pointer_choice
   - _self_
 experiment_name: cca_safe_choice # names the run folder and the logger's run
-model:
+model:                   # model settings (conf/model/*.yaml)
   correction: false            # the waypoint is the chosen PoI itself (the MLP gives the logits)
   mask_covered: true           # a covered slot is chosen only when every slot is covered
-env:
+env:                     # env settings this file sets (conf/env/paper.yaml lists them all)
   # the team's work list in the agent's own order, and which of its PoIs one more agent still helps
   observation: [own_position, agents_in_range, team_centroid, team_pois_own_order, team_pois_open]
   team_pois_radius: 4.0        # the work list: the under-covered PoIs within 4 (2 R) of the goal
-algo:
+algo:                    # algorithm settings this file sets (conf/algo/*.yaml)
   gae_lambda: 0.99             # longer advantages than MAPPO's 0.95: every seed at team's pace
   init_scale: 0.03             # the spread around the chosen waypoint starts small (pre-tanh) ...
   min_scale: 0.01              # ... and never goes below this
@@ -24,7 +24,7 @@ algo:
   n_envs: 512                  # 512 envs a batch (MAPPO: 128) ...
   minibatch_size: 4096         # ... in minibatches of 4096 (MAPPO: 1024) ...
   total_frames: 1228800        # ... for 20 batches: team's pace in half MAPPO's frames
-eval:
+eval:                    # tests during training (conf/common.yaml)
   every_frames: 245760         # a test every 4 batches (and at the end)
-checkpoint:
+checkpoint:              # checkpoints (conf/common.yaml)
   every_frames: 245760         # a checkpoint every 4 batches (and at the end)

@@ -8,6 +8,6 @@ defaults:
   - /pretrain: team
   - _self_
 experiment_name: cca_warm      # names the run folder and the logger's run
-env:
+env:                     # env settings this file sets (conf/env/paper.yaml lists them all)
   observation: team_plan       # team + team_target: the agent's target in the team plan
   information: global          # team_target is the controller's plan of the whole team
