@@ -17,6 +17,7 @@ from effcov.controllers.random_policy import RandomController
 from effcov.env import EffectiveCoverageEnv
 from effcov.keys import HEARD_KEY, KNOWLEDGE_KEY
 from effcov.metrics import episode_metrics
+from effcov.params import check_int
 
 KNOWLEDGE_KEYS = (KNOWLEDGE_KEY, HEARD_KEY, ("next", *KNOWLEDGE_KEY), ("next", *HEARD_KEY))
 """What each agent knows (its coverage map [N, N, M], its last-heard positions): carried from
@@ -74,8 +75,7 @@ def evaluate_policy(
         >>> sorted(metrics.keys())[:2]
         ['boundary_hit', 'completed']
     """
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes={episodes!r} must be an integer >= 1.")
+    check_int("episodes", episodes, minimum=1)
     taken = sorted({"n_envs", "seed", "device"} & set(env_params))
     if taken:
         raise ValueError(f"env_params may not hold {taken}: episodes, seed and device set them.")

@@ -135,7 +135,7 @@ class TaskParams:
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first parameter that is out of its allowed range."""
         for name in ("n_agents", "n_pois", "max_steps", "coverage_substeps", "n_nearest_pois"):
-            _check_int(name, getattr(self, name), minimum=1)
+            check_int(name, getattr(self, name), minimum=1)
         for name in (
             "workspace_size",
             "boundary_size",
@@ -336,7 +336,15 @@ def check_seed(name: str, value: Any) -> None:
         raise ValueError(f"{name}={value!r} must be an integer in [0, 2^63).")
 
 
-def _check_int(name: str, value: Any, minimum: int) -> None:
+def check_int(name: str, value: Any, minimum: int) -> None:
+    """A ValueError naming ``name`` unless ``value`` is an integer (not a bool) >= ``minimum``.
+
+    Examples:
+        >>> check_int("episodes", True, 1)
+        Traceback (most recent call last):
+        ...
+        ValueError: episodes=True must be an integer >= 1.
+    """
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ValueError(f"{name}={value!r} must be an integer >= {minimum}.")
 

@@ -41,6 +41,7 @@ from tqdm.auto import tqdm
 from effcov import EffectiveCoverageEnv
 from effcov.controllers import make_controller
 from effcov.keys import ACTION_KEY, OBS_KEY, TEACHER_ACTION_KEY
+from effcov.params import check_int
 
 
 class LabelledActing(TensorDictModuleBase):
@@ -109,8 +110,7 @@ def behaviour_clone(
         >>> # python -m trainers.mappo +experiment=cca_warm (+pretrain=team: before RL)
     """
     for name, value in (("episodes", episodes), ("epochs", epochs), ("batch_size", batch_size)):
-        if isinstance(value, bool) or not (isinstance(value, int) and value >= 1):
-            raise ValueError(f"pretrain {name}={value!r} must be an integer >= 1.")
+        check_int(f"pretrain {name}", value, minimum=1)
     if not 0 < lr < math.inf:
         raise ValueError(f"pretrain lr={lr!r} must be a finite number > 0.")
     if not 0 <= noise < math.inf:
